@@ -1,0 +1,113 @@
+//! The crate's error type.
+//!
+//! Every fallible public function returns [`Result<T>`](crate::Result). Bad input is reported
+//! with a typed variant that names what was wrong; nothing in the public API panics on bad
+//! input or silently returns NaN.
+
+/// Errors returned by nnddp.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A vector or matrix had the wrong size.
+    #[error("dimension mismatch in {what}: expected {expected}, got {got}")]
+    DimensionMismatch {
+        /// What was being checked (e.g. "input mean").
+        what: String,
+        /// The size that was required.
+        expected: usize,
+        /// The size that was given.
+        got: usize,
+    },
+    /// A value was NaN or infinite.
+    #[error("non-finite value in {what}")]
+    NonFinite {
+        /// Where the value was found.
+        what: String,
+    },
+    /// A covariance matrix was not symmetric.
+    #[error("{what} is not symmetric: |C[{row},{col}] - C[{col},{row}]| = {asymmetry:e}")]
+    NotSymmetric {
+        /// Which matrix.
+        what: String,
+        /// Row of the worst asymmetric pair.
+        row: usize,
+        /// Column of the worst asymmetric pair.
+        col: usize,
+        /// The absolute difference of the pair.
+        asymmetry: f64,
+    },
+    /// A covariance matrix had a clearly negative eigenvalue.
+    #[error("{what} is not positive semi-definite: smallest eigenvalue {min_eigenvalue:e}")]
+    NotPsd {
+        /// Which matrix.
+        what: String,
+        /// The smallest eigenvalue found.
+        min_eigenvalue: f64,
+    },
+    /// A model or fit needs more data than it has.
+    #[error("not enough samples for {what}: need at least {needed}, have {got}")]
+    NotEnoughSamples {
+        /// What needs the samples.
+        what: String,
+        /// The minimum number.
+        needed: usize,
+        /// The number available.
+        got: usize,
+    },
+    /// A hyper-parameter or configuration value is out of its valid range.
+    #[error("invalid parameter `{name}`: {reason}")]
+    InvalidParameter {
+        /// The parameter's name.
+        name: String,
+        /// Why it is invalid.
+        reason: String,
+    },
+    /// JSON (de)serialisation failed, or a loaded file failed validation.
+    #[error("serialization: {0}")]
+    Serialization(String),
+    /// Reading or writing a file failed.
+    #[error("i/o: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+impl From<serde_json::Error> for Error {
+    fn from(e: serde_json::Error) -> Self {
+        Error::Serialization(e.to_string())
+    }
+}
+
+/// The crate's result type.
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    /// Shorthand for [`Error::InvalidParameter`].
+    pub fn invalid(name: impl Into<String>, reason: impl Into<String>) -> Self {
+        Error::InvalidParameter {
+            name: name.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// Checks that `got == expected`, naming `what` in the error.
+pub(crate) fn check_dim(what: &str, expected: usize, got: usize) -> Result<()> {
+    if expected == got {
+        Ok(())
+    } else {
+        Err(Error::DimensionMismatch {
+            what: what.to_string(),
+            expected,
+            got,
+        })
+    }
+}
+
+/// Checks that every value is finite, naming `what` in the error.
+pub(crate) fn check_finite<'a>(what: &str, values: impl IntoIterator<Item = &'a f64>) -> Result<()> {
+    if values.into_iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::NonFinite {
+            what: what.to_string(),
+        })
+    }
+}

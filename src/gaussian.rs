@@ -1,0 +1,185 @@
+//! Multivariate Gaussian `N(μ, Σ)`, the currency between models and the planner.
+//!
+//! A [`Gaussian`] is validated on construction: the mean and covariance are finite, the
+//! covariance is square with the mean's dimension, symmetric to a relative tolerance of
+//! `1e-9`, and positive semi-definite (smallest eigenvalue `≥ −1e-9 ·` the largest diagonal entry).
+//! Within the tolerance the stored covariance is symmetrised exactly, and whether it is
+//! zero or diagonal is recorded, so that models can take the deterministic path (`Σ = 0`,
+//! the paper's Eq. 1-4) or the cheap diagonal path (Eq. 13-16 with `(W ∘ W) σ²`).
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result, check_dim, check_finite};
+
+/// Relative tolerance of the symmetry and positive semi-definiteness checks.
+pub const COV_TOLERANCE: f64 = 1e-9;
+
+/// A validated multivariate normal distribution.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RawGaussian", into = "RawGaussian")]
+pub struct Gaussian {
+    mean: DVector<f64>,
+    cov: DMatrix<f64>,
+    structure: CovStructure,
+}
+
+/// What a covariance matrix looks like, found once at construction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CovStructure {
+    /// All entries are exactly zero: a point mass.
+    Zero,
+    /// All off-diagonal entries are exactly zero.
+    Diagonal,
+    /// A general covariance matrix.
+    Full,
+}
+
+/// The serialised form: `{"mean": [...], "cov": [[row], ...]}`.
+#[derive(Serialize, Deserialize)]
+struct RawGaussian {
+    mean: Vec<f64>,
+    cov: Vec<Vec<f64>>,
+}
+
+impl Gaussian {
+    /// Builds `N(mean, cov)` after checking dimensions, finiteness, symmetry and PSD-ness.
+    pub fn new(mean: DVector<f64>, cov: DMatrix<f64>) -> Result<Self> {
+        let n = mean.len();
+        check_finite("Gaussian mean", mean.iter())?;
+        check_dim("covariance rows", n, cov.nrows())?;
+        check_dim("covariance columns", n, cov.ncols())?;
+        check_finite("covariance", cov.iter())?;
+        let cov = symmetrised(cov, "covariance")?;
+        let structure = structure_of(&cov);
+        check_psd(&cov, structure, "covariance")?;
+        Ok(Gaussian {
+            mean,
+            cov,
+            structure,
+        })
+    }
+
+    /// A point mass at `mean` (zero covariance).
+    pub fn point(mean: DVector<f64>) -> Result<Self> {
+        let n = mean.len();
+        Self::new(mean, DMatrix::zeros(n, n))
+    }
+
+    /// `N(mean, diag(variances))`; every variance must be finite and non-negative.
+    pub fn diagonal(mean: DVector<f64>, variances: &DVector<f64>) -> Result<Self> {
+        check_dim("variances", mean.len(), variances.len())?;
+        Self::new(mean, DMatrix::from_diagonal(variances))
+    }
+
+    /// `N(mean, σ² I)`.
+    pub fn isotropic(mean: DVector<f64>, std_dev: f64) -> Result<Self> {
+        if !std_dev.is_finite() || std_dev < 0.0 {
+            return Err(Error::invalid("std_dev", format!("{std_dev} is not a finite, non-negative number")));
+        }
+        let n = mean.len();
+        Self::new(mean, DMatrix::from_diagonal_element(n, n, std_dev * std_dev))
+    }
+
+    /// The dimension.
+    pub fn dim(&self) -> usize {
+        self.mean.len()
+    }
+
+    /// The mean vector μ.
+    pub fn mean(&self) -> &DVector<f64> {
+        &self.mean
+    }
+
+    /// The covariance matrix Σ (exactly symmetric).
+    pub fn cov(&self) -> &DMatrix<f64> {
+        &self.cov
+    }
+
+    /// The diagonal of Σ.
+    pub fn variances(&self) -> DVector<f64> {
+        self.cov.diagonal()
+    }
+
+    /// Whether Σ is zero, diagonal or full.
+    pub fn structure(&self) -> CovStructure {
+        self.structure
+    }
+
+    /// Splits into mean and covariance.
+    pub fn into_parts(self) -> (DVector<f64>, DMatrix<f64>) {
+        (self.mean, self.cov)
+    }
+}
+
+fn symmetrised(cov: DMatrix<f64>, what: &str) -> Result<DMatrix<f64>> {
+    let n = cov.nrows();
+    let scale = cov.amax();
+    for c in 0..n {
+        for r in (c + 1)..n {
+            let asymmetry = (cov[(r, c)] - cov[(c, r)]).abs();
+            if asymmetry > COV_TOLERANCE * scale {
+                return Err(Error::NotSymmetric {
+                    what: what.to_string(),
+                    row: r,
+                    col: c,
+                    asymmetry,
+                });
+            }
+        }
+    }
+    Ok((&cov + cov.transpose()) * 0.5)
+}
+
+fn structure_of(cov: &DMatrix<f64>) -> CovStructure {
+    if cov.iter().all(|&v| v == 0.0) {
+        return CovStructure::Zero;
+    }
+    let n = cov.nrows();
+    let off_zero = (0..n).all(|c| (0..n).all(|r| r == c || cov[(r, c)] == 0.0));
+    if off_zero {
+        CovStructure::Diagonal
+    } else {
+        CovStructure::Full
+    }
+}
+
+/// Checks positive semi-definiteness of a symmetric matrix.
+pub(crate) fn check_psd(cov: &DMatrix<f64>, structure: CovStructure, what: &str) -> Result<()> {
+    let min_eigenvalue = match structure {
+        CovStructure::Zero => return Ok(()),
+        CovStructure::Diagonal => cov.diagonal().min(),
+        CovStructure::Full => cov.clone().symmetric_eigenvalues().min(),
+    };
+    let scale = cov.diagonal().amax();
+    if min_eigenvalue < -COV_TOLERANCE * scale {
+        return Err(Error::NotPsd {
+            what: what.to_string(),
+            min_eigenvalue,
+        });
+    }
+    Ok(())
+}
+
+impl TryFrom<RawGaussian> for Gaussian {
+    type Error = Error;
+    fn try_from(raw: RawGaussian) -> Result<Self> {
+        let n = raw.mean.len();
+        check_dim("covariance rows", n, raw.cov.len())?;
+        for row in &raw.cov {
+            check_dim("covariance row length", n, row.len())?;
+        }
+        let cov = DMatrix::from_fn(n, n, |r, c| raw.cov[r][c]);
+        Gaussian::new(DVector::from_vec(raw.mean), cov)
+    }
+}
+
+impl From<Gaussian> for RawGaussian {
+    fn from(g: Gaussian) -> Self {
+        let n = g.dim();
+        RawGaussian {
+            mean: g.mean.iter().copied().collect(),
+            cov: (0..n).map(|r| g.cov.row(r).iter().copied().collect()).collect(),
+        }
+    }
+}

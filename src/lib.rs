@@ -1,0 +1,50 @@
+//! # nnddp
+//!
+//! Model-based reinforcement learning with probabilistic neural networks and stochastic
+//! differential dynamic programming, after Yamaguchi & Atkeson, "Neural Networks and
+//! Differential Dynamic Programming for Reinforcement Learning Problems" (ICRA 2016).
+//!
+//! A task is decomposed into processes `x_{n+1} = F_n(x_n, a_n)`. Each process is learned
+//! by a [`ProcessModel`]: a ReLU network `F` with an error network `ΔF`
+//! ([`nn::NnModel`]) whose output distribution for a Gaussian input is computed
+//! analytically (Eq. 5-16), together with the gradient of the output mean (Eq. 17-22).
+//!
+//! ```
+//! use nalgebra::DVector;
+//! use nnddp::{Gaussian, LearningModel, ProcessModel};
+//! use nnddp::nn::{NnModel, NnParams};
+//!
+//! # fn main() -> nnddp::Result<()> {
+//! // A small model of y = 2x learned from 20 samples.
+//! let mut params = NnParams::default().with_hidden(&[16, 16]).with_seed(7);
+//! params.train.max_updates = 500;
+//! let mut model = NnModel::new(1, 1, params)?;
+//! for i in 0..20 {
+//!     let x = -1.0 + 0.1 * i as f64;
+//!     model.add_sample(&DVector::from_element(1, x), &DVector::from_element(1, 2.0 * x))?;
+//! }
+//! model.fit()?;
+//! // Predict for an uncertain input x ~ N(0.5, 0.1²), with the Jacobian of E[y].
+//! let x = Gaussian::isotropic(DVector::from_element(1, 0.5), 0.1)?;
+//! let p = model.predict(&x, true)?;
+//! assert!((p.mean[0] - 1.0).abs() < 0.3);
+//! assert!(p.cov[(0, 0)] > 0.0);
+//! assert_eq!(p.jacobian.unwrap().shape(), (1, 1));
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! Modules: [`gaussian`] (validated `N(μ, Σ)`), [`model`] (the [`ProcessModel`] and
+//! [`LearningModel`] traits), [`rectified`] (rectified-Gaussian moments, Eq. 9-12),
+//! [`nn`] (networks, training, moment propagation, the combined model), [`error`].
+
+pub mod error;
+pub mod gaussian;
+mod linalg;
+pub mod model;
+pub mod nn;
+pub mod rectified;
+
+pub use error::{Error, Result};
+pub use gaussian::{CovStructure, Gaussian};
+pub use model::{FitReport, LearningModel, Prediction, ProcessModel};

@@ -1,0 +1,102 @@
+//! The [`ProcessModel`] trait: what the planner needs from a learned dynamics model.
+//!
+//! A process model maps an input `x ∈ R^{D_x}` (for the planner: the state and the action of
+//! one process, concatenated) to an output `y ∈ R^{D_y}` (the next state). Given a Gaussian
+//! input `x ~ N(μ, Σ)` it returns
+//!
+//! * the output mean `E[y]`,
+//! * the output covariance `cov[y]` (a full `D_y × D_y` matrix: propagated input
+//!   uncertainty plus the model's own prediction error, `Q(μ)` in the paper's Eq. 5-8),
+//! * on request, the Jacobian `∂E[y]/∂μ`, a `D_y × D_x` matrix (Eq. 17-22). Note that the
+//!   authors' code returns the transpose; nnddp always uses rows = outputs.
+//!
+//! Models that learn on-line also implement [`LearningModel`]: samples are added one at a
+//! time and [`LearningModel::fit`] re-trains warm-started from the current parameters.
+//! Both the neural-network model ([`crate::nn::NnModel`]) and the LWR baseline implement
+//! these traits, so the planner can use either, or a user's analytic model, unchanged.
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::error::Result;
+use crate::gaussian::Gaussian;
+
+/// The prediction of a process model for a Gaussian input.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Prediction {
+    /// `E[y]`, length `D_y`.
+    pub mean: DVector<f64>,
+    /// `cov[y]`, `D_y × D_y`, symmetric positive semi-definite.
+    pub cov: DMatrix<f64>,
+    /// `∂E[y]/∂μ`, `D_y × D_x`, when it was requested.
+    pub jacobian: Option<DMatrix<f64>>,
+}
+
+/// A model of one process `y = F(x) + ξ(x)` that can predict for a Gaussian input.
+pub trait ProcessModel {
+    /// The input dimension `D_x`.
+    fn input_dim(&self) -> usize;
+
+    /// The output dimension `D_y`.
+    fn output_dim(&self) -> usize;
+
+    /// Whether the model can predict yet (e.g. it has seen enough samples).
+    ///
+    /// The planner replaces actions by random ones while a downstream model cannot predict,
+    /// as the paper does for its first episodes.
+    fn can_predict(&self) -> bool;
+
+    /// Predicts the output distribution for `x`, with `∂E[y]/∂μ` when `with_jacobian`.
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`](crate::Error::DimensionMismatch) when `x.dim() !=
+    /// input_dim()`, [`Error::NotEnoughSamples`](crate::Error::NotEnoughSamples) when the
+    /// model cannot predict yet.
+    fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction>;
+}
+
+/// What a call to [`LearningModel::fit`] did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitReport {
+    /// Number of samples the model was fitted on.
+    pub samples: usize,
+    /// Parameter updates performed (0 for models fitted in closed form).
+    pub updates: usize,
+    /// Training loss at the end (model-specific; `NaN`-free).
+    pub final_loss: f64,
+    /// Whether an early-stopping rule ended the fit (rather than the update limit).
+    pub converged: bool,
+}
+
+/// A process model that learns incrementally from samples.
+pub trait LearningModel: ProcessModel {
+    /// Adds one sample `(x, y)`; does not re-fit.
+    ///
+    /// # Errors
+    /// Wrong dimensions or non-finite values give typed errors and leave the model unchanged.
+    fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> Result<()>;
+
+    /// Re-fits on all samples, warm-started from the current parameters.
+    ///
+    /// # Errors
+    /// [`Error::NotEnoughSamples`](crate::Error::NotEnoughSamples) when there is no data.
+    fn fit(&mut self) -> Result<FitReport>;
+
+    /// The number of samples stored.
+    fn num_samples(&self) -> usize;
+}
+
+impl<M: ProcessModel + ?Sized> ProcessModel for Box<M> {
+    fn input_dim(&self) -> usize {
+        (**self).input_dim()
+    }
+    fn output_dim(&self) -> usize {
+        (**self).output_dim()
+    }
+    fn can_predict(&self) -> bool {
+        (**self).can_predict()
+    }
+    fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
+        (**self).predict(x, with_jacobian)
+    }
+}

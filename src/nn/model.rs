@@ -1,0 +1,445 @@
+//! The combined probabilistic model: mean network `F`, error network `ΔF` and their data.
+
+use std::path::Path;
+
+use nalgebra::{DMatrix, DVector};
+use rand::SeedableRng;
+use rand::rngs::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result, check_dim, check_finite};
+use crate::gaussian::Gaussian;
+use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
+use crate::nn::mlp::Mlp;
+use crate::nn::params::{NnParams, Normalization};
+use crate::nn::propagate::{MeanGradient, Propagation};
+use crate::nn::train::{Loss, OptimizerState, train};
+
+/// Per-dimension affine scaling `ṽ = (v − shift) / scale`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scaling {
+    /// Subtracted first.
+    pub shift: Vec<f64>,
+    /// Divided by next (positive).
+    pub scale: Vec<f64>,
+}
+
+impl Scaling {
+    fn identity(n: usize) -> Self {
+        Scaling {
+            shift: vec![0.0; n],
+            scale: vec![1.0; n],
+        }
+    }
+
+    /// Mean and std-dev of each row of `data` (`D × N`), std floored to 1 where degenerate.
+    fn of_rows(data: &DMatrix<f64>) -> Self {
+        let n = data.ncols() as f64;
+        let (shift, scale) = data
+            .row_iter()
+            .map(|row| {
+                let mean = row.sum() / n;
+                let var = row.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+                let std = var.sqrt();
+                (mean, if std > 1e-12 * (1.0 + mean.abs()) { std } else { 1.0 })
+            })
+            .unzip();
+        Scaling { shift, scale }
+    }
+
+    fn validate(&self, what: &str, n: usize) -> Result<()> {
+        check_dim(&format!("{what} shift"), n, self.shift.len())?;
+        check_dim(&format!("{what} scale"), n, self.scale.len())?;
+        check_finite(what, self.shift.iter().chain(&self.scale))?;
+        if self.scale.iter().any(|&s| s <= 0.0) {
+            return Err(Error::invalid(what, "scales must be positive"));
+        }
+        Ok(())
+    }
+}
+
+/// A learned process model `y = F(x) + ξ`, `ξ ~ N(0, diag(ΔF(x))²)` (Section II).
+///
+/// Implements [`ProcessModel`] (moment propagation of [`crate::nn::propagate`] plus the model
+/// error `Q(μ) = diag(ΔF(μ))²`) and [`LearningModel`] (warm-started re-training on a growing
+/// data set: first `F` on squared error, then `ΔF` on `|y − F(x)|` computed without dropout,
+/// with the asymmetric loss of Eq. 23).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "NnModelRepr", into = "NnModelRepr")]
+pub struct NnModel {
+    params: NnParams,
+    mean_net: Mlp,
+    error_net: Mlp,
+    mean_opt: OptimizerState,
+    error_opt: OptimizerState,
+    inputs: Vec<DVector<f64>>,
+    outputs: Vec<DVector<f64>>,
+    input_scaling: Scaling,
+    output_scaling: Scaling,
+    fits: u64,
+    ready: bool,
+}
+
+/// The JSON layout of a saved model (documented in [`crate::nn`]).
+#[derive(Serialize, Deserialize)]
+struct NnModelRepr {
+    format: String,
+    params: NnParams,
+    mean_net: Mlp,
+    error_net: Mlp,
+    mean_opt: OptimizerState,
+    error_opt: OptimizerState,
+    inputs: Vec<Vec<f64>>,
+    outputs: Vec<Vec<f64>>,
+    input_scaling: Scaling,
+    output_scaling: Scaling,
+    fits: u64,
+    ready: bool,
+}
+
+/// The `format` tag of saved models.
+pub const MODEL_FORMAT: &str = "nnddp.nn-model.v1";
+
+impl NnModel {
+    /// A fresh model for `D_x → D_y` with random networks of `params.hidden` widths.
+    ///
+    /// # Errors
+    /// Invalid parameters or zero dimensions.
+    pub fn new(input_dim: usize, output_dim: usize, params: NnParams) -> Result<Self> {
+        params.validate()?;
+        let mut sizes = vec![input_dim];
+        sizes.extend(&params.hidden);
+        sizes.push(output_dim);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(params.seed);
+        let mean_net = Mlp::random(&sizes, params.mean_init, &mut rng)?;
+        let error_net = Mlp::random(&sizes, params.error_init, &mut rng)?;
+        Ok(NnModel {
+            mean_net,
+            error_net,
+            mean_opt: OptimizerState::default(),
+            error_opt: OptimizerState::default(),
+            inputs: Vec::new(),
+            outputs: Vec::new(),
+            input_scaling: Scaling::identity(input_dim),
+            output_scaling: Scaling::identity(output_dim),
+            fits: 0,
+            ready: false,
+            params,
+        })
+    }
+
+    /// A model from networks trained elsewhere (raw units, no normalisation); it predicts
+    /// at once and can be trained further.
+    ///
+    /// # Errors
+    /// The two networks' input or output widths differ, or the parameters are invalid.
+    pub fn from_networks(mean_net: Mlp, error_net: Mlp, params: NnParams) -> Result<Self> {
+        params.validate()?;
+        check_dim("error network input width", mean_net.input_dim(), error_net.input_dim())?;
+        check_dim("error network output width", mean_net.output_dim(), error_net.output_dim())?;
+        let (dx, dy) = (mean_net.input_dim(), mean_net.output_dim());
+        Ok(NnModel {
+            params: NnParams {
+                hidden: mean_net.hidden_sizes(),
+                normalization: Normalization::None,
+                ..params
+            },
+            mean_net,
+            error_net,
+            mean_opt: OptimizerState::default(),
+            error_opt: OptimizerState::default(),
+            inputs: Vec::new(),
+            outputs: Vec::new(),
+            input_scaling: Scaling::identity(dx),
+            output_scaling: Scaling::identity(dy),
+            fits: 0,
+            ready: true,
+        })
+    }
+
+    /// The settings.
+    pub fn params(&self) -> &NnParams {
+        &self.params
+    }
+
+    /// The mean network `F` (in normalised units when normalisation is on).
+    pub fn mean_net(&self) -> &Mlp {
+        &self.mean_net
+    }
+
+    /// The error network `ΔF` (in normalised units when normalisation is on).
+    pub fn error_net(&self) -> &Mlp {
+        &self.error_net
+    }
+
+    /// Current input and output scalings (identity without normalisation).
+    pub fn scalings(&self) -> (&Scaling, &Scaling) {
+        (&self.input_scaling, &self.output_scaling)
+    }
+
+    /// The stored samples `(x, y)`.
+    pub fn samples(&self) -> impl Iterator<Item = (&DVector<f64>, &DVector<f64>)> {
+        self.inputs.iter().zip(&self.outputs)
+    }
+
+    /// Predicts with an explicit propagation mode and gradient kind (overriding the params).
+    ///
+    /// # Errors
+    /// As [`ProcessModel::predict`].
+    pub fn predict_with(&self, x: &Gaussian, mode: Propagation, gradient: Option<MeanGradient>) -> Result<Prediction> {
+        check_dim("model input", self.input_dim(), x.dim())?;
+        if !self.can_predict() {
+            return Err(Error::NotEnoughSamples {
+                what: "prediction".into(),
+                needed: self.params.min_samples,
+                got: self.inputs.len(),
+            });
+        }
+        let (sx, sy) = (&self.input_scaling, &self.output_scaling);
+        let normalised = scale_gaussian(x, sx)?;
+        let m = self.mean_net.propagate(&normalised, mode, gradient)?;
+        let err = self.error_net.forward(normalised.mean())?;
+        let dy = self.output_dim();
+        let mean = DVector::from_fn(dy, |i, _| m.mean[i] * sy.scale[i] + sy.shift[i]);
+        let cov = DMatrix::from_fn(dy, dy, |i, j| {
+            let q = if i == j { err[i] * err[i] } else { 0.0 };
+            (m.cov[(i, j)] + q) * sy.scale[i] * sy.scale[j]
+        });
+        let jacobian = m
+            .jacobian
+            .map(|j| DMatrix::from_fn(dy, self.input_dim(), |r, c| j[(r, c)] * sy.scale[r] / sx.scale[c]));
+        Ok(Prediction { mean, cov, jacobian })
+    }
+
+    /// `F(x)` in raw units (deterministic, no dropout).
+    ///
+    /// # Errors
+    /// Wrong dimension or non-finite input.
+    pub fn predict_mean(&self, x: &DVector<f64>) -> Result<DVector<f64>> {
+        Ok(self.predict_with(&Gaussian::point(x.clone())?, Propagation::Diagonal, None)?.mean)
+    }
+
+    /// `ΔF(x)` in raw units: the predicted error envelope, `Q(x) = diag(ΔF(x))²`.
+    ///
+    /// # Errors
+    /// Wrong dimension or non-finite input.
+    pub fn predict_error(&self, x: &DVector<f64>) -> Result<DVector<f64>> {
+        check_dim("model input", self.input_dim(), x.len())?;
+        let xn = scale_vector(x, &self.input_scaling);
+        let e = self.error_net.forward(&xn)?;
+        Ok(DVector::from_fn(e.len(), |i, _| e[i] * self.output_scaling.scale[i]))
+    }
+
+    /// Serialises the whole model (settings, both networks, optimiser state, data) as JSON.
+    ///
+    /// # Errors
+    /// Serialisation failure (not expected for a valid model).
+    pub fn to_json(&self) -> Result<String> {
+        Ok(serde_json::to_string(self)?)
+    }
+
+    /// Loads a model saved by [`NnModel::to_json`], validating shapes and values.
+    ///
+    /// # Errors
+    /// [`Error::Serialization`] for malformed JSON or any inconsistency.
+    pub fn from_json(json: &str) -> Result<Self> {
+        Ok(serde_json::from_str(json)?)
+    }
+
+    /// Writes [`NnModel::to_json`] to a file.
+    ///
+    /// # Errors
+    /// I/O failure.
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
+        std::fs::write(path, self.to_json()?)?;
+        Ok(())
+    }
+
+    /// Reads a model from a file written by [`NnModel::save`].
+    ///
+    /// # Errors
+    /// I/O failure or an invalid file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        Self::from_json(&std::fs::read_to_string(path)?)
+    }
+
+    fn data_matrices(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        let x = DMatrix::from_columns(&self.inputs);
+        let y = DMatrix::from_columns(&self.outputs);
+        (x, y)
+    }
+
+    /// Recomputes the scalings from the data and folds the change into the networks.
+    fn refresh_scalings(&mut self, x: &DMatrix<f64>, y: &DMatrix<f64>) {
+        if self.params.normalization == Normalization::None {
+            return;
+        }
+        let (new_x, new_y) = (Scaling::of_rows(x), Scaling::of_rows(y));
+        for net in [&mut self.mean_net, &mut self.error_net] {
+            fold_input_change(net, &self.input_scaling, &new_x);
+        }
+        fold_output_change(&mut self.mean_net, &self.output_scaling, &new_y, true);
+        fold_output_change(&mut self.error_net, &self.output_scaling, &new_y, false);
+        self.input_scaling = new_x;
+        self.output_scaling = new_y;
+    }
+}
+
+/// Makes the first layer accept the new scaling while computing the same function.
+fn fold_input_change(net: &mut Mlp, old: &Scaling, new: &Scaling) {
+    let layer = &mut net.layers_mut()[0];
+    let offset = DVector::from_fn(old.shift.len(), |c, _| (new.shift[c] - old.shift[c]) / old.scale[c]);
+    layer.b += &layer.w * offset;
+    for (c, mut col) in layer.w.column_iter_mut().enumerate() {
+        col *= new.scale[c] / old.scale[c];
+    }
+    layer.refresh();
+}
+
+/// Makes the last layer emit in the new scaling; `shifted` is false for the error network,
+/// whose output is a magnitude (scaled, never shifted).
+fn fold_output_change(net: &mut Mlp, old: &Scaling, new: &Scaling, shifted: bool) {
+    let last = net.layers_mut().len() - 1;
+    let layer = &mut net.layers_mut()[last];
+    for r in 0..layer.w.nrows() {
+        let ratio = old.scale[r] / new.scale[r];
+        layer.w.row_mut(r).scale_mut(ratio);
+        let shift = if shifted { (old.shift[r] - new.shift[r]) / new.scale[r] } else { 0.0 };
+        layer.b[r] = layer.b[r] * ratio + shift;
+    }
+    layer.refresh();
+}
+
+fn scale_vector(x: &DVector<f64>, s: &Scaling) -> DVector<f64> {
+    DVector::from_fn(x.len(), |i, _| (x[i] - s.shift[i]) / s.scale[i])
+}
+
+fn scale_gaussian(x: &Gaussian, s: &Scaling) -> Result<Gaussian> {
+    if s.shift.iter().all(|&v| v == 0.0) && s.scale.iter().all(|&v| v == 1.0) {
+        return Ok(x.clone());
+    }
+    let n = x.dim();
+    let cov = DMatrix::from_fn(n, n, |i, j| x.cov()[(i, j)] / (s.scale[i] * s.scale[j]));
+    Gaussian::new(scale_vector(x.mean(), s), cov)
+}
+
+impl ProcessModel for NnModel {
+    fn input_dim(&self) -> usize {
+        self.mean_net.input_dim()
+    }
+
+    fn output_dim(&self) -> usize {
+        self.mean_net.output_dim()
+    }
+
+    fn can_predict(&self) -> bool {
+        self.ready
+    }
+
+    fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
+        self.predict_with(x, self.params.propagation, with_jacobian.then_some(self.params.gradient))
+    }
+}
+
+impl LearningModel for NnModel {
+    fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> Result<()> {
+        check_dim("sample input", self.input_dim(), x.len())?;
+        check_dim("sample output", self.output_dim(), y.len())?;
+        check_finite("sample input", x.iter())?;
+        check_finite("sample output", y.iter())?;
+        self.inputs.push(x.clone());
+        self.outputs.push(y.clone());
+        Ok(())
+    }
+
+    fn fit(&mut self) -> Result<FitReport> {
+        if self.inputs.is_empty() {
+            return Err(Error::NotEnoughSamples {
+                what: "fitting".into(),
+                needed: 1,
+                got: 0,
+            });
+        }
+        let (x, y) = self.data_matrices();
+        self.refresh_scalings(&x, &y);
+        let xn = DMatrix::from_fn(x.nrows(), x.ncols(), |r, c| (x[(r, c)] - self.input_scaling.shift[r]) / self.input_scaling.scale[r]);
+        let yn = DMatrix::from_fn(y.nrows(), y.ncols(), |r, c| (y[(r, c)] - self.output_scaling.shift[r]) / self.output_scaling.scale[r]);
+        let stream = self.params.seed ^ (self.fits.wrapping_add(1)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(stream);
+        let tp = &self.params.train;
+        let mean_report = train(&mut self.mean_net, &mut self.mean_opt, &xn, &yn, Loss::Squared, tp, &mut rng)?;
+        let residual = (self.mean_net.forward_unchecked(&xn) - &yn).abs();
+        let loss = Loss::Asymmetric {
+            beta: self.params.error_beta,
+        };
+        let error_report = train(&mut self.error_net, &mut self.error_opt, &xn, &residual, loss, tp, &mut rng)?;
+        self.fits += 1;
+        self.ready = self.inputs.len() >= self.params.min_samples;
+        Ok(FitReport {
+            samples: self.inputs.len(),
+            updates: mean_report.updates + error_report.updates,
+            final_loss: mean_report.final_loss,
+            converged: mean_report.converged && error_report.converged,
+        })
+    }
+
+    fn num_samples(&self) -> usize {
+        self.inputs.len()
+    }
+}
+
+impl From<NnModel> for NnModelRepr {
+    fn from(m: NnModel) -> Self {
+        let rows = |v: Vec<DVector<f64>>| v.into_iter().map(|x| x.iter().copied().collect()).collect();
+        NnModelRepr {
+            format: MODEL_FORMAT.to_string(),
+            params: m.params,
+            mean_net: m.mean_net,
+            error_net: m.error_net,
+            mean_opt: m.mean_opt,
+            error_opt: m.error_opt,
+            inputs: rows(m.inputs),
+            outputs: rows(m.outputs),
+            input_scaling: m.input_scaling,
+            output_scaling: m.output_scaling,
+            fits: m.fits,
+            ready: m.ready,
+        }
+    }
+}
+
+impl TryFrom<NnModelRepr> for NnModel {
+    type Error = Error;
+    fn try_from(r: NnModelRepr) -> Result<Self> {
+        if r.format != MODEL_FORMAT {
+            return Err(Error::Serialization(format!("unknown model format {:?}, expected {MODEL_FORMAT:?}", r.format)));
+        }
+        r.params.validate()?;
+        let (dx, dy) = (r.mean_net.input_dim(), r.mean_net.output_dim());
+        check_dim("error network input width", dx, r.error_net.input_dim())?;
+        check_dim("error network output width", dy, r.error_net.output_dim())?;
+        check_dim("stored output count", r.inputs.len(), r.outputs.len())?;
+        r.input_scaling.validate("input scaling", dx)?;
+        r.output_scaling.validate("output scaling", dy)?;
+        let column = |v: Vec<f64>, n: usize, what: &str| -> Result<DVector<f64>> {
+            check_dim(what, n, v.len())?;
+            check_finite(what, v.iter())?;
+            Ok(DVector::from_vec(v))
+        };
+        let inputs = r.inputs.into_iter().map(|v| column(v, dx, "stored input")).collect::<Result<_>>()?;
+        let outputs = r.outputs.into_iter().map(|v| column(v, dy, "stored output")).collect::<Result<_>>()?;
+        Ok(NnModel {
+            params: r.params,
+            mean_net: r.mean_net,
+            error_net: r.error_net,
+            mean_opt: r.mean_opt,
+            error_opt: r.error_opt,
+            inputs,
+            outputs,
+            input_scaling: r.input_scaling,
+            output_scaling: r.output_scaling,
+            fits: r.fits,
+            ready: r.ready,
+        })
+    }
+}

@@ -1,0 +1,4 @@
+mod model;
+mod propagation;
+mod rectified;
+mod training;
