@@ -25,7 +25,7 @@
 //!
 //! In the correlated mode the gradient is `W A_n` for both kinds: the paper's chain with the
 //! better pre-activation variances of that mode. Its deviation from a finite difference of
-//! `E[y]` is measured in the test suite (`tests/it/propagation.rs`), below 2 % of
+//! `E[y]` is measured in the test suite (`tests/nn/propagation.rs`): 3.8 % of
 //! `max |∂E[y]/∂μ|` at input std 0.3 on the 16 → 200×3 → 4 test networks.
 
 use nalgebra::{DMatrix, DVector};

@@ -396,3 +396,43 @@ fn step_params(x: &mut [f64], g: &[f64], s1: &mut [f64], s2: &mut [f64], opt: &O
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::mlp::Init;
+    use rand::SeedableRng;
+    use rand::rngs::Xoshiro256PlusPlus;
+
+    fn net_and_batch() -> (Mlp, DMatrix<f64>, DMatrix<f64>) {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let net = Mlp::random(&[3, 7, 5, 2], Init::MEAN_NET, &mut rng).unwrap();
+        let x = DMatrix::from_fn(3, 6, |_, _| rng.random_range(-1.0..1.0));
+        let y = DMatrix::from_fn(2, 6, |_, _| rng.random_range(0.0..1.0));
+        (net, x, y)
+    }
+
+    #[test]
+    fn backprop_matches_finite_differences() {
+        let (net, x, y) = net_and_batch();
+        for loss in [Loss::Squared, Loss::Asymmetric { beta: 0.1 }] {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
+            let (_, grads) = loss_and_grads(&net, &x, &y, loss, 0.0, &mut rng);
+            let value = |n: &Mlp| loss.value_and_grad(&n.forward_unchecked(&x), &y).0;
+            let h = 1e-6;
+            for (li, (gw, gb)) in grads.iter().enumerate() {
+                for idx in 0..gw.len() + gb.len() {
+                    let bump = |d: f64| {
+                        let mut n = net.clone();
+                        let l = &mut n.layers_mut()[li];
+                        if idx < gw.len() { l.w.as_mut_slice()[idx] += d } else { l.b[idx - gw.len()] += d }
+                        value(&n)
+                    };
+                    let fd = (bump(h) - bump(-h)) / (2.0 * h);
+                    let an = if idx < gw.len() { gw.as_slice()[idx] } else { gb[idx - gw.len()] };
+                    assert!((fd - an).abs() < 1e-7 * (1.0 + fd.abs()), "layer {li} param {idx}: {an} vs {fd}");
+                }
+            }
+        }
+    }
+}
