@@ -12,12 +12,19 @@
 //!
 //! # Accuracy of the two propagation modes
 //! Measured against Monte Carlo (2·10⁵ samples) on seeded random 16 → 200×3 → 4 networks
-//! (weights `N(0, 1/fan_in)`, biases `U[-1, 1]`, input `N(0.5·1, σ² I)`), worst output of
-//! each network; reproduced by `cargo test --release -- --ignored propagation_error_table
+//! (weights `N(0, 1/fan_in)`, biases `U[-1, 1]`, input `N(μ, σ² I)`), worst output over the
+//! nine networks and four outputs; reproduced by `cargo test --release -- --ignored propagation_error_table
 //! --nocapture`. Mean errors are in Monte-Carlo standard errors (and % of the output
 //! std-dev), variance errors relative.
 //!
-//! PROPAGATION_TABLE
+//! | input mean | input std | diagonal: mean error | diagonal: variance error | correlated: mean error | correlated: variance error |
+//! |---|---|---|---|---|---|
+//! | μ = 0 | 0.01 | 16.3 SE (3.6 %) | 89 % | 3.1 SE (0.70 %) | 1.0 % |
+//! | μ = 0 | 0.3 | 41.6 SE (9.3 %) | 103 % | 6.7 SE (1.49 %) | 8.8 % |
+//! | μ = 0 | 1 | 79.0 SE (17.7 %) | 63 % | 18.5 SE (4.14 %) | 14.2 % |
+//! | μ ~ U[-1, 1] | 0.01 | 12.6 SE (2.8 %) | 134 % | 2.3 SE (0.50 %) | 2.1 % |
+//! | μ ~ U[-1, 1] | 0.3 | 48.6 SE (10.9 %) | 130 % | 4.3 SE (0.97 %) | 6.8 % |
+//! | μ ~ U[-1, 1] | 1 | 91.8 SE (20.5 %) | 124 % | 12.7 SE (2.85 %) | 16.7 % |
 //!
 //! The diagonal mode is what the paper used and what the paper-reproduction settings use;
 //! the correlated mode costs about 10× the multiply-adds and is far more faithful.

@@ -415,6 +415,13 @@ impl TryFrom<NnModelRepr> for NnModel {
             return Err(Error::Serialization(format!("unknown model format {:?}, expected {MODEL_FORMAT:?}", r.format)));
         }
         r.params.validate()?;
+        if r.params.hidden != r.mean_net.hidden_sizes() {
+            return Err(Error::Serialization(format!(
+                "params.hidden {:?} does not match the mean network's hidden widths {:?}",
+                r.params.hidden,
+                r.mean_net.hidden_sizes()
+            )));
+        }
         let (dx, dy) = (r.mean_net.input_dim(), r.mean_net.output_dim());
         check_dim("error network input width", dx, r.error_net.input_dim())?;
         check_dim("error network output width", dy, r.error_net.output_dim())?;
@@ -441,5 +448,26 @@ impl TryFrom<NnModelRepr> for NnModel {
             fits: r.fits,
             ready: r.ready,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refreshing_the_scalings_keeps_the_function() {
+        let mut m = NnModel::new(2, 2, NnParams::default().with_hidden(&[8, 8]).with_seed(1)).unwrap();
+        m.ready = true;
+        let probe = Gaussian::point(DVector::from_vec(vec![0.3, -1.2])).unwrap();
+        let before = m.predict_with(&probe, Propagation::Diagonal, None).unwrap();
+        let x = DMatrix::from_row_slice(2, 3, &[1.0, 2.0, 4.0, -3.0, 0.5, 10.0]);
+        let y = DMatrix::from_row_slice(2, 3, &[100.0, 300.0, 200.0, 0.01, 0.02, 0.04]);
+        m.refresh_scalings(&x, &y);
+        assert_ne!(m.output_scaling.scale, vec![1.0, 1.0]);
+        let after = m.predict_with(&probe, Propagation::Diagonal, None).unwrap();
+        for (a, b) in before.mean.iter().zip(after.mean.iter()).chain(before.cov.iter().zip(after.cov.iter())) {
+            assert!((a - b).abs() <= 1e-12 * (1.0 + a.abs()), "{a} vs {b}");
+        }
     }
 }
