@@ -102,7 +102,10 @@ pub(crate) fn check_dim(what: &str, expected: usize, got: usize) -> Result<()> {
 }
 
 /// Checks that every value is finite, naming `what` in the error.
-pub(crate) fn check_finite<'a>(what: &str, values: impl IntoIterator<Item = &'a f64>) -> Result<()> {
+pub(crate) fn check_finite<'a>(
+    what: &str,
+    values: impl IntoIterator<Item = &'a f64>,
+) -> Result<()> {
     if values.into_iter().all(|v| v.is_finite()) {
         Ok(())
     } else {

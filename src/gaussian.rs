@@ -75,10 +75,16 @@ impl Gaussian {
     /// `N(mean, σ² I)`.
     pub fn isotropic(mean: DVector<f64>, std_dev: f64) -> Result<Self> {
         if !std_dev.is_finite() || std_dev < 0.0 {
-            return Err(Error::invalid("std_dev", format!("{std_dev} is not a finite, non-negative number")));
+            return Err(Error::invalid(
+                "std_dev",
+                format!("{std_dev} is not a finite, non-negative number"),
+            ));
         }
         let n = mean.len();
-        Self::new(mean, DMatrix::from_diagonal_element(n, n, std_dev * std_dev))
+        Self::new(
+            mean,
+            DMatrix::from_diagonal_element(n, n, std_dev * std_dev),
+        )
     }
 
     /// The dimension.
@@ -179,7 +185,9 @@ impl From<Gaussian> for RawGaussian {
         let n = g.dim();
         RawGaussian {
             mean: g.mean.iter().copied().collect(),
-            cov: (0..n).map(|r| g.cov.row(r).iter().copied().collect()).collect(),
+            cov: (0..n)
+                .map(|r| g.cov.row(r).iter().copied().collect())
+                .collect(),
         }
     }
 }

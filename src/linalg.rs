@@ -36,36 +36,24 @@ fn gemv_kernel(w: &[f64], nrows: usize, x: &[f64], y: &mut [f64]) {
         a * b + c
     }
     y.fill(0.0);
-    let mut cols = w.chunks_exact(nrows).zip(x);
+    let col = |j: usize| &w[j * nrows..(j + 1) * nrows];
+    let mut j = 0;
     // Four columns per pass over y keeps y's loads and stores to a quarter.
-    loop {
-        let Some((c0, &x0)) = cols.next() else { break };
-        let Some((c1, &x1)) = cols.next() else {
-            for (yi, &a) in y.iter_mut().zip(c0) {
-                *yi = madd(a, x0, *yi);
-            }
-            break;
-        };
-        let (c2, x2) = cols.next().map_or((None, 0.0), |(c, &v)| (Some(c), v));
-        let (c3, x3) = cols.next().map_or((None, 0.0), |(c, &v)| (Some(c), v));
-        match (c2, c3) {
-            (Some(c2), Some(c3)) => {
-                for i in 0..nrows {
-                    let acc = madd(c0[i], x0, madd(c1[i], x1, y[i]));
-                    y[i] = madd(c2[i], x2, madd(c3[i], x3, acc));
-                }
-            }
-            (Some(c2), None) => {
-                for i in 0..nrows {
-                    y[i] = madd(c2[i], x2, madd(c0[i], x0, madd(c1[i], x1, y[i])));
-                }
-            }
-            _ => {
-                for i in 0..nrows {
-                    y[i] = madd(c0[i], x0, madd(c1[i], x1, y[i]));
-                }
-            }
+    while j + 4 <= x.len() {
+        let (c0, c1, c2, c3) = (col(j), col(j + 1), col(j + 2), col(j + 3));
+        let (x0, x1, x2, x3) = (x[j], x[j + 1], x[j + 2], x[j + 3]);
+        for i in 0..nrows {
+            let acc = madd(c0[i], x0, madd(c1[i], x1, y[i]));
+            y[i] = madd(c2[i], x2, madd(c3[i], x3, acc));
         }
+        j += 4;
+    }
+    while j < x.len() {
+        let (c0, x0) = (col(j), x[j]);
+        for i in 0..nrows {
+            y[i] = madd(c0[i], x0, y[i]);
+        }
+        j += 1;
     }
 }
 

@@ -110,7 +110,11 @@ fn mills_series(u: f64) -> (f64, f64, f64) {
 /// `s` must be finite and `≥ 0` and `mu` finite; callers inside the crate guarantee this.
 pub fn rectified_moments(mu: f64, s: f64) -> RectifiedMoments {
     let sigma = s.sqrt();
-    let t = if sigma > 0.0 { mu / sigma } else { f64::INFINITY.copysign(mu) };
+    let t = if sigma > 0.0 {
+        mu / sigma
+    } else {
+        f64::INFINITY.copysign(mu)
+    };
     if s <= 0.0 || t.abs() > T_SATURATE || !t.is_finite() {
         return saturated(mu, s, t);
     }

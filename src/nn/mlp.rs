@@ -24,7 +24,10 @@ impl Layer {
     pub fn new(w: DMatrix<f64>, b: DVector<f64>) -> Result<Self> {
         check_dim("bias length", w.nrows(), b.len())?;
         if w.is_empty() {
-            return Err(Error::invalid("weights", "a layer needs at least one input and one output"));
+            return Err(Error::invalid(
+                "weights",
+                "a layer needs at least one input and one output",
+            ));
         }
         check_finite("layer weights", w.iter())?;
         check_finite("layer bias", b.iter())?;
@@ -90,10 +93,16 @@ impl Init {
 
     /// Checks `low ≤ high`, both finite.
     pub fn validate(&self) -> Result<()> {
-        if !(self.bias_low.is_finite() && self.bias_high.is_finite() && self.bias_low <= self.bias_high) {
+        if !(self.bias_low.is_finite()
+            && self.bias_high.is_finite()
+            && self.bias_low <= self.bias_high)
+        {
             return Err(Error::invalid(
                 "init",
-                format!("bias range [{}, {}] is not a finite interval", self.bias_low, self.bias_high),
+                format!(
+                    "bias range [{}, {}] is not a finite interval",
+                    self.bias_low, self.bias_high
+                ),
             ));
         }
         Ok(())
@@ -160,10 +169,17 @@ impl Mlp {
     /// No layers, or consecutive layers whose widths do not chain.
     pub fn from_layers(layers: Vec<Layer>) -> Result<Self> {
         if layers.is_empty() {
-            return Err(Error::invalid("layers", "a network needs at least one layer"));
+            return Err(Error::invalid(
+                "layers",
+                "a network needs at least one layer",
+            ));
         }
         for (i, pair) in layers.windows(2).enumerate() {
-            check_dim(&format!("input width of layer {}", i + 1), pair[0].n_out(), pair[1].n_in())?;
+            check_dim(
+                &format!("input width of layer {}", i + 1),
+                pair[0].n_out(),
+                pair[1].n_in(),
+            )?;
         }
         Ok(Mlp { layers })
     }
@@ -185,12 +201,18 @@ impl Mlp {
 
     /// Widths of the hidden layers.
     pub fn hidden_sizes(&self) -> Vec<usize> {
-        self.layers[..self.layers.len() - 1].iter().map(Layer::n_out).collect()
+        self.layers[..self.layers.len() - 1]
+            .iter()
+            .map(Layer::n_out)
+            .collect()
     }
 
     /// The hidden layers and the output layer.
     pub(crate) fn split(&self) -> (&[Layer], &Layer) {
-        let (out, hidden) = self.layers.split_last().expect("a network has at least one layer");
+        let (out, hidden) = self
+            .layers
+            .split_last()
+            .expect("a network has at least one layer");
         (hidden, out)
     }
 
@@ -298,7 +320,11 @@ impl From<Mlp> for MlpJson {
                 .layers
                 .into_iter()
                 .map(|l| LayerJson {
-                    weights: l.w.row_iter().map(|r| r.iter().copied().collect()).collect(),
+                    weights: l
+                        .w
+                        .row_iter()
+                        .map(|r| r.iter().copied().collect())
+                        .collect(),
                     bias: l.b.iter().copied().collect(),
                 })
                 .collect(),

@@ -35,7 +35,8 @@
 //! ```text
 //! {
 //!   "format": "nnddp.nn-model.v1",
-//!   "params": { "hidden": [200, 200, 200], "train": {...}, "error_beta": 0.1,
+//!   "params": { "hidden": [200, 200, 200], "train": {...}, "error_train": null | {...},
+//!               "error_beta": 0.1,
 //!               "min_samples": 3, "normalization": "Standardize" | "None",
 //!               "propagation": "Diagonal" | "Correlated", "gradient": "Exact" | "Paper",
 //!               "mean_init": {"bias_low": -1.0, "bias_high": 1.0}, "error_init": {...},

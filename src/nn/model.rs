@@ -41,7 +41,14 @@ impl Scaling {
                 let mean = row.sum() / n;
                 let var = row.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
                 let std = var.sqrt();
-                (mean, if std > 1e-12 * (1.0 + mean.abs()) { std } else { 1.0 })
+                (
+                    mean,
+                    if std > 1e-12 * (1.0 + mean.abs()) {
+                        std
+                    } else {
+                        1.0
+                    },
+                )
             })
             .unzip();
         Scaling { shift, scale }
@@ -135,8 +142,16 @@ impl NnModel {
     /// The two networks' input or output widths differ, or the parameters are invalid.
     pub fn from_networks(mean_net: Mlp, error_net: Mlp, params: NnParams) -> Result<Self> {
         params.validate()?;
-        check_dim("error network input width", mean_net.input_dim(), error_net.input_dim())?;
-        check_dim("error network output width", mean_net.output_dim(), error_net.output_dim())?;
+        check_dim(
+            "error network input width",
+            mean_net.input_dim(),
+            error_net.input_dim(),
+        )?;
+        check_dim(
+            "error network output width",
+            mean_net.output_dim(),
+            error_net.output_dim(),
+        )?;
         let (dx, dy) = (mean_net.input_dim(), mean_net.output_dim());
         Ok(NnModel {
             params: NnParams {
@@ -186,7 +201,12 @@ impl NnModel {
     ///
     /// # Errors
     /// As [`ProcessModel::predict`].
-    pub fn predict_with(&self, x: &Gaussian, mode: Propagation, gradient: Option<MeanGradient>) -> Result<Prediction> {
+    pub fn predict_with(
+        &self,
+        x: &Gaussian,
+        mode: Propagation,
+        gradient: Option<MeanGradient>,
+    ) -> Result<Prediction> {
         check_dim("model input", self.input_dim(), x.dim())?;
         if !self.can_predict() {
             return Err(Error::NotEnoughSamples {
@@ -205,10 +225,16 @@ impl NnModel {
             let q = if i == j { err[i] * err[i] } else { 0.0 };
             (m.cov[(i, j)] + q) * sy.scale[i] * sy.scale[j]
         });
-        let jacobian = m
-            .jacobian
-            .map(|j| DMatrix::from_fn(dy, self.input_dim(), |r, c| j[(r, c)] * sy.scale[r] / sx.scale[c]));
-        Ok(Prediction { mean, cov, jacobian })
+        let jacobian = m.jacobian.map(|j| {
+            DMatrix::from_fn(dy, self.input_dim(), |r, c| {
+                j[(r, c)] * sy.scale[r] / sx.scale[c]
+            })
+        });
+        Ok(Prediction {
+            mean,
+            cov,
+            jacobian,
+        })
     }
 
     /// `F(x)` in raw units (deterministic, no dropout).
@@ -216,7 +242,9 @@ impl NnModel {
     /// # Errors
     /// Wrong dimension or non-finite input.
     pub fn predict_mean(&self, x: &DVector<f64>) -> Result<DVector<f64>> {
-        Ok(self.predict_with(&Gaussian::point(x.clone())?, Propagation::Diagonal, None)?.mean)
+        Ok(self
+            .predict_with(&Gaussian::point(x.clone())?, Propagation::Diagonal, None)?
+            .mean)
     }
 
     /// `ΔF(x)` in raw units: the predicted error envelope, `Q(x) = diag(ΔF(x))²`.
@@ -227,7 +255,9 @@ impl NnModel {
         check_dim("model input", self.input_dim(), x.len())?;
         let xn = scale_vector(x, &self.input_scaling);
         let e = self.error_net.forward(&xn)?;
-        Ok(DVector::from_fn(e.len(), |i, _| e[i] * self.output_scaling.scale[i]))
+        Ok(DVector::from_fn(e.len(), |i, _| {
+            e[i] * self.output_scaling.scale[i]
+        }))
     }
 
     /// Serialises the whole model (settings, both networks, optimiser state, data) as JSON.
@@ -288,7 +318,9 @@ impl NnModel {
 /// Makes the first layer accept the new scaling while computing the same function.
 fn fold_input_change(net: &mut Mlp, old: &Scaling, new: &Scaling) {
     let layer = &mut net.layers_mut()[0];
-    let offset = DVector::from_fn(old.shift.len(), |c, _| (new.shift[c] - old.shift[c]) / old.scale[c]);
+    let offset = DVector::from_fn(old.shift.len(), |c, _| {
+        (new.shift[c] - old.shift[c]) / old.scale[c]
+    });
     layer.b += &layer.w * offset;
     for (c, mut col) in layer.w.column_iter_mut().enumerate() {
         col *= new.scale[c] / old.scale[c];
@@ -304,7 +336,11 @@ fn fold_output_change(net: &mut Mlp, old: &Scaling, new: &Scaling, shifted: bool
     for r in 0..layer.w.nrows() {
         let ratio = old.scale[r] / new.scale[r];
         layer.w.row_mut(r).scale_mut(ratio);
-        let shift = if shifted { (old.shift[r] - new.shift[r]) / new.scale[r] } else { 0.0 };
+        let shift = if shifted {
+            (old.shift[r] - new.shift[r]) / new.scale[r]
+        } else {
+            0.0
+        };
         layer.b[r] = layer.b[r] * ratio + shift;
     }
     layer.refresh();
@@ -337,7 +373,11 @@ impl ProcessModel for NnModel {
     }
 
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
-        self.predict_with(x, self.params.propagation, with_jacobian.then_some(self.params.gradient))
+        self.predict_with(
+            x,
+            self.params.propagation,
+            with_jacobian.then_some(self.params.gradient),
+        )
     }
 }
 
@@ -362,17 +402,39 @@ impl LearningModel for NnModel {
         }
         let (x, y) = self.data_matrices();
         self.refresh_scalings(&x, &y);
-        let xn = DMatrix::from_fn(x.nrows(), x.ncols(), |r, c| (x[(r, c)] - self.input_scaling.shift[r]) / self.input_scaling.scale[r]);
-        let yn = DMatrix::from_fn(y.nrows(), y.ncols(), |r, c| (y[(r, c)] - self.output_scaling.shift[r]) / self.output_scaling.scale[r]);
-        let stream = self.params.seed ^ (self.fits.wrapping_add(1)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let xn = DMatrix::from_fn(x.nrows(), x.ncols(), |r, c| {
+            (x[(r, c)] - self.input_scaling.shift[r]) / self.input_scaling.scale[r]
+        });
+        let yn = DMatrix::from_fn(y.nrows(), y.ncols(), |r, c| {
+            (y[(r, c)] - self.output_scaling.shift[r]) / self.output_scaling.scale[r]
+        });
+        let stream =
+            self.params.seed ^ (self.fits.wrapping_add(1)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(stream);
         let tp = &self.params.train;
-        let mean_report = train(&mut self.mean_net, &mut self.mean_opt, &xn, &yn, Loss::Squared, tp, &mut rng)?;
+        let mean_report = train(
+            &mut self.mean_net,
+            &mut self.mean_opt,
+            &xn,
+            &yn,
+            Loss::Squared,
+            tp,
+            &mut rng,
+        )?;
         let residual = (self.mean_net.forward_unchecked(&xn) - &yn).abs();
         let loss = Loss::Asymmetric {
             beta: self.params.error_beta,
         };
-        let error_report = train(&mut self.error_net, &mut self.error_opt, &xn, &residual, loss, tp, &mut rng)?;
+        let etp = self.params.error_train_params();
+        let error_report = train(
+            &mut self.error_net,
+            &mut self.error_opt,
+            &xn,
+            &residual,
+            loss,
+            etp,
+            &mut rng,
+        )?;
         self.fits += 1;
         self.ready = self.inputs.len() >= self.params.min_samples;
         Ok(FitReport {
@@ -390,7 +452,8 @@ impl LearningModel for NnModel {
 
 impl From<NnModel> for NnModelRepr {
     fn from(m: NnModel) -> Self {
-        let rows = |v: Vec<DVector<f64>>| v.into_iter().map(|x| x.iter().copied().collect()).collect();
+        let rows =
+            |v: Vec<DVector<f64>>| v.into_iter().map(|x| x.iter().copied().collect()).collect();
         NnModelRepr {
             format: MODEL_FORMAT.to_string(),
             params: m.params,
@@ -412,7 +475,10 @@ impl TryFrom<NnModelRepr> for NnModel {
     type Error = Error;
     fn try_from(r: NnModelRepr) -> Result<Self> {
         if r.format != MODEL_FORMAT {
-            return Err(Error::Serialization(format!("unknown model format {:?}, expected {MODEL_FORMAT:?}", r.format)));
+            return Err(Error::Serialization(format!(
+                "unknown model format {:?}, expected {MODEL_FORMAT:?}",
+                r.format
+            )));
         }
         r.params.validate()?;
         if r.params.hidden != r.mean_net.hidden_sizes() {
@@ -433,8 +499,16 @@ impl TryFrom<NnModelRepr> for NnModel {
             check_finite(what, v.iter())?;
             Ok(DVector::from_vec(v))
         };
-        let inputs = r.inputs.into_iter().map(|v| column(v, dx, "stored input")).collect::<Result<_>>()?;
-        let outputs = r.outputs.into_iter().map(|v| column(v, dy, "stored output")).collect::<Result<_>>()?;
+        let inputs = r
+            .inputs
+            .into_iter()
+            .map(|v| column(v, dx, "stored input"))
+            .collect::<Result<_>>()?;
+        let outputs = r
+            .outputs
+            .into_iter()
+            .map(|v| column(v, dy, "stored output"))
+            .collect::<Result<_>>()?;
         Ok(NnModel {
             params: r.params,
             mean_net: r.mean_net,
@@ -457,7 +531,8 @@ mod tests {
 
     #[test]
     fn refreshing_the_scalings_keeps_the_function() {
-        let mut m = NnModel::new(2, 2, NnParams::default().with_hidden(&[8, 8]).with_seed(1)).unwrap();
+        let mut m =
+            NnModel::new(2, 2, NnParams::default().with_hidden(&[8, 8]).with_seed(1)).unwrap();
         m.ready = true;
         let probe = Gaussian::point(DVector::from_vec(vec![0.3, -1.2])).unwrap();
         let before = m.predict_with(&probe, Propagation::Diagonal, None).unwrap();
@@ -466,7 +541,12 @@ mod tests {
         m.refresh_scalings(&x, &y);
         assert_ne!(m.output_scaling.scale, vec![1.0, 1.0]);
         let after = m.predict_with(&probe, Propagation::Diagonal, None).unwrap();
-        for (a, b) in before.mean.iter().zip(after.mean.iter()).chain(before.cov.iter().zip(after.cov.iter())) {
+        for (a, b) in before
+            .mean
+            .iter()
+            .zip(after.mean.iter())
+            .chain(before.cov.iter().zip(after.cov.iter()))
+        {
             assert!((a - b).abs() <= 1e-12 * (1.0 + a.abs()), "{a} vs {b}");
         }
     }

@@ -28,8 +28,11 @@ pub enum Normalization {
 pub struct NnParams {
     /// Hidden layer widths (paper: `[200, 200, 200]`).
     pub hidden: Vec<usize>,
-    /// Training of both networks.
+    /// Training of the mean network `F` (and of `ΔF` unless `error_train` is set).
     pub train: TrainParams,
+    /// Training of the error network `ΔF`, when it should differ from `train` (e.g. to train
+    /// the envelope to convergence while `F` keeps the early stop that limits overfitting).
+    pub error_train: Option<TrainParams>,
     /// `β` of the error network's asymmetric loss, Eq. 23 (0.1).
     pub error_beta: f64,
     /// Samples needed before the model predicts (3).
@@ -55,6 +58,7 @@ impl NnParams {
         NnParams {
             hidden: vec![200, 200, 200],
             train: TrainParams::default(),
+            error_train: None,
             error_beta: 0.1,
             min_samples: 3,
             normalization: Normalization::None,
@@ -84,17 +88,31 @@ impl NnParams {
     /// [`Error::InvalidParameter`] naming the first bad value.
     pub fn validate(&self) -> Result<()> {
         if self.hidden.contains(&0) {
-            return Err(Error::invalid("hidden", format!("{:?} contains a zero width", self.hidden)));
+            return Err(Error::invalid(
+                "hidden",
+                format!("{:?} contains a zero width", self.hidden),
+            ));
         }
         if !(self.error_beta > 0.0 && self.error_beta < 1.0) {
-            return Err(Error::invalid("error_beta", format!("{} is not in (0, 1)", self.error_beta)));
+            return Err(Error::invalid(
+                "error_beta",
+                format!("{} is not in (0, 1)", self.error_beta),
+            ));
         }
         if self.min_samples == 0 {
             return Err(Error::invalid("min_samples", "must be at least 1"));
         }
         self.mean_init.validate()?;
         self.error_init.validate()?;
+        if let Some(t) = &self.error_train {
+            t.validate()?;
+        }
         self.train.validate()
+    }
+
+    /// The training settings of the error network.
+    pub fn error_train_params(&self) -> &TrainParams {
+        self.error_train.as_ref().unwrap_or(&self.train)
     }
 }
 

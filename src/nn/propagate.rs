@@ -74,7 +74,12 @@ impl Mlp {
     /// # Errors
     /// [`Error::DimensionMismatch`](crate::Error::DimensionMismatch) if `x.dim()` differs
     /// from the input width.
-    pub fn propagate(&self, x: &Gaussian, mode: Propagation, gradient: Option<MeanGradient>) -> Result<Moments> {
+    pub fn propagate(
+        &self,
+        x: &Gaussian,
+        mode: Propagation,
+        gradient: Option<MeanGradient>,
+    ) -> Result<Moments> {
         check_dim("network input", self.input_dim(), x.dim())?;
         if x.structure() == CovStructure::Zero {
             return self.propagate_point(x, gradient.is_some());
@@ -95,31 +100,48 @@ impl Mlp {
     ///
     /// # Errors
     /// Mismatched shapes, non-finite values or negative variances.
-    pub fn propagate_batch(&self, means: &DMatrix<f64>, variances: &DMatrix<f64>) -> Result<(DMatrix<f64>, Vec<DMatrix<f64>>)> {
+    pub fn propagate_batch(
+        &self,
+        means: &DMatrix<f64>,
+        variances: &DMatrix<f64>,
+    ) -> Result<(DMatrix<f64>, Vec<DMatrix<f64>>)> {
         check_dim("batch input rows", self.input_dim(), means.nrows())?;
         check_dim("batch variance rows", means.nrows(), variances.nrows())?;
         check_dim("batch variance columns", means.ncols(), variances.ncols())?;
         crate::error::check_finite("batch means", means.iter())?;
         crate::error::check_finite("batch variances", variances.iter())?;
         if variances.iter().any(|&v| v < 0.0) {
-            return Err(crate::Error::invalid("variances", "input variances must be non-negative"));
+            return Err(crate::Error::invalid(
+                "variances",
+                "input variances must be non-negative",
+            ));
         }
         let (hidden, out) = self.split();
         let Some(first) = hidden.first() else {
             let mean = out.affine(means);
-            let covs = variances.column_iter().map(|v| scaled_gram(&out.w, v.as_slice())).collect();
+            let covs = variances
+                .column_iter()
+                .map(|v| scaled_gram(&out.w, v.as_slice()))
+                .collect();
             return Ok((mean, covs));
         };
         let s1 = linalg::matmul(&first.w_sq, variances);
         let (mu, var, _) = diagonal_hidden(hidden, means, s1, false);
         let mean = out.affine(&mu);
-        let covs = var.column_iter().map(|v| scaled_gram(&out.w, v.as_slice())).collect();
+        let covs = var
+            .column_iter()
+            .map(|v| scaled_gram(&out.w, v.as_slice()))
+            .collect();
         Ok((mean, covs))
     }
 
     fn propagate_point(&self, x: &Gaussian, with_jacobian: bool) -> Result<Moments> {
         let mean = self.forward(x.mean())?;
-        let jacobian = if with_jacobian { Some(self.jacobian(x.mean())?) } else { None };
+        let jacobian = if with_jacobian {
+            Some(self.jacobian(x.mean())?)
+        } else {
+            None
+        };
         let n = mean.len();
         Ok(Moments {
             mean,
@@ -140,12 +162,18 @@ impl Mlp {
             MeanGradient::Paper => {
                 let slopes: Vec<DMatrix<f64>> = trace
                     .iter()
-                    .map(|layer| DMatrix::from_iterator(layer.len(), 1, layer.iter().map(|m| m.dmean_dmu)))
+                    .map(|layer| {
+                        DMatrix::from_iterator(layer.len(), 1, layer.iter().map(|m| m.dmean_dmu))
+                    })
                     .collect();
                 chain_rule_back(self, &slopes)
             }
         });
-        Moments { mean, cov, jacobian }
+        Moments {
+            mean,
+            cov,
+            jacobian,
+        }
     }
 
     fn propagate_correlated(&self, x: &Gaussian, with_jacobian: bool) -> Moments {
@@ -170,20 +198,31 @@ impl Mlp {
             } else {
                 &b * sigma0
             };
-            let q = DVector::from_iterator(b.nrows(), (0..b.nrows()).map(|k| b.row(k).dot(&b_sigma.row(k))));
+            let q = DVector::from_iterator(
+                b.nrows(),
+                (0..b.nrows()).map(|k| b.row(k).dot(&b_sigma.row(k))),
+            );
             let mut s = q.clone();
             if let Some(d) = &rem {
                 let mut wd = DVector::zeros(layer.n_out());
                 linalg::gemv(&layer.w_sq, d.as_slice(), wd.as_mut_slice());
                 s += wd;
             }
-            let moments: Vec<RectifiedMoments> = p.iter().zip(s.iter()).map(|(&pk, &sk)| rectified_moments(pk, sk.max(0.0))).collect();
+            let moments: Vec<RectifiedMoments> = p
+                .iter()
+                .zip(s.iter())
+                .map(|(&pk, &sk)| rectified_moments(pk, sk.max(0.0)))
+                .collect();
             mu = DMatrix::from_iterator(moments.len(), 1, moments.iter().map(|m| m.mean));
             let phi: Vec<f64> = moments.iter().map(|m| m.dmean_dmu).collect();
             scale_rows(&mut b, &phi);
             rem = Some(DVector::from_iterator(
                 moments.len(),
-                moments.iter().zip(&phi).zip(q.iter()).map(|((m, f), qk)| (m.var - f * f * qk).max(0.0)),
+                moments
+                    .iter()
+                    .zip(&phi)
+                    .zip(q.iter())
+                    .map(|((m, f), qk)| (m.var - f * f * qk).max(0.0)),
             ));
             sens = Some(b);
         }
@@ -224,7 +263,11 @@ fn first_layer_variances(first: &Layer, x: &Gaussian) -> DMatrix<f64> {
         }
         CovStructure::Full => {
             let ws = &first.w * x.cov();
-            DMatrix::from_iterator(first.n_out(), 1, (0..first.n_out()).map(|k| ws.row(k).dot(&first.w.row(k)).max(0.0)))
+            DMatrix::from_iterator(
+                first.n_out(),
+                1,
+                (0..first.n_out()).map(|k| ws.row(k).dot(&first.w.row(k)).max(0.0)),
+            )
         }
     }
 }
@@ -243,7 +286,11 @@ fn diagonal_hidden(
     let mut mu = DMatrix::zeros(0, 0);
     let mut var = DMatrix::zeros(0, 0);
     for (i, _) in hidden.iter().enumerate() {
-        let moments: Vec<RectifiedMoments> = p.iter().zip(s.iter()).map(|(&pk, &sk)| rectified_moments(pk, sk)).collect();
+        let moments: Vec<RectifiedMoments> = p
+            .iter()
+            .zip(s.iter())
+            .map(|(&pk, &sk)| rectified_moments(pk, sk))
+            .collect();
         mu = DMatrix::from_iterator(p.nrows(), p.ncols(), moments.iter().map(|m| m.mean));
         var = DMatrix::from_iterator(p.nrows(), p.ncols(), moments.iter().map(|m| m.var));
         if keep_trace {

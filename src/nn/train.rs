@@ -87,7 +87,10 @@ pub enum Optimizer {
 
 impl Optimizer {
     /// The authors' AdaDelta: `ρ = 0.9`, `ε = 1e-6`.
-    pub const PAPER: Optimizer = Optimizer::AdaDelta { rho: 0.9, eps: 1e-6 };
+    pub const PAPER: Optimizer = Optimizer::AdaDelta {
+        rho: 0.9,
+        eps: 1e-6,
+    };
     /// Adam with its customary defaults.
     pub const ADAM: Optimizer = Optimizer::Adam {
         lr: 1e-3,
@@ -108,12 +111,20 @@ impl Optimizer {
             if v > 0.0 && v.is_finite() {
                 Ok(())
             } else {
-                Err(Error::invalid(name, format!("{v} is not a positive number")))
+                Err(Error::invalid(
+                    name,
+                    format!("{v} is not a positive number"),
+                ))
             }
         };
         match *self {
             Optimizer::AdaDelta { rho, eps } => unit("rho", rho).and(positive("eps", eps)),
-            Optimizer::Adam { lr, beta1, beta2, eps } => positive("lr", lr)
+            Optimizer::Adam {
+                lr,
+                beta1,
+                beta2,
+                eps,
+            } => positive("lr", lr)
                 .and(unit("beta1", beta1))
                 .and(unit("beta2", beta2))
                 .and(positive("eps", eps)),
@@ -140,6 +151,10 @@ pub struct TrainParams {
     pub stop_std: f64,
     /// Initial moving std-dev, as a multiple of `stop_std` (2).
     pub init_std_factor: f64,
+    /// L2 penalty `λ/2 ‖W‖²` on the weights (not the biases) added to the loss (0, as the
+    /// authors; a small value limits overfitting of noisy data by wide networks).
+    #[serde(default)]
+    pub weight_decay: f64,
 }
 
 impl Default for TrainParams {
@@ -153,6 +168,7 @@ impl Default for TrainParams {
             ema_alpha: 0.4,
             stop_std: 1e-3,
             init_std_factor: 2.0,
+            weight_decay: 0.0,
         }
     }
 }
@@ -171,16 +187,34 @@ impl TrainParams {
             return Err(Error::invalid("check_every", "must be at least 1"));
         }
         if !(0.0..1.0).contains(&self.dropout) {
-            return Err(Error::invalid("dropout", format!("{} is not in [0, 1)", self.dropout)));
+            return Err(Error::invalid(
+                "dropout",
+                format!("{} is not in [0, 1)", self.dropout),
+            ));
         }
         if !(self.ema_alpha > 0.0 && self.ema_alpha <= 1.0) {
-            return Err(Error::invalid("ema_alpha", format!("{} is not in (0, 1]", self.ema_alpha)));
+            return Err(Error::invalid(
+                "ema_alpha",
+                format!("{} is not in (0, 1]", self.ema_alpha),
+            ));
         }
         if !(self.stop_std >= 0.0 && self.stop_std.is_finite()) {
-            return Err(Error::invalid("stop_std", format!("{} is not a non-negative number", self.stop_std)));
+            return Err(Error::invalid(
+                "stop_std",
+                format!("{} is not a non-negative number", self.stop_std),
+            ));
+        }
+        if !(self.weight_decay >= 0.0 && self.weight_decay.is_finite()) {
+            return Err(Error::invalid(
+                "weight_decay",
+                format!("{} is not a non-negative number", self.weight_decay),
+            ));
         }
         if !(self.init_std_factor >= 0.0 && self.init_std_factor.is_finite()) {
-            return Err(Error::invalid("init_std_factor", "must be a non-negative number"));
+            return Err(Error::invalid(
+                "init_std_factor",
+                "must be a non-negative number",
+            ));
         }
         Ok(())
     }
@@ -200,9 +234,18 @@ pub struct OptimizerState {
 impl OptimizerState {
     fn ensure_shape(&mut self, net: &Mlp) {
         let fits = self.first.len() == net.layers.len()
-            && self.first.iter().zip(&net.layers).all(|((w, _), l)| w.shape() == l.w.shape());
+            && self
+                .first
+                .iter()
+                .zip(&net.layers)
+                .all(|((w, _), l)| w.shape() == l.w.shape());
         if !fits {
-            let zeros = || net.layers.iter().map(|l| (l.w.map(|_| 0.0), l.b.map(|_| 0.0))).collect::<Vec<_>>();
+            let zeros = || {
+                net.layers
+                    .iter()
+                    .map(|l| (l.w.map(|_| 0.0), l.b.map(|_| 0.0)))
+                    .collect::<Vec<_>>()
+            };
             self.first = zeros();
             self.second = zeros();
             self.steps = 0;
@@ -262,7 +305,12 @@ pub fn train<R: rand::Rng + ?Sized>(
         let batch = next_batch(&mut order, &mut cursor, params.batch_size, rng);
         let xb = x.select_columns(&batch);
         let yb = y.select_columns(&batch);
-        let (l, grads) = loss_and_grads(net, &xb, &yb, loss, params.dropout, rng);
+        let (l, mut grads) = loss_and_grads(net, &xb, &yb, loss, params.dropout, rng);
+        if params.weight_decay > 0.0 {
+            for ((gw, _), layer) in grads.iter_mut().zip(&net.layers) {
+                *gw += &layer.w * params.weight_decay;
+            }
+        }
         apply_update(net, state, &grads, &params.optimizer);
         updates += 1;
         window = (window.0 + l, window.1 + 1);
@@ -278,15 +326,28 @@ pub fn train<R: rand::Rng + ?Sized>(
     for layer in net.layers_mut() {
         layer.refresh();
     }
-    let final_loss = if window.1 > 0 && last_mean.is_nan() { window.0 / window.1 as f64 } else { last_mean };
+    let final_loss = if window.1 > 0 && last_mean.is_nan() {
+        window.0 / window.1 as f64
+    } else {
+        last_mean
+    };
     Ok(TrainReport {
         updates,
-        final_loss: if final_loss.is_finite() { final_loss } else { 0.0 },
+        final_loss: if final_loss.is_finite() {
+            final_loss
+        } else {
+            0.0
+        },
         converged,
     })
 }
 
-fn next_batch<R: rand::Rng + ?Sized>(order: &mut [usize], cursor: &mut usize, size: usize, rng: &mut R) -> Vec<usize> {
+fn next_batch<R: rand::Rng + ?Sized>(
+    order: &mut [usize],
+    cursor: &mut usize,
+    size: usize,
+    rng: &mut R,
+) -> Vec<usize> {
     let size = size.min(order.len());
     if *cursor + size > order.len() {
         order.shuffle(rng);
@@ -367,25 +428,56 @@ fn loss_and_grads<R: rand::Rng + ?Sized>(
 fn apply_update(net: &mut Mlp, state: &mut OptimizerState, grads: &Grads, opt: &Optimizer) {
     state.steps += 1;
     let steps = state.steps;
-    for (((layer, (gw, gb)), first), second) in
-        net.layers.iter_mut().zip(grads).zip(state.first.iter_mut()).zip(state.second.iter_mut())
+    for (((layer, (gw, gb)), first), second) in net
+        .layers
+        .iter_mut()
+        .zip(grads)
+        .zip(state.first.iter_mut())
+        .zip(state.second.iter_mut())
     {
-        step_params(layer.w.as_mut_slice(), gw.as_slice(), first.0.as_mut_slice(), second.0.as_mut_slice(), opt, steps);
-        step_params(layer.b.as_mut_slice(), gb.as_slice(), first.1.as_mut_slice(), second.1.as_mut_slice(), opt, steps);
+        step_params(
+            layer.w.as_mut_slice(),
+            gw.as_slice(),
+            first.0.as_mut_slice(),
+            second.0.as_mut_slice(),
+            opt,
+            steps,
+        );
+        step_params(
+            layer.b.as_mut_slice(),
+            gb.as_slice(),
+            first.1.as_mut_slice(),
+            second.1.as_mut_slice(),
+            opt,
+            steps,
+        );
     }
 }
 
-fn step_params(x: &mut [f64], g: &[f64], s1: &mut [f64], s2: &mut [f64], opt: &Optimizer, steps: u64) {
+fn step_params(
+    x: &mut [f64],
+    g: &[f64],
+    s1: &mut [f64],
+    s2: &mut [f64],
+    opt: &Optimizer,
+    steps: u64,
+) {
     match *opt {
         Optimizer::AdaDelta { rho, eps } => {
-            for (((x, &g), eg2), edx2) in x.iter_mut().zip(g).zip(s1.iter_mut()).zip(s2.iter_mut()) {
+            for (((x, &g), eg2), edx2) in x.iter_mut().zip(g).zip(s1.iter_mut()).zip(s2.iter_mut())
+            {
                 *eg2 = rho * *eg2 + (1.0 - rho) * g * g;
                 let dx = -((*edx2 + eps).sqrt() / (*eg2 + eps).sqrt()) * g;
                 *edx2 = rho * *edx2 + (1.0 - rho) * dx * dx;
                 *x += dx;
             }
         }
-        Optimizer::Adam { lr, beta1, beta2, eps } => {
+        Optimizer::Adam {
+            lr,
+            beta1,
+            beta2,
+            eps,
+        } => {
             let c1 = 1.0 - beta1.powi(steps.min(i32::MAX as u64) as i32);
             let c2 = 1.0 - beta2.powi(steps.min(i32::MAX as u64) as i32);
             for (((x, &g), m), v) in x.iter_mut().zip(g).zip(s1.iter_mut()).zip(s2.iter_mut()) {
@@ -425,12 +517,23 @@ mod tests {
                     let bump = |d: f64| {
                         let mut n = net.clone();
                         let l = &mut n.layers_mut()[li];
-                        if idx < gw.len() { l.w.as_mut_slice()[idx] += d } else { l.b[idx - gw.len()] += d }
+                        if idx < gw.len() {
+                            l.w.as_mut_slice()[idx] += d
+                        } else {
+                            l.b[idx - gw.len()] += d
+                        }
                         value(&n)
                     };
                     let fd = (bump(h) - bump(-h)) / (2.0 * h);
-                    let an = if idx < gw.len() { gw.as_slice()[idx] } else { gb[idx - gw.len()] };
-                    assert!((fd - an).abs() < 1e-7 * (1.0 + fd.abs()), "layer {li} param {idx}: {an} vs {fd}");
+                    let an = if idx < gw.len() {
+                        gw.as_slice()[idx]
+                    } else {
+                        gb[idx - gw.len()]
+                    };
+                    assert!(
+                        (fd - an).abs() < 1e-7 * (1.0 + fd.abs()),
+                        "layer {li} param {idx}: {an} vs {fd}"
+                    );
                 }
             }
         }

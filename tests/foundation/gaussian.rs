@@ -7,7 +7,10 @@ use nnddp::{CovStructure, Error, Gaussian};
 fn valid_gaussians_record_their_structure() {
     let g = Gaussian::new(dvector![1.0, 2.0], dmatrix![2.0, 0.5; 0.5, 1.0]).unwrap();
     assert_eq!(g.structure(), CovStructure::Full);
-    assert_eq!(Gaussian::point(dvector![1.0]).unwrap().structure(), CovStructure::Zero);
+    assert_eq!(
+        Gaussian::point(dvector![1.0]).unwrap().structure(),
+        CovStructure::Zero
+    );
     let d = Gaussian::diagonal(dvector![0.0, 0.0], &dvector![1.0, 0.0]).unwrap();
     assert_eq!(d.structure(), CovStructure::Diagonal);
     // A singular (rank-deficient) covariance is PSD and accepted.
@@ -18,7 +21,17 @@ fn valid_gaussians_record_their_structure() {
 #[test]
 fn bad_gaussians_give_typed_errors() {
     let e = Gaussian::new(dvector![1.0, 2.0], DMatrix::identity(3, 3)).unwrap_err();
-    assert!(matches!(e, Error::DimensionMismatch { expected: 2, got: 3, .. }), "{e}");
+    assert!(
+        matches!(
+            e,
+            Error::DimensionMismatch {
+                expected: 2,
+                got: 3,
+                ..
+            }
+        ),
+        "{e}"
+    );
     let e = Gaussian::new(dvector![f64::NAN], dmatrix![1.0]).unwrap_err();
     assert!(matches!(e, Error::NonFinite { .. }), "{e}");
     let e = Gaussian::new(dvector![0.0], dmatrix![f64::INFINITY]).unwrap_err();
@@ -26,7 +39,10 @@ fn bad_gaussians_give_typed_errors() {
     let e = Gaussian::new(dvector![0.0, 0.0], dmatrix![1.0, 0.3; 0.2, 1.0]).unwrap_err();
     assert!(matches!(e, Error::NotSymmetric { .. }), "{e}");
     let e = Gaussian::new(dvector![0.0, 0.0], dmatrix![1.0, 2.0; 2.0, 1.0]).unwrap_err();
-    assert!(matches!(e, Error::NotPsd { min_eigenvalue, .. } if (min_eigenvalue + 1.0).abs() < 1e-12), "{e}");
+    assert!(
+        matches!(e, Error::NotPsd { min_eigenvalue, .. } if (min_eigenvalue + 1.0).abs() < 1e-12),
+        "{e}"
+    );
     let e = Gaussian::diagonal(dvector![0.0], &dvector![-1e-3]).unwrap_err();
     assert!(matches!(e, Error::NotPsd { .. }), "{e}");
     let e = Gaussian::isotropic(DVector::zeros(2), -1.0).unwrap_err();
@@ -39,7 +55,12 @@ fn json_round_trip_and_validation() {
     let json = serde_json::to_string(&g).unwrap();
     assert_eq!(serde_json::from_str::<Gaussian>(&json).unwrap(), g);
     let bad = r#"{"mean":[0.0,0.0],"cov":[[1.0,2.0],[2.0,1.0]]}"#;
-    assert!(serde_json::from_str::<Gaussian>(bad).unwrap_err().to_string().contains("positive semi-definite"));
+    assert!(
+        serde_json::from_str::<Gaussian>(bad)
+            .unwrap_err()
+            .to_string()
+            .contains("positive semi-definite")
+    );
     let ragged = r#"{"mean":[0.0,0.0],"cov":[[1.0],[0.0,1.0]]}"#;
     assert!(serde_json::from_str::<Gaussian>(ragged).is_err());
 }

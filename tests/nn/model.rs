@@ -30,7 +30,14 @@ fn fitted(seed: u64) -> NnModel {
 fn predicts_only_after_enough_samples() {
     let mut m = NnModel::new(1, 1, small_params(1)).unwrap();
     let x = Gaussian::point(dvector![0.0]).unwrap();
-    assert!(matches!(m.predict(&x, false), Err(Error::NotEnoughSamples { needed: 3, got: 0, .. })));
+    assert!(matches!(
+        m.predict(&x, false),
+        Err(Error::NotEnoughSamples {
+            needed: 3,
+            got: 0,
+            ..
+        })
+    ));
     assert!(matches!(m.fit(), Err(Error::NotEnoughSamples { .. })));
     // One sample, then duplicates of it: fits without NaN, predicts from the third on.
     m.add_sample(&dvector![0.5], &dvector![1.0]).unwrap();
@@ -40,36 +47,77 @@ fn predicts_only_after_enough_samples() {
     m.add_sample(&dvector![0.5], &dvector![1.0]).unwrap();
     m.fit().unwrap();
     assert!(m.can_predict());
-    let p = m.predict(&Gaussian::isotropic(dvector![0.5], 0.1).unwrap(), true).unwrap();
-    assert!(p.mean.iter().chain(p.cov.iter()).chain(p.jacobian.unwrap().iter()).all(|v| v.is_finite()));
+    let p = m
+        .predict(&Gaussian::isotropic(dvector![0.5], 0.1).unwrap(), true)
+        .unwrap();
+    assert!(
+        p.mean
+            .iter()
+            .chain(p.cov.iter())
+            .chain(p.jacobian.unwrap().iter())
+            .all(|v| v.is_finite())
+    );
     assert!((p.mean[0] - 1.0).abs() < 0.2, "{}", p.mean[0]);
 }
 
 #[test]
 fn bad_input_gives_typed_errors() {
     let mut m = fitted(2);
-    let e = m.add_sample(&dvector![1.0, 2.0], &dvector![0.0, 0.0]).unwrap_err();
-    assert!(matches!(e, Error::DimensionMismatch { expected: 3, got: 2, .. }), "{e}");
-    let e = m.add_sample(&dvector![1.0, f64::NAN, 0.0], &dvector![0.0, 0.0]).unwrap_err();
+    let e = m
+        .add_sample(&dvector![1.0, 2.0], &dvector![0.0, 0.0])
+        .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            Error::DimensionMismatch {
+                expected: 3,
+                got: 2,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let e = m
+        .add_sample(&dvector![1.0, f64::NAN, 0.0], &dvector![0.0, 0.0])
+        .unwrap_err();
     assert!(matches!(e, Error::NonFinite { .. }), "{e}");
-    let e = m.predict(&Gaussian::point(dvector![1.0]).unwrap(), false).unwrap_err();
+    let e = m
+        .predict(&Gaussian::point(dvector![1.0]).unwrap(), false)
+        .unwrap_err();
     assert!(matches!(e, Error::DimensionMismatch { .. }), "{e}");
-    let e = m.predict_mean(&dvector![f64::INFINITY, 0.0, 0.0]).unwrap_err();
+    let e = m
+        .predict_mean(&dvector![f64::INFINITY, 0.0, 0.0])
+        .unwrap_err();
     assert!(matches!(e, Error::NonFinite { .. }), "{e}");
     let n = m.num_samples();
     assert_eq!(n, 40, "failed adds leave the data unchanged");
 
     let mut p = small_params(0);
     p.error_beta = 1.5;
-    assert!(matches!(NnModel::new(1, 1, p), Err(Error::InvalidParameter { .. })));
+    assert!(matches!(
+        NnModel::new(1, 1, p),
+        Err(Error::InvalidParameter { .. })
+    ));
     let mut p = small_params(0);
     p.train.dropout = 1.0;
-    assert!(matches!(NnModel::new(1, 1, p), Err(Error::InvalidParameter { .. })));
-    assert!(matches!(NnModel::new(1, 1, small_params(0).with_hidden(&[4, 0])), Err(Error::InvalidParameter { .. })));
-    assert!(matches!(NnModel::new(0, 1, small_params(0)), Err(Error::InvalidParameter { .. })));
+    assert!(matches!(
+        NnModel::new(1, 1, p),
+        Err(Error::InvalidParameter { .. })
+    ));
+    assert!(matches!(
+        NnModel::new(1, 1, small_params(0).with_hidden(&[4, 0])),
+        Err(Error::InvalidParameter { .. })
+    ));
+    assert!(matches!(
+        NnModel::new(0, 1, small_params(0)),
+        Err(Error::InvalidParameter { .. })
+    ));
     let mut p = small_params(0);
     p.train.batch_size = 0;
-    assert!(matches!(NnModel::new(1, 1, p), Err(Error::InvalidParameter { .. })));
+    assert!(matches!(
+        NnModel::new(1, 1, p),
+        Err(Error::InvalidParameter { .. })
+    ));
 }
 
 #[test]
@@ -80,7 +128,10 @@ fn json_round_trip_is_exact() {
     assert_eq!(back, m);
     assert_eq!(back.to_json().unwrap(), json);
     let x = Gaussian::isotropic(dvector![0.1, -0.3, 0.7], 0.2).unwrap();
-    assert_eq!(back.predict(&x, true).unwrap(), m.predict(&x, true).unwrap());
+    assert_eq!(
+        back.predict(&x, true).unwrap(),
+        m.predict(&x, true).unwrap()
+    );
     // The loaded model keeps learning exactly as the original would.
     let (mut a, mut b) = (m.clone(), back);
     a.fit().unwrap();
@@ -91,7 +142,10 @@ fn json_round_trip_is_exact() {
     let path = dir.join("model.json");
     a.save(&path).unwrap();
     assert_eq!(NnModel::load(&path).unwrap(), a);
-    assert!(matches!(NnModel::load(dir.join("missing.json")), Err(Error::Io(_))));
+    assert!(matches!(
+        NnModel::load(dir.join("missing.json")),
+        Err(Error::Io(_))
+    ));
 }
 
 #[test]
@@ -102,22 +156,59 @@ fn bad_json_gives_serialization_errors() {
         f(&mut v);
         NnModel::from_json(&v.to_string())
     };
-    let cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>)> = vec![
+    type Mutation = Box<dyn Fn(&mut serde_json::Value)>;
+    let cases: Vec<(&str, Mutation)> = vec![
         ("format", Box::new(|v| v["format"] = "other".into())),
-        ("ragged weights", Box::new(|v| v["mean_net"]["layers"][0]["weights"][0].as_array_mut().unwrap().pop().map(|_| ()).unwrap())),
-        ("bias length", Box::new(|v| v["mean_net"]["layers"][1]["bias"].as_array_mut().unwrap().push(0.0.into()))),
-        ("null weight", Box::new(|v| v["error_net"]["layers"][0]["weights"][0][0] = serde_json::Value::Null)),
-        ("hidden mismatch", Box::new(|v| v["params"]["hidden"] = serde_json::json!([24, 25]))),
-        ("data width", Box::new(|v| v["inputs"][0].as_array_mut().unwrap().push(1.0.into()))),
-        ("scale", Box::new(|v| v["output_scaling"]["scale"][0] = (-1.0).into())),
+        (
+            "ragged weights",
+            Box::new(|v| {
+                v["mean_net"]["layers"][0]["weights"][0]
+                    .as_array_mut()
+                    .unwrap()
+                    .pop()
+                    .map(|_| ())
+                    .unwrap()
+            }),
+        ),
+        (
+            "bias length",
+            Box::new(|v| {
+                v["mean_net"]["layers"][1]["bias"]
+                    .as_array_mut()
+                    .unwrap()
+                    .push(0.0.into())
+            }),
+        ),
+        (
+            "null weight",
+            Box::new(|v| v["error_net"]["layers"][0]["weights"][0][0] = serde_json::Value::Null),
+        ),
+        (
+            "hidden mismatch",
+            Box::new(|v| v["params"]["hidden"] = serde_json::json!([24, 25])),
+        ),
+        (
+            "data width",
+            Box::new(|v| v["inputs"][0].as_array_mut().unwrap().push(1.0.into())),
+        ),
+        (
+            "scale",
+            Box::new(|v| v["output_scaling"]["scale"][0] = (-1.0).into()),
+        ),
         ("beta", Box::new(|v| v["params"]["error_beta"] = 2.0.into())),
     ];
     for (name, f) in &cases {
         let e = mutate(f.as_ref()).unwrap_err();
         assert!(matches!(e, Error::Serialization(_)), "{name}: {e:?}");
     }
-    assert!(matches!(NnModel::from_json("{not json"), Err(Error::Serialization(_))));
-    assert!(matches!(NnModel::from_json("{}"), Err(Error::Serialization(_))));
+    assert!(matches!(
+        NnModel::from_json("{not json"),
+        Err(Error::Serialization(_))
+    ));
+    assert!(matches!(
+        NnModel::from_json("{}"),
+        Err(Error::Serialization(_))
+    ));
 }
 
 #[test]
@@ -134,13 +225,32 @@ fn imported_weights_predict_as_written() {
     .unwrap();
     let m = NnModel::from_networks(mean_net, error_net, NnParams::paper()).unwrap();
     // F(0.2) = 2 relu(0.2) + 3 relu(0.3) − 1 = 0.3; ΔF = 0.25 so Q = 0.0625.
-    let p = m.predict(&Gaussian::point(dvector![0.2]).unwrap(), true).unwrap();
+    let p = m
+        .predict(&Gaussian::point(dvector![0.2]).unwrap(), true)
+        .unwrap();
     assert!((p.mean[0] - 0.3).abs() < 1e-15);
     assert!((p.cov[(0, 0)] - 0.0625).abs() < 1e-15);
     assert_eq!(p.jacobian.unwrap()[(0, 0)], 2.0 - 3.0);
-    let e = Mlp::from_layers(vec![Layer::new(DMatrix::zeros(2, 1), DVector::zeros(2)).unwrap(), Layer::new(DMatrix::zeros(1, 3), DVector::zeros(1)).unwrap()]).unwrap_err();
-    assert!(matches!(e, Error::DimensionMismatch { expected: 2, got: 3, .. }), "{e}");
-    assert!(matches!(Layer::new(DMatrix::zeros(2, 2), DVector::zeros(3)), Err(Error::DimensionMismatch { .. })));
+    let e = Mlp::from_layers(vec![
+        Layer::new(DMatrix::zeros(2, 1), DVector::zeros(2)).unwrap(),
+        Layer::new(DMatrix::zeros(1, 3), DVector::zeros(1)).unwrap(),
+    ])
+    .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            Error::DimensionMismatch {
+                expected: 2,
+                got: 3,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(matches!(
+        Layer::new(DMatrix::zeros(2, 2), DVector::zeros(3)),
+        Err(Error::DimensionMismatch { .. })
+    ));
 }
 
 #[test]
@@ -154,8 +264,16 @@ fn jacobians_in_raw_units_match_finite_differences() {
         (Propagation::Correlated, MeanGradient::Exact, 0.1),
     ] {
         let x = Gaussian::new(mu.clone(), cov.clone()).unwrap();
-        let j = m.predict_with(&x, mode, Some(grad)).unwrap().jacobian.unwrap();
-        let mean = |v: &DVector<f64>| m.predict_with(&Gaussian::new(v.clone(), cov.clone()).unwrap(), mode, None).unwrap().mean;
+        let j = m
+            .predict_with(&x, mode, Some(grad))
+            .unwrap()
+            .jacobian
+            .unwrap();
+        let mean = |v: &DVector<f64>| {
+            m.predict_with(&Gaussian::new(v.clone(), cov.clone()).unwrap(), mode, None)
+                .unwrap()
+                .mean
+        };
         // Each output row is compared on its own scale (they differ by 10⁴).
         let fd = finite_difference(mean, &mu, 1e-5);
         for r in 0..2 {
@@ -169,12 +287,16 @@ fn jacobians_in_raw_units_match_finite_differences() {
 fn point_prediction_covariance_is_the_error_model() {
     let m = fitted(6);
     let x = dvector![0.2, 0.1, -0.5];
-    let p = m.predict(&Gaussian::point(x.clone()).unwrap(), false).unwrap();
+    let p = m
+        .predict(&Gaussian::point(x.clone()).unwrap(), false)
+        .unwrap();
     let e = m.predict_error(&x).unwrap();
     let q = DMatrix::from_diagonal(&e.component_mul(&e));
     assert!((&p.cov - &q).amax() <= 1e-14 * q.amax(), "{} vs {q}", p.cov);
     assert_eq!(p.mean, m.predict_mean(&x).unwrap());
     // Input uncertainty only adds variance on top of Q.
-    let q = m.predict(&Gaussian::isotropic(x, 0.3).unwrap(), false).unwrap();
+    let q = m
+        .predict(&Gaussian::isotropic(x, 0.3).unwrap(), false)
+        .unwrap();
     assert!(q.cov[(0, 0)] > p.cov[(0, 0)] && q.cov[(1, 1)] > p.cov[(1, 1)]);
 }

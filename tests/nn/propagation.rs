@@ -38,8 +38,14 @@ fn diagonal_mode_is_exactly_eqs_13_to_16_on_a_hand_computed_net() {
     let p1 = [1.0 * 0.2 - 0.5 * -0.1 + 0.1, 0.3 * 0.2 + 2.0 * -0.1 - 0.2];
     let s1 = [1.0 * 0.04 + 0.25 * 0.09, 0.09 * 0.04 + 4.0 * 0.09];
     let h1: Vec<(f64, f64)> = (0..2).map(|k| textbook(p1[k], s1[k])).collect();
-    let p2 = [0.7 * h1[0].0 - 1.2 * h1[1].0 + 0.05, 0.4 * h1[0].0 + 0.9 * h1[1].0 + 0.3];
-    let s2 = [0.49 * h1[0].1 + 1.44 * h1[1].1, 0.16 * h1[0].1 + 0.81 * h1[1].1];
+    let p2 = [
+        0.7 * h1[0].0 - 1.2 * h1[1].0 + 0.05,
+        0.4 * h1[0].0 + 0.9 * h1[1].0 + 0.3,
+    ];
+    let s2 = [
+        0.49 * h1[0].1 + 1.44 * h1[1].1,
+        0.16 * h1[0].1 + 0.81 * h1[1].1,
+    ];
     let h2: Vec<(f64, f64)> = (0..2).map(|k| textbook(p2[k], s2[k])).collect();
     let mean = 1.5 * h2[0].0 - 1.0 * h2[1].0 + 0.3;
     let var = 2.25 * h2[0].1 + 1.0 * h2[1].1;
@@ -47,8 +53,16 @@ fn diagonal_mode_is_exactly_eqs_13_to_16_on_a_hand_computed_net() {
     let x = Gaussian::diagonal(mu0, &var0).unwrap();
     let m = net.propagate(&x, Propagation::Diagonal, None).unwrap();
     // Equal up to rounding (the textbook variance form itself cancels a few digits).
-    assert!((m.mean[0] - mean).abs() < 1e-14 * mean.abs(), "{} vs {mean}", m.mean[0]);
-    assert!((m.cov[(0, 0)] - var).abs() < 1e-13 * var, "{} vs {var}", m.cov[(0, 0)]);
+    assert!(
+        (m.mean[0] - mean).abs() < 1e-14 * mean.abs(),
+        "{} vs {mean}",
+        m.mean[0]
+    );
+    assert!(
+        (m.cov[(0, 0)] - var).abs() < 1e-13 * var,
+        "{} vs {var}",
+        m.cov[(0, 0)]
+    );
 }
 
 #[test]
@@ -94,7 +108,8 @@ fn batch_propagation_matches_single_calls() {
     let vars = DMatrix::from_fn(16, 64, |_, _| r.random_range(0.0..0.2));
     let (mean, covs) = net.propagate_batch(&means, &vars).unwrap();
     for k in [0, 17, 63] {
-        let x = Gaussian::diagonal(means.column(k).into_owned(), &vars.column(k).into_owned()).unwrap();
+        let x =
+            Gaussian::diagonal(means.column(k).into_owned(), &vars.column(k).into_owned()).unwrap();
         let m = net.propagate(&x, Propagation::Diagonal, None).unwrap();
         assert!((mean.column(k) - &m.mean).amax() < 1e-12);
         assert!((&covs[k] - &m.cov).amax() < 1e-12);
@@ -109,7 +124,13 @@ struct Errors {
     var_rel: f64,
 }
 
-fn compare(net: &Mlp, x: &Gaussian, mode: Propagation, mc: &(DVector<f64>, DMatrix<f64>), n: usize) -> Errors {
+fn compare(
+    net: &Mlp,
+    x: &Gaussian,
+    mode: Propagation,
+    mc: &(DVector<f64>, DMatrix<f64>),
+    n: usize,
+) -> Errors {
     let m = net.propagate(x, mode, None).unwrap();
     let mut e = Errors {
         mean_se: 0.0,
@@ -160,13 +181,29 @@ fn correlated_mode_matches_monte_carlo() {
             let d = compare(&net, &x, Propagation::Diagonal, &mc, N);
             println!(
                 "seed {seed} std {std}: correlated mean {:.1} SE ({:.2}% std), var {:.1}% | diagonal mean {:.1} SE ({:.1}% std), var {:.1}%",
-                c.mean_se, 100.0 * c.mean_rel_std, 100.0 * c.var_rel, d.mean_se, 100.0 * d.mean_rel_std, 100.0 * d.var_rel
+                c.mean_se,
+                100.0 * c.mean_rel_std,
+                100.0 * c.var_rel,
+                d.mean_se,
+                100.0 * d.mean_rel_std,
+                100.0 * d.var_rel
             );
             // Mean within 5 % of the output std-dev plus 4 Monte-Carlo standard errors.
             let mean_ok = c.mean_rel_std <= 0.05 + 4.0 / (N as f64).sqrt();
-            assert!(mean_ok, "seed {seed} std {std}: mean off by {:.2}% of std", 100.0 * c.mean_rel_std);
-            assert!(c.var_rel <= var_tol, "seed {seed} std {std}: variance off by {:.1}%", 100.0 * c.var_rel);
-            assert!(c.var_rel < d.var_rel, "correlated should beat diagonal on variance");
+            assert!(
+                mean_ok,
+                "seed {seed} std {std}: mean off by {:.2}% of std",
+                100.0 * c.mean_rel_std
+            );
+            assert!(
+                c.var_rel <= var_tol,
+                "seed {seed} std {std}: variance off by {:.1}%",
+                100.0 * c.var_rel
+            );
+            assert!(
+                c.var_rel < d.var_rel,
+                "correlated should beat diagonal on variance"
+            );
         }
     }
 }
@@ -177,12 +214,23 @@ fn correlated_mode_with_a_full_input_covariance_matches_monte_carlo() {
     let net = test_network(21, &BIG);
     let mut r = rng(22);
     let mu = DVector::from_fn(16, |_, _| r.random_range(-1.0..1.0));
-    let l = DMatrix::from_fn(16, 16, |i, j| if j <= i { r.random_range(-0.12..0.12) } else { 0.0 });
+    let l = DMatrix::from_fn(16, 16, |i, j| {
+        if j <= i {
+            r.random_range(-0.12..0.12)
+        } else {
+            0.0
+        }
+    });
     let cov = &l * l.transpose();
     let x = Gaussian::new(mu.clone(), cov.clone()).unwrap();
     // Monte Carlo of x = μ + L z.
     let mut acc = crate::support::rng(23);
-    let z = DMatrix::from_fn(16, N, |_, _| <rand_distr::StandardNormal as rand_distr::Distribution<f64>>::sample(&rand_distr::StandardNormal, &mut acc));
+    let z = DMatrix::from_fn(16, N, |_, _| {
+        <rand_distr::StandardNormal as rand_distr::Distribution<f64>>::sample(
+            &rand_distr::StandardNormal,
+            &mut acc,
+        )
+    });
     let mut xs = &l * z;
     for mut c in xs.column_iter_mut() {
         c += &mu;
@@ -193,13 +241,25 @@ fn correlated_mode_with_a_full_input_covariance_matches_monte_carlo() {
     for i in 0..4 {
         let var = y.row(i).iter().map(|v| (v - mean[i]).powi(2)).sum::<f64>() / (N as f64 - 1.0);
         assert!((m.mean[i] - mean[i]).abs() <= 0.05 * var.sqrt() + 4.0 * (var / N as f64).sqrt());
-        assert!((m.cov[(i, i)] - var).abs() <= 0.10 * var, "output {i}: {} vs {var}", m.cov[(i, i)]);
+        assert!(
+            (m.cov[(i, i)] - var).abs() <= 0.10 * var,
+            "output {i}: {} vs {var}",
+            m.cov[(i, i)]
+        );
     }
 }
 
-fn expected_mean<'a>(net: &'a Mlp, cov: &DMatrix<f64>, mode: Propagation) -> impl Fn(&DVector<f64>) -> DVector<f64> + 'a {
+fn expected_mean<'a>(
+    net: &'a Mlp,
+    cov: &DMatrix<f64>,
+    mode: Propagation,
+) -> impl Fn(&DVector<f64>) -> DVector<f64> + 'a {
     let cov = cov.clone();
-    move |mu: &DVector<f64>| net.propagate(&Gaussian::new(mu.clone(), cov.clone()).unwrap(), mode, None).unwrap().mean
+    move |mu: &DVector<f64>| {
+        net.propagate(&Gaussian::new(mu.clone(), cov.clone()).unwrap(), mode, None)
+            .unwrap()
+            .mean
+    }
 }
 
 #[test]
@@ -211,15 +271,37 @@ fn exact_jacobian_matches_finite_differences() {
         for std in [0.01, 0.3, 1.0] {
             let cov = DMatrix::from_diagonal_element(16, 16, std * std);
             let x = Gaussian::new(mu.clone(), cov.clone()).unwrap();
-            let exact = net.propagate(&x, Propagation::Diagonal, Some(MeanGradient::Exact)).unwrap().jacobian.unwrap();
-            let fd = finite_difference(expected_mean(&net, &cov, Propagation::Diagonal), &mu, 1e-4 * std);
+            let exact = net
+                .propagate(&x, Propagation::Diagonal, Some(MeanGradient::Exact))
+                .unwrap()
+                .jacobian
+                .unwrap();
+            let fd = finite_difference(
+                expected_mean(&net, &cov, Propagation::Diagonal),
+                &mu,
+                1e-4 * std,
+            );
             let err = rel_max_error(&exact, &fd);
-            assert!(err < 1e-5, "seed {seed} std {std}: exact Jacobian off by {err:e}");
-            let paper = net.propagate(&x, Propagation::Diagonal, Some(MeanGradient::Paper)).unwrap().jacobian.unwrap();
+            assert!(
+                err < 1e-5,
+                "seed {seed} std {std}: exact Jacobian off by {err:e}"
+            );
+            let paper = net
+                .propagate(&x, Propagation::Diagonal, Some(MeanGradient::Paper))
+                .unwrap()
+                .jacobian
+                .unwrap();
             let paper_err = rel_max_error(&paper, &fd);
-            println!("seed {seed} std {std}: exact {err:.1e}, paper {:.2}% of max|grad|", 100.0 * paper_err);
+            println!(
+                "seed {seed} std {std}: exact {err:.1e}, paper {:.2}% of max|grad|",
+                100.0 * paper_err
+            );
             if std == 0.3 {
-                assert!(paper_err < 0.05, "paper gradient off by {:.1}%", 100.0 * paper_err);
+                assert!(
+                    paper_err < 0.05,
+                    "paper gradient off by {:.1}%",
+                    100.0 * paper_err
+                );
             }
         }
     }
@@ -233,7 +315,11 @@ fn exact_jacobian_with_a_full_input_covariance() {
     let l = DMatrix::from_fn(5, 5, |_, _| r.random_range(-0.3..0.3));
     let cov = &l * l.transpose();
     let x = Gaussian::new(mu.clone(), cov.clone()).unwrap();
-    let exact = net.propagate(&x, Propagation::Diagonal, Some(MeanGradient::Exact)).unwrap().jacobian.unwrap();
+    let exact = net
+        .propagate(&x, Propagation::Diagonal, Some(MeanGradient::Exact))
+        .unwrap()
+        .jacobian
+        .unwrap();
     let fd = finite_difference(expected_mean(&net, &cov, Propagation::Diagonal), &mu, 1e-5);
     assert!(rel_max_error(&exact, &fd) < 1e-5);
 }
@@ -247,11 +333,22 @@ fn correlated_mode_gradient_deviation_is_small() {
         let mu = DVector::from_fn(16, |_, _| r.random_range(-1.0..1.0));
         let cov = DMatrix::from_diagonal_element(16, 16, 0.09);
         let x = Gaussian::new(mu.clone(), cov.clone()).unwrap();
-        let g = net.propagate(&x, Propagation::Correlated, Some(MeanGradient::Exact)).unwrap().jacobian.unwrap();
-        let fd = finite_difference(expected_mean(&net, &cov, Propagation::Correlated), &mu, 3e-5);
+        let g = net
+            .propagate(&x, Propagation::Correlated, Some(MeanGradient::Exact))
+            .unwrap()
+            .jacobian
+            .unwrap();
+        let fd = finite_difference(
+            expected_mean(&net, &cov, Propagation::Correlated),
+            &mu,
+            3e-5,
+        );
         worst = worst.max(rel_max_error(&g, &fd));
     }
-    println!("correlated-mode W A_n vs finite differences at std 0.3: {:.2}% of max|grad|", 100.0 * worst);
+    println!(
+        "correlated-mode W A_n vs finite differences at std 0.3: {:.2}% of max|grad|",
+        100.0 * worst
+    );
     assert!(worst < 0.05);
 }
 
@@ -260,7 +357,10 @@ fn correlated_mode_gradient_deviation_is_small() {
 #[ignore]
 fn propagation_error_table() {
     const N: usize = 200_000;
-    for (kind, std) in [InputMean::Zero, InputMean::Uniform].into_iter().flat_map(|k| [(k, 0.01), (k, 0.3), (k, 1.0)]) {
+    for (kind, std) in [InputMean::Zero, InputMean::Uniform]
+        .into_iter()
+        .flat_map(|k| [(k, 0.01), (k, 0.3), (k, 1.0)])
+    {
         let mut worst = [0.0f64; 6];
         for seed in 1..=9 {
             let net = test_network(seed, &BIG);
@@ -269,13 +369,25 @@ fn propagation_error_table() {
             let mc = monte_carlo(&net, &mu, std, N, 1000 + seed);
             let d = compare(&net, &x, Propagation::Diagonal, &mc, N);
             let c = compare(&net, &x, Propagation::Correlated, &mc, N);
-            for (w, v) in worst.iter_mut().zip([d.mean_se, d.mean_rel_std, d.var_rel, c.mean_se, c.mean_rel_std, c.var_rel]) {
+            for (w, v) in worst.iter_mut().zip([
+                d.mean_se,
+                d.mean_rel_std,
+                d.var_rel,
+                c.mean_se,
+                c.mean_rel_std,
+                c.var_rel,
+            ]) {
                 *w = w.max(v);
             }
         }
         println!(
             "| {kind:?} | {std} | {:.1} SE ({:.1} %) | {:.0} % | {:.1} SE ({:.2} %) | {:.1} % |",
-            worst[0], 100.0 * worst[1], 100.0 * worst[2], worst[3], 100.0 * worst[4], 100.0 * worst[5]
+            worst[0],
+            100.0 * worst[1],
+            100.0 * worst[2],
+            worst[3],
+            100.0 * worst[4],
+            100.0 * worst[5]
         );
     }
 }

@@ -8,7 +8,9 @@ const SIGMAS: [f64; 6] = [1e-12, 1e-6, 1e-2, 1.0, 1e3, 1e6];
 
 fn t_grid() -> Vec<f64> {
     let mut ts: Vec<f64> = (-80..=80).map(|k| k as f64 * 0.5).collect();
-    ts.extend([-37.3, -12.7, -10.0, -9.999, -4.0, -1e-3, 1e-3, 4.0, 9.999, 10.0, 12.7, 37.3]);
+    ts.extend([
+        -37.3, -12.7, -10.0, -9.999, -4.0, -1e-3, 1e-3, 4.0, 9.999, 10.0, 12.7, 37.3,
+    ]);
     ts
 }
 
@@ -17,7 +19,10 @@ fn check(name: &str, got: f64, want: f64, mu: f64, s: f64, worst: &mut f64) {
     if want.abs() > 1e-300 {
         let rel = ((got - want) / want).abs();
         *worst = worst.max(rel);
-        assert!(rel < 1e-8, "{name}({mu:e}, {s:e}): {got:e} vs quadrature {want:e} (rel {rel:e})");
+        assert!(
+            rel < 1e-8,
+            "{name}({mu:e}, {s:e}): {got:e} vs quadrature {want:e} (rel {rel:e})"
+        );
     }
 }
 
@@ -49,9 +54,21 @@ fn variance_derivatives_match_finite_differences() {
         let fd_s = (vrelu(mu, s + hs) - vrelu(mu, s - hs)) / (2.0 * hs);
         let fd_e_s = (erelu(mu, s + hs) - erelu(mu, s - hs)) / (2.0 * hs);
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-6 * (1.0 + b.abs());
-        assert!(close(m.dvar_dmu, fd_mu), "dV/dmu at t={t}: {} vs {fd_mu}", m.dvar_dmu);
-        assert!(close(m.dvar_ds, fd_s), "dV/ds at t={t}: {} vs {fd_s}", m.dvar_ds);
-        assert!(close(m.dmean_ds, fd_e_s), "dE/ds at t={t}: {} vs {fd_e_s}", m.dmean_ds);
+        assert!(
+            close(m.dvar_dmu, fd_mu),
+            "dV/dmu at t={t}: {} vs {fd_mu}",
+            m.dvar_dmu
+        );
+        assert!(
+            close(m.dvar_ds, fd_s),
+            "dV/ds at t={t}: {} vs {fd_s}",
+            m.dvar_ds
+        );
+        assert!(
+            close(m.dmean_ds, fd_e_s),
+            "dE/ds at t={t}: {} vs {fd_e_s}",
+            m.dmean_ds
+        );
     }
 }
 
@@ -64,9 +81,18 @@ fn no_jumps_along_a_fine_scan() {
         let t = k as f64 * delta;
         let (a, b) = (rectified_moments(t, 1.0), rectified_moments(t + delta, 1.0));
         let taylor = (b.mean - a.mean - a.dmean_dmu * delta).abs();
-        assert!(taylor <= 0.2 * delta * delta + 1e-15 * (1.0 + t.abs()), "Erelu jumps near t = {t}: {taylor:e}");
-        assert!((b.dmean_dmu - a.dmean_dmu).abs() <= 0.4 * delta + 1e-15, "Phi jumps near t = {t}");
-        assert!((b.var - a.var).abs() <= delta + 1e-15, "Vrelu jumps near t = {t}");
+        assert!(
+            taylor <= 0.2 * delta * delta + 1e-15 * (1.0 + t.abs()),
+            "Erelu jumps near t = {t}: {taylor:e}"
+        );
+        assert!(
+            (b.dmean_dmu - a.dmean_dmu).abs() <= 0.4 * delta + 1e-15,
+            "Phi jumps near t = {t}"
+        );
+        assert!(
+            (b.var - a.var).abs() <= delta + 1e-15,
+            "Vrelu jumps near t = {t}"
+        );
     }
 }
 
@@ -75,7 +101,14 @@ fn extremes_never_give_nan_or_negative_variance() {
     for &mu in &[-1e300, -1e10, -1.0, -1e-300, 0.0, 1e-300, 1.0, 1e10, 1e300] {
         for &s in &[0.0, 1e-300, 1e-24, 1e-6, 1.0, 1e12, 1e300] {
             let m = rectified_moments(mu, s);
-            for v in [m.mean, m.var, m.dmean_dmu, m.dmean_ds, m.dvar_dmu, m.dvar_ds] {
+            for v in [
+                m.mean,
+                m.var,
+                m.dmean_dmu,
+                m.dmean_ds,
+                m.dvar_dmu,
+                m.dvar_ds,
+            ] {
                 assert!(v.is_finite(), "non-finite moment at ({mu:e}, {s:e}): {m:?}");
             }
             assert!(m.var >= 0.0 && m.mean >= 0.0);

@@ -22,8 +22,8 @@ fn weighted_tail(a: f64, f: impl Fn(f64) -> f64) -> f64 {
     let g = |y: f64| f(y) * (-a * y - 0.5 * y * y).exp();
     // Split so the double-exponential rule resolves the scale 1/a near the origin.
     let knee = (1.0 / a.max(1.0)).min(end);
-    quadrature::double_exponential::integrate(&g, 0.0, knee, 1e-17).integral
-        + quadrature::double_exponential::integrate(&g, knee, end, 1e-17).integral
+    quadrature::double_exponential::integrate(g, 0.0, knee, 1e-17).integral
+        + quadrature::double_exponential::integrate(g, knee, end, 1e-17).integral
 }
 
 /// `∫_a^∞ f(w) φ(w) dw` by quadrature, accurate in relative terms for tails (`a ≫ 0`).
@@ -39,7 +39,11 @@ pub fn gauss_upper(a: f64, f: impl Fn(f64) -> f64) -> f64 {
 
 /// `Φ(x)` by quadrature.
 pub fn gauss_cdf(x: f64) -> f64 {
-    if x <= 0.0 { gauss_upper(-x, |_| 1.0) } else { 1.0 - gauss_upper(x, |_| 1.0) }
+    if x <= 0.0 {
+        gauss_upper(-x, |_| 1.0)
+    } else {
+        1.0 - gauss_upper(x, |_| 1.0)
+    }
 }
 
 /// Reference moments of relu(p), p ~ N(mu, s), by quadrature:
@@ -62,7 +66,13 @@ pub fn test_network(seed: u64, sizes: &[usize]) -> Mlp {
 }
 
 /// Monte-Carlo mean and covariance of `net(x)`, `x ~ N(mu, diag(std²))`.
-pub fn monte_carlo(net: &Mlp, mu: &DVector<f64>, std: f64, samples: usize, seed: u64) -> (DVector<f64>, DMatrix<f64>) {
+pub fn monte_carlo(
+    net: &Mlp,
+    mu: &DVector<f64>,
+    std: f64,
+    samples: usize,
+    seed: u64,
+) -> (DVector<f64>, DMatrix<f64>) {
     let mut r = rng(seed);
     let dy = net.output_dim();
     let chunk = 5000;
@@ -76,7 +86,9 @@ pub fn monte_carlo(net: &Mlp, mu: &DVector<f64>, std: f64, samples: usize, seed:
             mu[i] + std * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut r)
         });
         let y = net.forward_batch(&x).unwrap();
-        let s = shift.get_or_insert_with(|| y.column(0).into_owned()).clone();
+        let s = shift
+            .get_or_insert_with(|| y.column(0).into_owned())
+            .clone();
         for col in y.column_iter() {
             let d = col - &s;
             sum += &d;
@@ -91,7 +103,11 @@ pub fn monte_carlo(net: &Mlp, mu: &DVector<f64>, std: f64, samples: usize, seed:
 }
 
 /// Central finite-difference Jacobian of `f` at `x` with step `h`.
-pub fn finite_difference(f: impl Fn(&DVector<f64>) -> DVector<f64>, x: &DVector<f64>, h: f64) -> DMatrix<f64> {
+pub fn finite_difference(
+    f: impl Fn(&DVector<f64>) -> DVector<f64>,
+    x: &DVector<f64>,
+    h: f64,
+) -> DMatrix<f64> {
     let dy = f(x).len();
     let mut j = DMatrix::zeros(dy, x.len());
     for c in 0..x.len() {
