@@ -19,7 +19,6 @@ pub(crate) fn gemv(w: &DMatrix<f64>, x: &[f64], y: &mut [f64]) {
 }
 
 #[multiversion(targets(
-    "x86_64+avx512f+avx2+fma",
     "x86_64+avx2+fma",
     "x86_64+avx",
     "aarch64+neon"
@@ -57,52 +56,92 @@ fn gemv_kernel(w: &[f64], nrows: usize, x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// `out = Wᵀ L` for column-major `W` (`n_out × n_in`) and `L` (`n_out × r`): `out` is
-/// `n_in × r`, each entry a dot product of two contiguous columns.
+/// `out = Wᵀ L` for column-major `W` (`n_out × n_in`) and a thin `L` (`n_out × r`), giving
+/// `n_in × r`: one dot product of contiguous columns per entry.
+///
+/// The kernel is bound by streaming `W` from cache, so four columns of `L` share each load
+/// of `W`. With AVX2 and FMA (detected at run time) this uses explicit 256-bit intrinsics:
+/// the compiler's auto-vectoriser transposes this loop nest into broadcasts instead.
 pub(crate) fn gemv_t(w: &DMatrix<f64>, l: &DMatrix<f64>) -> DMatrix<f64> {
-    debug_assert_eq!(w.nrows(), l.nrows());
-    let mut out = DMatrix::zeros(w.ncols(), l.ncols());
-    for (r, lcol) in l.column_iter().enumerate() {
-        let lcol = lcol.as_slice();
-        let ocol = out.column_mut(r);
-        gemv_t_kernel(w.as_slice(), w.nrows(), lcol, ocol.data.into_slice_mut());
+    assert_eq!(w.nrows(), l.nrows(), "gemv_t: inner dimensions differ");
+    let (k, m, n) = (w.nrows(), w.ncols(), l.ncols());
+    let mut out = DMatrix::zeros(m, n);
+    let (ws, ls) = (w.as_slice(), l.as_slice());
+    let lcol = |r: usize| &ls[r * k..(r + 1) * k];
+    for j in 0..m {
+        let wc = &ws[j * k..(j + 1) * k];
+        let mut r = 0;
+        while r + 4 <= n {
+            let d = dots4(wc, [lcol(r), lcol(r + 1), lcol(r + 2), lcol(r + 3)]);
+            for (q, v) in d.into_iter().enumerate() {
+                out[(j, r + q)] = v;
+            }
+            r += 4;
+        }
+        while r < n {
+            out[(j, r)] = dot(wc, lcol(r));
+            r += 1;
+        }
     }
     out
 }
 
-#[multiversion(targets(
-    "x86_64+avx512f+avx2+fma",
-    "x86_64+avx2+fma",
-    "x86_64+avx",
-    "aarch64+neon"
-))]
-fn gemv_t_kernel(w: &[f64], nrows: usize, l: &[f64], out: &mut [f64]) {
-    #[target_cfg(target_feature = "fma")]
-    #[inline(always)]
-    fn madd(a: f64, b: f64, c: f64) -> f64 {
-        a.mul_add(b, c)
+/// Four dot products `wc · ls[q]` (all slices of one length).
+fn dots4(wc: &[f64], ls: [&[f64]; 4]) -> [f64; 4] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+            return unsafe { dots4_avx2(wc, ls) };
+        }
     }
-    #[target_cfg(not(target_feature = "fma"))]
-    #[inline(always)]
-    fn madd(a: f64, b: f64, c: f64) -> f64 {
-        a * b + c
-    }
-    const LANES: usize = 8;
-    for (o, col) in out.iter_mut().zip(w.chunks_exact(nrows)) {
-        // Independent accumulators let the compiler vectorise without reassociating.
-        let mut acc = [0.0; LANES];
-        let (body, tail) = col.split_at(nrows - nrows % LANES);
-        for (wc, lc) in body.chunks_exact(LANES).zip(l.chunks_exact(LANES)) {
-            for k in 0..LANES {
-                acc[k] = madd(wc[k], lc[k], acc[k]);
+    [dot(wc, ls[0]), dot(wc, ls[1]), dot(wc, ls[2]), dot(wc, ls[3])]
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn dots4_avx2(wc: &[f64], ls: [&[f64]; 4]) -> [f64; 4] {
+    use std::arch::x86_64::{__m256d, _mm256_add_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_setzero_pd, _mm256_storeu_pd};
+    let n = wc.len();
+    assert!(ls.iter().all(|l| l.len() == n), "dots4: lengths differ");
+    // Two accumulators per column of L: eight independent FMA chains cover the latency.
+    let body = n - n % 8;
+    let mut acc: [[__m256d; 2]; 4] = [[_mm256_setzero_pd(); 2]; 4];
+    let mut i = 0;
+    while i < body {
+        // SAFETY: i + 8 <= body <= n, and every slice has length n.
+        unsafe {
+            let w0 = _mm256_loadu_pd(wc.as_ptr().add(i));
+            let w1 = _mm256_loadu_pd(wc.as_ptr().add(i + 4));
+            for q in 0..4 {
+                let p = ls[q].as_ptr().add(i);
+                acc[q][0] = _mm256_fmadd_pd(w0, _mm256_loadu_pd(p), acc[q][0]);
+                acc[q][1] = _mm256_fmadd_pd(w1, _mm256_loadu_pd(p.add(4)), acc[q][1]);
             }
         }
-        let mut sum = acc.iter().sum::<f64>();
-        for (a, b) in tail.iter().zip(&l[body.len()..]) {
-            sum = madd(*a, *b, sum);
-        }
-        *o = sum;
+        i += 8;
     }
+    let mut out = [0.0; 4];
+    for q in 0..4 {
+        let mut lanes = [0.0; 4];
+        // SAFETY: `lanes` holds four f64.
+        unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), _mm256_add_pd(acc[q][0], acc[q][1])) };
+        out[q] = lanes.iter().sum::<f64>() + (body..n).map(|t| wc[t] * ls[q][t]).sum::<f64>();
+    }
+    out
+}
+
+/// One dot product with independent accumulators (vectorisable without reassociation).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    const LANES: usize = 8;
+    let mut acc = [0.0; LANES];
+    for (x, y) in a.chunks_exact(LANES).zip(b.chunks_exact(LANES)) {
+        for i in 0..LANES {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    let body = a.len() - a.len() % LANES;
+    acc.iter().sum::<f64>() + a[body..].iter().zip(&b[body..]).map(|(x, y)| x * y).sum::<f64>()
 }
 
 /// `W X` choosing the kernel: [`gemv`] for one column, nalgebra (matrixmultiply) otherwise.
@@ -142,3 +181,4 @@ mod tests {
         }
     }
 }
+

@@ -24,7 +24,8 @@
 //! ```
 //!
 //! where every bracket is a sum of like-signed terms or a difference bounded away from
-//! cancellation. `R` comes from `erfc` (libm, accurate to about an ulp) for `u < 10` (where forming `g` and `h` loses at most
+//! cancellation. `R = √(π/2) erfcx(u/√2)` comes from the scaled complementary error function
+//! (the Faddeeva-package algorithm of the `errorfunctions` crate, near machine precision) for `u < 10` (where forming `g` and `h` loses at most
 //! `u⁴/2` ulps, i.e. below `1e-12` relative) and from its asymptotic series beyond (truncated
 //! below `1e-17`), so the two branches agree to about `1e-12` at the switch: there is no
 //! cut-off jump. For `|t| > 38.5` the corrections are below the resolution of `f64` and the
@@ -34,6 +35,11 @@
 //! numerical quadrature to a relative error below `1e-8` for `|t| ≤ 40`, `σ ∈ [1e-12, 1e6]`.
 
 use std::f64::consts::{FRAC_1_SQRT_2, PI};
+
+use errorfunctions::RealErrorFunctions;
+
+/// `√(π/2)`.
+const SQRT_HALF_PI: f64 = 1.253_314_137_315_500_3;
 
 /// Beyond this `|t|` the tail corrections underflow: results are exact limits.
 const T_SATURATE: f64 = 38.5;
@@ -67,15 +73,19 @@ pub fn vrelu(mu: f64, s: f64) -> f64 {
     rectified_moments(mu, s).var
 }
 
+/// `1/√(2π)`.
+const INV_SQRT_2PI: f64 = 0.398_942_280_401_432_7;
+
 /// Standard normal density.
 fn std_normal_pdf(x: f64) -> f64 {
-    (-0.5 * x * x).exp() / (2.0 * PI).sqrt()
+    (-0.5 * x * x).exp() * INV_SQRT_2PI
 }
 
 /// `(R(u), g(u), h(u))` for `u ≥ 0`; see the module docs.
 fn mills_tails(u: f64) -> (f64, f64, f64) {
     if u < U_SERIES {
-        let r = libm::erfc(u * FRAC_1_SQRT_2) / (2.0 * std_normal_pdf(u));
+        // R(u) = (1 − Φ(u))/φ(u) = √(π/2) erfcx(u/√2), with no exponential to evaluate.
+        let r = SQRT_HALF_PI * (u * FRAC_1_SQRT_2).erfcx();
         let g = 1.0 - u * r;
         let h = r - u * g;
         (r, g, h)
@@ -110,11 +120,8 @@ fn mills_series(u: f64) -> (f64, f64, f64) {
 /// `s` must be finite and `≥ 0` and `mu` finite; callers inside the crate guarantee this.
 pub fn rectified_moments(mu: f64, s: f64) -> RectifiedMoments {
     let sigma = s.sqrt();
-    let t = if sigma > 0.0 {
-        mu / sigma
-    } else {
-        f64::INFINITY.copysign(mu)
-    };
+    let inv_sigma = 1.0 / sigma;
+    let t = if sigma > 0.0 { mu * inv_sigma } else { f64::INFINITY.copysign(mu) };
     if s <= 0.0 || t.abs() > T_SATURATE || !t.is_finite() {
         return saturated(mu, s, t);
     }
@@ -128,7 +135,7 @@ pub fn rectified_moments(mu: f64, s: f64) -> RectifiedMoments {
             mean: mu + sigma * pdf * g,
             var: s * v,
             dmean_dmu: 1.0 - q,
-            dmean_ds: pdf / (2.0 * sigma),
+            dmean_ds: 0.5 * pdf * inv_sigma,
             dvar_dmu: 2.0 * sigma * m * q,
             dvar_ds: v - t * m * q,
         }
@@ -143,7 +150,7 @@ pub fn rectified_moments(mu: f64, s: f64) -> RectifiedMoments {
             mean: sigma * m,
             var: s * v,
             dmean_dmu: cdf,
-            dmean_ds: pdf / (2.0 * sigma),
+            dmean_ds: 0.5 * pdf * inv_sigma,
             dvar_dmu: 2.0 * sigma * m * (1.0 - cdf),
             dvar_ds: v + u * m * (1.0 - cdf),
         }

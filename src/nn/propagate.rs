@@ -283,18 +283,22 @@ fn diagonal_hidden(
     let mut trace = Vec::new();
     let mut p = hidden[0].affine(m0);
     let mut s = s1;
-    let mut mu = DMatrix::zeros(0, 0);
-    let mut var = DMatrix::zeros(0, 0);
+    let mut mu = DMatrix::zeros(p.nrows(), p.ncols());
+    let mut var = DMatrix::zeros(p.nrows(), p.ncols());
     for (i, _) in hidden.iter().enumerate() {
-        let moments: Vec<RectifiedMoments> = p
-            .iter()
-            .zip(s.iter())
-            .map(|(&pk, &sk)| rectified_moments(pk, sk))
-            .collect();
-        mu = DMatrix::from_iterator(p.nrows(), p.ncols(), moments.iter().map(|m| m.mean));
-        var = DMatrix::from_iterator(p.nrows(), p.ncols(), moments.iter().map(|m| m.var));
+        let mut layer_trace = Vec::with_capacity(if keep_trace { p.len() } else { 0 });
+        mu.resize_mut(p.nrows(), p.ncols(), 0.0);
+        var.resize_mut(p.nrows(), p.ncols(), 0.0);
+        let targets = mu.iter_mut().zip(var.iter_mut());
+        for ((m, v), (&pk, &sk)) in targets.zip(p.iter().zip(s.iter())) {
+            let r = rectified_moments(pk, sk);
+            (*m, *v) = (r.mean, r.var);
+            if keep_trace {
+                layer_trace.push(r);
+            }
+        }
         if keep_trace {
-            trace.push(moments);
+            trace.push(layer_trace);
         }
         if let Some(next) = hidden.get(i + 1) {
             p = next.affine(&mu);

@@ -418,7 +418,7 @@ fn loss_and_grads<R: rand::Rng + ?Sized>(
         let input = &inputs[i];
         grads.push((&delta * input.transpose(), delta.column_sum()));
         if i > 0 {
-            delta = (layer.w.transpose() * &delta).component_mul(&gates[i - 1]);
+            delta = crate::linalg::gemv_t(&layer.w, &delta).component_mul(&gates[i - 1]);
         }
     }
     grads.reverse();
@@ -454,38 +454,45 @@ fn apply_update(net: &mut Mlp, state: &mut OptimizerState, grads: &Grads, opt: &
     }
 }
 
-fn step_params(
+fn step_params(x: &mut [f64], g: &[f64], s1: &mut [f64], s2: &mut [f64], opt: &Optimizer, steps: u64) {
+    match *opt {
+        Optimizer::AdaDelta { rho, eps } => adadelta_step(x, g, s1, s2, rho, eps),
+        Optimizer::Adam { lr, beta1, beta2, eps } => {
+            let t = steps.min(i32::MAX as u64) as i32;
+            let corrections = (1.0 - beta1.powi(t), 1.0 - beta2.powi(t));
+            adam_step(x, g, s1, s2, lr, (beta1, beta2), corrections, eps);
+        }
+    }
+}
+
+/// One AdaDelta update (Zeiler 2012, Algorithm 1); vectorised per instruction set.
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+avx", "aarch64+neon"))]
+fn adadelta_step(x: &mut [f64], g: &[f64], eg2: &mut [f64], edx2: &mut [f64], rho: f64, eps: f64) {
+    for (((x, &g), eg2), edx2) in x.iter_mut().zip(g).zip(eg2.iter_mut()).zip(edx2.iter_mut()) {
+        *eg2 = rho * *eg2 + (1.0 - rho) * g * g;
+        let dx = -((*edx2 + eps).sqrt() / (*eg2 + eps).sqrt()) * g;
+        *edx2 = rho * *edx2 + (1.0 - rho) * dx * dx;
+        *x += dx;
+    }
+}
+
+/// One Adam update with bias corrections `(1 − β1^t, 1 − β2^t)`.
+#[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+avx", "aarch64+neon"))]
+fn adam_step(
     x: &mut [f64],
     g: &[f64],
-    s1: &mut [f64],
-    s2: &mut [f64],
-    opt: &Optimizer,
-    steps: u64,
+    m: &mut [f64],
+    v: &mut [f64],
+    lr: f64,
+    (beta1, beta2): (f64, f64),
+    (c1, c2): (f64, f64),
+    eps: f64,
 ) {
-    match *opt {
-        Optimizer::AdaDelta { rho, eps } => {
-            for (((x, &g), eg2), edx2) in x.iter_mut().zip(g).zip(s1.iter_mut()).zip(s2.iter_mut())
-            {
-                *eg2 = rho * *eg2 + (1.0 - rho) * g * g;
-                let dx = -((*edx2 + eps).sqrt() / (*eg2 + eps).sqrt()) * g;
-                *edx2 = rho * *edx2 + (1.0 - rho) * dx * dx;
-                *x += dx;
-            }
-        }
-        Optimizer::Adam {
-            lr,
-            beta1,
-            beta2,
-            eps,
-        } => {
-            let c1 = 1.0 - beta1.powi(steps.min(i32::MAX as u64) as i32);
-            let c2 = 1.0 - beta2.powi(steps.min(i32::MAX as u64) as i32);
-            for (((x, &g), m), v) in x.iter_mut().zip(g).zip(s1.iter_mut()).zip(s2.iter_mut()) {
-                *m = beta1 * *m + (1.0 - beta1) * g;
-                *v = beta2 * *v + (1.0 - beta2) * g * g;
-                *x -= lr * (*m / c1) / ((*v / c2).sqrt() + eps);
-            }
-        }
+    for (((x, &g), m), v) in x.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        *m = beta1 * *m + (1.0 - beta1) * g;
+        *v = beta2 * *v + (1.0 - beta2) * g * g;
+        *x -= lr * (*m / c1) / ((*v / c2).sqrt() + eps);
     }
 }
 

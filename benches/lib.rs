@@ -1,0 +1,83 @@
+//! The single criterion bench binary. Groups:
+//!
+//! * `propagation`: moment propagation through a 16 → 200×3 → 4 network (weights
+//!   `N(0, 1/fan_in)`, biases `U[-1, 1]`, input std 0.3): diagonal mean+covariance, with the
+//!   exact and the paper Jacobian, the correlated mode with its Jacobian, the deterministic
+//!   forward pass, a batch of 64 inputs, and 50 training updates (minibatch 10).
+//! * `rectified`: the rectified-Gaussian moments of 600 units (one diagonal propagation).
+//! * `peak`: a 512³ f64 matrix product through matrixmultiply (nalgebra's kernel), the
+//!   practical peak the batch propagation is compared with.
+//!
+//! `cargo bench --bench lib`; `bash benches/peers/run.sh` adds the numpy peer and ratios.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::{DMatrix, DVector};
+use nnddp::Gaussian;
+use nnddp::nn::{Init, Loss, MeanGradient, Mlp, OptimizerState, Propagation, TrainParams, train};
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{RngExt, SeedableRng};
+use std::hint::black_box;
+
+fn network() -> (Mlp, Gaussian) {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+    let net = Mlp::random(&[16, 200, 200, 200, 4], Init::MEAN_NET, &mut rng).expect("valid sizes");
+    let mean = DVector::from_fn(16, |_, _| rng.random_range(-1.0..1.0));
+    (net, Gaussian::isotropic(mean, 0.3).expect("valid std"))
+}
+
+fn propagation(c: &mut Criterion) {
+    let (net, x) = network();
+    let mut g = c.benchmark_group("propagation");
+    g.bench_function("diagonal_mean_cov", |b| b.iter(|| net.propagate(black_box(&x), Propagation::Diagonal, None)));
+    g.bench_function("diagonal_mean_cov_exact_jacobian", |b| {
+        b.iter(|| net.propagate(black_box(&x), Propagation::Diagonal, Some(MeanGradient::Exact)))
+    });
+    g.bench_function("diagonal_mean_cov_paper_jacobian", |b| {
+        b.iter(|| net.propagate(black_box(&x), Propagation::Diagonal, Some(MeanGradient::Paper)))
+    });
+    g.bench_function("correlated_mean_cov_jacobian", |b| {
+        b.iter(|| net.propagate(black_box(&x), Propagation::Correlated, Some(MeanGradient::Exact)))
+    });
+    g.bench_function("deterministic_forward", |b| b.iter(|| net.forward(black_box(x.mean()))));
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
+    let means = DMatrix::from_fn(16, 64, |_, _| rng.random_range(-1.0..1.0));
+    let vars = DMatrix::from_element(16, 64, 0.09);
+    g.bench_function("diagonal_batch64_mean_cov", |b| b.iter(|| net.propagate_batch(black_box(&means), &vars)));
+    let xs = DMatrix::from_fn(16, 10, |_, _| rng.random_range(-1.0..1.0));
+    let ys = DMatrix::from_fn(4, 10, |_, _| rng.random_range(-1.0..1.0));
+    // 50 updates per call, so the once-per-call costs (checks, refreshing W ∘ W) are
+    // amortised as in real training; divide by 50 for the cost of one update.
+    let params = TrainParams {
+        max_updates: 50,
+        stop_std: 0.0,
+        ..TrainParams::default()
+    };
+    let mut trained = net.clone();
+    let mut state = OptimizerState::default();
+    g.bench_function("train_50_updates_batch10", |b| {
+        b.iter(|| train(&mut trained, &mut state, black_box(&xs), &ys, Loss::Squared, &params, &mut rng))
+    });
+    g.finish();
+}
+
+fn rectified(c: &mut Criterion) {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+    let inputs: Vec<(f64, f64)> = (0..600).map(|_| (rng.random_range(-2.0..2.0), rng.random_range(0.05..1.0))).collect();
+    let mut g = c.benchmark_group("rectified");
+    g.bench_function("moments_600_units", |b| {
+        b.iter(|| inputs.iter().map(|&(m, s)| nnddp::rectified::rectified_moments(black_box(m), s).var).sum::<f64>())
+    });
+    g.finish();
+}
+
+fn peak(c: &mut Criterion) {
+    let a = DMatrix::from_fn(512, 512, |r, c| ((r * 7 + c * 3) % 17) as f64 * 0.1);
+    let bm = DMatrix::from_fn(512, 512, |r, c| ((r * 5 + c * 11) % 13) as f64 * 0.1);
+    let mut g = c.benchmark_group("peak");
+    g.sample_size(20);
+    g.bench_function("dgemm_512", |b| b.iter(|| black_box(&a) * black_box(&bm)));
+    g.finish();
+}
+
+criterion_group!(benches, propagation, rectified, peak);
+criterion_main!(benches);
