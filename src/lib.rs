@@ -48,3 +48,8 @@ pub mod rectified;
 pub use error::{Error, Result};
 pub use gaussian::{CovStructure, Gaussian};
 pub use model::{FitReport, LearningModel, Prediction, ProcessModel};
+
+/// The README's code samples, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

@@ -470,7 +470,7 @@ fn step_params(x: &mut [f64], g: &[f64], s1: &mut [f64], s2: &mut [f64], opt: &O
 fn adadelta_step(x: &mut [f64], g: &[f64], eg2: &mut [f64], edx2: &mut [f64], rho: f64, eps: f64) {
     for (((x, &g), eg2), edx2) in x.iter_mut().zip(g).zip(eg2.iter_mut()).zip(edx2.iter_mut()) {
         *eg2 = rho * *eg2 + (1.0 - rho) * g * g;
-        let dx = -((*edx2 + eps).sqrt() / (*eg2 + eps).sqrt()) * g;
+        let dx = -((*edx2 + eps) / (*eg2 + eps)).sqrt() * g;
         *edx2 = rho * *edx2 + (1.0 - rho) * dx * dx;
         *x += dx;
     }
