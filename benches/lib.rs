@@ -5,6 +5,7 @@
 //!   exact and the paper Jacobian, the correlated mode with its Jacobian, the deterministic
 //!   forward pass, a batch of 64 inputs, and 50 training updates (minibatch 10).
 //! * `rectified`: the rectified-Gaussian moments of 600 units (one diagonal propagation).
+//! * `lwr`: one LWR query (mean, covariance, Jacobian) with 1000 stored samples in 8-D.
 //! * `peak`: a 512³ f64 matrix product through matrixmultiply (nalgebra's kernel), the
 //!   practical peak the batch propagation is compared with.
 //!
@@ -28,21 +29,45 @@ fn network() -> (Mlp, Gaussian) {
 fn propagation(c: &mut Criterion) {
     let (net, x) = network();
     let mut g = c.benchmark_group("propagation");
-    g.bench_function("diagonal_mean_cov", |b| b.iter(|| net.propagate(black_box(&x), Propagation::Diagonal, None)));
+    g.bench_function("diagonal_mean_cov", |b| {
+        b.iter(|| net.propagate(black_box(&x), Propagation::Diagonal, None))
+    });
     g.bench_function("diagonal_mean_cov_exact_jacobian", |b| {
-        b.iter(|| net.propagate(black_box(&x), Propagation::Diagonal, Some(MeanGradient::Exact)))
+        b.iter(|| {
+            net.propagate(
+                black_box(&x),
+                Propagation::Diagonal,
+                Some(MeanGradient::Exact),
+            )
+        })
     });
     g.bench_function("diagonal_mean_cov_paper_jacobian", |b| {
-        b.iter(|| net.propagate(black_box(&x), Propagation::Diagonal, Some(MeanGradient::Paper)))
+        b.iter(|| {
+            net.propagate(
+                black_box(&x),
+                Propagation::Diagonal,
+                Some(MeanGradient::Paper),
+            )
+        })
     });
     g.bench_function("correlated_mean_cov_jacobian", |b| {
-        b.iter(|| net.propagate(black_box(&x), Propagation::Correlated, Some(MeanGradient::Exact)))
+        b.iter(|| {
+            net.propagate(
+                black_box(&x),
+                Propagation::Correlated,
+                Some(MeanGradient::Exact),
+            )
+        })
     });
-    g.bench_function("deterministic_forward", |b| b.iter(|| net.forward(black_box(x.mean()))));
+    g.bench_function("deterministic_forward", |b| {
+        b.iter(|| net.forward(black_box(x.mean())))
+    });
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
     let means = DMatrix::from_fn(16, 64, |_, _| rng.random_range(-1.0..1.0));
     let vars = DMatrix::from_element(16, 64, 0.09);
-    g.bench_function("diagonal_batch64_mean_cov", |b| b.iter(|| net.propagate_batch(black_box(&means), &vars)));
+    g.bench_function("diagonal_batch64_mean_cov", |b| {
+        b.iter(|| net.propagate_batch(black_box(&means), &vars))
+    });
     let xs = DMatrix::from_fn(16, 10, |_, _| rng.random_range(-1.0..1.0));
     let ys = DMatrix::from_fn(4, 10, |_, _| rng.random_range(-1.0..1.0));
     // 50 updates per call, so the once-per-call costs (checks, refreshing W ∘ W) are
@@ -55,17 +80,55 @@ fn propagation(c: &mut Criterion) {
     let mut trained = net.clone();
     let mut state = OptimizerState::default();
     g.bench_function("train_50_updates_batch10", |b| {
-        b.iter(|| train(&mut trained, &mut state, black_box(&xs), &ys, Loss::Squared, &params, &mut rng))
+        b.iter(|| {
+            train(
+                &mut trained,
+                &mut state,
+                black_box(&xs),
+                &ys,
+                Loss::Squared,
+                &params,
+                &mut rng,
+            )
+        })
     });
     g.finish();
 }
 
 fn rectified(c: &mut Criterion) {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
-    let inputs: Vec<(f64, f64)> = (0..600).map(|_| (rng.random_range(-2.0..2.0), rng.random_range(0.05..1.0))).collect();
+    let inputs: Vec<(f64, f64)> = (0..600)
+        .map(|_| (rng.random_range(-2.0..2.0), rng.random_range(0.05..1.0)))
+        .collect();
     let mut g = c.benchmark_group("rectified");
     g.bench_function("moments_600_units", |b| {
-        b.iter(|| inputs.iter().map(|&(m, s)| nnddp::rectified::rectified_moments(black_box(m), s).var).sum::<f64>())
+        b.iter(|| {
+            inputs
+                .iter()
+                .map(|&(m, s)| nnddp::rectified::rectified_moments(black_box(m), s).var)
+                .sum::<f64>()
+        })
+    });
+    g.finish();
+}
+
+fn lwr(c: &mut Criterion) {
+    use nnddp::LearningModel;
+    use nnddp::lwr::{Lwr, LwrGradient, LwrParams};
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(4);
+    let mut model = Lwr::new(8, 2, LwrParams::default()).expect("valid params");
+    for _ in 0..1000 {
+        let x: DVector<f64> = DVector::from_fn(8, |_, _| rng.random_range(-1.0..1.0));
+        let y = DVector::from_vec(vec![x.sum().sin(), x[0] * x[1]]);
+        model.add_sample(&x, &y).expect("finite sample");
+    }
+    let q = Gaussian::isotropic(DVector::from_element(8, 0.1), 0.05).expect("valid std");
+    let mut g = c.benchmark_group("lwr");
+    g.bench_function("query_1000x8_slope", |b| {
+        b.iter(|| model.predict_with(black_box(&q), Some(LwrGradient::LocalSlope)))
+    });
+    g.bench_function("query_1000x8_exact_gradient", |b| {
+        b.iter(|| model.predict_with(black_box(&q), Some(LwrGradient::Exact)))
     });
     g.finish();
 }
@@ -79,5 +142,5 @@ fn peak(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, propagation, rectified, peak);
+criterion_group!(benches, propagation, rectified, lwr, peak);
 criterion_main!(benches);

@@ -36,11 +36,13 @@
 //!
 //! Modules: [`gaussian`] (validated `N(μ, Σ)`), [`model`] (the [`ProcessModel`] and
 //! [`LearningModel`] traits), [`rectified`] (rectified-Gaussian moments, Eq. 9-12),
-//! [`nn`] (networks, training, moment propagation, the combined model), [`error`].
+//! [`nn`] (networks, training, moment propagation, the combined model), [`lwr`] (the
+//! locally weighted regression baseline), [`error`].
 
 pub mod error;
 pub mod gaussian;
 mod linalg;
+pub mod lwr;
 pub mod model;
 pub mod nn;
 pub mod rectified;

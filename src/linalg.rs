@@ -18,11 +18,7 @@ pub(crate) fn gemv(w: &DMatrix<f64>, x: &[f64], y: &mut [f64]) {
     gemv_kernel(w.as_slice(), w.nrows(), x, y);
 }
 
-#[multiversion(targets(
-    "x86_64+avx2+fma",
-    "x86_64+avx",
-    "aarch64+neon"
-))]
+#[multiversion(targets("x86_64+avx2+fma", "x86_64+avx", "aarch64+neon"))]
 fn gemv_kernel(w: &[f64], nrows: usize, x: &[f64], y: &mut [f64]) {
     #[target_cfg(target_feature = "fma")]
     #[inline(always)]
@@ -90,18 +86,27 @@ pub(crate) fn gemv_t(w: &DMatrix<f64>, l: &DMatrix<f64>) -> DMatrix<f64> {
 fn dots4(wc: &[f64], ls: [&[f64]; 4]) -> [f64; 4] {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
             // SAFETY: the CPU supports AVX2 and FMA, checked just above.
             return unsafe { dots4_avx2(wc, ls) };
         }
     }
-    [dot(wc, ls[0]), dot(wc, ls[1]), dot(wc, ls[2]), dot(wc, ls[3])]
+    [
+        dot(wc, ls[0]),
+        dot(wc, ls[1]),
+        dot(wc, ls[2]),
+        dot(wc, ls[3]),
+    ]
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn dots4_avx2(wc: &[f64], ls: [&[f64]; 4]) -> [f64; 4] {
-    use std::arch::x86_64::{__m256d, _mm256_add_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_setzero_pd, _mm256_storeu_pd};
+    use std::arch::x86_64::{
+        __m256d, _mm256_add_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_setzero_pd,
+        _mm256_storeu_pd,
+    };
     let n = wc.len();
     assert!(ls.iter().all(|l| l.len() == n), "dots4: lengths differ");
     // Two accumulators per column of L: eight independent FMA chains cover the latency.
@@ -141,7 +146,12 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
         }
     }
     let body = a.len() - a.len() % LANES;
-    acc.iter().sum::<f64>() + a[body..].iter().zip(&b[body..]).map(|(x, y)| x * y).sum::<f64>()
+    acc.iter().sum::<f64>()
+        + a[body..]
+            .iter()
+            .zip(&b[body..])
+            .map(|(x, y)| x * y)
+            .sum::<f64>()
 }
 
 /// `W X` choosing the kernel: [`gemv`] for one column, nalgebra (matrixmultiply) otherwise.
@@ -181,4 +191,3 @@ mod tests {
         }
     }
 }
-

@@ -121,7 +121,11 @@ fn mills_series(u: f64) -> (f64, f64, f64) {
 pub fn rectified_moments(mu: f64, s: f64) -> RectifiedMoments {
     let sigma = s.sqrt();
     let inv_sigma = 1.0 / sigma;
-    let t = if sigma > 0.0 { mu * inv_sigma } else { f64::INFINITY.copysign(mu) };
+    let t = if sigma > 0.0 {
+        mu * inv_sigma
+    } else {
+        f64::INFINITY.copysign(mu)
+    };
     if s <= 0.0 || t.abs() > T_SATURATE || !t.is_finite() {
         return saturated(mu, s, t);
     }

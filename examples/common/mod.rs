@@ -72,10 +72,22 @@ pub struct Panel {
 
 /// Draws panels stacked vertically into one PNG.
 pub fn draw_panels(path: &Path, width: u32, panel_height: u32, panels: &[Panel]) -> AppResult {
-    let root =
-        BitMapBackend::new(path, (width, panel_height * panels.len() as u32)).into_drawing_area();
+    draw_grid(path, width, panel_height, 1, panels)
+}
+
+/// Draws panels row by row, `columns` to a row, into one PNG.
+pub fn draw_grid(
+    path: &Path,
+    panel_width: u32,
+    panel_height: u32,
+    columns: usize,
+    panels: &[Panel],
+) -> AppResult {
+    let rows = panels.len().div_ceil(columns);
+    let size = (panel_width * columns as u32, panel_height * rows as u32);
+    let root = BitMapBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE)?;
-    let areas = root.split_evenly((panels.len(), 1));
+    let areas = root.split_evenly((rows, columns));
     for (panel, area) in panels.iter().zip(areas.iter()) {
         draw_panel(area, panel)?;
     }

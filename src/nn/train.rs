@@ -454,10 +454,22 @@ fn apply_update(net: &mut Mlp, state: &mut OptimizerState, grads: &Grads, opt: &
     }
 }
 
-fn step_params(x: &mut [f64], g: &[f64], s1: &mut [f64], s2: &mut [f64], opt: &Optimizer, steps: u64) {
+fn step_params(
+    x: &mut [f64],
+    g: &[f64],
+    s1: &mut [f64],
+    s2: &mut [f64],
+    opt: &Optimizer,
+    steps: u64,
+) {
     match *opt {
         Optimizer::AdaDelta { rho, eps } => adadelta_step(x, g, s1, s2, rho, eps),
-        Optimizer::Adam { lr, beta1, beta2, eps } => {
+        Optimizer::Adam {
+            lr,
+            beta1,
+            beta2,
+            eps,
+        } => {
             let t = steps.min(i32::MAX as u64) as i32;
             let corrections = (1.0 - beta1.powi(t), 1.0 - beta2.powi(t));
             adam_step(x, g, s1, s2, lr, (beta1, beta2), corrections, eps);

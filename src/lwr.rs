@@ -1,0 +1,445 @@
+//! Locally weighted regression (LWR), the baseline model of the authors' earlier work, behind
+//! the same [`ProcessModel`] / [`LearningModel`] traits as the network model.
+//!
+//! With stored samples `(x_n, y_n)`, `n = 1..N`, `x_n ∈ R^D`, and a Gaussian query
+//! `x ~ N(μ, Σ)` with variances `σ²_d = Σ_dd` (METHOD.md 6):
+//!
+//! ```text
+//! w_n(μ) = exp(−½ Σ_d (μ_d − x_nd)² / (c_n² + σ²_d))      the input variance widens each kernel
+//! c_n    = clip(0.7 · min_{m≠n} ‖x_n − x_m‖, 0.01, 1e6)   per-sample widths from the nearest neighbour
+//! β      = (X̃ᵀ W X̃ + λ I)⁻¹ X̃ᵀ W Y,   X̃ = [X, 1],  λ = 1e-4
+//! E[y]   = [μ, 1]ᵀ β
+//! cov[y] = Errᵀ W Err / max(1e-4, tr(W) (1 − D/N))  +  J Σ Jᵀ,   Err = Y − X̃ β,  J = ∂E[y]/∂μ
+//! ```
+//!
+//! The Jacobian is, by default, the local slope `J = β_{1..D}ᵀ` (the paper's gradient, which
+//! ignores that the kernel weights move with `μ`); [`LwrGradient::Exact`] adds that
+//! dependence: `∂E[y]/∂μ_d = β_dᵀ + [μ, 1]ᵀ A⁻¹ Σ_n (∂w_n/∂μ_d) x̃_n err_nᵀ`,
+//! `∂w_n/∂μ_d = −w_n (μ_d − x_nd) / (c_n² + σ²_d)`. The input-variance term of the covariance
+//! always uses the local slope, as the paper's formula does. With one sample there is no
+//! neighbour; its width is the upper clip `1e6`.
+//!
+//! **Far-away queries.** When every weight underflows (the query is hundreds of kernel widths
+//! from all data), the weights are rescaled by their largest exponent, i.e. the fit is the
+//! limit dominated by the nearest kernels, instead of the paper's all-zero weights that would
+//! predict 0 with no variance. This only changes queries whose raw weights are all below
+//! `f64::MIN_POSITIVE`.
+//!
+//! **Cost.** A query costs `O(N D²)` (brute force over the samples, no neighbour search: the
+//! weights of all samples enter the fit, so there is nothing to prune without changing the
+//! result); adding a sample updates all nearest-neighbour distances in `O(N D)`.
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result, check_dim, check_finite};
+use crate::gaussian::Gaussian;
+use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
+
+/// Which Jacobian of `E[y]` an [`Lwr`] model returns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum LwrGradient {
+    /// The local slope of the weighted fit (the paper's choice).
+    #[default]
+    LocalSlope,
+    /// The total derivative, including the motion of the kernel weights.
+    Exact,
+}
+
+/// Settings of an [`Lwr`] model; the defaults are the authors' (METHOD.md 6).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LwrParams {
+    /// Kernel width as a multiple of the nearest-neighbour distance (0.7).
+    pub width_gain: f64,
+    /// Smallest kernel width (0.01).
+    pub width_min: f64,
+    /// Largest kernel width (1e6).
+    pub width_max: f64,
+    /// Ridge regularisation λ (1e-4).
+    pub ridge: f64,
+    /// Floor of the effective sample count in the variance denominator (1e-4).
+    pub var_floor: f64,
+    /// Samples needed before the model predicts (3, as the network model).
+    pub min_samples: usize,
+    /// Which Jacobian to return.
+    pub gradient: LwrGradient,
+}
+
+impl Default for LwrParams {
+    fn default() -> Self {
+        LwrParams {
+            width_gain: 0.7,
+            width_min: 0.01,
+            width_max: 1e6,
+            ridge: 1e-4,
+            var_floor: 1e-4,
+            min_samples: 3,
+            gradient: LwrGradient::LocalSlope,
+        }
+    }
+}
+
+impl LwrParams {
+    /// Checks every value.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the first bad value.
+    pub fn validate(&self) -> Result<()> {
+        let positive = |name: &str, v: f64| {
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(Error::invalid(
+                    name,
+                    format!("{v} is not a positive number"),
+                ))
+            }
+        };
+        positive("width_gain", self.width_gain)?;
+        positive("width_min", self.width_min)?;
+        positive("width_max", self.width_max)?;
+        positive("ridge", self.ridge)?;
+        positive("var_floor", self.var_floor)?;
+        if self.width_min > self.width_max {
+            return Err(Error::invalid("width_min", "must not exceed width_max"));
+        }
+        if self.min_samples == 0 {
+            return Err(Error::invalid("min_samples", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// A locally weighted regression model `R^D → R^{D_y}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "LwrRepr", into = "LwrRepr")]
+pub struct Lwr {
+    params: LwrParams,
+    input_dim: usize,
+    output_dim: usize,
+    /// `(D + 1) × N`: column `n` is `x̃_n = [x_n, 1]`.
+    design: DMatrix<f64>,
+    /// `D_y × N`: column `n` is `y_n`.
+    targets: DMatrix<f64>,
+    /// Distance of each sample to its nearest other sample (∞ for a lone sample).
+    nearest: Vec<f64>,
+}
+
+/// The JSON layout: `{"format", "params", "input_dim", "output_dim", "inputs", "outputs"}`.
+#[derive(Serialize, Deserialize)]
+struct LwrRepr {
+    format: String,
+    params: LwrParams,
+    input_dim: usize,
+    output_dim: usize,
+    inputs: Vec<Vec<f64>>,
+    outputs: Vec<Vec<f64>>,
+}
+
+/// The `format` tag of saved LWR models.
+pub const LWR_FORMAT: &str = "nnddp.lwr-model.v1";
+
+/// The weighted fit at one query: everything the prediction and its Jacobian need.
+struct LocalFit {
+    weights: Vec<f64>,
+    /// `X̃ᵀ W X̃ + λ I`, Cholesky-factored.
+    gram: nalgebra::Cholesky<f64, nalgebra::Dyn>,
+    /// `(D + 1) × D_y`.
+    beta: DMatrix<f64>,
+    /// `D_y × N` residuals `y_n − βᵀ x̃_n`.
+    residuals: DMatrix<f64>,
+}
+
+impl Lwr {
+    /// An empty model for `D → D_y`.
+    ///
+    /// # Errors
+    /// Invalid parameters or a zero dimension.
+    pub fn new(input_dim: usize, output_dim: usize, params: LwrParams) -> Result<Self> {
+        params.validate()?;
+        if input_dim == 0 || output_dim == 0 {
+            return Err(Error::invalid(
+                "dimensions",
+                "input and output dimensions must be positive",
+            ));
+        }
+        Ok(Lwr {
+            params,
+            input_dim,
+            output_dim,
+            design: DMatrix::zeros(input_dim + 1, 0),
+            targets: DMatrix::zeros(output_dim, 0),
+            nearest: Vec::new(),
+        })
+    }
+
+    /// The settings.
+    pub fn params(&self) -> &LwrParams {
+        &self.params
+    }
+
+    /// The kernel width `c_n` of every stored sample.
+    pub fn widths(&self) -> Vec<f64> {
+        self.nearest.iter().map(|&d| self.width_of(d)).collect()
+    }
+
+    fn width_of(&self, nearest: f64) -> f64 {
+        let p = &self.params;
+        (p.width_gain * nearest).clamp(p.width_min, p.width_max)
+    }
+
+    /// Predicts with an explicit gradient kind (overriding the params).
+    ///
+    /// # Errors
+    /// As [`ProcessModel::predict`].
+    pub fn predict_with(&self, x: &Gaussian, gradient: Option<LwrGradient>) -> Result<Prediction> {
+        check_dim("LWR input", self.input_dim, x.dim())?;
+        if !self.can_predict() {
+            return Err(Error::NotEnoughSamples {
+                what: "LWR prediction".into(),
+                needed: self.params.min_samples,
+                got: self.num_samples(),
+            });
+        }
+        let var = x.variances();
+        let fit = self.local_fit(x.mean(), &var)?;
+        let d = self.input_dim;
+        let query = augmented(x.mean());
+        let mean = fit.beta.tr_mul(&query).column(0).into_owned();
+        let slope = fit.beta.rows(0, d).transpose();
+        let trace_w: f64 = fit.weights.iter().sum();
+        let n = self.num_samples() as f64;
+        let denom = (trace_w * (1.0 - d as f64 / n)).max(self.params.var_floor);
+        let mut weighted = fit.residuals.clone();
+        for (mut col, &w) in weighted.column_iter_mut().zip(&fit.weights) {
+            col *= w;
+        }
+        let residual_cov = (&weighted * fit.residuals.transpose()) / denom;
+        let input_term = &slope * x.cov() * slope.transpose();
+        let cov = symmetric(residual_cov + input_term);
+        let jacobian = gradient.map(|kind| match kind {
+            LwrGradient::LocalSlope => slope.clone(),
+            LwrGradient::Exact => self.exact_jacobian(&fit, x.mean(), &var, &query),
+        });
+        Ok(Prediction {
+            mean,
+            cov,
+            jacobian,
+        })
+    }
+
+    /// Weighted ridge fit at `mu` with input variances `var`.
+    fn local_fit(&self, mu: &DVector<f64>, var: &DVector<f64>) -> Result<LocalFit> {
+        let weights = self.weights(mu, var);
+        let d = self.input_dim;
+        let mut weighted = self.design.clone();
+        for (mut col, &w) in weighted.column_iter_mut().zip(&weights) {
+            col *= w;
+        }
+        let mut gram = &weighted * self.design.transpose();
+        for i in 0..=d {
+            gram[(i, i)] += self.params.ridge;
+        }
+        let rhs = &weighted * self.targets.transpose();
+        let chol = gram.cholesky().ok_or_else(|| Error::NonFinite {
+            what: "LWR normal equations (inputs too large to square)".into(),
+        })?;
+        let beta = chol.solve(&rhs);
+        let residuals = &self.targets - beta.tr_mul(&self.design);
+        check_finite("LWR fit", beta.iter())?;
+        Ok(LocalFit {
+            weights,
+            gram: chol,
+            beta,
+            residuals,
+        })
+    }
+
+    /// Kernel weights, rescaled by the largest exponent only if all of them underflow.
+    fn weights(&self, mu: &DVector<f64>, var: &DVector<f64>) -> Vec<f64> {
+        let d = self.input_dim;
+        let exponents: Vec<f64> = self
+            .design
+            .column_iter()
+            .zip(&self.nearest)
+            .map(|(x, &nearest)| {
+                let c2 = self.width_of(nearest).powi(2);
+                let sq: f64 = (0..d).map(|i| (mu[i] - x[i]).powi(2) / (c2 + var[i])).sum();
+                -0.5 * sq
+            })
+            .collect();
+        let weights: Vec<f64> = exponents.iter().map(|e| e.exp()).collect();
+        if weights.iter().any(|&w| w >= f64::MIN_POSITIVE) {
+            return weights;
+        }
+        let top = exponents.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        exponents.iter().map(|e| (e - top).exp()).collect()
+    }
+
+    fn exact_jacobian(
+        &self,
+        fit: &LocalFit,
+        mu: &DVector<f64>,
+        var: &DVector<f64>,
+        query: &DVector<f64>,
+    ) -> DMatrix<f64> {
+        let (d, dy) = (self.input_dim, self.output_dim);
+        let mut jac = fit.beta.rows(0, d).transpose();
+        for dim in 0..d {
+            // Σ_n (∂w_n/∂μ_d) x̃_n err_nᵀ, then A⁻¹ of it.
+            let mut acc = DMatrix::zeros(d + 1, dy);
+            for (k, (x, (&nearest, &w))) in self
+                .design
+                .column_iter()
+                .zip(self.nearest.iter().zip(&fit.weights))
+                .enumerate()
+            {
+                if w == 0.0 {
+                    continue;
+                }
+                let c2 = self.width_of(nearest).powi(2);
+                let dw = -w * (mu[dim] - x[dim]) / (c2 + var[dim]);
+                acc.ger(dw, &x, &fit.residuals.column(k), 1.0);
+            }
+            let dbeta = fit.gram.solve(&acc);
+            let column = dbeta.tr_mul(query);
+            for r in 0..dy {
+                jac[(r, dim)] += column[r];
+            }
+        }
+        jac
+    }
+
+    /// Serialises the model (settings and samples) as JSON; widths are recomputed on load.
+    ///
+    /// # Errors
+    /// Serialisation failure (not expected).
+    pub fn to_json(&self) -> Result<String> {
+        Ok(serde_json::to_string(self)?)
+    }
+
+    /// Loads a model written by [`Lwr::to_json`], validating it.
+    ///
+    /// # Errors
+    /// [`Error::Serialization`] for malformed JSON or inconsistent contents.
+    pub fn from_json(json: &str) -> Result<Self> {
+        Ok(serde_json::from_str(json)?)
+    }
+}
+
+fn augmented(x: &DVector<f64>) -> DVector<f64> {
+    let mut xt = DVector::from_element(x.len() + 1, 1.0);
+    xt.rows_mut(0, x.len()).copy_from(x);
+    xt
+}
+
+fn symmetric(m: DMatrix<f64>) -> DMatrix<f64> {
+    (&m + m.transpose()) * 0.5
+}
+
+impl ProcessModel for Lwr {
+    fn input_dim(&self) -> usize {
+        self.input_dim
+    }
+
+    fn output_dim(&self) -> usize {
+        self.output_dim
+    }
+
+    fn can_predict(&self) -> bool {
+        self.num_samples() >= self.params.min_samples
+    }
+
+    fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
+        self.predict_with(x, with_jacobian.then_some(self.params.gradient))
+    }
+}
+
+impl LearningModel for Lwr {
+    fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> Result<()> {
+        check_dim("LWR sample input", self.input_dim, x.len())?;
+        check_dim("LWR sample output", self.output_dim, y.len())?;
+        check_finite("LWR sample input", x.iter())?;
+        check_finite("LWR sample output", y.iter())?;
+        let d = self.input_dim;
+        let mut own = f64::INFINITY;
+        for (other, nearest) in self.design.column_iter().zip(self.nearest.iter_mut()) {
+            let dist = (0..d)
+                .map(|i| (other[i] - x[i]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            own = own.min(dist);
+            *nearest = nearest.min(dist);
+        }
+        let n = self.num_samples();
+        let design = std::mem::replace(&mut self.design, DMatrix::zeros(0, 0));
+        self.design = design.insert_column(n, 1.0);
+        self.design.view_mut((0, n), (d, 1)).copy_from(x);
+        let targets = std::mem::replace(&mut self.targets, DMatrix::zeros(0, 0));
+        self.targets = targets.insert_column(n, 0.0);
+        self.targets.set_column(n, y);
+        self.nearest.push(own);
+        Ok(())
+    }
+
+    /// LWR is fitted at query time; this only checks that there is data.
+    fn fit(&mut self) -> Result<FitReport> {
+        if self.num_samples() == 0 {
+            return Err(Error::NotEnoughSamples {
+                what: "LWR fitting".into(),
+                needed: 1,
+                got: 0,
+            });
+        }
+        Ok(FitReport {
+            samples: self.num_samples(),
+            updates: 0,
+            final_loss: 0.0,
+            converged: true,
+        })
+    }
+
+    fn num_samples(&self) -> usize {
+        self.design.ncols()
+    }
+}
+
+impl From<Lwr> for LwrRepr {
+    fn from(m: Lwr) -> Self {
+        let d = m.input_dim;
+        LwrRepr {
+            format: LWR_FORMAT.to_string(),
+            params: m.params,
+            input_dim: d,
+            output_dim: m.output_dim,
+            inputs: m
+                .design
+                .column_iter()
+                .map(|c| c.rows(0, d).iter().copied().collect())
+                .collect(),
+            outputs: m
+                .targets
+                .column_iter()
+                .map(|c| c.iter().copied().collect())
+                .collect(),
+        }
+    }
+}
+
+impl TryFrom<LwrRepr> for Lwr {
+    type Error = Error;
+    fn try_from(r: LwrRepr) -> Result<Self> {
+        if r.format != LWR_FORMAT {
+            return Err(Error::Serialization(format!(
+                "unknown LWR format {:?}, expected {LWR_FORMAT:?}",
+                r.format
+            )));
+        }
+        check_dim("stored output count", r.inputs.len(), r.outputs.len())?;
+        let mut model = Lwr::new(r.input_dim, r.output_dim, r.params)?;
+        for (x, y) in r.inputs.into_iter().zip(r.outputs) {
+            model.add_sample(&DVector::from_vec(x), &DVector::from_vec(y))?;
+        }
+        Ok(model)
+    }
+}
