@@ -301,8 +301,15 @@ fn diagonal_hidden(
             trace.push(layer_trace);
         }
         if let Some(next) = hidden.get(i + 1) {
-            p = next.affine(&mu);
-            s = linalg::matmul(&next.w_sq, &var);
+            if mu.ncols() == 1 {
+                let (mut pn, mut sn) = (DMatrix::zeros(next.n_out(), 1), DMatrix::zeros(next.n_out(), 1));
+                linalg::gemv_mean_var(&next.w, mu.as_slice(), var.as_slice(), pn.as_mut_slice(), sn.as_mut_slice());
+                pn += &next.b;
+                (p, s) = (pn, sn);
+            } else {
+                p = next.affine(&mu);
+                s = linalg::matmul(&next.w_sq, &var);
+            }
         }
     }
     (mu, var, trace)
@@ -325,9 +332,10 @@ fn exact_gradient(net: &Mlp, trace: &[Vec<RectifiedMoments>]) -> DMatrix<f64> {
                 lam_s[(k, r)] = a * m.dmean_ds + v * m.dvar_ds;
             }
         }
-        lam_mu = linalg::gemv_t(&layer.w, &lam_p);
         if i > 0 {
-            lam_var = linalg::gemv_t(&layer.w_sq, &lam_s);
+            (lam_mu, lam_var) = linalg::gemv_t_mean_var(&layer.w, &lam_p, &lam_s);
+        } else {
+            lam_mu = linalg::gemv_t(&layer.w, &lam_p);
         }
     }
     lam_mu.transpose()
