@@ -114,3 +114,15 @@ pub(crate) fn check_finite<'a>(
         })
     }
 }
+
+/// Checks that a parameter is a finite, strictly positive number.
+pub(crate) fn check_positive(name: &str, v: f64) -> Result<()> {
+    if v > 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            name,
+            format!("{v} is not a positive number"),
+        ))
+    }
+}

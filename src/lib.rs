@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! # nnddp
 //!
 //! Model-based reinforcement learning with probabilistic neural networks and stochastic

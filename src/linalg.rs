@@ -61,7 +61,14 @@ pub(crate) fn gemv_mean_var(w: &DMatrix<f64>, x: &[f64], v: &[f64], y: &mut [f64
 }
 
 #[multiversion(targets("x86_64+avx2+fma", "x86_64+avx", "aarch64+neon"))]
-fn gemv_mean_var_kernel(w: &[f64], nrows: usize, x: &[f64], v: &[f64], y: &mut [f64], s: &mut [f64]) {
+fn gemv_mean_var_kernel(
+    w: &[f64],
+    nrows: usize,
+    x: &[f64],
+    v: &[f64],
+    y: &mut [f64],
+    s: &mut [f64],
+) {
     #[target_cfg(target_feature = "fma")]
     #[inline(always)]
     fn madd(a: f64, b: f64, c: f64) -> f64 {
@@ -84,7 +91,11 @@ fn gemv_mean_var_kernel(w: &[f64], nrows: usize, x: &[f64], v: &[f64], y: &mut [
         for i in 0..nrows {
             let (a, b, c, d) = (c0[i], c1[i], c2[i], c3[i]);
             y[i] = madd(a, x0, madd(b, x1, madd(c, x2, madd(d, x3, y[i]))));
-            s[i] = madd(a * a, v0, madd(b * b, v1, madd(c * c, v2, madd(d * d, v3, s[i]))));
+            s[i] = madd(
+                a * a,
+                v0,
+                madd(b * b, v1, madd(c * c, v2, madd(d * d, v3, s[i]))),
+            );
         }
         j += 4;
     }
@@ -130,11 +141,22 @@ pub(crate) fn gemv_t(w: &DMatrix<f64>, l: &DMatrix<f64>) -> DMatrix<f64> {
 
 /// `(Wᵀ L₁, (W ∘ W)ᵀ L₂)` for thin `L₁`, `L₂` of equal shape, in one pass over `W`: the
 /// backward step of the exact Jacobian, with both products sharing the loads of `W`.
-pub(crate) fn gemv_t_mean_var(w: &DMatrix<f64>, l1: &DMatrix<f64>, l2: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
-    assert_eq!(l1.shape(), l2.shape(), "gemv_t_mean_var: right-hand sides differ in shape");
+pub(crate) fn gemv_t_mean_var(
+    w: &DMatrix<f64>,
+    l1: &DMatrix<f64>,
+    l2: &DMatrix<f64>,
+) -> (DMatrix<f64>, DMatrix<f64>) {
+    assert_eq!(
+        l1.shape(),
+        l2.shape(),
+        "gemv_t_mean_var: right-hand sides differ in shape"
+    );
     #[cfg(target_arch = "x86_64")]
     {
-        if l1.ncols() == 4 && std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        if l1.ncols() == 4
+            && std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma")
+        {
             let (k, m) = (w.nrows(), w.ncols());
             assert_eq!(l1.nrows(), k, "gemv_t_mean_var: inner dimensions differ");
             let (mut o1, mut o2) = (DMatrix::zeros(m, 4), DMatrix::zeros(m, 4));
@@ -160,9 +182,15 @@ pub(crate) fn gemv_t_mean_var(w: &DMatrix<f64>, l1: &DMatrix<f64>, l2: &DMatrix<
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn dots4_mean_var_avx2(wc: &[f64], ls: [&[f64]; 4], lv: [&[f64]; 4]) -> ([f64; 4], [f64; 4]) {
-    use std::arch::x86_64::{__m256d, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_setzero_pd, _mm256_storeu_pd};
+    use std::arch::x86_64::{
+        __m256d, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_setzero_pd,
+        _mm256_storeu_pd,
+    };
     let n = wc.len();
-    assert!(ls.iter().chain(&lv).all(|l| l.len() == n), "dots4_mean_var: lengths differ");
+    assert!(
+        ls.iter().chain(&lv).all(|l| l.len() == n),
+        "dots4_mean_var: lengths differ"
+    );
     let body = n - n % 4;
     let mut acc1: [__m256d; 4] = [_mm256_setzero_pd(); 4];
     let mut acc2: [__m256d; 4] = [_mm256_setzero_pd(); 4];

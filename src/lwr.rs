@@ -32,7 +32,7 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result, check_dim, check_finite};
+use crate::error::{Error, Result, check_dim, check_finite, check_positive};
 use crate::gaussian::Gaussian;
 use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
 
@@ -85,21 +85,11 @@ impl LwrParams {
     /// # Errors
     /// [`Error::InvalidParameter`] naming the first bad value.
     pub fn validate(&self) -> Result<()> {
-        let positive = |name: &str, v: f64| {
-            if v > 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                Err(Error::invalid(
-                    name,
-                    format!("{v} is not a positive number"),
-                ))
-            }
-        };
-        positive("width_gain", self.width_gain)?;
-        positive("width_min", self.width_min)?;
-        positive("width_max", self.width_max)?;
-        positive("ridge", self.ridge)?;
-        positive("var_floor", self.var_floor)?;
+        check_positive("width_gain", self.width_gain)?;
+        check_positive("width_min", self.width_min)?;
+        check_positive("width_max", self.width_max)?;
+        check_positive("ridge", self.ridge)?;
+        check_positive("var_floor", self.var_floor)?;
         if self.width_min > self.width_max {
             return Err(Error::invalid("width_min", "must not exceed width_max"));
         }

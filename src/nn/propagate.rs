@@ -302,8 +302,17 @@ fn diagonal_hidden(
         }
         if let Some(next) = hidden.get(i + 1) {
             if mu.ncols() == 1 {
-                let (mut pn, mut sn) = (DMatrix::zeros(next.n_out(), 1), DMatrix::zeros(next.n_out(), 1));
-                linalg::gemv_mean_var(&next.w, mu.as_slice(), var.as_slice(), pn.as_mut_slice(), sn.as_mut_slice());
+                let (mut pn, mut sn) = (
+                    DMatrix::zeros(next.n_out(), 1),
+                    DMatrix::zeros(next.n_out(), 1),
+                );
+                linalg::gemv_mean_var(
+                    &next.w,
+                    mu.as_slice(),
+                    var.as_slice(),
+                    pn.as_mut_slice(),
+                    sn.as_mut_slice(),
+                );
                 pn += &next.b;
                 (p, s) = (pn, sn);
             } else {

@@ -18,7 +18,7 @@ use rand::RngExt;
 use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, check_positive};
 use crate::nn::mlp::Mlp;
 
 /// The training objective.
@@ -107,27 +107,17 @@ impl Optimizer {
                 Err(Error::invalid(name, format!("{v} is not in (0, 1)")))
             }
         };
-        let positive = |name: &str, v: f64| {
-            if v > 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                Err(Error::invalid(
-                    name,
-                    format!("{v} is not a positive number"),
-                ))
-            }
-        };
         match *self {
-            Optimizer::AdaDelta { rho, eps } => unit("rho", rho).and(positive("eps", eps)),
+            Optimizer::AdaDelta { rho, eps } => unit("rho", rho).and(check_positive("eps", eps)),
             Optimizer::Adam {
                 lr,
                 beta1,
                 beta2,
                 eps,
-            } => positive("lr", lr)
+            } => check_positive("lr", lr)
                 .and(unit("beta1", beta1))
                 .and(unit("beta2", beta2))
-                .and(positive("eps", eps)),
+                .and(check_positive("eps", eps)),
         }
     }
 }
