@@ -184,47 +184,15 @@ impl Mlp {
         let mut sens: Option<DMatrix<f64>> = None; // A_{i−1}; None = identity
         let mut rem: Option<DVector<f64>> = None; // d_{i−1}; None = 0
         for layer in hidden {
-            let p = layer.affine(&mu);
-            let mut b = match &sens {
-                None => layer.w.clone(),
-                Some(a) => &layer.w * a,
-            };
-            let b_sigma = if diagonal_input {
-                let mut c = b.clone();
-                for (mut col, v) in c.column_iter_mut().zip(sigma0.diagonal().iter()) {
-                    col *= *v;
-                }
-                c
-            } else {
-                &b * sigma0
-            };
-            let q = DVector::from_iterator(
-                b.nrows(),
-                (0..b.nrows()).map(|k| b.row(k).dot(&b_sigma.row(k))),
+            let (m, a, d) = correlated_layer(
+                layer,
+                &mu,
+                sens.as_ref(),
+                rem.as_ref(),
+                sigma0,
+                diagonal_input,
             );
-            let mut s = q.clone();
-            if let Some(d) = &rem {
-                let mut wd = DVector::zeros(layer.n_out());
-                linalg::gemv(&layer.w_sq, d.as_slice(), wd.as_mut_slice());
-                s += wd;
-            }
-            let moments: Vec<RectifiedMoments> = p
-                .iter()
-                .zip(s.iter())
-                .map(|(&pk, &sk)| rectified_moments(pk, sk.max(0.0)))
-                .collect();
-            mu = DMatrix::from_iterator(moments.len(), 1, moments.iter().map(|m| m.mean));
-            let phi: Vec<f64> = moments.iter().map(|m| m.dmean_dmu).collect();
-            scale_rows(&mut b, &phi);
-            rem = Some(DVector::from_iterator(
-                moments.len(),
-                moments
-                    .iter()
-                    .zip(&phi)
-                    .zip(q.iter())
-                    .map(|((m, f), qk)| (m.var - f * f * qk).max(0.0)),
-            ));
-            sens = Some(b);
+            (mu, sens, rem) = (m, Some(a), Some(d));
         }
         let a_n = sens.expect("correlated propagation has at least one hidden layer");
         let g = &out.w * &a_n;
@@ -237,6 +205,59 @@ impl Mlp {
             jacobian: with_jacobian.then_some(g),
         }
     }
+}
+
+/// One hidden layer of the correlated mode: from `(μ_{i−1}, A_{i−1}, d_{i−1})` (`None` for
+/// `A_0 = I`, `d_0 = 0`) to `(μ_i, A_i, d_i)`.
+fn correlated_layer(
+    layer: &Layer,
+    mu: &DMatrix<f64>,
+    sens: Option<&DMatrix<f64>>,
+    rem: Option<&DVector<f64>>,
+    sigma0: &DMatrix<f64>,
+    diagonal_input: bool,
+) -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
+    let n = layer.n_out();
+    // p = W μ + b and, with a remainder, s_rem = (W ∘ W) d in one pass over W.
+    let (mut p, mut s_rem): (DVector<f64>, DVector<f64>) = (DVector::zeros(n), DVector::zeros(n));
+    match rem {
+        Some(d) => linalg::gemv_mean_var(
+            &layer.w,
+            mu.as_slice(),
+            d.as_slice(),
+            p.as_mut_slice(),
+            s_rem.as_mut_slice(),
+        ),
+        None => linalg::gemv(&layer.w, mu.as_slice(), p.as_mut_slice()),
+    }
+    p += &layer.b;
+    let mut b = match sens {
+        None => layer.w.clone(),
+        Some(a) => &layer.w * a,
+    };
+    // q = diag(B Σ Bᵀ), accumulated column by column.
+    let mut q: DVector<f64> = DVector::zeros(n);
+    if diagonal_input {
+        for (col, &v) in b.column_iter().zip(sigma0.diagonal().iter()) {
+            q.zip_apply(&col, |qk, bk| *qk += bk * bk * v);
+        }
+    } else {
+        let b_sigma = &b * sigma0;
+        for (col, scol) in b.column_iter().zip(b_sigma.column_iter()) {
+            q.zip_zip_apply(&col, &scol, |qk, bk, sk| *qk += bk * sk);
+        }
+    }
+    let mut next_mu = DMatrix::zeros(n, 1);
+    let mut phi = vec![0.0; n];
+    let mut d = DVector::zeros(n);
+    for k in 0..n {
+        let m = rectified_moments(p[k], (q[k] + s_rem[k]).max(0.0));
+        next_mu[k] = m.mean;
+        phi[k] = m.dmean_dmu;
+        d[k] = (m.var - m.dmean_dmu * m.dmean_dmu * q[k]).max(0.0);
+    }
+    scale_rows(&mut b, &phi);
+    (next_mu, b, d)
 }
 
 /// `W Σ Wᵀ`, exact linear-Gaussian moments of a network without hidden layers.
