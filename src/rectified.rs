@@ -24,22 +24,21 @@
 //! ```
 //!
 //! where every bracket is a sum of like-signed terms or a difference bounded away from
-//! cancellation. `R = √(π/2) erfcx(u/√2)` comes from the scaled complementary error function
-//! (the Faddeeva-package algorithm of the `errorfunctions` crate, near machine precision) for `u < 10` (where forming `g` and `h` loses at most
-//! `u⁴/2` ulps, i.e. below `1e-12` relative) and from its asymptotic series beyond (truncated
-//! below `1e-17`), so the two branches agree to about `1e-12` at the switch: there is no
-//! cut-off jump. For `|t| > 38.5` the corrections are below the resolution of `f64` and the
-//! results are exactly `(μ, s)` or `(0, 0)`. A zero variance `s = 0` gives the deterministic
-//! `relu(μ)`; there `∂Erelu/∂s` is defined as 0 (the one-sided limit is 0 for `μ ≠ 0`).
-//! The variance is never negative. The test suite checks all four quantities against
-//! numerical quadrature to a relative error below `1e-8` for `|t| ≤ 40`, `σ ∈ [1e-12, 1e6]`.
+//! cancellation. For `u < 10`, `R` is a degree-18 Chebyshev expansion in `τ = 1/(1 + u/4)`
+//! (coefficients computed in 50-digit arithmetic, relative error below `7e-16`) and `φ` uses
+//! a branch-free exponential (range reduction by `ln 2`, degree-13 polynomial), so that the
+//! whole formula has no branches and loops over a layer's units vectorise
+//! ([`rectified_moments_batch`], bit-identical to the scalar calls). Forming `g` and `h`
+//! loses at most `u⁴/2` ulps there (below `1e-12` relative). For `u ≥ 10` the asymptotic
+//! series of `R` is used (truncated below `1e-17`); the two agree to about `1e-12` at the
+//! switch, so there is no cut-off jump. For `|t| > 38.5` the corrections are below the
+//! resolution of `f64` and the results are exactly `(μ, s)` or `(0, 0)`. A zero variance
+//! `s = 0` gives the deterministic `relu(μ)`; there `∂Erelu/∂s` is defined as 0 (the
+//! one-sided limit is 0 for `μ ≠ 0`). The variance is never negative. The test suite checks
+//! all four quantities against numerical quadrature to a relative error below `1e-8` for
+//! `|t| ≤ 40`, `σ ∈ [1e-12, 1e6]` (measured worst: about `1e-12`).
 
-use std::f64::consts::{FRAC_1_SQRT_2, PI};
-
-use errorfunctions::RealErrorFunctions;
-
-/// `√(π/2)`.
-const SQRT_HALF_PI: f64 = 1.253_314_137_315_500_3;
+use std::f64::consts::PI;
 
 /// Beyond this `|t|` the tail corrections underflow: results are exact limits.
 const T_SATURATE: f64 = 38.5;
@@ -76,22 +75,89 @@ pub fn vrelu(mu: f64, s: f64) -> f64 {
 /// `1/√(2π)`.
 const INV_SQRT_2PI: f64 = 0.398_942_280_401_432_7;
 
-/// Standard normal density.
+/// Standard normal density for `|x| ≤ 37` (the unsaturated range).
+#[inline(always)]
 fn std_normal_pdf(x: f64) -> f64 {
-    (-0.5 * x * x).exp() * INV_SQRT_2PI
+    exp_nonpositive(-0.5 * x * x) * INV_SQRT_2PI
 }
 
-/// `(R(u), g(u), h(u))` for `u ≥ 0`; see the module docs.
-fn mills_tails(u: f64) -> (f64, f64, f64) {
-    if u < U_SERIES {
-        // R(u) = (1 − Φ(u))/φ(u) = √(π/2) erfcx(u/√2), with no exponential to evaluate.
-        let r = SQRT_HALF_PI * (u * FRAC_1_SQRT_2).erfcx();
-        let g = 1.0 - u * r;
-        let h = r - u * g;
-        (r, g, h)
-    } else {
-        mills_series(u)
+/// Chebyshev coefficients of `R(u) (1 + u/4)` in `x = 2 (τ − τ₀)/(1 − τ₀) − 1`,
+/// `τ = 1/(1 + u/4)`, `τ₀ = 2/7` (so `u ∈ [0, 10]` maps to `x ∈ [−1, 1]`). Computed by
+/// interpolation at 80 Chebyshev nodes in 50-digit arithmetic (mpmath) and truncated at
+/// degree 18; the relative error of `R` is below `7e-16` on `[0, 10]`.
+const MILLS_CHEB: [f64; 19] = [
+    0.701195498697992,
+    0.4385843139069574,
+    0.09752480643416298,
+    0.014783869491352337,
+    0.0012508272704031924,
+    -1.0592077290757185e-05,
+    -1.4187371176934086e-05,
+    -5.764603409780634e-07,
+    1.7003722457992984e-07,
+    1.0082683574890345e-08,
+    -2.632594860099153e-09,
+    -1.1102248255469675e-10,
+    4.8133972925267274e-11,
+    -1.7857387889394087e-13,
+    -8.766340416089838e-13,
+    6.102397507146538e-14,
+    1.2731041161393689e-14,
+    -2.3128841676409378e-15,
+    -5.3405795518286903e-17,
+];
+
+/// The Mills ratio `R(u)` for `0 ≤ u ≤ 10`: branch-free (Clenshaw), so it vectorises.
+#[inline(always)]
+fn mills_chebyshev(u: f64) -> f64 {
+    const TAU0: f64 = 2.0 / 7.0;
+    let tau = 1.0 / (1.0 + 0.25 * u);
+    let x = 2.0 * (tau - TAU0) / (1.0 - TAU0) - 1.0;
+    let (mut b1, mut b2) = (0.0, 0.0);
+    for &c in MILLS_CHEB[1..].iter().rev() {
+        (b1, b2) = (2.0 * x * b1 - b2 + c, b1);
     }
+    (x * b1 - b2 + MILLS_CHEB[0]) * tau
+}
+
+/// `e^x` for `−1400 ≤ x ≤ 0`, branch-free so it vectorises: `x = k ln 2 + r`, `|r| ≤ ln2/2`,
+/// `e^r` by its degree-13 Taylor polynomial (truncation below `2e-17`), `2^k` from the
+/// exponent bits. Within 2 ulp of `f64::exp` on that range (checked in the tests).
+#[inline(always)]
+fn exp_nonpositive(x: f64) -> f64 {
+    const LN2_HI: f64 = 0.693_147_180_369_123_8;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    // Adding 1.5·2^52 rounds to the nearest integer and leaves it in the low mantissa bits.
+    const SHIFTER: f64 = 6_755_399_441_055_744.0;
+    let kf = x * std::f64::consts::LOG2_E + SHIFTER;
+    let k = (kf.to_bits() as i64).wrapping_sub(SHIFTER.to_bits() as i64);
+    let kr = kf - SHIFTER;
+    let r = (x - kr * LN2_HI) - kr * LN2_LO;
+    let mut p = 1.0 / 6_227_020_800.0; // 1/13!
+    for d in [
+        479_001_600.0,
+        39_916_800.0,
+        3_628_800.0,
+        362_880.0,
+        40_320.0,
+        5_040.0,
+        720.0,
+        120.0,
+        24.0,
+        6.0,
+        2.0,
+        1.0,
+        1.0,
+    ] {
+        p = p * r + 1.0 / d;
+    }
+    // 2^k as two factors, so results down to the subnormal range stay representable.
+    let k1 = k >> 1;
+    let (s1, s2) = (
+        f64::from_bits(((k1 + 1023) as u64) << 52),
+        f64::from_bits(((k - k1 + 1023) as u64) << 52),
+    );
+    p * s1 * s2
 }
 
 /// Asymptotic series of the Mills ratio and its tails (valid for `u ≥ 10`).
@@ -119,45 +185,176 @@ fn mills_series(u: f64) -> (f64, f64, f64) {
 ///
 /// `s` must be finite and `≥ 0` and `mu` finite; callers inside the crate guarantee this.
 pub fn rectified_moments(mu: f64, s: f64) -> RectifiedMoments {
+    if in_core_range(mu, s) {
+        return core_moments(mu, s);
+    }
     let sigma = s.sqrt();
-    let inv_sigma = 1.0 / sigma;
     let t = if sigma > 0.0 {
-        mu * inv_sigma
+        mu / sigma
     } else {
         f64::INFINITY.copysign(mu)
     };
     if s <= 0.0 || t.abs() > T_SATURATE || !t.is_finite() {
         return saturated(mu, s, t);
     }
-    if t >= 0.0 {
-        let (r, g, _) = mills_tails(t);
-        let pdf = std_normal_pdf(t);
-        let q = pdf * r; // 1 − Φ(t)
-        let m = t + pdf * g;
-        let v = (1.0 - pdf * (t * g + r) - (pdf * g).powi(2)).max(0.0);
-        RectifiedMoments {
-            mean: mu + sigma * pdf * g,
-            var: s * v,
-            dmean_dmu: 1.0 - q,
-            dmean_ds: 0.5 * pdf * inv_sigma,
-            dvar_dmu: 2.0 * sigma * m * q,
-            dvar_ds: v - t * m * q,
-        }
+    let u = t.abs();
+    let (r, g, h) = mills_series(u);
+    from_tails(mu, s, sigma, t, r, g, h, std_normal_pdf(u))
+}
+
+/// `s > 0` and `|μ/σ| < 10`: the range of the branch-free [`core_moments`].
+#[inline(always)]
+fn in_core_range(mu: f64, s: f64) -> bool {
+    s > 0.0 && mu * mu < U_SERIES * U_SERIES * s
+}
+
+/// The moments for `s > 0`, `|t| < 10`, without branches (both sign cases are evaluated and
+/// one is selected), so that loops over many units vectorise.
+#[inline(always)]
+fn core_moments(mu: f64, s: f64) -> RectifiedMoments {
+    let sigma = s.sqrt();
+    let t = mu / sigma;
+    let u = t.abs().min(U_SERIES);
+    let r = mills_chebyshev(u);
+    let g = 1.0 - u * r;
+    let h = r - u * g;
+    from_tails(mu, s, sigma, t, r, g, h, std_normal_pdf(u))
+}
+
+/// Assembles the moments from `R`, `g`, `h` and `φ` at `u = |t|` (module docs).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn from_tails(
+    mu: f64,
+    s: f64,
+    sigma: f64,
+    t: f64,
+    r: f64,
+    g: f64,
+    h: f64,
+    pdf: f64,
+) -> RectifiedMoments {
+    let u = t.abs();
+    let q = pdf * r; // 1 − Φ(|t|)
+    let pg = pdf * g;
+    // t ≥ 0
+    let m_pos = t + pg;
+    let v_pos = (1.0 - pdf * (t * g + r) - pg * pg).max(0.0);
+    // t < 0 (Φ(t) = q)
+    let m_neg = pg;
+    let v_neg = (pdf * (h - pg * g)).max(0.0);
+    let pos = t >= 0.0;
+    let (m, v, cdf) = if pos {
+        (m_pos, v_pos, 1.0 - q)
     } else {
-        let u = -t;
-        let (r, g, h) = mills_tails(u);
-        let pdf = std_normal_pdf(u);
-        let cdf = pdf * r; // Φ(t)
-        let m = pdf * g;
-        let v = (pdf * (h - pdf * g * g)).max(0.0);
-        RectifiedMoments {
-            mean: sigma * m,
-            var: s * v,
-            dmean_dmu: cdf,
-            dmean_ds: 0.5 * pdf * inv_sigma,
-            dvar_dmu: 2.0 * sigma * m * (1.0 - cdf),
-            dvar_ds: v + u * m * (1.0 - cdf),
+        (m_neg, v_neg, q)
+    };
+    let mean = if pos { mu + sigma * pg } else { sigma * m_neg };
+    RectifiedMoments {
+        mean,
+        var: s * v,
+        dmean_dmu: cdf,
+        dmean_ds: 0.5 * pdf / sigma,
+        dvar_dmu: 2.0 * sigma * m * (1.0 - cdf),
+        dvar_ds: if pos {
+            v - t * m * q
+        } else {
+            v + u * m * (1.0 - cdf)
+        },
+    }
+}
+
+/// Moments of many units at once, one column per quantity (structure of arrays).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MomentColumns {
+    /// `Erelu`.
+    pub mean: Vec<f64>,
+    /// `Vrelu`.
+    pub var: Vec<f64>,
+    /// `∂Erelu/∂μ = Φ`.
+    pub dmean_dmu: Vec<f64>,
+    /// `∂Erelu/∂s`.
+    pub dmean_ds: Vec<f64>,
+    /// `∂Vrelu/∂μ`.
+    pub dvar_dmu: Vec<f64>,
+    /// `∂Vrelu/∂s`.
+    pub dvar_ds: Vec<f64>,
+}
+
+impl MomentColumns {
+    /// Number of units.
+    pub fn len(&self) -> usize {
+        self.mean.len()
+    }
+
+    /// Whether there are no units.
+    pub fn is_empty(&self) -> bool {
+        self.mean.is_empty()
+    }
+
+    fn resize(&mut self, n: usize) {
+        for c in [
+            &mut self.mean,
+            &mut self.var,
+            &mut self.dmean_dmu,
+            &mut self.dmean_ds,
+            &mut self.dvar_dmu,
+            &mut self.dvar_ds,
+        ] {
+            c.resize(n, 0.0);
         }
+    }
+
+    fn set(&mut self, i: usize, m: RectifiedMoments) {
+        self.mean[i] = m.mean;
+        self.var[i] = m.var;
+        self.dmean_dmu[i] = m.dmean_dmu;
+        self.dmean_ds[i] = m.dmean_ds;
+        self.dvar_dmu[i] = m.dvar_dmu;
+        self.dvar_ds[i] = m.dvar_ds;
+    }
+}
+
+/// [`rectified_moments`] for every pair `(mu[i], s[i])`, bit-identical to the scalar calls.
+/// The common range is evaluated by a vectorised, run-time dispatched kernel; the tails and
+/// `s = 0` are then filled in one by one.
+///
+/// # Panics
+/// If `mu` and `s` differ in length (an internal invariant of the callers).
+pub fn rectified_moments_batch(mu: &[f64], s: &[f64], out: &mut MomentColumns) {
+    assert_eq!(mu.len(), s.len(), "rectified_moments_batch: lengths differ");
+    out.resize(mu.len());
+    core_kernel(mu, s, out);
+    for (i, (&m, &v)) in mu.iter().zip(s).enumerate() {
+        if !in_core_range(m, v) {
+            out.set(i, rectified_moments(m, v));
+        }
+    }
+}
+
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+avx",
+    "aarch64+neon"
+))]
+fn core_kernel(mu: &[f64], s: &[f64], out: &mut MomentColumns) {
+    let n = mu.len();
+    let (mean, var) = (&mut out.mean[..n], &mut out.var[..n]);
+    let (dmu, dms) = (&mut out.dmean_dmu[..n], &mut out.dmean_ds[..n]);
+    let (dvm, dvs) = (&mut out.dvar_dmu[..n], &mut out.dvar_ds[..n]);
+    for i in 0..n {
+        // Out-of-range units get harmless arguments here and are overwritten afterwards.
+        let v = if s[i] > 0.0 { s[i] } else { 1.0 };
+        let m = core_moments(mu[i], v);
+        (mean[i], var[i], dmu[i], dms[i], dvm[i], dvs[i]) = (
+            m.mean,
+            m.var,
+            m.dmean_dmu,
+            m.dmean_ds,
+            m.dvar_dmu,
+            m.dvar_ds,
+        );
     }
 }
 
@@ -201,10 +398,90 @@ mod tests {
 
     #[test]
     fn branches_agree_at_the_series_switch() {
-        let (a, b) = (mills_tails(U_SERIES - 1e-9), mills_series(U_SERIES - 1e-9));
-        assert!((a.0 / b.0 - 1.0).abs() < 1e-12, "R {a:?} {b:?}");
-        assert!((a.1 / b.1 - 1.0).abs() < 1e-11, "g {a:?} {b:?}");
-        assert!((a.2 / b.2 - 1.0).abs() < 1e-10, "h {a:?} {b:?}");
+        let u = U_SERIES - 1e-9;
+        let r = mills_chebyshev(u);
+        let (g, h) = (1.0 - u * r, r - u * (1.0 - u * r));
+        let b = mills_series(u);
+        assert!((r / b.0 - 1.0).abs() < 1e-14, "R {r} {b:?}");
+        assert!((g / b.1 - 1.0).abs() < 1e-12, "g {g} {b:?}");
+        assert!((h / b.2 - 1.0).abs() < 1e-10, "h {h} {b:?}");
+        // And the moments themselves on both sides of the switch.
+        let (lo, hi) = (
+            rectified_moments(-(U_SERIES - 1e-12), 1.0),
+            rectified_moments(-(U_SERIES + 1e-12), 1.0),
+        );
+        assert!((lo.mean / hi.mean - 1.0).abs() < 1e-9 && (lo.var / hi.var - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn fast_exp_matches_std() {
+        let mut worst: f64 = 0.0;
+        for i in 0..=200_000 {
+            let x = -745.0 * i as f64 / 200_000.0;
+            let (a, b) = (exp_nonpositive(x), x.exp());
+            if b >= f64::MIN_POSITIVE {
+                worst = worst.max(((a - b) / b).abs());
+            } else {
+                assert!(
+                    (a - b).abs() <= 2.0 * 4.9e-324,
+                    "subnormal exp({x}): {a:e} vs {b:e}"
+                );
+            }
+        }
+        assert!(worst < 5e-16, "worst relative error {worst:e}");
+    }
+
+    #[test]
+    fn mills_chebyshev_matches_the_series_and_erfc() {
+        // Against the asymptotic series near the top of the range ...
+        for u in [9.0, 9.5, 10.0] {
+            let (a, b) = (mills_chebyshev(u), mills_series(u).0);
+            assert!((a / b - 1.0).abs() < 2e-15, "R({u}): {a} vs {b}");
+        }
+        // ... and R(0) = √(π/2) exactly.
+        assert!((mills_chebyshev(0.0) / 1.253_314_137_315_500_3 - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn batch_is_bit_identical_to_scalar_calls() {
+        let mu: Vec<f64> = (0..997).map(|i| (i as f64 * 0.37).sin() * 15.0).collect();
+        let s: Vec<f64> = (0..997)
+            .map(|i| {
+                if i % 13 == 0 {
+                    0.0
+                } else {
+                    ((i as f64 * 0.11).cos() + 1.1).powi(4)
+                }
+            })
+            .collect();
+        let mut out = MomentColumns::default();
+        rectified_moments_batch(&mu, &s, &mut out);
+        for i in 0..mu.len() {
+            let m = rectified_moments(mu[i], s[i]);
+            let got = [
+                out.mean[i],
+                out.var[i],
+                out.dmean_dmu[i],
+                out.dmean_ds[i],
+                out.dvar_dmu[i],
+                out.dvar_ds[i],
+            ];
+            let want = [
+                m.mean,
+                m.var,
+                m.dmean_dmu,
+                m.dmean_ds,
+                m.dvar_dmu,
+                m.dvar_ds,
+            ];
+            assert_eq!(
+                got.map(f64::to_bits),
+                want.map(f64::to_bits),
+                "unit {i}: ({}, {})",
+                mu[i],
+                s[i]
+            );
+        }
     }
 
     #[test]

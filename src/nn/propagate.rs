@@ -35,7 +35,7 @@ use crate::error::{Result, check_dim};
 use crate::gaussian::{CovStructure, Gaussian};
 use crate::linalg;
 use crate::nn::mlp::{Layer, Mlp, chain_rule_back, scale_rows};
-use crate::rectified::{RectifiedMoments, rectified_moments};
+use crate::rectified::{MomentColumns, rectified_moments_batch};
 
 /// How covariance is carried through the hidden layers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -162,9 +162,7 @@ impl Mlp {
             MeanGradient::Paper => {
                 let slopes: Vec<DMatrix<f64>> = trace
                     .iter()
-                    .map(|layer| {
-                        DMatrix::from_iterator(layer.len(), 1, layer.iter().map(|m| m.dmean_dmu))
-                    })
+                    .map(|layer| DMatrix::from_column_slice(layer.len(), 1, &layer.dmean_dmu))
                     .collect();
                 chain_rule_back(self, &slopes)
             }
@@ -247,17 +245,18 @@ fn correlated_layer(
             q.zip_zip_apply(&col, &scol, |qk, bk, sk| *qk += bk * sk);
         }
     }
-    let mut next_mu = DMatrix::zeros(n, 1);
-    let mut phi = vec![0.0; n];
-    let mut d = DVector::zeros(n);
-    for k in 0..n {
-        let m = rectified_moments(p[k], (q[k] + s_rem[k]).max(0.0));
-        next_mu[k] = m.mean;
-        phi[k] = m.dmean_dmu;
-        d[k] = (m.var - m.dmean_dmu * m.dmean_dmu * q[k]).max(0.0);
-    }
-    scale_rows(&mut b, &phi);
-    (next_mu, b, d)
+    let total: Vec<f64> = q
+        .iter()
+        .zip(s_rem.iter())
+        .map(|(a, b)| (a + b).max(0.0))
+        .collect();
+    let mut m = MomentColumns::default();
+    rectified_moments_batch(p.as_slice(), &total, &mut m);
+    let d = DVector::from_fn(n, |k, _| {
+        (m.var[k] - m.dmean_dmu[k] * m.dmean_dmu[k] * q[k]).max(0.0)
+    });
+    scale_rows(&mut b, &m.dmean_dmu);
+    (DMatrix::from_column_slice(n, 1, &m.mean), b, d)
 }
 
 /// `W Σ Wᵀ`, exact linear-Gaussian moments of a network without hidden layers.
@@ -300,26 +299,19 @@ fn diagonal_hidden(
     m0: &DMatrix<f64>,
     s1: DMatrix<f64>,
     keep_trace: bool,
-) -> (DMatrix<f64>, DMatrix<f64>, Vec<Vec<RectifiedMoments>>) {
+) -> (DMatrix<f64>, DMatrix<f64>, Vec<MomentColumns>) {
     let mut trace = Vec::new();
     let mut p = hidden[0].affine(m0);
     let mut s = s1;
     let mut mu = DMatrix::zeros(p.nrows(), p.ncols());
     let mut var = DMatrix::zeros(p.nrows(), p.ncols());
     for (i, _) in hidden.iter().enumerate() {
-        let mut layer_trace = Vec::with_capacity(if keep_trace { p.len() } else { 0 });
-        mu.resize_mut(p.nrows(), p.ncols(), 0.0);
-        var.resize_mut(p.nrows(), p.ncols(), 0.0);
-        let targets = mu.iter_mut().zip(var.iter_mut());
-        for ((m, v), (&pk, &sk)) in targets.zip(p.iter().zip(s.iter())) {
-            let r = rectified_moments(pk, sk);
-            (*m, *v) = (r.mean, r.var);
-            if keep_trace {
-                layer_trace.push(r);
-            }
-        }
+        let mut moments = MomentColumns::default();
+        rectified_moments_batch(p.as_slice(), s.as_slice(), &mut moments);
+        mu = DMatrix::from_column_slice(p.nrows(), p.ncols(), &moments.mean);
+        var = DMatrix::from_column_slice(p.nrows(), p.ncols(), &moments.var);
         if keep_trace {
-            trace.push(layer_trace);
+            trace.push(moments);
         }
         if let Some(next) = hidden.get(i + 1) {
             if mu.ncols() == 1 {
@@ -346,7 +338,7 @@ fn diagonal_hidden(
 }
 
 /// The exact `∂E[y]/∂μ` of the diagonal mode by reverse accumulation (see module docs).
-fn exact_gradient(net: &Mlp, trace: &[Vec<RectifiedMoments>]) -> DMatrix<f64> {
+fn exact_gradient(net: &Mlp, trace: &[MomentColumns]) -> DMatrix<f64> {
     let (hidden, out) = net.split();
     let mut lam_mu = out.w.transpose(); // n_i × D_y
     let mut lam_var = DMatrix::zeros(lam_mu.nrows(), lam_mu.ncols());
@@ -356,10 +348,10 @@ fn exact_gradient(net: &Mlp, trace: &[Vec<RectifiedMoments>]) -> DMatrix<f64> {
         let mut lam_p = DMatrix::zeros(moments.len(), d_y);
         let mut lam_s = DMatrix::zeros(moments.len(), d_y);
         for r in 0..d_y {
-            for (k, m) in moments.iter().enumerate() {
+            for k in 0..moments.len() {
                 let (a, v) = (lam_mu[(k, r)], lam_var[(k, r)]);
-                lam_p[(k, r)] = a * m.dmean_dmu + v * m.dvar_dmu;
-                lam_s[(k, r)] = a * m.dmean_ds + v * m.dvar_ds;
+                lam_p[(k, r)] = a * moments.dmean_dmu[k] + v * moments.dvar_dmu[k];
+                lam_s[(k, r)] = a * moments.dmean_ds[k] + v * moments.dvar_ds[k];
             }
         }
         if i > 0 {
