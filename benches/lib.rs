@@ -4,7 +4,8 @@
 //!   `N(0, 1/fan_in)`, biases `U[-1, 1]`, input std 0.3): diagonal mean+covariance, with the
 //!   exact and the paper Jacobian, the correlated mode with its Jacobian, the deterministic
 //!   forward pass, a batch of 64 inputs, and 50 training updates (minibatch 10).
-//! * `rectified`: the rectified-Gaussian moments of 600 units (one diagonal propagation).
+//! * `rectified`: the rectified-Gaussian moments of 600 units (one diagonal propagation),
+//!   unit by unit and through the vectorised batch kernel.
 //! * `lwr`: one LWR query (mean, covariance, Jacobian) with 1000 stored samples in 8-D.
 //! * `peak`: a 512³ f64 matrix product through matrixmultiply (nalgebra's kernel), the
 //!   practical peak the batch propagation is compared with.
@@ -108,6 +109,11 @@ fn rectified(c: &mut Criterion) {
                 .map(|&(m, s)| nnddp::rectified::rectified_moments(black_box(m), s).var)
                 .sum::<f64>()
         })
+    });
+    let (mus, vars): (Vec<f64>, Vec<f64>) = inputs.iter().copied().unzip();
+    let mut out = nnddp::rectified::MomentColumns::default();
+    g.bench_function("moments_600_units_batch", |b| {
+        b.iter(|| nnddp::rectified::rectified_moments_batch(black_box(&mus), &vars, &mut out))
     });
     g.finish();
 }
