@@ -62,6 +62,20 @@ pub struct RectifiedMoments {
     pub dvar_ds: f64,
 }
 
+impl RectifiedMoments {
+    /// `[mean, var, dmean_dmu, dmean_ds, dvar_dmu, dvar_ds]`.
+    pub fn to_array(&self) -> [f64; 6] {
+        [
+            self.mean,
+            self.var,
+            self.dmean_dmu,
+            self.dmean_ds,
+            self.dvar_dmu,
+            self.dvar_ds,
+        ]
+    }
+}
+
 /// `Erelu(μ, s)`: the mean of `relu(p)` for `p ~ N(μ, s)`.
 pub fn erelu(mu: f64, s: f64) -> f64 {
     rectified_moments(mu, s).mean
@@ -466,14 +480,7 @@ mod tests {
                 out.dvar_dmu[i],
                 out.dvar_ds[i],
             ];
-            let want = [
-                m.mean,
-                m.var,
-                m.dmean_dmu,
-                m.dmean_ds,
-                m.dvar_dmu,
-                m.dvar_ds,
-            ];
+            let want = m.to_array();
             assert_eq!(
                 got.map(f64::to_bits),
                 want.map(f64::to_bits),
