@@ -284,6 +284,11 @@ pub fn train<R: rand::Rng + ?Sized>(
         });
     }
     state.ensure_shape(net);
+    let mut grads: Grads = net
+        .layers
+        .iter()
+        .map(|l| (l.w.map(|_| 0.0), l.b.map(|_| 0.0)))
+        .collect();
     let mut order: Vec<usize> = (0..x.ncols()).collect();
     let mut cursor = order.len();
     let mut stopper = EarlyStop::new(params);
@@ -295,7 +300,7 @@ pub fn train<R: rand::Rng + ?Sized>(
         let batch = next_batch(&mut order, &mut cursor, params.batch_size, rng);
         let xb = x.select_columns(&batch);
         let yb = y.select_columns(&batch);
-        let (l, mut grads) = loss_and_grads(net, &xb, &yb, loss, params.dropout, rng);
+        let l = loss_and_grads(net, &xb, &yb, loss, params.dropout, rng, &mut grads);
         if params.weight_decay > 0.0 {
             for ((gw, _), layer) in grads.iter_mut().zip(&net.layers) {
                 *gw += &layer.w * params.weight_decay;
@@ -386,7 +391,8 @@ fn loss_and_grads<R: rand::Rng + ?Sized>(
     loss: Loss,
     dropout: f64,
     rng: &mut R,
-) -> (f64, Grads) {
+    grads: &mut Grads,
+) -> f64 {
     let (hidden, out) = net.split();
     let keep_scale = 1.0 / (1.0 - dropout);
     // inputs[i] is the input of layer i; gates[i] = step(p_i) · mask_i / (1 − p).
@@ -403,16 +409,18 @@ fn loss_and_grads<R: rand::Rng + ?Sized>(
     }
     let f = out.affine(inputs.last().expect("inputs start non-empty"));
     let (l, mut delta) = loss.value_and_grad(&f, yb);
-    let mut grads: Grads = Vec::with_capacity(net.layers.len());
+    // Gradients go into the caller's buffers: no large allocation per update.
     for (i, layer) in net.layers.iter().enumerate().rev() {
-        let input = &inputs[i];
-        grads.push((&delta * input.transpose(), delta.column_sum()));
+        let (gw, gb) = &mut grads[i];
+        gw.gemm(1.0, &delta, &inputs[i].transpose(), 0.0);
+        for (g, row) in gb.iter_mut().zip(delta.row_iter()) {
+            *g = row.sum();
+        }
         if i > 0 {
             delta = crate::linalg::gemv_t(&layer.w, &delta).component_mul(&gates[i - 1]);
         }
     }
-    grads.reverse();
-    (l, grads)
+    l
 }
 
 fn apply_update(net: &mut Mlp, state: &mut OptimizerState, grads: &Grads, opt: &Optimizer) {
@@ -518,7 +526,12 @@ mod tests {
         let (net, x, y) = net_and_batch();
         for loss in [Loss::Squared, Loss::Asymmetric { beta: 0.1 }] {
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
-            let (_, grads) = loss_and_grads(&net, &x, &y, loss, 0.0, &mut rng);
+            let mut grads: Grads = net
+                .layers
+                .iter()
+                .map(|l| (l.w.map(|_| 0.0), l.b.map(|_| 0.0)))
+                .collect();
+            loss_and_grads(&net, &x, &y, loss, 0.0, &mut rng, &mut grads);
             let value = |n: &Mlp| loss.value_and_grad(&n.forward_unchecked(&x), &y).0;
             let h = 1e-6;
             for (li, (gw, gb)) in grads.iter().enumerate() {
