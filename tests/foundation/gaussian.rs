@@ -64,3 +64,15 @@ fn json_round_trip_and_validation() {
     let ragged = r#"{"mean":[0.0,0.0],"cov":[[1.0],[0.0,1.0]]}"#;
     assert!(serde_json::from_str::<Gaussian>(ragged).is_err());
 }
+
+/// Models and distributions cross threads (trials run in parallel, models are shared).
+#[test]
+fn public_types_are_send_and_sync() {
+    fn check<T: Send + Sync>() {}
+    check::<Gaussian>();
+    check::<nnddp::nn::NnModel>();
+    check::<nnddp::nn::Mlp>();
+    check::<nnddp::lwr::Lwr>();
+    check::<nnddp::Prediction>();
+    check::<nnddp::Error>();
+}
