@@ -315,6 +315,23 @@ impl Lwr {
     pub fn from_json(json: &str) -> Result<Self> {
         Ok(serde_json::from_str(json)?)
     }
+
+    /// Writes [`Lwr::to_json`] to a file.
+    ///
+    /// # Errors
+    /// I/O failure.
+    pub fn save(&self, path: impl AsRef<std::path::Path>) -> Result<()> {
+        std::fs::write(path, self.to_json()?)?;
+        Ok(())
+    }
+
+    /// Reads a model from a file written by [`Lwr::save`].
+    ///
+    /// # Errors
+    /// I/O failure or an invalid file.
+    pub fn load(path: impl AsRef<std::path::Path>) -> Result<Self> {
+        Self::from_json(&std::fs::read_to_string(path)?)
+    }
 }
 
 fn augmented(x: &DVector<f64>) -> DVector<f64> {

@@ -56,7 +56,9 @@ fn linear_data_is_reproduced_exactly_with_its_slope() {
         let p = m
             .predict(&Gaussian::point(q.clone()).unwrap(), true)
             .unwrap();
-        assert!((&p.mean - (&a * &q + &b)).amax() < 1e-9, "{}", p.mean);
+        let err = (&p.mean - (&a * &q + &b)).amax();
+        println!("linear data, default ridge: max error {err:e}");
+        assert!(err < 1e-9, "{}", p.mean);
         assert!((p.jacobian.unwrap() - &a).amax() < 1e-9);
         assert!(
             p.cov.amax() < 1e-12,
@@ -315,4 +317,12 @@ fn json_round_trip_and_validation() {
         Err(Error::Serialization(_))
     ));
     assert!(matches!(Lwr::from_json("[]"), Err(Error::Serialization(_))));
+    let dir = std::env::temp_dir().join(format!("nnddp-lwr-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    m.save(dir.join("lwr.json")).unwrap();
+    assert_eq!(Lwr::load(dir.join("lwr.json")).unwrap(), m);
+    assert!(matches!(
+        Lwr::load(dir.join("missing.json")),
+        Err(Error::Io(_))
+    ));
 }
