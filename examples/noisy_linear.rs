@@ -187,7 +187,7 @@ fn main() -> AppResult {
         x_label: "β".into(),
         y_label: "fraction".into(),
         x_range: (0.0, 0.75),
-        y_range: (0.4, 1.0),
+        y_range: (0.4, 1.12),
         series: vec![
             Series::Line {
                 points: (1..=75)
