@@ -86,17 +86,24 @@ pub trait LearningModel: ProcessModel {
     fn num_samples(&self) -> usize;
 }
 
-impl<M: ProcessModel + ?Sized> ProcessModel for Box<M> {
-    fn input_dim(&self) -> usize {
-        (**self).input_dim()
-    }
-    fn output_dim(&self) -> usize {
-        (**self).output_dim()
-    }
-    fn can_predict(&self) -> bool {
-        (**self).can_predict()
-    }
-    fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
-        (**self).predict(x, with_jacobian)
-    }
+/// Forwards [`ProcessModel`] through a smart pointer or reference.
+macro_rules! forward_process_model {
+    ($($ptr:ty),*) => {$(
+        impl<M: ProcessModel + ?Sized> ProcessModel for $ptr {
+            fn input_dim(&self) -> usize {
+                (**self).input_dim()
+            }
+            fn output_dim(&self) -> usize {
+                (**self).output_dim()
+            }
+            fn can_predict(&self) -> bool {
+                (**self).can_predict()
+            }
+            fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
+                (**self).predict(x, with_jacobian)
+            }
+        }
+    )*};
 }
+
+forward_process_model!(Box<M>, std::sync::Arc<M>, &M);

@@ -76,3 +76,23 @@ fn public_types_are_send_and_sync() {
     check::<nnddp::Prediction>();
     check::<nnddp::Error>();
 }
+
+/// Models behind `Box`, `Arc` and `&` are process models too (the planner stores them so).
+#[test]
+fn process_models_behind_pointers() {
+    use nnddp::ProcessModel;
+    let lwr = nnddp::lwr::Lwr::new(2, 1, Default::default()).unwrap();
+    let boxed: Box<dyn ProcessModel> = Box::new(lwr.clone());
+    let shared: std::sync::Arc<dyn ProcessModel + Send + Sync> = std::sync::Arc::new(lwr.clone());
+    let by_ref: &dyn ProcessModel = &lwr;
+    for m in [
+        &boxed as &dyn ProcessModel,
+        &shared as &dyn ProcessModel,
+        &by_ref as &dyn ProcessModel,
+    ] {
+        assert_eq!(
+            (m.input_dim(), m.output_dim(), m.can_predict()),
+            (2, 1, false)
+        );
+    }
+}
