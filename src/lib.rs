@@ -38,8 +38,10 @@
 //! Modules: [`gaussian`] (validated `N(μ, Σ)`), [`model`] (the [`ProcessModel`] and
 //! [`LearningModel`] traits), [`rectified`] (rectified-Gaussian moments, Eq. 9-12),
 //! [`nn`] (networks, training, moment propagation, the combined model), [`lwr`] (the
-//! locally weighted regression baseline), [`error`].
+//! locally weighted regression baseline), [`ddp`] (rewards so far; the planner follows),
+//! [`error`].
 
+pub mod ddp;
 pub mod error;
 pub mod gaussian;
 mod linalg;

@@ -1,5 +1,6 @@
 //! The single integration-test binary (heavy dependencies link once).
 
+mod ddp;
 mod foundation;
 mod lwr;
 mod nn;

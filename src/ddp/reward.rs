@@ -1,0 +1,277 @@
+//! Rewards on the states of a decomposed task (METHOD.md 7): `r_n = R_n(x_n)`.
+//!
+//! The planner needs, for a Gaussian state `x ~ N(μ, Σ)`, the reward at the mean and its
+//! gradient (the paper's `Sum` criterion, `Σ R(μ_k)`), and the expected value and variance
+//! of the reward (the `ESum`, `Ucb` and `Lcb` criteria). With `g = ∇R(μ)`, `H = ∇²R(μ)`,
+//! the second-order expansion gives
+//!
+//! ```text
+//! E[R(x)]   ≈ R(μ) + ½ tr(H Σ)
+//! var[R(x)] ≈ gᵀ Σ g + ½ tr(H Σ H Σ)
+//! ```
+//!
+//! which is exact for the quadratic rewards of [`QuadraticReward`] (where `H = −2Q`, so the
+//! variance term is `2 tr(QΣQΣ)`). [`ClosureReward`] wraps a user's function and gradient; its
+//! Hessian is the central difference of the gradient unless one is given.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::error::{Error, Result, check_dim, check_finite};
+use crate::gaussian::Gaussian;
+
+/// Expected value and variance of a reward for a Gaussian state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RewardMoments {
+    /// `E[R(x)]`.
+    pub mean: f64,
+    /// `var[R(x)]`, never negative.
+    pub variance: f64,
+}
+
+/// A reward on one state, known to the planner.
+pub trait Reward: Send + Sync {
+    /// The state dimension the reward expects.
+    fn dim(&self) -> usize;
+
+    /// `R(x)`.
+    ///
+    /// # Errors
+    /// Wrong dimension or non-finite state.
+    fn value(&self, x: &DVector<f64>) -> Result<f64>;
+
+    /// `∇R(x)`.
+    ///
+    /// # Errors
+    /// Wrong dimension or non-finite state.
+    fn gradient(&self, x: &DVector<f64>) -> Result<DVector<f64>>;
+
+    /// `∇²R(x)`; by default the central difference of [`Reward::gradient`] (step `1e-5 ·
+    /// max(1, |x_i|)`), symmetrised.
+    ///
+    /// # Errors
+    /// Wrong dimension or non-finite state.
+    fn hessian(&self, x: &DVector<f64>) -> Result<DMatrix<f64>> {
+        differenced_hessian(self, x)
+    }
+
+    /// `E[R(x)]` and `var[R(x)]` for `x ~ N(μ, Σ)`, by the second-order expansion of the
+    /// module docs (exact for quadratic rewards).
+    ///
+    /// # Errors
+    /// Wrong dimension.
+    fn expected(&self, x: &Gaussian) -> Result<RewardMoments> {
+        check_dim("reward state", self.dim(), x.dim())?;
+        let mu = x.mean();
+        let (value, g) = (self.value(mu)?, self.gradient(mu)?);
+        if x.structure() == crate::CovStructure::Zero {
+            return Ok(RewardMoments {
+                mean: value,
+                variance: 0.0,
+            });
+        }
+        let hs = self.hessian(mu)? * x.cov();
+        let mean = value + 0.5 * hs.trace();
+        let variance = (g.dot(&(x.cov() * &g)) + 0.5 * (&hs * &hs).trace()).max(0.0);
+        Ok(RewardMoments { mean, variance })
+    }
+}
+
+/// The central difference of a reward's gradient, symmetrised (step `1e-5 · max(1, |x_i|)`).
+fn differenced_hessian<R: Reward + ?Sized>(reward: &R, x: &DVector<f64>) -> Result<DMatrix<f64>> {
+    let n = reward.dim();
+    check_state(n, x)?;
+    let mut h = DMatrix::zeros(n, n);
+    for i in 0..n {
+        let step = 1e-5 * x[i].abs().max(1.0);
+        let (mut xp, mut xm) = (x.clone(), x.clone());
+        xp[i] += step;
+        xm[i] -= step;
+        h.set_column(
+            i,
+            &((reward.gradient(&xp)? - reward.gradient(&xm)?) / (2.0 * step)),
+        );
+    }
+    Ok((&h + h.transpose()) * 0.5)
+}
+
+/// `R(x) = c + bᵀx − (x − t)ᵀ Q (x − t)` with `Q` symmetric positive semi-definite: a
+/// target with quadratic penalty, plus a linear term (e.g. amount poured minus a spill
+/// penalty, `b = [1, −w]`, `Q = 0`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct QuadraticReward {
+    offset: f64,
+    linear: DVector<f64>,
+    target: DVector<f64>,
+    weight: DMatrix<f64>,
+}
+
+impl QuadraticReward {
+    /// Builds the reward after checking shapes, finiteness and that `Q` is PSD.
+    ///
+    /// # Errors
+    /// Mismatched lengths, non-finite values, or a `Q` that is not symmetric PSD.
+    pub fn new(
+        offset: f64,
+        linear: DVector<f64>,
+        target: DVector<f64>,
+        weight: DMatrix<f64>,
+    ) -> Result<Self> {
+        let n = target.len();
+        check_dim("linear term", n, linear.len())?;
+        check_finite("reward offset", [offset].iter())?;
+        check_finite("linear term", linear.iter())?;
+        // Gaussian's validation checks Q: square, finite, symmetric, PSD.
+        let q = Gaussian::new(target.clone(), weight).map_err(|e| match e {
+            Error::NotPsd { min_eigenvalue, .. } => Error::NotPsd {
+                what: "reward weight Q".into(),
+                min_eigenvalue,
+            },
+            other => other,
+        })?;
+        let (target, weight) = q.into_parts();
+        Ok(QuadraticReward {
+            offset,
+            linear,
+            target,
+            weight,
+        })
+    }
+
+    /// `−Σ_i w_i (x_i − t_i)²`: a target with per-dimension weights.
+    ///
+    /// # Errors
+    /// Mismatched lengths, negative or non-finite weights.
+    pub fn target(target: DVector<f64>, weights: &DVector<f64>) -> Result<Self> {
+        let n = target.len();
+        check_dim("target weights", n, weights.len())?;
+        Self::new(
+            0.0,
+            DVector::zeros(n),
+            target,
+            DMatrix::from_diagonal(weights),
+        )
+    }
+
+    /// `c + bᵀx`.
+    ///
+    /// # Errors
+    /// Non-finite values.
+    pub fn linear(offset: f64, linear: DVector<f64>) -> Result<Self> {
+        let n = linear.len();
+        Self::new(offset, linear, DVector::zeros(n), DMatrix::zeros(n, n))
+    }
+}
+
+fn check_state(dim: usize, x: &DVector<f64>) -> Result<()> {
+    check_dim("reward state", dim, x.len())?;
+    check_finite("reward state", x.iter())
+}
+
+impl Reward for QuadraticReward {
+    fn dim(&self) -> usize {
+        self.target.len()
+    }
+
+    fn value(&self, x: &DVector<f64>) -> Result<f64> {
+        check_state(self.dim(), x)?;
+        let d = x - &self.target;
+        Ok(self.offset + self.linear.dot(x) - d.dot(&(&self.weight * &d)))
+    }
+
+    fn gradient(&self, x: &DVector<f64>) -> Result<DVector<f64>> {
+        check_state(self.dim(), x)?;
+        Ok(&self.linear - (&self.weight * (x - &self.target)) * 2.0)
+    }
+
+    fn hessian(&self, x: &DVector<f64>) -> Result<DMatrix<f64>> {
+        check_state(self.dim(), x)?;
+        Ok(&self.weight * -2.0)
+    }
+}
+
+/// A function of the state given by the user: value and gradient closures, optionally the
+/// Hessian (otherwise differenced from the gradient).
+pub struct ClosureReward {
+    dim: usize,
+    value: Box<dyn Fn(&DVector<f64>) -> f64 + Send + Sync>,
+    gradient: Box<dyn Fn(&DVector<f64>) -> DVector<f64> + Send + Sync>,
+    hessian: Option<Box<dyn Fn(&DVector<f64>) -> DMatrix<f64> + Send + Sync>>,
+}
+
+impl ClosureReward {
+    /// A reward on `dim`-dimensional states from its value and gradient.
+    ///
+    /// # Errors
+    /// `dim == 0`.
+    pub fn new(
+        dim: usize,
+        value: impl Fn(&DVector<f64>) -> f64 + Send + Sync + 'static,
+        gradient: impl Fn(&DVector<f64>) -> DVector<f64> + Send + Sync + 'static,
+    ) -> Result<Self> {
+        if dim == 0 {
+            return Err(Error::invalid(
+                "dim",
+                "a reward needs a state of at least one dimension",
+            ));
+        }
+        Ok(ClosureReward {
+            dim,
+            value: Box::new(value),
+            gradient: Box::new(gradient),
+            hessian: None,
+        })
+    }
+
+    /// Adds an analytic Hessian.
+    pub fn with_hessian(
+        mut self,
+        hessian: impl Fn(&DVector<f64>) -> DMatrix<f64> + Send + Sync + 'static,
+    ) -> Self {
+        self.hessian = Some(Box::new(hessian));
+        self
+    }
+}
+
+impl std::fmt::Debug for ClosureReward {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ClosureReward")
+            .field("dim", &self.dim)
+            .field("hessian", &self.hessian.is_some())
+            .finish()
+    }
+}
+
+impl Reward for ClosureReward {
+    fn dim(&self) -> usize {
+        self.dim
+    }
+
+    fn value(&self, x: &DVector<f64>) -> Result<f64> {
+        check_state(self.dim, x)?;
+        let v = (self.value)(x);
+        check_finite("reward value", [v].iter())?;
+        Ok(v)
+    }
+
+    fn gradient(&self, x: &DVector<f64>) -> Result<DVector<f64>> {
+        check_state(self.dim, x)?;
+        let g = (self.gradient)(x);
+        check_dim("reward gradient", self.dim, g.len())?;
+        check_finite("reward gradient", g.iter())?;
+        Ok(g)
+    }
+
+    fn hessian(&self, x: &DVector<f64>) -> Result<DMatrix<f64>> {
+        match &self.hessian {
+            Some(h) => {
+                check_state(self.dim, x)?;
+                let m = h(x);
+                check_dim("reward Hessian rows", self.dim, m.nrows())?;
+                check_dim("reward Hessian columns", self.dim, m.ncols())?;
+                check_finite("reward Hessian", m.iter())?;
+                Ok(m)
+            }
+            None => differenced_hessian(self, x),
+        }
+    }
+}
