@@ -193,10 +193,14 @@ impl Reward for QuadraticReward {
 /// Hessian (otherwise differenced from the gradient).
 pub struct ClosureReward {
     dim: usize,
-    value: Box<dyn Fn(&DVector<f64>) -> f64 + Send + Sync>,
-    gradient: Box<dyn Fn(&DVector<f64>) -> DVector<f64> + Send + Sync>,
-    hessian: Option<Box<dyn Fn(&DVector<f64>) -> DMatrix<f64> + Send + Sync>>,
+    value: ValueFn,
+    gradient: GradientFn,
+    hessian: Option<HessianFn>,
 }
+
+type ValueFn = Box<dyn Fn(&DVector<f64>) -> f64 + Send + Sync>;
+type GradientFn = Box<dyn Fn(&DVector<f64>) -> DVector<f64> + Send + Sync>;
+type HessianFn = Box<dyn Fn(&DVector<f64>) -> DMatrix<f64> + Send + Sync>;
 
 impl ClosureReward {
     /// A reward on `dim`-dimensional states from its value and gradient.
