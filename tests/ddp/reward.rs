@@ -39,7 +39,12 @@ fn quadratic_reward_is_exact() {
     let q = quadratic();
     let x0 = dvector![0.5, 0.3, -0.7];
     let fd = finite_difference(|v| DVector::from_element(1, q.value(v).unwrap()), &x0, 1e-6);
-    assert!(rel_max_error(&DMatrix::from_row_slice(1, 3, q.gradient(&x0).unwrap().as_slice()), &fd) < 1e-8);
+    assert!(
+        rel_max_error(
+            &DMatrix::from_row_slice(1, 3, q.gradient(&x0).unwrap().as_slice()),
+            &fd
+        ) < 1e-8
+    );
     let fd_h = finite_difference(|v| q.gradient(v).unwrap(), &x0, 1e-6);
     assert!(rel_max_error(&q.hessian(&x0).unwrap(), &fd_h) < 1e-8);
     // E and var of a quadratic form of a Gaussian, against 2·10⁵ samples.
