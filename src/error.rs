@@ -126,3 +126,27 @@ pub(crate) fn check_positive(name: &str, v: f64) -> Result<()> {
         ))
     }
 }
+
+/// Checks one training sample `(x, y)` against the model's dimensions and for finiteness.
+pub(crate) fn check_sample(
+    input_dim: usize,
+    output_dim: usize,
+    x: &nalgebra::DVector<f64>,
+    y: &nalgebra::DVector<f64>,
+) -> Result<()> {
+    check_dim("sample input", input_dim, x.len())?;
+    check_dim("sample output", output_dim, y.len())?;
+    check_finite("sample input", x.iter())?;
+    check_finite("sample output", y.iter())
+}
+
+/// Checks the `format` tag of a saved file.
+pub(crate) fn check_format(found: &str, expected: &str) -> Result<()> {
+    if found == expected {
+        Ok(())
+    } else {
+        Err(Error::Serialization(format!(
+            "unknown format {found:?}, expected {expected:?}"
+        )))
+    }
+}

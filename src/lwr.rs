@@ -32,7 +32,9 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result, check_dim, check_finite, check_positive};
+use crate::error::{
+    Error, Result, check_dim, check_finite, check_format, check_positive, check_sample,
+};
 use crate::gaussian::Gaussian;
 use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
 
@@ -364,10 +366,7 @@ impl ProcessModel for Lwr {
 
 impl LearningModel for Lwr {
     fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> Result<()> {
-        check_dim("LWR sample input", self.input_dim, x.len())?;
-        check_dim("LWR sample output", self.output_dim, y.len())?;
-        check_finite("LWR sample input", x.iter())?;
-        check_finite("LWR sample output", y.iter())?;
+        check_sample(self.input_dim, self.output_dim, x, y)?;
         let d = self.input_dim;
         let mut own = f64::INFINITY;
         for (other, nearest) in self.design.column_iter().zip(self.nearest.iter_mut()) {
@@ -436,12 +435,7 @@ impl From<Lwr> for LwrRepr {
 impl TryFrom<LwrRepr> for Lwr {
     type Error = Error;
     fn try_from(r: LwrRepr) -> Result<Self> {
-        if r.format != LWR_FORMAT {
-            return Err(Error::Serialization(format!(
-                "unknown LWR format {:?}, expected {LWR_FORMAT:?}",
-                r.format
-            )));
-        }
+        check_format(&r.format, LWR_FORMAT)?;
         check_dim("stored output count", r.inputs.len(), r.outputs.len())?;
         let mut model = Lwr::new(r.input_dim, r.output_dim, r.params)?;
         for (x, y) in r.inputs.into_iter().zip(r.outputs) {

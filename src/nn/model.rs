@@ -7,7 +7,7 @@ use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result, check_dim, check_finite};
+use crate::error::{Error, Result, check_dim, check_finite, check_format, check_sample};
 use crate::gaussian::Gaussian;
 use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
 use crate::nn::mlp::Mlp;
@@ -383,10 +383,7 @@ impl ProcessModel for NnModel {
 
 impl LearningModel for NnModel {
     fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> Result<()> {
-        check_dim("sample input", self.input_dim(), x.len())?;
-        check_dim("sample output", self.output_dim(), y.len())?;
-        check_finite("sample input", x.iter())?;
-        check_finite("sample output", y.iter())?;
+        check_sample(self.input_dim(), self.output_dim(), x, y)?;
         self.inputs.push(x.clone());
         self.outputs.push(y.clone());
         Ok(())
@@ -474,12 +471,7 @@ impl From<NnModel> for NnModelRepr {
 impl TryFrom<NnModelRepr> for NnModel {
     type Error = Error;
     fn try_from(r: NnModelRepr) -> Result<Self> {
-        if r.format != MODEL_FORMAT {
-            return Err(Error::Serialization(format!(
-                "unknown model format {:?}, expected {MODEL_FORMAT:?}",
-                r.format
-            )));
-        }
+        check_format(&r.format, MODEL_FORMAT)?;
         r.params.validate()?;
         if r.params.hidden != r.mean_net.hidden_sizes() {
             return Err(Error::Serialization(format!(

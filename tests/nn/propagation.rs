@@ -249,6 +249,14 @@ fn correlated_mode_with_a_full_input_covariance_matches_monte_carlo() {
     }
 }
 
+/// The Jacobian of `E[y]` returned by `propagate`.
+fn jacobian_of(net: &Mlp, x: &Gaussian, mode: Propagation, gradient: MeanGradient) -> DMatrix<f64> {
+    net.propagate(x, mode, Some(gradient))
+        .unwrap()
+        .jacobian
+        .unwrap()
+}
+
 fn expected_mean<'a>(
     net: &'a Mlp,
     cov: &DMatrix<f64>,
@@ -271,11 +279,7 @@ fn exact_jacobian_matches_finite_differences() {
         for std in [0.01, 0.3, 1.0] {
             let cov = DMatrix::from_diagonal_element(16, 16, std * std);
             let x = Gaussian::new(mu.clone(), cov.clone()).unwrap();
-            let exact = net
-                .propagate(&x, Propagation::Diagonal, Some(MeanGradient::Exact))
-                .unwrap()
-                .jacobian
-                .unwrap();
+            let exact = jacobian_of(&net, &x, Propagation::Diagonal, MeanGradient::Exact);
             let fd = finite_difference(
                 expected_mean(&net, &cov, Propagation::Diagonal),
                 &mu,
@@ -286,11 +290,7 @@ fn exact_jacobian_matches_finite_differences() {
                 err < 1e-5,
                 "seed {seed} std {std}: exact Jacobian off by {err:e}"
             );
-            let paper = net
-                .propagate(&x, Propagation::Diagonal, Some(MeanGradient::Paper))
-                .unwrap()
-                .jacobian
-                .unwrap();
+            let paper = jacobian_of(&net, &x, Propagation::Diagonal, MeanGradient::Paper);
             let paper_err = rel_max_error(&paper, &fd);
             println!(
                 "seed {seed} std {std}: exact {err:.1e}, paper {:.2}% of max|grad|",
@@ -315,11 +315,7 @@ fn exact_jacobian_with_a_full_input_covariance() {
     let l = DMatrix::from_fn(5, 5, |_, _| r.random_range(-0.3..0.3));
     let cov = &l * l.transpose();
     let x = Gaussian::new(mu.clone(), cov.clone()).unwrap();
-    let exact = net
-        .propagate(&x, Propagation::Diagonal, Some(MeanGradient::Exact))
-        .unwrap()
-        .jacobian
-        .unwrap();
+    let exact = jacobian_of(&net, &x, Propagation::Diagonal, MeanGradient::Exact);
     let fd = finite_difference(expected_mean(&net, &cov, Propagation::Diagonal), &mu, 1e-5);
     assert!(rel_max_error(&exact, &fd) < 1e-5);
 }
@@ -333,11 +329,7 @@ fn correlated_mode_gradient_deviation_is_small() {
         let mu = DVector::from_fn(16, |_, _| r.random_range(-1.0..1.0));
         let cov = DMatrix::from_diagonal_element(16, 16, 0.09);
         let x = Gaussian::new(mu.clone(), cov.clone()).unwrap();
-        let g = net
-            .propagate(&x, Propagation::Correlated, Some(MeanGradient::Exact))
-            .unwrap()
-            .jacobian
-            .unwrap();
+        let g = jacobian_of(&net, &x, Propagation::Correlated, MeanGradient::Exact);
         let fd = finite_difference(
             expected_mean(&net, &cov, Propagation::Correlated),
             &mu,
