@@ -60,6 +60,19 @@ impl Gaussian {
         })
     }
 
+    /// Builds `N(mean, cov)` from values the crate computed itself (model predictions,
+    /// block-diagonal model inputs): symmetrises and classifies, without the eigenvalue check.
+    pub(crate) fn trusted(mean: DVector<f64>, cov: DMatrix<f64>) -> Self {
+        debug_assert_eq!(mean.len(), cov.nrows());
+        let cov = (&cov + cov.transpose()) * 0.5;
+        let structure = structure_of(&cov);
+        Gaussian {
+            mean,
+            cov,
+            structure,
+        }
+    }
+
     /// A point mass at `mean` (zero covariance).
     pub fn point(mean: DVector<f64>) -> Result<Self> {
         let n = mean.len();

@@ -38,9 +38,11 @@
 //! Modules: [`gaussian`] (validated `N(μ, Σ)`), [`model`] (the [`ProcessModel`] and
 //! [`LearningModel`] traits), [`rectified`] (rectified-Gaussian moments, Eq. 9-12),
 //! [`nn`] (networks, training, moment propagation, the combined model), [`lwr`] (the
-//! locally weighted regression baseline), [`ddp`] (rewards so far; the planner follows),
+//! locally weighted regression baseline), [`analytic`] (linear and function models), [`ddp`] (chains, criteria, the
+//! multi-criteria gradient planner and CEM),
 //! [`error`].
 
+pub mod analytic;
 pub mod ddp;
 pub mod error;
 pub mod gaussian;

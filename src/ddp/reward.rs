@@ -22,6 +22,8 @@ use crate::gaussian::Gaussian;
 /// Expected value and variance of a reward for a Gaussian state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RewardMoments {
+    /// `R(μ)`, the reward at the mean.
+    pub at_mean: f64,
     /// `E[R(x)]`.
     pub mean: f64,
     /// `var[R(x)]`, never negative.
@@ -65,6 +67,7 @@ pub trait Reward: Send + Sync {
         let (value, g) = (self.value(mu)?, self.gradient(mu)?);
         if x.structure() == crate::CovStructure::Zero {
             return Ok(RewardMoments {
+                at_mean: value,
                 mean: value,
                 variance: 0.0,
             });
@@ -72,8 +75,49 @@ pub trait Reward: Send + Sync {
         let hs = self.hessian(mu)? * x.cov();
         let mean = value + 0.5 * hs.trace();
         let variance = (g.dot(&(x.cov() * &g)) + 0.5 * (&hs * &hs).trace()).max(0.0);
-        Ok(RewardMoments { mean, variance })
+        Ok(RewardMoments {
+            at_mean: value,
+            mean,
+            variance,
+        })
     }
+
+    /// `∂E[R(x)]/∂μ` and `∂var[R(x)]/∂μ` with `Σ` held fixed, for the `ESum`, `Ucb` and
+    /// `Lcb` criteria; by default central differences of [`Reward::expected`] (step
+    /// `1e-5 · max(1, |μ_i|)`).
+    ///
+    /// # Errors
+    /// Wrong dimension or non-finite state.
+    fn expected_gradient(&self, x: &Gaussian) -> Result<(DVector<f64>, DVector<f64>)> {
+        check_dim("reward state", self.dim(), x.dim())?;
+        if x.structure() == crate::CovStructure::Zero {
+            let n = x.dim();
+            return Ok((self.gradient(x.mean())?, DVector::zeros(n)));
+        }
+        differenced_moments_gradient(self, x)
+    }
+}
+
+/// Central differences of [`Reward::expected`] over the mean, `Σ` held fixed.
+fn differenced_moments_gradient<R: Reward + ?Sized>(
+    reward: &R,
+    x: &Gaussian,
+) -> Result<(DVector<f64>, DVector<f64>)> {
+    let n = x.dim();
+    let (mut d_mean, mut d_var) = (DVector::zeros(n), DVector::zeros(n));
+    let mut mu = x.mean().clone();
+    for i in 0..n {
+        let h = 1e-5 * mu[i].abs().max(1.0);
+        let centre = mu[i];
+        mu[i] = centre + h;
+        let plus = reward.expected(&Gaussian::trusted(mu.clone(), x.cov().clone()))?;
+        mu[i] = centre - h;
+        let minus = reward.expected(&Gaussian::trusted(mu.clone(), x.cov().clone()))?;
+        mu[i] = centre;
+        d_mean[i] = (plus.mean - minus.mean) / (2.0 * h);
+        d_var[i] = (plus.variance - minus.variance) / (2.0 * h);
+    }
+    Ok((d_mean, d_var))
 }
 
 /// The central difference of a reward's gradient, symmetrised (step `1e-5 · max(1, |x_i|)`).
@@ -186,6 +230,14 @@ impl Reward for QuadraticReward {
     fn hessian(&self, x: &DVector<f64>) -> Result<DMatrix<f64>> {
         check_state(self.dim(), x)?;
         Ok(&self.weight * -2.0)
+    }
+
+    /// Exact: `H = −2Q` is constant, so `∂E/∂μ = ∇R(μ)` and `∂var/∂μ = 2 H Σ ∇R(μ)`.
+    fn expected_gradient(&self, x: &Gaussian) -> Result<(DVector<f64>, DVector<f64>)> {
+        check_dim("reward state", self.dim(), x.dim())?;
+        let g = self.gradient(x.mean())?;
+        let d_var = (&self.weight * (x.cov() * &g)) * -4.0;
+        Ok((g, d_var))
     }
 }
 

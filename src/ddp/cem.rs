@@ -1,0 +1,219 @@
+//! The cross-entropy method over the same chain and criterion: a derivative-free baseline
+//! (as used by PETS and similar model-based RL methods).
+//!
+//! Each iteration draws `population` action sequences from independent Gaussians per action
+//! component (clipped to the bounds), evaluates the criterion by a forward pass, and refits
+//! mean and standard deviation to the `elites` best, smoothed by `smoothing`:
+//! `m ← α m + (1 − α) m_elite`, `s ← α s + (1 − α) s_elite`. It starts from the best
+//! initial guess with `s = init_std · range`, stops after `iterations` or when every `s` is
+//! below `min_std · range`, and returns the best sequence ever evaluated.
+
+use nalgebra::DVector;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+use crate::ddp::chain::{Actions, Chain};
+use crate::ddp::criterion::Criterion;
+use crate::ddp::plan::{
+    PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason,
+};
+use crate::error::{Error, Result, check_positive};
+
+/// Settings of [`CemPlanner`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CemConfig {
+    /// What is maximised.
+    pub criterion: Criterion,
+    /// Samples per iteration.
+    pub population: usize,
+    /// Samples the distribution is refitted to (`1 ≤ elites ≤ population`).
+    pub elites: usize,
+    /// Iterations.
+    pub iterations: usize,
+    /// Initial standard deviation in range units.
+    pub init_std: f64,
+    /// Stop when every standard deviation is below this (range units).
+    pub min_std: f64,
+    /// `α ∈ [0, 1)`: weight of the old distribution in the refit.
+    pub smoothing: f64,
+    /// Initial guesses, given plus random.
+    pub initial_guesses: usize,
+}
+
+impl Default for CemConfig {
+    /// 8 iterations of 40 samples: about the forward passes of the default DDP plan.
+    fn default() -> Self {
+        CemConfig {
+            criterion: Criterion::Sum,
+            population: 40,
+            elites: 6,
+            iterations: 8,
+            init_std: 0.3,
+            min_std: 1e-3,
+            smoothing: 0.1,
+            initial_guesses: 10,
+        }
+    }
+}
+
+impl CemConfig {
+    /// Checks every setting.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the first bad setting.
+    pub fn validate(&self) -> Result<()> {
+        self.criterion.validate()?;
+        if self.population == 0 || self.iterations == 0 || self.initial_guesses == 0 {
+            return Err(Error::invalid(
+                "population/iterations/initial_guesses",
+                "must be at least 1",
+            ));
+        }
+        if self.elites == 0 || self.elites > self.population {
+            return Err(Error::invalid(
+                "elites",
+                format!("{} is not in 1..={}", self.elites, self.population),
+            ));
+        }
+        check_positive("init_std", self.init_std)?;
+        if !(self.min_std.is_finite() && self.min_std >= 0.0) {
+            return Err(Error::invalid("min_std", "must be finite and non-negative"));
+        }
+        if !(0.0..1.0).contains(&self.smoothing) {
+            return Err(Error::invalid(
+                "smoothing",
+                format!("{} is not in [0, 1)", self.smoothing),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The cross-entropy-method planner (module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CemPlanner {
+    config: CemConfig,
+}
+
+impl CemPlanner {
+    /// A planner with a validated configuration.
+    ///
+    /// # Errors
+    /// As [`CemConfig::validate`].
+    pub fn new(config: CemConfig) -> Result<Self> {
+        config.validate()?;
+        Ok(CemPlanner { config })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &CemConfig {
+        &self.config
+    }
+}
+
+impl Planner for CemPlanner {
+    fn name(&self) -> &'static str {
+        "cem"
+    }
+
+    fn criterion(&self) -> Criterion {
+        self.config.criterion
+    }
+
+    fn plan(&self, chain: &Chain<'_>, request: &PlanRequest) -> Result<Plan> {
+        let mut guesses = request.checked_guesses(chain)?;
+        if !chain.can_predict_from(request.stage) {
+            return Ok(Plan::random(chain, request, self.name()));
+        }
+        let c = self.config;
+        let n = request.stage;
+        let procs = &chain.processes()[n..];
+        let mut rng = request.rng();
+        while guesses.len() < c.initial_guesses {
+            guesses.push(chain.random_actions(n, &mut rng));
+        }
+        let mut report = PlanReport::new(self.name(), StopReason::IterationLimit);
+        let evaluate = |a: &Actions, report: &mut PlanReport| -> Result<f64> {
+            report.evaluations += 1;
+            let r = chain.rollout(n, &request.state, a, false)?;
+            Ok(chain.value(c.criterion, &r))
+        };
+        let mut best = (f64::NEG_INFINITY, guesses[0].clone());
+        for g in &guesses {
+            let v = evaluate(g, &mut report)?;
+            report.initial_values.push(v);
+            if v > best.0 {
+                best = (v, g.clone());
+            }
+        }
+        if procs.iter().all(|p| p.bounds.dim() == 0) {
+            report.stop = StopReason::NothingToOptimise;
+            return Ok(finish(n, best, report));
+        }
+        let ranges: Vec<DVector<f64>> = procs.iter().map(|p| p.bounds.range()).collect();
+        let mut mean = best.1.clone();
+        let mut std: Actions = ranges.iter().map(|r| r * c.init_std).collect();
+        let mut phase = PhaseReport {
+            kind: PhaseKind::CrossEntropy,
+            values: vec![best.0],
+            converged: false,
+        };
+        for _ in 0..c.iterations {
+            report.iterations += 1;
+            let mut scored = Vec::with_capacity(c.population);
+            for _ in 0..c.population {
+                let a: Actions = (0..mean.len())
+                    .map(|k| {
+                        let mut a = DVector::from_fn(mean[k].len(), |i, _| {
+                            let z: f64 = StandardNormal.sample(&mut rng);
+                            mean[k][i] + std[k][i] * z
+                        });
+                        procs[k].bounds.clip(&mut a);
+                        a
+                    })
+                    .collect();
+                let v = evaluate(&a, &mut report)?;
+                if v > best.0 {
+                    best = (v, a.clone());
+                }
+                scored.push((v, a));
+            }
+            scored.sort_by(|x, y| y.0.total_cmp(&x.0));
+            refit(&mut mean, &mut std, &scored[..c.elites], c.smoothing);
+            phase.values.push(best.0);
+            let small = std
+                .iter()
+                .zip(&ranges)
+                .all(|(s, r)| s.iter().zip(r.iter()).all(|(s, r)| *s <= c.min_std * r));
+            if small {
+                phase.converged = true;
+                report.stop = StopReason::Converged;
+                break;
+            }
+        }
+        report.phases.push(phase);
+        Ok(finish(n, best, report))
+    }
+}
+
+fn finish(stage: usize, best: (f64, Actions), report: PlanReport) -> Plan {
+    Plan {
+        stage,
+        actions: best.1,
+        value: Some(best.0),
+        report,
+    }
+}
+
+/// Refits the per-component Gaussian to the elites, smoothed.
+fn refit(mean: &mut Actions, std: &mut Actions, elites: &[(f64, Actions)], alpha: f64) {
+    let m = elites.len() as f64;
+    for k in 0..mean.len() {
+        for i in 0..mean[k].len() {
+            let mu = elites.iter().map(|e| e.1[k][i]).sum::<f64>() / m;
+            let var = elites.iter().map(|e| (e.1[k][i] - mu).powi(2)).sum::<f64>() / m;
+            mean[k][i] = alpha * mean[k][i] + (1.0 - alpha) * mu;
+            std[k][i] = alpha * std[k][i] + (1.0 - alpha) * var.sqrt();
+        }
+    }
+}

@@ -1,0 +1,476 @@
+//! The decomposed task as the planner sees it: a chain of process models with action bounds
+//! and rewards, its forward pass (moment propagation) and its backward pass (gradients).
+//!
+//! Forward (METHOD.md 7): from `x_n ~ N(μ_n, Σ_n)`, each process gets the input
+//! `N([μ_k; a_k], blockdiag(Σ_k, 0))` (actions are deterministic) and returns
+//! `N(μ_{k+1}, Σ_{k+1})` with the Jacobian `F_k = ∂μ_{k+1}/∂[μ_k; a_k] = [F_{k,x} F_{k,a}]`.
+//!
+//! Backward, with `c_k` the criterion's term on stage `k` (see [`Criterion`]):
+//!
+//! ```text
+//! λ_N = ∂c_N/∂μ_N,   λ_k = ∂c_k/∂μ_k + F_{k,x}ᵀ λ_{k+1},   ∂J/∂a_k = F_{k,a}ᵀ λ_{k+1}
+//! ```
+//!
+//! The gradient is exact for the criterion with the stage covariances `Σ_k` held at their
+//! current values (the models report `∂E[y]/∂μ`, not how `E[y]` and `cov[y]` move with the
+//! input covariance); [`Chain::rollout_with_covariances`] evaluates exactly that function,
+//! so finite differences of it check the backward pass to rounding. The paper's planner
+//! uses the same mean-path gradient.
+
+use nalgebra::{DMatrix, DVector};
+use rand::{Rng, RngExt};
+use serde::{Deserialize, Serialize};
+
+use crate::ddp::criterion::Criterion;
+use crate::ddp::reward::{Reward, RewardMoments};
+use crate::error::{Error, Result, check_dim, check_finite};
+use crate::gaussian::Gaussian;
+use crate::model::ProcessModel;
+
+/// Box bounds `lower ≤ a ≤ upper` on one process's action.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ActionBounds {
+    lower: DVector<f64>,
+    upper: DVector<f64>,
+}
+
+impl ActionBounds {
+    /// Bounds from their lower and upper corners.
+    ///
+    /// # Errors
+    /// Different lengths, non-finite values, or `lower_i > upper_i`.
+    pub fn new(lower: DVector<f64>, upper: DVector<f64>) -> Result<Self> {
+        check_dim("upper action bound", lower.len(), upper.len())?;
+        check_finite("lower action bound", lower.iter())?;
+        check_finite("upper action bound", upper.iter())?;
+        if let Some(i) = (0..lower.len()).find(|&i| lower[i] > upper[i]) {
+            return Err(Error::invalid(
+                "action bounds",
+                format!("lower {} > upper {} at index {i}", lower[i], upper[i]),
+            ));
+        }
+        Ok(ActionBounds { lower, upper })
+    }
+
+    /// Bounds from `(lower, upper)` pairs, one per action dimension.
+    ///
+    /// # Errors
+    /// As [`ActionBounds::new`].
+    pub fn from_pairs(pairs: &[(f64, f64)]) -> Result<Self> {
+        Self::new(
+            DVector::from_iterator(pairs.len(), pairs.iter().map(|p| p.0)),
+            DVector::from_iterator(pairs.len(), pairs.iter().map(|p| p.1)),
+        )
+    }
+
+    /// No action (a zero-dimensional stage).
+    pub fn none() -> Self {
+        ActionBounds {
+            lower: DVector::zeros(0),
+            upper: DVector::zeros(0),
+        }
+    }
+
+    /// The action dimension.
+    pub fn dim(&self) -> usize {
+        self.lower.len()
+    }
+
+    /// The lower corner.
+    pub fn lower(&self) -> &DVector<f64> {
+        &self.lower
+    }
+
+    /// The upper corner.
+    pub fn upper(&self) -> &DVector<f64> {
+        &self.upper
+    }
+
+    /// `upper − lower`.
+    pub fn range(&self) -> DVector<f64> {
+        &self.upper - &self.lower
+    }
+
+    /// The centre of the box.
+    pub fn centre(&self) -> DVector<f64> {
+        (&self.upper + &self.lower) * 0.5
+    }
+
+    /// Clips `a` into the box in place.
+    pub fn clip(&self, a: &mut DVector<f64>) {
+        for i in 0..a.len() {
+            a[i] = a[i].clamp(self.lower[i], self.upper[i]);
+        }
+    }
+
+    /// Whether `a` has the right dimension and lies in the box.
+    pub fn contains(&self, a: &DVector<f64>) -> bool {
+        a.len() == self.dim()
+            && (0..a.len()).all(|i| a[i] >= self.lower[i] && a[i] <= self.upper[i])
+    }
+
+    /// A uniform draw from the box.
+    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> DVector<f64> {
+        DVector::from_fn(self.dim(), |i, _| {
+            let (lo, hi) = (self.lower[i], self.upper[i]);
+            if hi > lo {
+                rng.random_range(lo..=hi)
+            } else {
+                lo
+            }
+        })
+    }
+}
+
+/// One process of the chain: its model and the bounds of its action.
+#[derive(Clone, Copy)]
+pub struct Process<'a> {
+    /// `F_k`: input `[x_k; a_k]`, output `x_{k+1}`.
+    pub model: &'a dyn ProcessModel,
+    /// Bounds of `a_k` (dimension 0 for a stage without action).
+    pub bounds: &'a ActionBounds,
+}
+
+/// A chain of `N` processes over states `x_0 … x_N`, with rewards on the states.
+#[derive(Clone)]
+pub struct Chain<'a> {
+    state_dims: Vec<usize>,
+    processes: Vec<Process<'a>>,
+    rewards: Vec<Option<&'a dyn Reward>>,
+}
+
+/// An action sequence `a_n … a_{N−1}` (empty vectors for stages without action).
+pub type Actions = Vec<DVector<f64>>;
+
+/// The forward pass of a chain from some stage.
+#[derive(Debug, Clone)]
+pub struct Rollout {
+    /// The stage `n` the rollout starts from.
+    pub start: usize,
+    /// `N(μ_k, Σ_k)` for `k = n … N` (the first is the given start state).
+    pub states: Vec<Gaussian>,
+    /// `∂μ_{k+1}/∂[μ_k; a_k]` for `k = n … N−1`, when requested.
+    pub jacobians: Vec<DMatrix<f64>>,
+    /// The reward moments of states `n+1 … N` (index 0 is state `n+1`); `None` without reward.
+    pub rewards: Vec<Option<RewardMoments>>,
+}
+
+impl<'a> Chain<'a> {
+    /// Builds a chain after checking every dimension.
+    ///
+    /// `state_dims` has `N + 1` entries, `processes` `N`, `rewards` `N + 1` (the reward on
+    /// `x_0` is never counted by a plan but may be given).
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] naming the process or reward that does not fit;
+    /// [`Error::InvalidParameter`] for an empty chain.
+    pub fn new(
+        state_dims: &[usize],
+        processes: Vec<Process<'a>>,
+        rewards: Vec<Option<&'a dyn Reward>>,
+    ) -> Result<Self> {
+        if processes.is_empty() {
+            return Err(Error::invalid(
+                "processes",
+                "a chain needs at least one process",
+            ));
+        }
+        check_dim(
+            "state dimensions (N + 1)",
+            processes.len() + 1,
+            state_dims.len(),
+        )?;
+        check_dim("rewards (N + 1)", processes.len() + 1, rewards.len())?;
+        for (k, p) in processes.iter().enumerate() {
+            let input = state_dims[k] + p.bounds.dim();
+            check_dim(&format!("input of process {k}"), input, p.model.input_dim())?;
+            check_dim(
+                &format!("output of process {k}"),
+                state_dims[k + 1],
+                p.model.output_dim(),
+            )?;
+        }
+        for (k, r) in rewards.iter().enumerate() {
+            if let Some(r) = r {
+                check_dim(&format!("reward on state {k}"), state_dims[k], r.dim())?;
+            }
+        }
+        Ok(Chain {
+            state_dims: state_dims.to_vec(),
+            processes,
+            rewards,
+        })
+    }
+
+    /// The number of processes `N`.
+    pub fn len(&self) -> usize {
+        self.processes.len()
+    }
+
+    /// Always `false`: a chain has at least one process.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// The dimension of state `k`.
+    pub fn state_dim(&self, k: usize) -> usize {
+        self.state_dims[k]
+    }
+
+    /// The processes.
+    pub fn processes(&self) -> &[Process<'a>] {
+        &self.processes
+    }
+
+    /// The reward on state `k`, if any.
+    pub fn reward(&self, k: usize) -> Option<&'a dyn Reward> {
+        self.rewards[k]
+    }
+
+    /// Whether every model from stage `n` on can predict.
+    pub fn can_predict_from(&self, n: usize) -> bool {
+        self.processes[n..].iter().all(|p| p.model.can_predict())
+    }
+
+    /// Uniformly random actions for stages `n … N−1`.
+    pub fn random_actions<R: Rng + ?Sized>(&self, n: usize, rng: &mut R) -> Actions {
+        self.processes[n..]
+            .iter()
+            .map(|p| p.bounds.sample(rng))
+            .collect()
+    }
+
+    /// Checks a start stage, state and action sequence.
+    ///
+    /// # Errors
+    /// A stage beyond the last process, wrong dimensions, non-finite or out-of-bounds actions.
+    pub fn check_request(&self, n: usize, x: &Gaussian, actions: &[DVector<f64>]) -> Result<()> {
+        if n >= self.len() {
+            return Err(Error::invalid(
+                "stage",
+                format!(
+                    "stage {n} is not below the number of processes {}",
+                    self.len()
+                ),
+            ));
+        }
+        check_dim(&format!("state {n}"), self.state_dims[n], x.dim())?;
+        check_dim("number of actions", self.len() - n, actions.len())?;
+        for (i, (a, p)) in actions.iter().zip(&self.processes[n..]).enumerate() {
+            let what = format!("action {}", n + i);
+            check_dim(&what, p.bounds.dim(), a.len())?;
+            check_finite(&what, a.iter())?;
+            if !p.bounds.contains(a) {
+                return Err(Error::invalid(what, "outside the action bounds"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The forward pass from stage `n`, state `x` and actions `a_n … a_{N−1}`.
+    ///
+    /// # Errors
+    /// As [`Chain::check_request`], and any model or reward error.
+    pub fn rollout(
+        &self,
+        n: usize,
+        x: &Gaussian,
+        actions: &[DVector<f64>],
+        with_jacobians: bool,
+    ) -> Result<Rollout> {
+        self.check_request(n, x, actions)?;
+        self.propagate(n, x, actions, with_jacobians, None)
+    }
+
+    /// The forward pass with the covariance of each predicted state `k = n+1 … N` replaced by
+    /// `covs[k − n − 1]` (in its reward and as the next model's input): the function that
+    /// [`Chain::gradient`] differentiates exactly.
+    ///
+    /// # Errors
+    /// As [`Chain::rollout`], and `covs` of the wrong number or shape.
+    pub fn rollout_with_covariances(
+        &self,
+        n: usize,
+        x: &Gaussian,
+        actions: &[DVector<f64>],
+        covs: &[DMatrix<f64>],
+    ) -> Result<Rollout> {
+        self.check_request(n, x, actions)?;
+        check_dim("frozen covariances", self.len() - n, covs.len())?;
+        for (i, c) in covs.iter().enumerate() {
+            let d = self.state_dims[n + 1 + i];
+            check_dim("frozen covariance rows", d, c.nrows())?;
+            check_dim("frozen covariance columns", d, c.ncols())?;
+            check_finite("frozen covariance", c.iter())?;
+        }
+        self.propagate(n, x, actions, false, Some(covs))
+    }
+
+    fn propagate(
+        &self,
+        n: usize,
+        x: &Gaussian,
+        actions: &[DVector<f64>],
+        with_jacobians: bool,
+        frozen: Option<&[DMatrix<f64>]>,
+    ) -> Result<Rollout> {
+        let mut states = Vec::with_capacity(self.len() - n + 1);
+        let mut jacobians = Vec::new();
+        let mut rewards = Vec::with_capacity(self.len() - n);
+        states.push(x.clone());
+        for (i, a) in actions.iter().enumerate() {
+            let k = n + i;
+            let current = states.last().expect("the start state is pushed first");
+            let input = stage_input(current.mean(), current.cov(), a);
+            let p = self.processes[k].model.predict(&input, with_jacobians)?;
+            check_finite(&format!("prediction of process {k}"), p.mean.iter())?;
+            if let Some(j) = p.jacobian {
+                jacobians.push(j);
+            }
+            let cov = match frozen {
+                Some(covs) => covs[i].clone(),
+                None => p.cov,
+            };
+            let next = Gaussian::trusted(p.mean, cov);
+            rewards.push(match self.rewards[k + 1] {
+                Some(r) => Some(r.expected(&next)?),
+                None => None,
+            });
+            states.push(next);
+        }
+        Ok(Rollout {
+            start: n,
+            states,
+            jacobians,
+            rewards,
+        })
+    }
+
+    /// The criterion value of a rollout: the sum of the stage terms on states `n+1 … N`.
+    pub fn value(&self, criterion: Criterion, rollout: &Rollout) -> f64 {
+        rollout
+            .rewards
+            .iter()
+            .flatten()
+            .map(|m| criterion.stage_value(m))
+            .sum()
+    }
+
+    /// `criterion − w Σ_k ‖μ_k − r_k‖²` of a rollout, with `pull = Some((w, r))` and `r` the
+    /// reference means of states `n+1 … N`; the plain criterion without a pull.
+    pub fn pulled_value(
+        &self,
+        criterion: Criterion,
+        rollout: &Rollout,
+        pull: Option<(f64, &[DVector<f64>])>,
+    ) -> f64 {
+        let value = self.value(criterion, rollout);
+        match pull {
+            Some((w, refs)) => {
+                let d: f64 = rollout.states[1..]
+                    .iter()
+                    .zip(refs)
+                    .map(|(s, r)| (s.mean() - r).norm_squared())
+                    .sum();
+                value - w * d
+            }
+            None => value,
+        }
+    }
+
+    /// The total derivative of [`Chain::pulled_value`] w.r.t. every action, covariance
+    /// paths included, by central differences of the full forward pass (step
+    /// `step · range_i` per component, no clipping: the models are evaluated up to one step
+    /// outside the bounds). Costs two forward passes per action component; returns the
+    /// gradient and the number of forward passes.
+    ///
+    /// # Errors
+    /// As [`Chain::rollout`]; a non-positive step.
+    pub fn differenced_gradient(
+        &self,
+        criterion: Criterion,
+        n: usize,
+        x: &Gaussian,
+        actions: &[DVector<f64>],
+        pull: Option<(f64, &[DVector<f64>])>,
+        step: f64,
+    ) -> Result<(Actions, usize)> {
+        crate::error::check_positive("difference step", step)?;
+        self.check_request(n, x, actions)?;
+        let mut a = actions.to_vec();
+        let mut passes = 0;
+        let mut grads = Vec::with_capacity(a.len());
+        for k in 0..a.len() {
+            let range = self.processes[n + k].bounds.range();
+            let mut g = DVector::zeros(a[k].len());
+            for i in 0..a[k].len() {
+                let h = step * range[i];
+                if h == 0.0 {
+                    continue;
+                }
+                let centre = a[k][i];
+                let at = |v: f64, a: &mut Actions| -> Result<f64> {
+                    a[k][i] = v;
+                    let r = self.propagate(n, x, a, false, None)?;
+                    Ok(self.pulled_value(criterion, &r, pull))
+                };
+                let plus = at(centre + h, &mut a)?;
+                let minus = at(centre - h, &mut a)?;
+                a[k][i] = centre;
+                passes += 2;
+                g[i] = (plus - minus) / (2.0 * h);
+            }
+            grads.push(g);
+        }
+        Ok((grads, passes))
+    }
+
+    /// The gradient of `criterion − w Σ_k ‖μ_k − r_k‖²` w.r.t. every action of a rollout made
+    /// with Jacobians; `pull = Some((w, r))` with `r` the reference means of states `n+1 … N`.
+    ///
+    /// # Errors
+    /// A rollout without Jacobians, and reward errors.
+    pub fn gradient(
+        &self,
+        criterion: Criterion,
+        rollout: &Rollout,
+        pull: Option<(f64, &[DVector<f64>])>,
+    ) -> Result<Actions> {
+        let steps = rollout.states.len() - 1;
+        check_dim("rollout Jacobians", steps, rollout.jacobians.len())?;
+        let n = rollout.start;
+        let mut grads = vec![DVector::zeros(0); steps];
+        let mut lambda: Option<DVector<f64>> = None;
+        for i in (0..steps).rev() {
+            let k = n + i + 1; // the state this step produces
+            let state = &rollout.states[i + 1];
+            let mut dk = match self.rewards[k] {
+                Some(r) => criterion.stage_gradient(r, state, rollout.rewards[i].as_ref())?,
+                None => DVector::zeros(state.dim()),
+            };
+            if let Some((w, refs)) = pull {
+                dk -= (state.mean() - &refs[i]) * (2.0 * w);
+            }
+            if let Some(next) = &lambda {
+                let fx = rollout.jacobians[i + 1].columns(0, self.state_dims[k]);
+                dk += fx.transpose() * next;
+            }
+            let j = &rollout.jacobians[i];
+            let (dx, da) = (self.state_dims[k - 1], self.processes[k - 1].bounds.dim());
+            grads[i] = j.columns(dx, da).transpose() * &dk;
+            lambda = Some(dk);
+        }
+        Ok(grads)
+    }
+}
+
+/// `N([μ; a], blockdiag(Σ, 0))`.
+pub(crate) fn stage_input(mean: &DVector<f64>, cov: &DMatrix<f64>, a: &DVector<f64>) -> Gaussian {
+    let (dx, da) = (mean.len(), a.len());
+    let mut m = DVector::zeros(dx + da);
+    m.rows_mut(0, dx).copy_from(mean);
+    m.rows_mut(dx, da).copy_from(a);
+    let mut c = DMatrix::zeros(dx + da, dx + da);
+    c.view_mut((0, 0), (dx, dx)).copy_from(cov);
+    Gaussian::trusted(m, c)
+}

@@ -1,0 +1,575 @@
+//! The paper's planner: multi-criteria gradient ascent over the chain (METHOD.md 7).
+//!
+//! 1. Initial guesses (the request's, clipped, plus uniform random ones up to
+//!    [`DdpConfig::initial_guesses`]) are evaluated; with the multi-criteria scheme on, the
+//!    relaxed reference problem ([`crate::ddp::reference`]) is solved from the best of
+//!    them and from the request's reference states, and its actions join the guesses.
+//! 2. Phase 0 ascends the true criterion from the best guess. Each later phase starts from
+//!    the best plan seen so far plus a random jump `N(0, (jump_scale · range)²)` and
+//!    alternates between the "ideal" criterion `J − w Σ_k ‖μ_k − r_k‖²` and the true one.
+//!    Every step tries the gradients of both criteria and keeps the candidate that is best
+//!    for the phase's criterion.
+//! 3. A step is normalised in range units, `Δa = ℓ · range ∘ u/‖u‖` with `u = range ∘ ∂J/∂a`
+//!    (components pushing against an active bound removed), then clipped to the bounds.
+//!    [`StepRule::Normalized`] uses `ℓ = 0.03`, halved when a step fails;
+//!    [`StepRule::LineSearch`] backtracks from `ℓ = 0.2` by `ρ = 0.5` (Armijo).
+//!    A phase ends when the gain of a step falls below the tolerance or after
+//!    `max_iterations`. The best plan ever evaluated (true criterion) is returned.
+
+use nalgebra::DVector;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+use crate::ddp::chain::{Actions, Chain, Rollout};
+use crate::ddp::criterion::Criterion;
+use crate::ddp::plan::{
+    PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason,
+};
+use crate::ddp::reference::{Relaxed, RelaxedPoint, means_after_start};
+use crate::error::{Error, Result, check_positive};
+
+/// How a gradient step's length is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum StepRule {
+    /// Fixed normalised steps (range units), halved after a failed step.
+    Normalized {
+        /// `ℓ` (paper: 0.03).
+        size: f64,
+    },
+    /// Backtracking line search from `initial` by factor `shrink` (Armijo, `c = 1e-4`).
+    LineSearch {
+        /// `ℓ₀` (paper: 0.2).
+        initial: f64,
+        /// `ρ ∈ (0, 1)` (paper: 0.5).
+        shrink: f64,
+        /// At most this many shrinks per step.
+        max_backtracks: usize,
+    },
+}
+
+impl StepRule {
+    /// The paper's normalised step of 0.03.
+    pub const PAPER: StepRule = StepRule::Normalized { size: 0.03 };
+    /// The paper's line search: `ℓ₀ = 0.2`, `ρ = 0.5`.
+    pub const LINE_SEARCH: StepRule = StepRule::LineSearch {
+        initial: 0.2,
+        shrink: 0.5,
+        max_backtracks: 20,
+    };
+}
+
+/// How the planner differentiates the criterion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum GradientMode {
+    /// The backward pass through the model Jacobians with the covariances held fixed
+    /// ([`Chain::gradient`]): the paper's gradient, one forward pass with Jacobians.
+    MeanPath,
+    /// Central differences of the full forward pass ([`Chain::differenced_gradient`],
+    /// step `1e-4 · range`): includes how the covariances move with the actions, two
+    /// forward passes per action component.
+    Total,
+    /// `MeanPath` for `Sum` (whose value only sees the covariances through the models'
+    /// means; within a few per cent of the total derivative in the tests) and `Total` for
+    /// the criteria that weigh the covariances directly.
+    #[default]
+    Auto,
+}
+
+/// The multi-criteria scheme's settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MultiCriteria {
+    /// Reference-state candidates solved per plan (paper: 6).
+    pub candidates: usize,
+    /// `w` of the pull and of the relaxed dynamics (paper: 0.1).
+    pub pull_weight: f64,
+    /// Ascent iterations on each relaxed candidate.
+    pub iterations: usize,
+}
+
+impl Default for MultiCriteria {
+    fn default() -> Self {
+        MultiCriteria {
+            candidates: 6,
+            pull_weight: 0.1,
+            iterations: 20,
+        }
+    }
+}
+
+/// Settings of [`DdpPlanner`]; `Default` gives the authors' values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DdpConfig {
+    /// What is maximised (paper: `Sum`).
+    pub criterion: Criterion,
+    /// The step rule (paper: normalised 0.03).
+    pub step: StepRule,
+    /// How gradients are computed.
+    pub gradient: GradientMode,
+    /// Iterations per phase (paper: 40).
+    pub max_iterations: usize,
+    /// A phase stops when a step gains less than this (paper: 1e-4).
+    pub tolerance: f64,
+    /// Number of phases (≥ 1).
+    pub phases: usize,
+    /// Initial guesses, given plus random (paper: 10).
+    pub initial_guesses: usize,
+    /// Random jump between phases, in range units (paper: 0.2).
+    pub jump_scale: f64,
+    /// The multi-criteria scheme (`None`: true criterion only).
+    pub multi_criteria: Option<MultiCriteria>,
+}
+
+impl Default for DdpConfig {
+    fn default() -> Self {
+        DdpConfig {
+            criterion: Criterion::Sum,
+            step: StepRule::PAPER,
+            gradient: GradientMode::Auto,
+            max_iterations: 40,
+            tolerance: 1e-4,
+            phases: 3,
+            initial_guesses: 10,
+            jump_scale: 0.2,
+            multi_criteria: Some(MultiCriteria::default()),
+        }
+    }
+}
+
+impl DdpConfig {
+    /// Plain gradient ascent from one random start: one phase, no jumps, no references.
+    pub fn plain() -> Self {
+        DdpConfig {
+            phases: 1,
+            initial_guesses: 1,
+            multi_criteria: None,
+            ..Self::default()
+        }
+    }
+
+    /// Checks every setting.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the first bad setting.
+    pub fn validate(&self) -> Result<()> {
+        self.criterion.validate()?;
+        match self.step {
+            StepRule::Normalized { size } => check_positive("step size", size)?,
+            StepRule::LineSearch {
+                initial, shrink, ..
+            } => {
+                check_positive("line-search initial step", initial)?;
+                if !(shrink > 0.0 && shrink < 1.0) {
+                    return Err(Error::invalid(
+                        "line-search shrink",
+                        format!("{shrink} is not in (0, 1)"),
+                    ));
+                }
+            }
+        }
+        for (name, v) in [
+            ("max_iterations", self.max_iterations),
+            ("phases", self.phases),
+            ("initial_guesses", self.initial_guesses),
+        ] {
+            if v == 0 {
+                return Err(Error::invalid(name, "must be at least 1"));
+            }
+        }
+        for (name, v) in [
+            ("tolerance", self.tolerance),
+            ("jump_scale", self.jump_scale),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::invalid(
+                    name,
+                    format!("{v} is not a finite, non-negative number"),
+                ));
+            }
+        }
+        if let Some(m) = self.multi_criteria {
+            check_positive("pull_weight", m.pull_weight)?;
+            if m.candidates == 0 {
+                return Err(Error::invalid(
+                    "multi_criteria.candidates",
+                    "must be at least 1",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Stochastic DDP by multi-criteria gradient ascent (module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DdpPlanner {
+    config: DdpConfig,
+}
+
+impl DdpPlanner {
+    /// A planner with a validated configuration.
+    ///
+    /// # Errors
+    /// As [`DdpConfig::validate`].
+    pub fn new(config: DdpConfig) -> Result<Self> {
+        config.validate()?;
+        Ok(DdpPlanner { config })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &DdpConfig {
+        &self.config
+    }
+}
+
+impl Planner for DdpPlanner {
+    fn name(&self) -> &'static str {
+        "ddp"
+    }
+
+    fn criterion(&self) -> Criterion {
+        self.config.criterion
+    }
+
+    fn plan(&self, chain: &Chain<'_>, request: &PlanRequest) -> Result<Plan> {
+        let guesses = request.checked_guesses(chain)?;
+        if !chain.can_predict_from(request.stage) {
+            return Ok(Plan::random(chain, request, self.name()));
+        }
+        Search::new(chain, request, self.config).run(guesses)
+    }
+}
+
+/// The state of one planning call.
+struct Search<'c, 'a> {
+    chain: &'c Chain<'a>,
+    request: &'c PlanRequest,
+    config: DdpConfig,
+    ranges: Vec<DVector<f64>>,
+    best: (f64, Actions),
+    report: PlanReport,
+}
+
+impl<'c, 'a> Search<'c, 'a> {
+    fn new(chain: &'c Chain<'a>, request: &'c PlanRequest, config: DdpConfig) -> Self {
+        let ranges = chain.processes()[request.stage..]
+            .iter()
+            .map(|p| p.bounds.range())
+            .collect();
+        Search {
+            chain,
+            request,
+            config,
+            ranges,
+            best: (f64::NEG_INFINITY, Vec::new()),
+            report: PlanReport::new("ddp", StopReason::IterationLimit),
+        }
+    }
+
+    fn rollout(&mut self, a: &Actions, jacobians: bool) -> Result<(f64, Rollout)> {
+        self.report.evaluations += 1;
+        let r = self
+            .chain
+            .rollout(self.request.stage, &self.request.state, a, jacobians)?;
+        let v = self.chain.value(self.config.criterion, &r);
+        if v > self.best.0 {
+            self.best = (v, a.clone());
+        }
+        Ok((v, r))
+    }
+
+    fn run(mut self, given: Vec<Actions>) -> Result<Plan> {
+        let mut rng = self.request.rng();
+        let n = self.request.stage;
+        let mut guesses = given;
+        while guesses.len() < self.config.initial_guesses {
+            guesses.push(self.chain.random_actions(n, &mut rng));
+        }
+        let mut evaluated = Vec::with_capacity(guesses.len());
+        for g in guesses {
+            let (v, r) = self.rollout(&g, false)?;
+            self.report.initial_values.push(v);
+            evaluated.push((v, g, r));
+        }
+        if self.ranges.iter().all(|r| r.is_empty()) {
+            self.report.stop = StopReason::NothingToOptimise;
+            return Ok(self.finish());
+        }
+        evaluated.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let references = match self.config.multi_criteria {
+            Some(m) => Some(self.solve_references(m, &evaluated)?),
+            None => None,
+        };
+        let mut start = self.best.1.clone();
+        let jump = |a: &mut Actions, rng: &mut rand::rngs::Xoshiro256PlusPlus, s: &Self| {
+            for ((ak, r), p) in a.iter_mut().zip(&s.ranges).zip(&s.chain.processes()[n..]) {
+                for i in 0..ak.len() {
+                    let sd = s.config.jump_scale * r[i];
+                    if sd > 0.0 {
+                        ak[i] += Normal::new(0.0, sd)
+                            .expect("sd is finite and positive")
+                            .sample(rng);
+                    }
+                }
+                p.bounds.clip(ak);
+            }
+        };
+        for phase in 0..self.config.phases {
+            let kind = if phase % 2 == 1 && references.is_some() {
+                PhaseKind::Ideal
+            } else {
+                PhaseKind::True
+            };
+            if phase > 0 {
+                start = self.best.1.clone();
+                jump(&mut start, &mut rng, &self);
+            }
+            let report = self.phase(start.clone(), kind, references.as_deref())?;
+            self.report.stop = if report.converged {
+                StopReason::Converged
+            } else {
+                StopReason::IterationLimit
+            };
+            self.report.phases.push(report);
+        }
+        Ok(self.finish())
+    }
+
+    fn finish(self) -> Plan {
+        Plan {
+            stage: self.request.stage,
+            actions: self.best.1,
+            value: Some(self.best.0),
+            report: self.report,
+        }
+    }
+
+    /// Solves the relaxed problem from the best guesses' predicted paths and the request's
+    /// reference states; adds the best solution's actions as a guess, returns its states.
+    fn solve_references(
+        &mut self,
+        m: MultiCriteria,
+        evaluated: &[(f64, Actions, Rollout)],
+    ) -> Result<Vec<DVector<f64>>> {
+        let best_actions = evaluated[0].1.clone();
+        let mut seeds: Vec<RelaxedPoint> = self
+            .request
+            .references
+            .iter()
+            .take(m.candidates)
+            .map(|r| RelaxedPoint {
+                states: r.clone(),
+                actions: best_actions.clone(),
+            })
+            .collect();
+        for (_, a, r) in evaluated {
+            if seeds.len() >= m.candidates {
+                break;
+            }
+            seeds.push(RelaxedPoint {
+                states: means_after_start(&r.states),
+                actions: a.clone(),
+            });
+        }
+        let mut relaxed = Relaxed {
+            chain: self.chain,
+            n: self.request.stage,
+            start: self.request.state.mean(),
+            weight: m.pull_weight,
+            evaluations: 0,
+        };
+        let mut best: Option<(f64, RelaxedPoint)> = None;
+        for seed in seeds {
+            let (v, p) = relaxed.ascend(seed, m.iterations)?;
+            if best.as_ref().is_none_or(|b| v > b.0) {
+                best = Some((v, p));
+            }
+        }
+        self.report.evaluations += relaxed.evaluations;
+        let (v, p) = best.expect("at least one candidate");
+        self.report.reference_value = Some(v);
+        self.rollout(&p.actions, false)?;
+        Ok(p.states)
+    }
+
+    /// The pull of an ideal phase, `None` in true phases.
+    fn pull<'r>(
+        &self,
+        kind: PhaseKind,
+        refs: Option<&'r [DVector<f64>]>,
+    ) -> Option<(f64, &'r [DVector<f64>])> {
+        match (kind, refs, self.config.multi_criteria) {
+            (PhaseKind::Ideal, Some(refs), Some(m)) => Some((m.pull_weight, refs)),
+            _ => None,
+        }
+    }
+
+    /// Phase objective: the true criterion, minus the pull in ideal phases.
+    fn objective(&self, kind: PhaseKind, r: &Rollout, refs: Option<&[DVector<f64>]>) -> f64 {
+        self.chain
+            .pulled_value(self.config.criterion, r, self.pull(kind, refs))
+    }
+
+    /// The gradient of the criterion with an optional pull, by the configured mode.
+    fn gradient(
+        &mut self,
+        a: &Actions,
+        roll: &Rollout,
+        pull: Option<(f64, &[DVector<f64>])>,
+    ) -> Result<Actions> {
+        let criterion = self.config.criterion;
+        let total = match self.config.gradient {
+            GradientMode::MeanPath => false,
+            GradientMode::Total => true,
+            GradientMode::Auto => criterion != Criterion::Sum,
+        };
+        if !total {
+            return self.chain.gradient(criterion, roll, pull);
+        }
+        let (g, passes) = self.chain.differenced_gradient(
+            criterion,
+            self.request.stage,
+            &self.request.state,
+            a,
+            pull,
+            1e-4,
+        )?;
+        self.report.evaluations += passes;
+        Ok(g)
+    }
+
+    fn phase(
+        &mut self,
+        start: Actions,
+        kind: PhaseKind,
+        refs: Option<&[DVector<f64>]>,
+    ) -> Result<PhaseReport> {
+        let mut a = start;
+        let (mut value, mut roll) = self.rollout(&a, self.needs_jacobians())?;
+        let mut objective = self.objective(kind, &roll, refs);
+        let mut report = PhaseReport {
+            kind,
+            values: vec![value],
+            converged: false,
+        };
+        let mut length = match self.config.step {
+            StepRule::Normalized { size } => size,
+            StepRule::LineSearch { initial, .. } => initial,
+        };
+        let pull = self.config.multi_criteria.map(|m| m.pull_weight);
+        for _ in 0..self.config.max_iterations {
+            self.report.iterations += 1;
+            let mut directions = vec![self.gradient(&a, &roll, None)?];
+            if let (Some(refs), Some(w)) = (refs, pull) {
+                directions.push(self.gradient(&a, &roll, Some((w, refs)))?);
+                if kind == PhaseKind::Ideal {
+                    directions.swap(0, 1);
+                }
+            }
+            let mut best: Option<(f64, Actions, f64)> = None;
+            for d in &directions {
+                let candidate = self.try_direction(&a, d, length, objective, kind, refs)?;
+                if let Some(c) = candidate.filter(|c| best.as_ref().is_none_or(|b| c.0 > b.0)) {
+                    best = Some(c);
+                }
+            }
+            match best {
+                Some((obj, cand, len)) => {
+                    let gain = obj - objective;
+                    a = cand;
+                    (value, roll) = self.rollout(&a, self.needs_jacobians())?;
+                    objective = self.objective(kind, &roll, refs);
+                    report.values.push(value);
+                    if let StepRule::LineSearch { initial, .. } = self.config.step {
+                        length = (2.0 * len).min(initial);
+                    }
+                    if gain < self.config.tolerance {
+                        report.converged = true;
+                        break;
+                    }
+                }
+                None => match self.config.step {
+                    StepRule::Normalized { size } if length > size / 64.0 => length *= 0.5,
+                    _ => {
+                        report.converged = true;
+                        break;
+                    }
+                },
+            }
+        }
+        Ok(report)
+    }
+
+    /// One step along `direction` by the step rule; `Some` when it improves the objective.
+    fn try_direction(
+        &mut self,
+        a: &Actions,
+        direction: &Actions,
+        length: f64,
+        objective: f64,
+        kind: PhaseKind,
+        refs: Option<&[DVector<f64>]>,
+    ) -> Result<Option<(f64, Actions, f64)>> {
+        let Some((u, norm)) = self.scaled_direction(a, direction) else {
+            return Ok(None);
+        };
+        let (mut len, shrink, tries, armijo) = match self.config.step {
+            StepRule::Normalized { .. } => (length, 1.0, 1, 0.0),
+            StepRule::LineSearch {
+                shrink,
+                max_backtracks,
+                ..
+            } => (length, shrink, max_backtracks + 1, 1e-4 * norm),
+        };
+        for _ in 0..tries {
+            let cand = self.step(a, &u, len / norm);
+            let (_, r) = self.rollout(&cand, false)?;
+            let obj = self.objective(kind, &r, refs);
+            if obj > objective + armijo * len {
+                return Ok(Some((obj, cand, len)));
+            }
+            len *= shrink;
+        }
+        Ok(None)
+    }
+
+    /// Whether the configured gradient needs the models' Jacobians.
+    fn needs_jacobians(&self) -> bool {
+        match self.config.gradient {
+            GradientMode::MeanPath => true,
+            GradientMode::Total => false,
+            GradientMode::Auto => self.config.criterion == Criterion::Sum,
+        }
+    }
+
+    /// `u = range ∘ g` with components against an active bound removed, and `‖u‖`.
+    fn scaled_direction(&self, a: &Actions, g: &Actions) -> Option<(Actions, f64)> {
+        let procs = &self.chain.processes()[self.request.stage..];
+        let mut norm2 = 0.0;
+        let u: Actions = (0..a.len())
+            .map(|k| {
+                let (lo, hi) = (procs[k].bounds.lower(), procs[k].bounds.upper());
+                DVector::from_fn(a[k].len(), |i, _| {
+                    let ui = self.ranges[k][i] * g[k][i];
+                    let blocked = (ui > 0.0 && a[k][i] >= hi[i]) || (ui < 0.0 && a[k][i] <= lo[i]);
+                    let ui = if blocked { 0.0 } else { ui };
+                    norm2 += ui * ui;
+                    ui
+                })
+            })
+            .collect();
+        let norm = norm2.sqrt();
+        (norm > 0.0 && norm.is_finite()).then_some((u, norm))
+    }
+
+    /// `clip(a + t · range ∘ u)`.
+    fn step(&self, a: &Actions, u: &Actions, t: f64) -> Actions {
+        let procs = &self.chain.processes()[self.request.stage..];
+        (0..a.len())
+            .map(|k| {
+                let mut next = &a[k] + u[k].component_mul(&self.ranges[k]) * t;
+                procs[k].bounds.clip(&mut next);
+                next
+            })
+            .collect()
+    }
+}

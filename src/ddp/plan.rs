@@ -1,0 +1,208 @@
+//! What a planner is asked and what it answers: [`Planner`], [`PlanRequest`], [`Plan`] and
+//! its [`PlanReport`].
+//!
+//! Receding horizon: `plan` at stage `n` returns actions for `n … N−1`; the caller
+//! executes only `a_n`, observes `x_{n+1}` and plans again. When a model from stage `n` on
+//! cannot predict yet, every planner returns uniform random actions inside the bounds
+//! ([`StopReason::ModelsNotReady`]), as the paper does for its first episodes.
+
+use nalgebra::DVector;
+use rand::SeedableRng;
+use rand::rngs::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+
+use crate::ddp::chain::{Actions, Chain};
+use crate::ddp::criterion::Criterion;
+use crate::error::{Result, check_dim, check_finite};
+use crate::gaussian::Gaussian;
+
+/// A planner over a [`Chain`].
+pub trait Planner {
+    /// A short name for reports ("ddp", "cem").
+    fn name(&self) -> &'static str;
+
+    /// The criterion the planner maximises.
+    fn criterion(&self) -> Criterion;
+
+    /// Plans actions for stages `request.stage … N−1`.
+    ///
+    /// # Errors
+    /// A stage beyond the chain, a state or guess of the wrong dimension, non-finite input,
+    /// and any model or reward error met while planning.
+    fn plan(&self, chain: &Chain<'_>, request: &PlanRequest) -> Result<Plan>;
+}
+
+/// The input of one planning call.
+#[derive(Debug, Clone)]
+pub struct PlanRequest {
+    /// The stage `n` whose state was just observed.
+    pub stage: usize,
+    /// The observed state `x_n` (a point mass, or a Gaussian when it is uncertain).
+    pub state: Gaussian,
+    /// Initial guesses for `a_n … a_{N−1}`, e.g. the actions of past good episodes; they are
+    /// clipped to the bounds. The planner adds random ones up to its configured number.
+    pub guesses: Vec<Actions>,
+    /// Observed states `x_{n+1} … x_N` of past good episodes, seeds for the reference
+    /// states of the multi-criteria scheme.
+    pub references: Vec<Vec<DVector<f64>>>,
+    /// The seed of every random choice in this call.
+    pub seed: u64,
+}
+
+impl PlanRequest {
+    /// A request without guesses or references.
+    pub fn new(stage: usize, state: Gaussian, seed: u64) -> Self {
+        PlanRequest {
+            stage,
+            state,
+            guesses: Vec::new(),
+            references: Vec::new(),
+            seed,
+        }
+    }
+
+    /// Adds initial guesses.
+    pub fn with_guesses(mut self, guesses: Vec<Actions>) -> Self {
+        self.guesses = guesses;
+        self
+    }
+
+    /// Adds reference-state seeds.
+    pub fn with_references(mut self, references: Vec<Vec<DVector<f64>>>) -> Self {
+        self.references = references;
+        self
+    }
+
+    /// The random generator of this call.
+    pub(crate) fn rng(&self) -> Xoshiro256PlusPlus {
+        Xoshiro256PlusPlus::seed_from_u64(self.seed)
+    }
+
+    /// Checks the request against the chain and returns the guesses clipped to the bounds.
+    pub(crate) fn checked_guesses(&self, chain: &Chain<'_>) -> Result<Vec<Actions>> {
+        let n = self.stage;
+        let centre: Actions = chain.processes()[n.min(chain.len() - 1)..]
+            .iter()
+            .map(|p| p.bounds.centre())
+            .collect();
+        chain.check_request(n, &self.state, &centre)?;
+        let mut out = Vec::with_capacity(self.guesses.len());
+        for g in &self.guesses {
+            check_dim("actions in a guess", chain.len() - n, g.len())?;
+            let mut g = g.clone();
+            for (a, p) in g.iter_mut().zip(&chain.processes()[n..]) {
+                check_dim("guessed action", p.bounds.dim(), a.len())?;
+                check_finite("guessed action", a.iter())?;
+                p.bounds.clip(a);
+            }
+            out.push(g);
+        }
+        for r in &self.references {
+            check_dim("states in a reference", chain.len() - n, r.len())?;
+            for (i, x) in r.iter().enumerate() {
+                check_dim("reference state", chain.state_dim(n + 1 + i), x.len())?;
+                check_finite("reference state", x.iter())?;
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// A planned action sequence and how it was found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    /// The stage the plan starts at.
+    pub stage: usize,
+    /// `a_n … a_{N−1}`; execute the first.
+    pub actions: Actions,
+    /// The criterion value of the plan (`None` for random actions).
+    pub value: Option<f64>,
+    /// What the planner did.
+    pub report: PlanReport,
+}
+
+impl Plan {
+    /// The action to execute now, `a_n`.
+    pub fn first(&self) -> &DVector<f64> {
+        &self.actions[0]
+    }
+
+    /// The random plan given while models cannot predict.
+    pub(crate) fn random(chain: &Chain<'_>, request: &PlanRequest, planner: &str) -> Plan {
+        let actions = chain.random_actions(request.stage, &mut request.rng());
+        Plan {
+            stage: request.stage,
+            actions,
+            value: None,
+            report: PlanReport::new(planner, StopReason::ModelsNotReady),
+        }
+    }
+}
+
+/// Why planning stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum StopReason {
+    /// A model from this stage on cannot predict yet: random actions.
+    ModelsNotReady,
+    /// No remaining stage has an action: the plan was only evaluated.
+    NothingToOptimise,
+    /// The last phase's gain fell below the tolerance.
+    Converged,
+    /// The iteration budget ran out.
+    IterationLimit,
+}
+
+/// The kind of one optimisation phase.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PhaseKind {
+    /// Ascent on the true criterion.
+    True,
+    /// Ascent on the criterion plus the pull toward the reference states.
+    Ideal,
+    /// Cross-entropy method iterations.
+    CrossEntropy,
+}
+
+/// One phase of a plan.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PhaseReport {
+    /// What was optimised.
+    pub kind: PhaseKind,
+    /// The true criterion of the iterate at the start and after each iteration.
+    pub values: Vec<f64>,
+    /// Whether the phase ended by its tolerance (rather than its iteration limit).
+    pub converged: bool,
+}
+
+/// What a planning call did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanReport {
+    /// The planner's name.
+    pub planner: String,
+    /// Why it stopped.
+    pub stop: StopReason,
+    /// Iterations over all phases.
+    pub iterations: usize,
+    /// Forward passes of the chain (with or without Jacobians).
+    pub evaluations: usize,
+    /// The criterion of every initial guess.
+    pub initial_values: Vec<f64>,
+    /// The best value of the relaxed (reference-state) problem, when it was solved.
+    pub reference_value: Option<f64>,
+    /// The phases in order.
+    pub phases: Vec<PhaseReport>,
+}
+
+impl PlanReport {
+    pub(crate) fn new(planner: &str, stop: StopReason) -> Self {
+        PlanReport {
+            planner: planner.to_string(),
+            stop,
+            iterations: 0,
+            evaluations: 0,
+            initial_values: Vec::new(),
+            reference_value: None,
+            phases: Vec::new(),
+        }
+    }
+}
