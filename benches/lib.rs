@@ -7,6 +7,9 @@
 //! * `rectified`: the rectified-Gaussian moments of 600 units (one diagonal propagation),
 //!   unit by unit and through the vectorised batch kernel.
 //! * `lwr`: one LWR query (mean, covariance, Jacobian) with 1000 stored samples in 8-D.
+//! * `planning`: one full plan from stage 0 over the pouring task's chain (states 2, 3, 5,
+//!   4, 2; actions 1, 2, 0, 0) with 3×200 NN models (random weights) and with LWR models of
+//!   100 samples each: the paper's multi-criteria DDP (defaults) and CEM (defaults).
 //! * `peak`: a 512³ f64 matrix product through matrixmultiply (nalgebra's kernel), the
 //!   practical peak the batch propagation is compared with.
 //!
@@ -14,8 +17,14 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{DMatrix, DVector};
-use nnddp::Gaussian;
+use nnddp::ddp::{
+    ActionBounds, CemConfig, CemPlanner, Chain, DdpConfig, DdpPlanner, PlanRequest, Planner,
+    Process, QuadraticReward, Reward,
+};
+use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::nn::{Init, Loss, MeanGradient, Mlp, OptimizerState, Propagation, TrainParams, train};
+use nnddp::nn::{NnModel, NnParams};
+use nnddp::{Gaussian, LearningModel, ProcessModel};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use std::hint::black_box;
@@ -148,5 +157,73 @@ fn peak(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, propagation, rectified, lwr, peak);
+/// The pouring chain's models: NN (3×200, random) or LWR (100 random samples of a smooth map).
+fn pour_models(kind: &str) -> Vec<Box<dyn ProcessModel>> {
+    let dims = [(3, 3), (5, 5), (5, 4), (4, 2)];
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+    dims.iter()
+        .map(|&(dx, dy)| -> Box<dyn ProcessModel> {
+            if kind == "nn" {
+                let sizes = [dx, 200, 200, 200, dy];
+                let mean = Mlp::random(&sizes, Init::MEAN_NET, &mut rng).expect("sizes");
+                let error = Mlp::random(&sizes, Init::ERROR_NET, &mut rng).expect("sizes");
+                Box::new(NnModel::from_networks(mean, error, NnParams::default()).expect("nets"))
+            } else {
+                let mut m = Lwr::new(dx, dy, LwrParams::default()).expect("params");
+                for _ in 0..100 {
+                    let x = DVector::from_fn(dx, |_, _| rng.random_range(-1.0..1.0));
+                    let y = DVector::from_fn(dy, |i, _| (x.sum() + i as f64).sin());
+                    m.add_sample(&x, &y).expect("sample");
+                }
+                m.fit().expect("fit");
+                Box::new(m)
+            }
+        })
+        .collect()
+}
+
+fn planning(c: &mut Criterion) {
+    let bounds = [
+        ActionBounds::from_pairs(&[(0.0, 1.0)]).expect("bounds"),
+        ActionBounds::from_pairs(&[(-0.5, 0.5), (-0.5, 0.5)]).expect("bounds"),
+        ActionBounds::none(),
+        ActionBounds::none(),
+    ];
+    let movement = QuadraticReward::target(
+        DVector::zeros(5),
+        &DVector::from_row_slice(&[1.0, 1.0, 1.0, 0.0, 0.0]),
+    )
+    .expect("reward");
+    let outcome =
+        QuadraticReward::linear(0.0, DVector::from_row_slice(&[1.0, -10.0])).expect("reward");
+    let x0 = Gaussian::point(DVector::from_row_slice(&[0.2, -0.1])).expect("state");
+    let ddp = DdpPlanner::new(DdpConfig::default()).expect("config");
+    let cem = CemPlanner::new(CemConfig::default()).expect("config");
+    let mut group = c.benchmark_group("planning");
+    group.sample_size(20);
+    for kind in ["nn", "lwr"] {
+        let models = pour_models(kind);
+        let procs = models
+            .iter()
+            .zip(&bounds)
+            .map(|(m, b)| Process {
+                model: m.as_ref(),
+                bounds: b,
+            })
+            .collect();
+        let rewards: Vec<Option<&dyn Reward>> =
+            vec![None, None, Some(&movement), None, Some(&outcome)];
+        let chain = Chain::new(&[2, 3, 5, 4, 2], procs, rewards).expect("chain");
+        let request = PlanRequest::new(0, x0.clone(), 7);
+        group.bench_function(format!("ddp_pour_chain_{kind}"), |b| {
+            b.iter(|| black_box(ddp.plan(&chain, &request).expect("plan")))
+        });
+        group.bench_function(format!("cem_pour_chain_{kind}"), |b| {
+            b.iter(|| black_box(cem.plan(&chain, &request).expect("plan")))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, propagation, rectified, lwr, planning, peak);
 criterion_main!(benches);

@@ -1,9 +1,10 @@
 //! The paper's planner: multi-criteria gradient ascent over the chain (METHOD.md 7).
 //!
 //! 1. Initial guesses (the request's, clipped, plus uniform random ones up to
-//!    [`DdpConfig::initial_guesses`]) are evaluated; with the multi-criteria scheme on, the
-//!    relaxed reference problem ([`crate::ddp::reference`]) is solved from the best of
-//!    them and from the request's reference states, and its actions join the guesses.
+//!    [`DdpConfig::initial_guesses`]) are evaluated; with the multi-criteria scheme on,
+//!    reference states are selected from the request's references and the guesses'
+//!    predicted paths ([`crate::ddp::reference`]), and their linking actions join the
+//!    guesses.
 //! 2. Phase 0 ascends the true criterion from the best guess. Each later phase starts from
 //!    the best plan seen so far plus a random jump `N(0, (jump_scale · range)²)` and
 //!    alternates between the "ideal" criterion `J − w Σ_k ‖μ_k − r_k‖²` and the true one.
@@ -17,6 +18,7 @@
 //!    `max_iterations`. The best plan ever evaluated (true criterion) is returned.
 
 use nalgebra::DVector;
+use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
@@ -25,7 +27,7 @@ use crate::ddp::criterion::Criterion;
 use crate::ddp::plan::{
     PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason,
 };
-use crate::ddp::reference::{Relaxed, RelaxedPoint, means_after_start};
+use crate::ddp::reference::{means_after_start, select_references};
 use crate::error::{Error, Result, check_positive};
 
 /// How a gradient step's length is chosen.
@@ -78,12 +80,11 @@ pub enum GradientMode {
 /// The multi-criteria scheme's settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MultiCriteria {
-    /// Reference-state candidates solved per plan (paper: 6).
+    /// Reference-state candidates per stage (paper: 6): the request's references first,
+    /// then the predicted paths of the best initial guesses.
     pub candidates: usize,
     /// `w` of the pull and of the relaxed dynamics (paper: 0.1).
     pub pull_weight: f64,
-    /// Ascent iterations on each relaxed candidate.
-    pub iterations: usize,
 }
 
 impl Default for MultiCriteria {
@@ -91,7 +92,6 @@ impl Default for MultiCriteria {
         MultiCriteria {
             candidates: 6,
             pull_weight: 0.1,
-            iterations: 20,
         }
     }
 }
@@ -343,52 +343,55 @@ impl<'c, 'a> Search<'c, 'a> {
         }
     }
 
-    /// Solves the relaxed problem from the best guesses' predicted paths and the request's
-    /// reference states; adds the best solution's actions as a guess, returns its states.
+    /// Selects the reference states from the request's references and the guesses'
+    /// predicted paths ([`crate::ddp::reference`]); adds the linking actions as a guess and
+    /// returns the states.
     fn solve_references(
         &mut self,
         m: MultiCriteria,
         evaluated: &[(f64, Actions, Rollout)],
     ) -> Result<Vec<DVector<f64>>> {
-        let best_actions = evaluated[0].1.clone();
-        let mut seeds: Vec<RelaxedPoint> = self
+        let steps = self.chain.len() - self.request.stage;
+        let mut pools: Vec<Vec<DVector<f64>>> = vec![Vec::new(); steps];
+        let paths = self
             .request
             .references
             .iter()
+            .cloned()
+            .chain(
+                evaluated
+                    .iter()
+                    .map(|(_, _, r)| means_after_start(&r.states)),
+            )
+            .take(m.candidates);
+        for path in paths {
+            for (pool, x) in pools.iter_mut().zip(path) {
+                pool.push(x);
+            }
+        }
+        let mut rng =
+            rand::rngs::Xoshiro256PlusPlus::seed_from_u64(self.request.seed ^ 0x5eed_5ea7);
+        for pool in &mut pools {
+            let draws = random_states(pool, m.candidates, &mut rng);
+            pool.extend(draws);
+        }
+        let actions: Vec<Actions> = evaluated
+            .iter()
             .take(m.candidates)
-            .map(|r| RelaxedPoint {
-                states: r.clone(),
-                actions: best_actions.clone(),
-            })
+            .map(|e| e.1.clone())
             .collect();
-        for (_, a, r) in evaluated {
-            if seeds.len() >= m.candidates {
-                break;
-            }
-            seeds.push(RelaxedPoint {
-                states: means_after_start(&r.states),
-                actions: a.clone(),
-            });
-        }
-        let mut relaxed = Relaxed {
-            chain: self.chain,
-            n: self.request.stage,
-            start: self.request.state.mean(),
-            weight: m.pull_weight,
-            evaluations: 0,
-        };
-        let mut best: Option<(f64, RelaxedPoint)> = None;
-        for seed in seeds {
-            let (v, p) = relaxed.ascend(seed, m.iterations)?;
-            if best.as_ref().is_none_or(|b| v > b.0) {
-                best = Some((v, p));
-            }
-        }
-        self.report.evaluations += relaxed.evaluations;
-        let (v, p) = best.expect("at least one candidate");
-        self.report.reference_value = Some(v);
-        self.rollout(&p.actions, false)?;
-        Ok(p.states)
+        let refs = select_references(
+            self.chain,
+            self.request.stage,
+            self.request.state.mean(),
+            &pools,
+            &actions,
+            m.pull_weight,
+        )?;
+        self.report.evaluations += refs.evaluations;
+        let (value, _) = self.rollout(&refs.actions, false)?;
+        self.report.reference_value = Some(value);
+        Ok(refs.states)
     }
 
     /// The pull of an ideal phase, `None` in true phases.
@@ -572,4 +575,29 @@ impl<'c, 'a> Search<'c, 'a> {
             })
             .collect()
     }
+}
+
+/// `count` uniform draws from the bounding box of `pool`, widened by a quarter of its extent
+/// on each side (a degenerate extent stays a point).
+fn random_states(
+    pool: &[DVector<f64>],
+    count: usize,
+    rng: &mut impl rand::Rng,
+) -> Vec<DVector<f64>> {
+    let dim = pool[0].len();
+    let lo = DVector::from_fn(dim, |i, _| {
+        pool.iter().map(|x| x[i]).fold(f64::INFINITY, f64::min)
+    });
+    let hi = DVector::from_fn(dim, |i, _| {
+        pool.iter().map(|x| x[i]).fold(f64::NEG_INFINITY, f64::max)
+    });
+    (0..count)
+        .map(|_| {
+            DVector::from_fn(dim, |i, _| {
+                let pad = 0.25 * (hi[i] - lo[i]);
+                let (a, b) = (lo[i] - pad, hi[i] + pad);
+                if b > a { rng.random_range(a..=b) } else { a }
+            })
+        })
+        .collect()
 }

@@ -1,155 +1,102 @@
 //! Reference states for the multi-criteria scheme (METHOD.md 7).
 //!
-//! The dynamics are relaxed into a penalty: over reference states `r_{n+1} … r_N` and
-//! actions, with `r_n = μ_n` the observed state and `f_k` the model mean at the point input
-//! `[r_k; a_k]`,
+//! Each stage `k = n+1 … N` has a pool of candidate states: the observed states of past
+//! good episodes (the request's references) and the predicted means of the initial guesses'
+//! rollouts (random draws). The actions of the initial guesses form the action pool. The
+//! reference states are chosen backwards, ignoring the dynamics constraints except as a
+//! penalty:
 //!
 //! ```text
-//! Φ(r, a) = Σ_{k=n+1..N} R_k(r_k) − w Σ_{k=n..N−1} ‖r_{k+1} − f_k(r_k, a_k)‖²
+//! r_N = argmax_{x ∈ pool_N} R_N(x)
+//! r_k = argmax_{x ∈ pool_k} R_k(x) − w min_{a ∈ actions_k} ‖r_{k+1} − F_k(x, a)‖²
 //! ```
 //!
-//! States may leave the model's predicted path, so ascent on `Φ` sees far-away reward peaks
-//! that the chain's own local optima hide. The best solution's states then pull the true
-//! chain in the "ideal" phases (`J − w Σ ‖μ_k − r_k‖²`) and its actions join the initial
-//! guesses.
+//! (`F_k` the model mean at the point input `[x; a]`, `w` the pull weight, paper 0.1). For
+//! the observed state `x_n` only the action is chosen. The result is a path of realistic
+//! states (every candidate was observed or predicted) that scores well stage by stage,
+//! which the "ideal" phases pull the chain toward (`J − w Σ ‖μ_k − r_k‖²`), and the
+//! chosen actions, which join the initial guesses.
+//!
+//! Choosing among candidates rather than ascending `R_k` freely keeps the references
+//! bounded when a reward is unbounded (the pouring task's reward is linear in the amounts).
 
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 
 use crate::ddp::chain::{Actions, Chain, stage_input};
 use crate::error::Result;
-use crate::gaussian::Gaussian;
 
-/// A relaxed problem: the chain from stage `n` with the observed mean and the weight `w`.
-pub(crate) struct Relaxed<'c, 'a> {
-    pub chain: &'c Chain<'a>,
-    pub n: usize,
-    pub start: &'c DVector<f64>,
-    pub weight: f64,
+/// The chosen reference states `r_{n+1} … r_N`, the actions that best link them, and the
+/// number of model evaluations spent.
+pub(crate) struct References {
+    pub states: Vec<DVector<f64>>,
+    pub actions: Actions,
     pub evaluations: usize,
 }
 
-/// A point of the relaxed problem.
-#[derive(Clone)]
-pub(crate) struct RelaxedPoint {
-    pub states: Vec<DVector<f64>>,
-    pub actions: Actions,
-}
-
-impl Relaxed<'_, '_> {
-    fn previous<'p>(&'p self, p: &'p RelaxedPoint, i: usize) -> &'p DVector<f64> {
-        if i == 0 { self.start } else { &p.states[i - 1] }
+/// Selects references from per-stage pools (`pools[i]` for state `n+1+i`) and an action
+/// pool (each entry a full action sequence `a_n … a_{N−1}`).
+pub(crate) fn select_references(
+    chain: &Chain<'_>,
+    n: usize,
+    start: &DVector<f64>,
+    pools: &[Vec<DVector<f64>>],
+    action_pool: &[Actions],
+    weight: f64,
+) -> Result<References> {
+    let steps = chain.len() - n;
+    let mut states = vec![DVector::zeros(0); steps];
+    let mut actions: Actions = action_pool[0].clone();
+    let mut evaluations = 0;
+    let reward_of = |k: usize, x: &DVector<f64>| -> Result<f64> {
+        chain.reward(k).map_or(Ok(0.0), |r| r.value(x))
+    };
+    // r_N: the best final reward in the pool.
+    let mut best = (f64::NEG_INFINITY, 0);
+    for (j, x) in pools[steps - 1].iter().enumerate() {
+        let v = reward_of(n + steps, x)?;
+        if v > best.0 {
+            best = (v, j);
+        }
     }
-
-    /// `Φ` and, when asked, its gradient (states, actions).
-    fn evaluate(
-        &mut self,
-        p: &RelaxedPoint,
-        gradient: bool,
-    ) -> Result<(f64, Option<RelaxedPoint>)> {
-        self.evaluations += 1;
-        let steps = p.actions.len();
-        let mut value = 0.0;
-        let mut g = gradient.then(|| RelaxedPoint {
-            states: p.states.iter().map(|s| DVector::zeros(s.len())).collect(),
-            actions: p.actions.iter().map(|a| DVector::zeros(a.len())).collect(),
-        });
-        for i in 0..steps {
-            let k = self.n + i;
-            let prev = self.previous(p, i);
-            let input = stage_input(
-                prev,
-                &nalgebra::DMatrix::zeros(prev.len(), prev.len()),
-                &p.actions[i],
-            );
-            let pred = self.chain.processes()[k].model.predict(&input, gradient)?;
-            let e = &p.states[i] - &pred.mean;
-            value -= self.weight * e.norm_squared();
-            if let Some(reward) = self.chain.reward(k + 1) {
-                value += reward.value(&p.states[i])?;
-                if let Some(g) = g.as_mut() {
-                    g.states[i] += reward.gradient(&p.states[i])?;
+    states[steps - 1] = pools[steps - 1][best.1].clone();
+    for i in (0..steps).rev() {
+        let k = n + i; // the process linking state k to the reference of state k + 1
+        let target = states[i].clone();
+        let candidates: Vec<&DVector<f64>> = if i == 0 {
+            vec![start]
+        } else {
+            pools[i - 1].iter().collect()
+        };
+        let mut best = (f64::NEG_INFINITY, 0, 0);
+        for (j, x) in candidates.iter().enumerate() {
+            let own = if i == 0 { 0.0 } else { reward_of(k, x)? };
+            let zero = DMatrix::zeros(x.len(), x.len());
+            for (m, seq) in action_pool.iter().enumerate() {
+                let input = stage_input(x, &zero, &seq[i]);
+                let y = chain.processes()[k].model.predict(&input, false)?.mean;
+                evaluations += 1;
+                let score = own - weight * (&target - y).norm_squared();
+                if score > best.0 {
+                    best = (score, j, m);
                 }
-            }
-            if let (Some(g), Some(j)) = (g.as_mut(), pred.jacobian) {
-                let back = j.transpose() * &e * (2.0 * self.weight);
-                g.states[i] -= &e * (2.0 * self.weight);
-                let dx = prev.len();
-                if i > 0 {
-                    g.states[i - 1] += back.rows(0, dx);
+                if seq[i].is_empty() {
+                    break; // every sequence has the same (empty) action here
                 }
-                g.actions[i] += back.rows(dx, p.actions[i].len());
             }
         }
-        Ok((value, g))
-    }
-
-    /// Backtracking ascent on `Φ` from `p` for `iterations` steps; returns the final point
-    /// and its value.
-    pub fn ascend(
-        &mut self,
-        mut p: RelaxedPoint,
-        iterations: usize,
-    ) -> Result<(f64, RelaxedPoint)> {
-        let ranges: Vec<DVector<f64>> = self.chain.processes()[self.n..]
-            .iter()
-            .map(|q| q.bounds.range())
-            .collect();
-        let (mut value, mut g) = self.evaluate(&p, true)?;
-        let mut t = 1.0;
-        for _ in 0..iterations {
-            let grad = g.take().expect("evaluated with the gradient");
-            // Actions move in range-normalised coordinates: d_a = range² ∘ g_a.
-            let dir_actions: Actions = grad
-                .actions
-                .iter()
-                .zip(&ranges)
-                .map(|(ga, r)| ga.component_mul(r).component_mul(r))
-                .collect();
-            let slope: f64 = grad.states.iter().map(|s| s.norm_squared()).sum::<f64>()
-                + dir_actions
-                    .iter()
-                    .zip(&grad.actions)
-                    .map(|(d, ga)| d.dot(ga))
-                    .sum::<f64>();
-            if slope <= 0.0 || !slope.is_finite() {
-                break;
-            }
-            let mut accepted = None;
-            for _ in 0..30 {
-                let mut q = p.clone();
-                for (s, gs) in q.states.iter_mut().zip(&grad.states) {
-                    s.axpy(t, gs, 1.0);
-                }
-                for ((a, d), proc) in q
-                    .actions
-                    .iter_mut()
-                    .zip(&dir_actions)
-                    .zip(&self.chain.processes()[self.n..])
-                {
-                    a.axpy(t, d, 1.0);
-                    proc.bounds.clip(a);
-                }
-                let (v, _) = self.evaluate(&q, false)?;
-                if v > value + 1e-4 * t * slope {
-                    accepted = Some((v, q));
-                    break;
-                }
-                t *= 0.5;
-            }
-            let Some((v, q)) = accepted else { break };
-            let gain = v - value;
-            p = q;
-            (value, g) = self.evaluate(&p, true)?;
-            t *= 2.0;
-            if gain < 1e-9 * value.abs().max(1.0) {
-                break;
-            }
+        actions[i] = action_pool[best.2][i].clone();
+        if i > 0 {
+            states[i - 1] = candidates[best.1].clone();
         }
-        Ok((value, p))
     }
+    Ok(References {
+        states,
+        actions,
+        evaluations,
+    })
 }
 
 /// The predicted means of a rollout's states `n+1 … N`.
-pub(crate) fn means_after_start(states: &[Gaussian]) -> Vec<DVector<f64>> {
+pub(crate) fn means_after_start(states: &[crate::Gaussian]) -> Vec<DVector<f64>> {
     states[1..].iter().map(|s| s.mean().clone()).collect()
 }
