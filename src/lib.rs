@@ -50,11 +50,14 @@ mod linalg;
 pub mod lwr;
 pub mod model;
 pub mod nn;
+pub mod pour;
 pub mod rectified;
+pub mod task;
 
 pub use error::{Error, Result};
 pub use gaussian::{CovStructure, Gaussian};
 pub use model::{FitReport, LearningModel, Prediction, ProcessModel};
+pub use task::DecomposedTask;
 
 /// The README's code samples, compiled and run as doctests.
 #[cfg(doctest)]

@@ -4,4 +4,5 @@ mod ddp;
 mod foundation;
 mod lwr;
 mod nn;
+mod pour;
 mod support;

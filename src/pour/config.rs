@@ -1,0 +1,459 @@
+//! The pouring scene's settings: geometry, material, solver, motion, flow control, rewards.
+//! All lengths in metres, times in seconds, angles in radians; validated in one place
+//! ([`PourConfig::validate`]) before a scene is built.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// Everything that defines a pouring episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PourConfig {
+    /// Containers.
+    pub geometry: Geometry,
+    /// Particles and surfaces.
+    pub material: Material,
+    /// Rapier's integration settings.
+    pub solver: Solver,
+    /// The gripper's motion.
+    pub motion: Motion,
+    /// How the flow is controlled.
+    pub flow: FlowControl,
+    /// Stop rules and the reward weights.
+    pub task: TaskSettings,
+    /// The paper's compact states (2, 3, 5, 4, 2) or the redundant ones (12, 13, 16, 4, 2).
+    pub states: StateLayout,
+}
+
+impl Default for PourConfig {
+    fn default() -> Self {
+        PourConfig {
+            geometry: Geometry::default(),
+            material: Material::default(),
+            solver: Solver::default(),
+            motion: Motion::default(),
+            flow: FlowControl::default(),
+            task: TaskSettings::default(),
+            states: StateLayout::Compact,
+        }
+    }
+}
+
+/// Container geometry (inner sizes; walls are added outside).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Geometry {
+    /// Source cup inner size `[x, y, z]` (the pouring lip is on its `+x` wall).
+    pub source_inner: [f64; 3],
+    /// Receiver inner size `[x, y, z]`.
+    pub receiver_inner: [f64; 3],
+    /// Wall thickness of both containers (≥ 4 mm keeps particles from tunnelling).
+    pub wall: f64,
+    /// Length of the lip plate on top of the source's `+x` wall.
+    pub lip_length: f64,
+    /// Outward tilt of the lip from vertical.
+    pub lip_angle: f64,
+    /// Where the source cup stands at the start `[x, y]`.
+    pub source_start: [f64; 2],
+    /// The receiver's centre is drawn uniformly from `[x_min, x_max] × [y_min, y_max]`.
+    pub receiver_region: [f64; 4],
+}
+
+impl Default for Geometry {
+    fn default() -> Self {
+        Geometry {
+            source_inner: [0.06, 0.06, 0.10],
+            receiver_inner: [0.08, 0.08, 0.05],
+            wall: 0.004,
+            lip_length: 0.015,
+            lip_angle: 0.5,
+            source_start: [-0.25, 0.0],
+            receiver_region: [0.0, 0.08, -0.08, 0.08],
+        }
+    }
+}
+
+/// Particles and surface properties.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Material {
+    /// Number of particles.
+    pub particles: usize,
+    /// Particle radius.
+    pub radius: f64,
+    /// Particle density (kg/m³).
+    pub density: f64,
+    /// Friction of particles.
+    pub friction: f64,
+    /// Restitution of particles (how they bounce).
+    pub restitution: f64,
+    /// Angular damping of particles (stands in for rolling friction).
+    pub angular_damping: f64,
+    /// Linear damping of particles.
+    pub linear_damping: f64,
+    /// Density of the receiver's walls (kg/m³); sets how easily it is pushed.
+    pub receiver_density: f64,
+    /// Friction between the containers and the ground.
+    pub ground_friction: f64,
+    /// Random speed (m/s) given to the settled particles per episode, so that outcomes
+    /// vary between seeds as in the paper's simulator.
+    pub jitter: f64,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Material {
+            particles: 100,
+            radius: 0.005,
+            density: 1000.0,
+            friction: 0.3,
+            restitution: 0.5,
+            angular_damping: 2.0,
+            linear_damping: 0.05,
+            receiver_density: 1000.0,
+            ground_friction: 0.6,
+            jitter: 0.01,
+        }
+    }
+}
+
+/// Rapier's integration settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Solver {
+    /// Time step.
+    pub dt: f64,
+    /// Solver iterations per step.
+    pub iterations: usize,
+    /// `IntegrationParameters::length_unit` (about the particle size; 1 m makes every
+    /// particle pair a contact and runs 10-60 times slower).
+    pub length_unit: f64,
+    /// Soft-CCD prediction distance of the particles.
+    pub soft_ccd: f64,
+    /// Gravity (m/s², downward positive).
+    pub gravity: f64,
+    /// Time the filled cup settles before the snapshot.
+    pub settle_time: f64,
+}
+
+impl Default for Solver {
+    fn default() -> Self {
+        Solver {
+            dt: 1.0 / 240.0,
+            iterations: 4,
+            length_unit: 0.02,
+            soft_ccd: 0.01,
+            gravity: 9.81,
+            settle_time: 1.0,
+        }
+    }
+}
+
+/// The gripper's motion between the grasp and the flow control.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Motion {
+    /// Height of the grip point while travelling.
+    pub travel_height: f64,
+    /// Height of the grip point at the pouring location.
+    pub pour_height: f64,
+    /// Linear speed of the gripper.
+    pub speed: f64,
+    /// Angular speed of returning the cup upright after the flow.
+    pub return_speed: f64,
+    /// Time everything settles after the cup is upright again.
+    pub settle_time: f64,
+    /// Standard deviation of the grasp slip (as a height ratio).
+    pub grasp_slip: f64,
+}
+
+impl Default for Motion {
+    fn default() -> Self {
+        Motion {
+            travel_height: 0.25,
+            pour_height: 0.13,
+            speed: 0.5,
+            return_speed: 3.0,
+            settle_time: 0.6,
+            grasp_slip: 0.01,
+        }
+    }
+}
+
+/// How the flow is controlled once the cup is at the pouring location.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum FlowControl {
+    /// Tip the cup about the grip point (the paper's simulation), a simple flow feedback:
+    /// forward at `speed` while fewer than `hold_fraction` of the particles are in the air,
+    /// back at `speed` while at least twice as many are, holding the angle in between, so
+    /// the flow is metered instead of dumped.
+    Tipping {
+        /// Angular speed.
+        speed: f64,
+        /// Largest tilt.
+        max_angle: f64,
+        /// Fraction of the particles in flight at which the tilt is held (0: never hold).
+        hold_fraction: f64,
+    },
+    /// Tilt to a fixed angle, then shake along the cup's axis (the robot experiment).
+    Shaking {
+        /// Tilt held while shaking.
+        angle: f64,
+        /// Shaking amplitude.
+        amplitude: f64,
+        /// Shaking frequency (Hz).
+        frequency: f64,
+        /// Angular speed of tilting to `angle`.
+        tilt_speed: f64,
+    },
+}
+
+impl Default for FlowControl {
+    fn default() -> Self {
+        FlowControl::Tipping {
+            speed: 0.8,
+            max_angle: 2.4,
+            hold_fraction: 0.01,
+        }
+    }
+}
+
+/// Stop rules and rewards.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct TaskSettings {
+    /// Target amount, as a fraction of the particles.
+    pub target: f64,
+    /// Stop the flow when this many particles have spilled (paper: 5).
+    pub spill_limit: usize,
+    /// Stop the flow after this long.
+    pub timeout: f64,
+    /// Reward at `x4`: `1 − ((a_rcv − target) / target)² − spill_weight · a_spill / target`.
+    pub spill_weight: f64,
+    /// Reward at `x2`: `−displacement_weight · (dx² + dy²)` (m²) …
+    pub displacement_weight: f64,
+    /// … `− speed_weight · speed²` ((m/s)²).
+    pub speed_weight: f64,
+}
+
+impl Default for TaskSettings {
+    fn default() -> Self {
+        TaskSettings {
+            target: 0.4,
+            spill_limit: 5,
+            timeout: 4.0,
+            spill_weight: 8.0,
+            displacement_weight: 1000.0,
+            speed_weight: 10.0,
+        }
+    }
+}
+
+/// Which state vectors the task reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum StateLayout {
+    /// Dimensions (2, 3, 5, 4, 2), METHOD.md 8.
+    #[default]
+    Compact,
+    /// Dimensions (12, 13, 16, 4, 2): the receiver pose replaced by its mouth's 4 corners,
+    /// and the pour position's `y` added.
+    Redundant,
+}
+
+impl StateLayout {
+    /// `[dim x_0, …, dim x_4]`.
+    pub fn dims(self) -> [usize; 5] {
+        match self {
+            StateLayout::Compact => [2, 3, 5, 4, 2],
+            StateLayout::Redundant => [12, 13, 16, 4, 2],
+        }
+    }
+}
+
+fn positive(name: &str, v: f64) -> Result<()> {
+    if v > 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            name,
+            format!("{v} must be a positive number"),
+        ))
+    }
+}
+
+fn non_negative(name: &str, v: f64) -> Result<()> {
+    if v >= 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            name,
+            format!("{v} must be a finite, non-negative number"),
+        ))
+    }
+}
+
+impl PourConfig {
+    /// Checks every value, including that the particles fit into the source cup.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the first bad value.
+    pub fn validate(&self) -> Result<()> {
+        let g = &self.geometry;
+        for (i, v) in g.source_inner.iter().enumerate() {
+            positive(&format!("geometry.source_inner[{i}]"), *v)?;
+        }
+        for (i, v) in g.receiver_inner.iter().enumerate() {
+            positive(&format!("geometry.receiver_inner[{i}]"), *v)?;
+        }
+        positive("geometry.wall", g.wall)?;
+        non_negative("geometry.lip_length", g.lip_length)?;
+        if !(0.0..1.5).contains(&g.lip_angle) {
+            return Err(Error::invalid(
+                "geometry.lip_angle",
+                "must be in [0, 1.5) rad",
+            ));
+        }
+        let r = &g.receiver_region;
+        if r.iter().any(|v| !v.is_finite()) || r[0] > r[1] || r[2] > r[3] {
+            return Err(Error::invalid(
+                "geometry.receiver_region",
+                "needs finite x_min ≤ x_max, y_min ≤ y_max",
+            ));
+        }
+        let m = &self.material;
+        if m.particles == 0 {
+            return Err(Error::invalid(
+                "material.particles",
+                "needs at least one particle",
+            ));
+        }
+        positive("material.radius", m.radius)?;
+        positive("material.density", m.density)?;
+        positive("material.receiver_density", m.receiver_density)?;
+        for (name, v) in [
+            ("material.friction", m.friction),
+            ("material.angular_damping", m.angular_damping),
+            ("material.linear_damping", m.linear_damping),
+            ("material.ground_friction", m.ground_friction),
+            ("material.jitter", m.jitter),
+        ] {
+            non_negative(name, v)?;
+        }
+        if !(0.0..=1.0).contains(&m.restitution) {
+            return Err(Error::invalid("material.restitution", "must be in [0, 1]"));
+        }
+        let capacity = self.source_capacity();
+        if m.particles > capacity {
+            return Err(Error::invalid(
+                "material.particles",
+                format!(
+                    "{} particles do not fit the source cup (at most {capacity} at radius {})",
+                    m.particles, m.radius
+                ),
+            ));
+        }
+        let s = &self.solver;
+        positive("solver.dt", s.dt)?;
+        positive("solver.length_unit", s.length_unit)?;
+        positive("solver.gravity", s.gravity)?;
+        non_negative("solver.soft_ccd", s.soft_ccd)?;
+        non_negative("solver.settle_time", s.settle_time)?;
+        if s.iterations == 0 {
+            return Err(Error::invalid("solver.iterations", "must be at least 1"));
+        }
+        self.validate_motion()
+    }
+
+    fn validate_motion(&self) -> Result<()> {
+        let mo = &self.motion;
+        positive("motion.speed", mo.speed)?;
+        positive("motion.return_speed", mo.return_speed)?;
+        non_negative("motion.settle_time", mo.settle_time)?;
+        non_negative("motion.grasp_slip", mo.grasp_slip)?;
+        positive("motion.pour_height", mo.pour_height)?;
+        if mo.travel_height < mo.pour_height {
+            return Err(Error::invalid(
+                "motion.travel_height",
+                "must be at least the pour height",
+            ));
+        }
+        // A kinematic wall must move less than its thickness per step.
+        let reach =
+            self.geometry.source_inner[2] + self.geometry.lip_length + 2.0 * self.geometry.wall;
+        let angular = match self.flow {
+            FlowControl::Tipping {
+                speed,
+                max_angle,
+                hold_fraction,
+            } => {
+                positive("flow.speed", speed)?;
+                positive("flow.max_angle", max_angle)?;
+                if !(0.0..=1.0).contains(&hold_fraction) {
+                    return Err(Error::invalid("flow.hold_fraction", "must be in [0, 1]"));
+                }
+                speed
+            }
+            FlowControl::Shaking {
+                angle,
+                amplitude,
+                frequency,
+                tilt_speed,
+            } => {
+                positive("flow.angle", angle)?;
+                non_negative("flow.amplitude", amplitude)?;
+                non_negative("flow.frequency", frequency)?;
+                positive("flow.tilt_speed", tilt_speed)?;
+                let shake = amplitude * 2.0 * std::f64::consts::PI * frequency * self.solver.dt;
+                if shake >= self.geometry.wall {
+                    return Err(Error::invalid(
+                        "flow",
+                        "the shaking moves the cup more than a wall thickness per step",
+                    ));
+                }
+                tilt_speed
+            }
+        };
+        let travel = (mo.speed + angular.max(mo.return_speed) * reach) * self.solver.dt;
+        if travel >= self.geometry.wall {
+            return Err(Error::invalid(
+                "motion",
+                format!(
+                    "the cup moves {travel:.4} m per step, more than the wall thickness {}",
+                    self.geometry.wall
+                ),
+            ));
+        }
+        let t = &self.task;
+        if !(t.target > 0.0 && t.target <= 1.0) {
+            return Err(Error::invalid("task.target", "must be in (0, 1]"));
+        }
+        positive("task.timeout", t.timeout)?;
+        for (name, v) in [
+            ("task.spill_weight", t.spill_weight),
+            ("task.displacement_weight", t.displacement_weight),
+            ("task.speed_weight", t.speed_weight),
+        ] {
+            non_negative(name, v)?;
+        }
+        Ok(())
+    }
+
+    /// How many particles fit the source cup: a simple-cubic packing of the inner volume.
+    pub fn source_capacity(&self) -> usize {
+        let d = 2.0 * self.material.radius;
+        let n = |len: f64| (len / d).floor().max(0.0) as usize;
+        let [x, y, z] = self.geometry.source_inner;
+        n(x) * n(y) * n(z)
+    }
+
+    /// Reads a configuration from JSON (missing fields take their defaults) and validates it.
+    ///
+    /// # Errors
+    /// Malformed JSON or invalid values.
+    pub fn from_json(json: &str) -> Result<Self> {
+        let c: PourConfig = serde_json::from_str(json)?;
+        c.validate()?;
+        Ok(c)
+    }
+}

@@ -1,0 +1,567 @@
+//! [`PourTask`]: the pouring scene as a [`DecomposedTask`] of five processes.
+
+use nalgebra::{DMatrix, DVector};
+use rand::RngExt;
+use rand::SeedableRng;
+use rand::rngs::Xoshiro256PlusPlus;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+use crate::ddp::{ActionBounds, QuadraticReward, Reward};
+use crate::error::{Error, Result};
+use crate::pour::config::{PourConfig, StateLayout};
+use crate::pour::machine::{FlowStatus, FlowStop, GripperPose, Phase, StateMachine};
+use crate::pour::scene::{Place, Scene, Snapshot};
+use crate::task::{DecomposedTask, check_action};
+
+/// Grasp-height ratios the gripper can reach.
+const GRASP_RANGE: (f64, f64) = (0.2, 0.9);
+/// A stage that has not reached its phase after this long is a bug, not a slow pour.
+const STAGE_TIME_LIMIT: f64 = 60.0;
+
+/// One recorded instant of an episode (for pictures).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Frame {
+    /// Simulated time.
+    pub time: f64,
+    /// The gripper pose.
+    pub gripper: GripperPose,
+    /// The source cup's outline in its symmetry plane: top-left, bottom-left, bottom-right,
+    /// top-right, lip tip (world frame).
+    pub cup_outline: Vec<[f64; 3]>,
+    /// The source cup's outer half width in `y`.
+    pub cup_half_width: f64,
+    /// The receiver's 4 mouth corners.
+    pub receiver_mouth: [[f64; 3]; 4],
+    /// The receiver's 4 bottom corners.
+    pub receiver_bottom: [[f64; 3]; 4],
+    /// Particle centres.
+    pub particles: Vec<[f64; 3]>,
+    /// Where each particle is.
+    pub places: Vec<Place>,
+}
+
+/// What happened in the last episode.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EpisodeSummary {
+    /// Particles in the receiver at the end.
+    pub poured: usize,
+    /// Particles spilled at the end.
+    pub spilled: usize,
+    /// Particles still in the source cup.
+    pub in_source: usize,
+    /// Spilled particles that had reached the receiver (landed in it or hit its rim) and
+    /// bounced out.
+    pub bounced: usize,
+    /// Receiver displacement at the end of the move `(dx, dy)`.
+    pub receiver_displacement: [f64; 2],
+    /// Receiver displacement at the end of the episode.
+    pub final_displacement: [f64; 2],
+    /// Why the flow stopped.
+    pub flow_stop: Option<FlowStop>,
+    /// Simulated seconds.
+    pub sim_time: f64,
+    /// Physics steps.
+    pub steps: usize,
+}
+
+/// The running state of one episode.
+struct Episode {
+    rng: Xoshiro256PlusPlus,
+    stage: usize,
+    receiver_start: [f64; 2],
+    scene: Option<Scene>,
+    machine: Option<StateMachine>,
+    grasp_ratio: f64,
+    status: FlowStatus,
+    entered: Vec<bool>,
+    peak_speed: f64,
+    flow_sum: [f64; 3],
+    flow_weight: f64,
+    lip_at_flow: [f64; 3],
+    summary: EpisodeSummary,
+}
+
+/// The pouring simulation as a decomposed task (module docs of [`crate::pour`]).
+pub struct PourTask {
+    config: PourConfig,
+    snapshot: Snapshot,
+    bounds: Vec<ActionBounds>,
+    movement_reward: QuadraticReward,
+    outcome_reward: QuadraticReward,
+    episode: Option<Episode>,
+    record_every: Option<usize>,
+    frames: Vec<Frame>,
+}
+
+impl PourTask {
+    /// Validates the configuration and settles the filled cup once.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a bad configuration.
+    pub fn new(config: PourConfig) -> Result<Self> {
+        config.validate()?;
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(0x5e771e);
+        let snapshot = Scene::settle(&config, &mut rng);
+        let t = &config.task;
+        let dims = config.states.dims();
+        let movement_weights = match config.states {
+            StateLayout::Compact => vec![
+                t.displacement_weight,
+                t.displacement_weight,
+                t.speed_weight,
+                0.0,
+                0.0,
+            ],
+            StateLayout::Redundant => {
+                let mut w = vec![0.0; dims[2]];
+                w[12] = t.speed_weight;
+                w
+            }
+        };
+        let movement_reward = QuadraticReward::target(
+            DVector::zeros(dims[2]),
+            &DVector::from_vec(movement_weights),
+        )?;
+        let outcome_reward = QuadraticReward::new(
+            1.0,
+            DVector::from_vec(vec![0.0, -t.spill_weight / t.target]),
+            DVector::from_vec(vec![t.target, 0.0]),
+            DMatrix::from_diagonal(&DVector::from_vec(vec![1.0 / (t.target * t.target), 0.0])),
+        )?;
+        let bounds = vec![
+            ActionBounds::from_pairs(&[GRASP_RANGE])?,
+            ActionBounds::from_pairs(&[(-0.12, 0.08), (-0.08, 0.08)])?,
+            ActionBounds::none(),
+            ActionBounds::none(),
+        ];
+        Ok(PourTask {
+            config,
+            snapshot,
+            bounds,
+            movement_reward,
+            outcome_reward,
+            episode: None,
+            record_every: None,
+            frames: Vec::new(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PourConfig {
+        &self.config
+    }
+
+    /// Records a [`Frame`] every `every` physics steps from the next episode on (`None`
+    /// stops recording).
+    pub fn record(&mut self, every: Option<usize>) {
+        self.record_every = every.map(|e| e.max(1));
+    }
+
+    /// The frames recorded in the current episode.
+    pub fn frames(&self) -> &[Frame] {
+        &self.frames
+    }
+
+    /// The summary of the current (or last) episode.
+    pub fn summary(&self) -> Option<&EpisodeSummary> {
+        self.episode.as_ref().map(|e| &e.summary)
+    }
+
+    /// Particle positions of the current episode's scene (world frame), once grasped.
+    pub fn particle_positions(&self) -> Option<Vec<[f64; 3]>> {
+        self.episode
+            .as_ref()
+            .and_then(|e| e.scene.as_ref())
+            .map(|s| s.particle_positions())
+    }
+
+    fn episode(&mut self) -> Result<&mut Episode> {
+        self.episode
+            .as_mut()
+            .ok_or_else(|| Error::invalid("stage", "call reset before execute"))
+    }
+
+    fn mouth_corners(&self, scene: Option<&Scene>, start: [f64; 2]) -> [[f64; 3]; 4] {
+        let g = &self.config.geometry;
+        let (hx, hy, z) = (
+            0.5 * g.receiver_inner[0],
+            0.5 * g.receiver_inner[1],
+            g.wall + g.receiver_inner[2],
+        );
+        let local = [[hx, hy, z], [-hx, hy, z], [-hx, -hy, z], [hx, -hy, z]];
+        local.map(|l| match scene {
+            Some(s) => s.receiver_point(l),
+            None => [start[0] + l[0], start[1] + l[1], l[2]],
+        })
+    }
+
+    /// The receiver reference point (`x, y`): its position, or its mouth's centre.
+    fn receiver_reference(
+        &self,
+        corners: &[[f64; 3]; 4],
+        scene: Option<&Scene>,
+        start: [f64; 2],
+    ) -> [f64; 2] {
+        match (self.config.states, scene) {
+            (StateLayout::Redundant, _) => corners
+                .iter()
+                .fold([0.0; 2], |a, p| [a[0] + 0.25 * p[0], a[1] + 0.25 * p[1]]),
+            (StateLayout::Compact, Some(s)) => {
+                let p = s.receiver_position();
+                [p[0], p[1]]
+            }
+            (StateLayout::Compact, None) => start,
+        }
+    }
+
+    /// Steps the physics until `done(phase)`; returns an error if it never happens.
+    fn run_until(&mut self, done: impl Fn(Phase) -> bool, stage: usize) -> Result<()> {
+        let dt = self.config.solver.dt;
+        let limit = (STAGE_TIME_LIMIT / dt) as usize;
+        for _ in 0..limit {
+            let phase = self
+                .episode
+                .as_ref()
+                .and_then(|e| e.machine.as_ref())
+                .map(|m| m.phase());
+            if phase.is_some_and(&done) {
+                return Ok(());
+            }
+            self.physics_step(phase == Some(Phase::Flow))?;
+        }
+        Err(Error::invalid(
+            "pour state machine",
+            format!("stage {stage} did not finish within {STAGE_TIME_LIMIT} s of simulated time"),
+        ))
+    }
+
+    fn physics_step(&mut self, flowing: bool) -> Result<()> {
+        let dt = self.config.solver.dt;
+        let record = self.record_every;
+        let ep = self.episode()?;
+        let (Some(scene), Some(machine)) = (ep.scene.as_mut(), ep.machine.as_mut()) else {
+            return Err(Error::invalid("stage", "the scene is built by stage 0"));
+        };
+        let pose = machine.advance(dt, ep.status);
+        scene.set_gripper(pose);
+        scene.step();
+        let places = scene.classify();
+        for (seen, now) in ep.entered.iter_mut().zip(scene.at_receiver()) {
+            *seen |= now;
+        }
+        let (mut poured, mut spilled, mut in_source, mut bounced) = (0, 0, 0, 0);
+        let positions = scene.particle_positions();
+        let origin = scene.receiver_position();
+        let (mut sum, mut sq, mut count) = ([0.0; 2], [0.0; 2], 0.0);
+        for (i, place) in places.iter().enumerate() {
+            match place {
+                Place::Receiver => poured += 1,
+                Place::Spilled => spilled += 1,
+                Place::Source => in_source += 1,
+                Place::Flowing => {
+                    for a in 0..2 {
+                        let d = positions[i][a] - origin[a];
+                        sum[a] += d;
+                        sq[a] += d * d;
+                    }
+                    count += 1.0;
+                }
+            }
+            if ep.entered[i] && *place == Place::Spilled {
+                bounced += 1;
+            }
+        }
+        if flowing && count > 0.0 {
+            let mean = [sum[0] / count, sum[1] / count];
+            let var = sq[0] / count - mean[0] * mean[0] + sq[1] / count - mean[1] * mean[1];
+            ep.flow_sum[0] += mean[0] * count;
+            ep.flow_sum[1] += mean[1] * count;
+            ep.flow_sum[2] += var.max(0.0) * count;
+            ep.flow_weight += count;
+        }
+        let v = scene.receiver_velocity();
+        ep.peak_speed = ep.peak_speed.max((v[0] * v[0] + v[1] * v[1]).sqrt());
+        ep.status = FlowStatus {
+            poured,
+            spilled,
+            flowing: count as usize,
+        };
+        let s = &mut ep.summary;
+        (s.poured, s.spilled, s.in_source, s.bounced) = (poured, spilled, in_source, bounced);
+        s.steps += 1;
+        s.sim_time += dt;
+        s.flow_stop = machine.stop_reason();
+        let step = s.steps;
+        if record.is_some_and(|e| step % e == 0) {
+            self.push_frame(pose, places, positions);
+        }
+        Ok(())
+    }
+
+    fn push_frame(&mut self, gripper: GripperPose, places: Vec<Place>, particles: Vec<[f64; 3]>) {
+        let ep = self.episode.as_ref().expect("recording inside an episode");
+        let scene = ep.scene.as_ref().expect("recording after the grasp");
+        let g = &self.config.geometry;
+        let (hx, hy) = (
+            0.5 * g.receiver_inner[0] + g.wall,
+            0.5 * g.receiver_inner[1] + g.wall,
+        );
+        let bottom = [
+            [hx, hy, 0.0],
+            [-hx, hy, 0.0],
+            [-hx, -hy, 0.0],
+            [hx, -hy, 0.0],
+        ]
+        .map(|l| scene.receiver_point(l));
+        let grasp = ep.grasp_ratio * (g.source_inner[2] + g.wall);
+        let (ox, top) = (
+            0.5 * g.source_inner[0] + g.wall,
+            -grasp + g.wall + g.source_inner[2],
+        );
+        let lip = Scene::lip_tip(&self.config, grasp);
+        let (sn, cs) = gripper.tilt.sin_cos();
+        let p = gripper.position;
+        let cup_outline = [
+            [-ox, top],
+            [-ox, -grasp],
+            [ox, -grasp],
+            [ox, top],
+            [lip[0], lip[2]],
+        ]
+        .iter()
+        .map(|&[x, z]| [p[0] + x * cs + z * sn, p[1], p[2] - x * sn + z * cs])
+        .collect();
+        let frame = Frame {
+            time: ep.summary.sim_time,
+            gripper,
+            cup_outline,
+            cup_half_width: 0.5 * g.source_inner[1] + g.wall,
+            receiver_mouth: self.mouth_corners(Some(scene), ep.receiver_start),
+            receiver_bottom: bottom,
+            particles,
+            places,
+        };
+        self.frames.push(frame);
+    }
+
+    fn observe(&self, stage: usize) -> DVector<f64> {
+        let ep = self.episode.as_ref().expect("observing inside an episode");
+        let scene = ep.scene.as_ref();
+        let corners = self.mouth_corners(scene, ep.receiver_start);
+        let reference = self.receiver_reference(&corners, scene, ep.receiver_start);
+        let flat: Vec<f64> = corners.iter().flatten().copied().collect();
+        let receiver: Vec<f64> = match self.config.states {
+            StateLayout::Compact => reference.to_vec(),
+            StateLayout::Redundant => flat,
+        };
+        let values: Vec<f64> = match stage {
+            0 => receiver,
+            1 => [receiver, vec![ep.grasp_ratio]].concat(),
+            2 => {
+                let scene = scene.expect("the scene exists after stage 0");
+                let lip = scene.lip_position();
+                let rel = [lip[0] - reference[0], lip[1] - reference[1]];
+                match self.config.states {
+                    StateLayout::Compact => {
+                        let d = ep.summary.receiver_displacement;
+                        vec![d[0], d[1], ep.peak_speed, rel[0], rel[1]]
+                    }
+                    StateLayout::Redundant => {
+                        [receiver, vec![ep.peak_speed, rel[0], rel[1], lip[1]]].concat()
+                    }
+                }
+            }
+            3 => {
+                let lip = ep.lip_at_flow;
+                if ep.flow_weight > 0.0 {
+                    let w = ep.flow_weight;
+                    let offset = self.reference_offset(scene, &reference);
+                    vec![
+                        ep.flow_sum[0] / w - offset[0],
+                        ep.flow_sum[1] / w - offset[1],
+                        ep.flow_sum[2] / w,
+                        lip[2],
+                    ]
+                } else {
+                    vec![lip[0] - reference[0], lip[1] - reference[1], 0.0, lip[2]]
+                }
+            }
+            _ => {
+                let n = self.config.material.particles as f64;
+                vec![ep.summary.poured as f64 / n, ep.summary.spilled as f64 / n]
+            }
+        };
+        DVector::from_vec(values)
+    }
+
+    /// Flow statistics are accumulated relative to the receiver's origin; this is the
+    /// state's reference point relative to that origin (zero in the compact layout).
+    fn reference_offset(&self, scene: Option<&Scene>, reference: &[f64; 2]) -> [f64; 2] {
+        match scene {
+            Some(s) => {
+                let o = s.receiver_position();
+                [reference[0] - o[0], reference[1] - o[1]]
+            }
+            None => [0.0, 0.0],
+        }
+    }
+
+    fn grasp(&mut self, ratio: f64) -> Result<()> {
+        let height = self.config.geometry.source_inner[2] + self.config.geometry.wall;
+        let slip = self.config.motion.grasp_slip;
+        let config = self.config.clone();
+        let snapshot = self.snapshot.clone();
+        let ep = self.episode()?;
+        let noise = if slip > 0.0 {
+            Normal::new(0.0, slip)
+                .expect("finite slip")
+                .sample(&mut ep.rng)
+        } else {
+            0.0
+        };
+        ep.grasp_ratio = (ratio + noise).clamp(GRASP_RANGE.0, GRASP_RANGE.1);
+        let grasp = ep.grasp_ratio * height;
+        let scene = Scene::new(
+            &config,
+            grasp,
+            ep.receiver_start,
+            Some(&snapshot),
+            &mut ep.rng,
+        );
+        let [sx, sy] = config.geometry.source_start;
+        let start = GripperPose {
+            position: [sx, sy, grasp],
+            tilt: 0.0,
+        };
+        ep.machine = Some(StateMachine::new(
+            config.motion,
+            config.flow,
+            &config.task,
+            config.material.particles,
+            start,
+        ));
+        ep.entered = vec![false; config.material.particles];
+        ep.scene = Some(scene);
+        Ok(())
+    }
+
+    fn start_move(&mut self, target: [f64; 2]) -> Result<()> {
+        let config = self.config.clone();
+        let ep = self.episode()?;
+        let grasp = ep.grasp_ratio * (config.geometry.source_inner[2] + config.geometry.wall);
+        let lip = Scene::lip_tip(&config, grasp);
+        let pivot = [
+            ep.receiver_start[0] + target[0] - lip[0],
+            ep.receiver_start[1] + target[1],
+            config.motion.pour_height,
+        ];
+        ep.machine
+            .as_mut()
+            .expect("grasped in stage 0")
+            .start_move(pivot);
+        Ok(())
+    }
+}
+
+impl DecomposedTask for PourTask {
+    fn state_dims(&self) -> Vec<usize> {
+        self.config.states.dims().to_vec()
+    }
+
+    fn action_bounds(&self) -> Vec<ActionBounds> {
+        self.bounds.clone()
+    }
+
+    fn reward(&self, k: usize) -> Option<&dyn Reward> {
+        match k {
+            2 => Some(&self.movement_reward),
+            4 => Some(&self.outcome_reward),
+            _ => None,
+        }
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<DVector<f64>> {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let r = self.config.geometry.receiver_region;
+        let pick = |lo: f64, hi: f64, rng: &mut Xoshiro256PlusPlus| {
+            if hi > lo {
+                rng.random_range(lo..=hi)
+            } else {
+                lo
+            }
+        };
+        let receiver_start = [pick(r[0], r[1], &mut rng), pick(r[2], r[3], &mut rng)];
+        self.frames.clear();
+        self.episode = Some(Episode {
+            rng,
+            stage: 0,
+            receiver_start,
+            scene: None,
+            machine: None,
+            grasp_ratio: 0.0,
+            status: FlowStatus::default(),
+            entered: Vec::new(),
+            peak_speed: 0.0,
+            flow_sum: [0.0; 3],
+            flow_weight: 0.0,
+            lip_at_flow: [0.0; 3],
+            summary: EpisodeSummary::default(),
+        });
+        Ok(self.observe(0))
+    }
+
+    fn stage(&self) -> usize {
+        self.episode.as_ref().map_or(0, |e| e.stage)
+    }
+
+    fn execute(&mut self, action: &DVector<f64>) -> Result<DVector<f64>> {
+        let stage = self.episode()?.stage;
+        if stage >= 4 {
+            return Err(Error::invalid("stage", "the episode is over; call reset"));
+        }
+        check_action(stage, &self.bounds[stage], action)?;
+        match stage {
+            0 => self.grasp(action[0])?,
+            1 => {
+                self.start_move([action[0], action[1]])?;
+                self.run_until(|p| p == Phase::Flow, 1)?;
+                let ep = self.episode()?;
+                let scene = ep.scene.as_ref().expect("grasped");
+                let p = scene.receiver_position();
+                ep.summary.receiver_displacement =
+                    [p[0] - ep.receiver_start[0], p[1] - ep.receiver_start[1]];
+                ep.lip_at_flow = scene.lip_position();
+            }
+            2 => self.run_until(|p| p != Phase::Flow, 2)?,
+            _ => {
+                self.run_until(|p| p == Phase::Done, 3)?;
+                let ep = self.episode()?;
+                let p = ep.scene.as_ref().expect("grasped").receiver_position();
+                ep.summary.final_displacement =
+                    [p[0] - ep.receiver_start[0], p[1] - ep.receiver_start[1]];
+            }
+        }
+        let observed = self.observe(stage + 1);
+        self.episode()?.stage += 1;
+        Ok(observed)
+    }
+
+    fn outcome(&self) -> Vec<(String, f64)> {
+        let Some(s) = self.summary() else {
+            return Vec::new();
+        };
+        let n = self.config.material.particles as f64;
+        let d = s.receiver_displacement;
+        vec![
+            ("poured".into(), s.poured as f64 / n),
+            ("spilled".into(), s.spilled as f64 / n),
+            ("bounced".into(), s.bounced as f64 / n),
+            (
+                "receiver_movement".into(),
+                (d[0] * d[0] + d[1] * d[1]).sqrt(),
+            ),
+            ("sim_time".into(), s.sim_time),
+        ]
+    }
+}

@@ -1,0 +1,77 @@
+//! The interface between a temporally decomposed task and the on-line learning loop.
+//!
+//! A task has `N` processes over states `x_0 … x_N` (the paper's Fig. 5): each episode
+//! starts with [`DecomposedTask::reset`], which returns `x_0`; then
+//! [`DecomposedTask::execute`] runs the current stage with its action `a_n` (an empty
+//! vector for stages without action) and returns the observed `x_{n+1}`. The rewards
+//! `R_k(x_k)` are known functions of the states, shared with the planner.
+//!
+//! The pouring simulation ([`crate::pour::PourTask`]), the robot task of Section V
+//! ([`crate::pr2`]) and the analytic tasks of the tests implement this trait, so the same
+//! loop and planners run them unchanged.
+
+use nalgebra::DVector;
+
+use crate::ddp::{ActionBounds, Reward};
+use crate::error::Result;
+
+/// A task decomposed into processes with observable intermediate states.
+pub trait DecomposedTask {
+    /// `[dim x_0, …, dim x_N]`.
+    fn state_dims(&self) -> Vec<usize>;
+
+    /// The bounds of `a_0 … a_{N−1}` (dimension 0 for stages without action).
+    fn action_bounds(&self) -> Vec<ActionBounds>;
+
+    /// The reward on state `k` (`k = 0 … N`), if any.
+    fn reward(&self, k: usize) -> Option<&dyn Reward>;
+
+    /// Starts an episode; every random choice of the episode follows from `seed`.
+    ///
+    /// # Errors
+    /// Task-specific failures (e.g. a robot that cannot be reached).
+    fn reset(&mut self, seed: u64) -> Result<DVector<f64>>;
+
+    /// The stage `n` that [`DecomposedTask::execute`] runs next.
+    fn stage(&self) -> usize;
+
+    /// Runs the current stage with `action` and returns the observed next state.
+    ///
+    /// # Errors
+    /// An action of the wrong dimension, non-finite or outside the bounds; a call after
+    /// the last stage or before [`DecomposedTask::reset`]; task-specific failures.
+    fn execute(&mut self, action: &DVector<f64>) -> Result<DVector<f64>>;
+
+    /// The number of processes `N`.
+    fn num_processes(&self) -> usize {
+        self.state_dims().len() - 1
+    }
+
+    /// Named scalar outcomes of the last episode for logs and plots (e.g. poured and
+    /// spilled amounts); empty by default.
+    fn outcome(&self) -> Vec<(String, f64)> {
+        Vec::new()
+    }
+}
+
+/// Checks an action against its stage's bounds; shared by the task implementations.
+///
+/// # Errors
+/// Wrong dimension, non-finite value, or outside the bounds.
+pub fn check_action(stage: usize, bounds: &ActionBounds, action: &DVector<f64>) -> Result<()> {
+    let what = format!("action of stage {stage}");
+    crate::error::check_dim(&what, bounds.dim(), action.len())?;
+    crate::error::check_finite(&what, action.iter())?;
+    if !bounds.contains(action) {
+        return Err(crate::Error::invalid(
+            what,
+            format!(
+                "{:?} is outside [{:?}, {:?}]",
+                action.as_slice(),
+                bounds.lower().as_slice(),
+                bounds.upper().as_slice()
+            ),
+        ));
+    }
+    Ok(())
+}
