@@ -175,7 +175,7 @@ impl Default for Motion {
             pour_height: 0.13,
             speed: 0.5,
             return_speed: 3.0,
-            settle_time: 0.6,
+            settle_time: 0.4,
             grasp_slip: 0.01,
         }
     }
@@ -414,15 +414,18 @@ impl PourConfig {
                 tilt_speed
             }
         };
-        let travel = (mo.speed + angular.max(mo.return_speed) * reach) * self.solver.dt;
-        if travel >= self.geometry.wall {
-            return Err(Error::invalid(
-                "motion",
-                format!(
-                    "the cup moves {travel:.4} m per step, more than the wall thickness {}",
-                    self.geometry.wall
-                ),
-            ));
+        let linear = mo.speed * self.solver.dt;
+        let turning = angular.max(mo.return_speed) * reach * self.solver.dt;
+        for (what, travel) in [("motion.speed", linear), ("angular speed", turning)] {
+            if travel >= self.geometry.wall {
+                return Err(Error::invalid(
+                    what,
+                    format!(
+                        "moves the cup {travel:.4} m per step, more than the wall thickness {}",
+                        self.geometry.wall
+                    ),
+                ));
+            }
         }
         let t = &self.task;
         if !(t.target > 0.0 && t.target <= 1.0) {

@@ -236,7 +236,7 @@ fn bad_configs_and_calls_give_typed_errors() {
     bad(|c| c.solver.iterations = 0);
     bad(|c| c.material.restitution = 1.5);
     bad(|c| c.geometry.wall = 0.0);
-    bad(|c| c.motion.speed = 5.0); // 2 cm per step: faster than a wall is thick
+    bad(|c| c.motion.speed = 1.0); // 4.2 mm per step: as far as a wall is thick
     bad(|c| c.task.target = 0.0);
     assert!(matches!(
         PourConfig::from_json("{\"material\": {\"radius\": -1}}"),
