@@ -52,6 +52,7 @@ pub mod model;
 pub mod nn;
 pub mod pour;
 pub mod rectified;
+pub mod rl;
 pub mod task;
 
 pub use error::{Error, Result};

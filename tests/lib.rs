@@ -5,4 +5,5 @@ mod foundation;
 mod lwr;
 mod nn;
 mod pour;
+mod rl;
 mod support;

@@ -1,0 +1,299 @@
+//! [`OnlineLearner`]: the on-line model-based loop of the paper's Section IV.
+
+use std::time::Instant;
+
+use nalgebra::DVector;
+use rand::SeedableRng;
+use rand::rngs::Xoshiro256PlusPlus;
+use serde::{Deserialize, Serialize};
+
+use crate::ddp::{ActionBounds, Chain, PlanRequest, Planner, Process};
+use crate::error::{Error, Result};
+use crate::gaussian::Gaussian;
+use crate::model::{LearningModel, ProcessModel};
+use crate::rl::log::{EpisodeRecord, PredictionRecord, Timings};
+use crate::rl::model::{ModelKind, OnlineModel};
+use crate::task::DecomposedTask;
+
+/// Settings of the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LearnerConfig {
+    /// Episodes with uniform random actions at the start (paper: 3).
+    pub random_episodes: usize,
+    /// Past episodes with the highest return whose actions seed the planner's initial
+    /// guesses and whose states seed its reference states (paper: 3).
+    pub best_episodes: usize,
+    /// The run's seed: task resets, random actions, planner calls and model initialisation
+    /// all derive from it.
+    pub seed: u64,
+}
+
+impl Default for LearnerConfig {
+    fn default() -> Self {
+        LearnerConfig {
+            random_episodes: 3,
+            best_episodes: 3,
+            seed: 0,
+        }
+    }
+}
+
+/// A stream of seeds derived from the run's seed (splitmix64 of `seed`, tag and index).
+fn derive_seed(seed: u64, tag: u64, index: u64) -> u64 {
+    let mut z =
+        seed ^ tag.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The on-line learner: one model per process, trained after every observation, and a
+/// planner that chooses each action from the current models (receding horizon).
+pub struct OnlineLearner {
+    config: LearnerConfig,
+    state_dims: Vec<usize>,
+    bounds: Vec<ActionBounds>,
+    models: Vec<OnlineModel>,
+    history: Vec<EpisodeRecord>,
+}
+
+impl OnlineLearner {
+    /// A learner for `task` with a model of `kind` per process.
+    ///
+    /// # Errors
+    /// Invalid model parameters.
+    pub fn new(task: &dyn DecomposedTask, kind: &ModelKind, config: LearnerConfig) -> Result<Self> {
+        let state_dims = task.state_dims();
+        let bounds = task.action_bounds();
+        let models = (0..bounds.len())
+            .map(|k| {
+                let seed = derive_seed(config.seed, 1, k as u64);
+                kind.build(state_dims[k] + bounds[k].dim(), state_dims[k + 1], seed)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Self::with_models(task, models, config)
+    }
+
+    /// A learner with models given by the caller (e.g. [`OnlineModel::Custom`]).
+    ///
+    /// # Errors
+    /// A model count or dimension that does not fit the task.
+    pub fn with_models(
+        task: &dyn DecomposedTask,
+        models: Vec<OnlineModel>,
+        config: LearnerConfig,
+    ) -> Result<Self> {
+        let state_dims = task.state_dims();
+        let bounds = task.action_bounds();
+        crate::error::check_dim("models", bounds.len(), models.len())?;
+        for (k, m) in models.iter().enumerate() {
+            crate::error::check_dim(
+                &format!("model {k} input"),
+                state_dims[k] + bounds[k].dim(),
+                m.input_dim(),
+            )?;
+            crate::error::check_dim(
+                &format!("model {k} output"),
+                state_dims[k + 1],
+                m.output_dim(),
+            )?;
+        }
+        Ok(OnlineLearner {
+            config,
+            state_dims,
+            bounds,
+            models,
+            history: Vec::new(),
+        })
+    }
+
+    /// The models, one per process.
+    pub fn models(&self) -> &[OnlineModel] {
+        &self.models
+    }
+
+    /// The episodes so far.
+    pub fn history(&self) -> &[EpisodeRecord] {
+        &self.history
+    }
+
+    /// Replays logged episodes: adds their samples and re-trains exactly as the loop did, so
+    /// that continuing gives the same run as one that was never interrupted.
+    ///
+    /// # Errors
+    /// Records that do not fit the task's dimensions; model errors.
+    pub fn resume(&mut self, records: &[EpisodeRecord]) -> Result<()> {
+        for (i, r) in records.iter().enumerate() {
+            if r.episode != self.history.len() {
+                return Err(Error::invalid(
+                    "log",
+                    format!(
+                        "record {i} is episode {}, expected {}",
+                        r.episode,
+                        self.history.len()
+                    ),
+                ));
+            }
+            crate::error::check_dim("logged states", self.state_dims.len(), r.states.len())?;
+            crate::error::check_dim("logged actions", self.bounds.len(), r.actions.len())?;
+            for k in 0..self.bounds.len() {
+                let x = DVector::from_row_slice(&r.states[k]);
+                let a = DVector::from_row_slice(&r.actions[k]);
+                let y = DVector::from_row_slice(&r.states[k + 1]);
+                self.learn(k, &x, &a, &y)?;
+            }
+            self.history.push(r.clone());
+        }
+        Ok(())
+    }
+
+    fn learn(
+        &mut self,
+        k: usize,
+        x: &DVector<f64>,
+        a: &DVector<f64>,
+        y: &DVector<f64>,
+    ) -> Result<f64> {
+        let start = Instant::now();
+        let input = DVector::from_iterator(x.len() + a.len(), x.iter().chain(a.iter()).copied());
+        self.models[k].add_sample(&input, y)?;
+        self.models[k].fit()?;
+        Ok(start.elapsed().as_secs_f64())
+    }
+
+    /// Past episodes' actions and states from stage `n` on, best return first.
+    fn seeds_from_history(&self, n: usize) -> (Vec<crate::ddp::Actions>, Vec<Vec<DVector<f64>>>) {
+        let mut best: Vec<&EpisodeRecord> = self.history.iter().collect();
+        best.sort_by(|a, b| b.total_reward.total_cmp(&a.total_reward));
+        best.truncate(self.config.best_episodes);
+        let guesses = best
+            .iter()
+            .map(|r| {
+                r.actions[n..]
+                    .iter()
+                    .map(|a| DVector::from_row_slice(a))
+                    .collect()
+            })
+            .collect();
+        let references = best
+            .iter()
+            .map(|r| {
+                r.states[n + 1..]
+                    .iter()
+                    .map(|x| DVector::from_row_slice(x))
+                    .collect()
+            })
+            .collect();
+        (guesses, references)
+    }
+
+    /// Chooses the action of stage `n` from state `x`.
+    fn choose(
+        &self,
+        task: &dyn DecomposedTask,
+        planner: &dyn Planner,
+        n: usize,
+        x: &DVector<f64>,
+        seed: u64,
+    ) -> Result<(DVector<f64>, Option<crate::ddp::PlanReport>)> {
+        let episode = self.history.len();
+        if episode < self.config.random_episodes {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+            return Ok((self.bounds[n].sample(&mut rng), None));
+        }
+        let processes = self
+            .models
+            .iter()
+            .zip(&self.bounds)
+            .map(|(m, b)| Process {
+                model: m as &dyn ProcessModel,
+                bounds: b,
+            })
+            .collect();
+        let rewards = (0..self.state_dims.len()).map(|k| task.reward(k)).collect();
+        let chain = Chain::new(&self.state_dims, processes, rewards)?;
+        let (guesses, references) = self.seeds_from_history(n);
+        let request = PlanRequest::new(n, Gaussian::point(x.clone())?, seed)
+            .with_guesses(guesses)
+            .with_references(references);
+        let plan = planner.plan(&chain, &request)?;
+        let random = plan.value.is_none();
+        Ok((plan.actions[0].clone(), (!random).then_some(plan.report)))
+    }
+
+    /// Runs one episode: plan (or act randomly), execute, learn, at every stage.
+    ///
+    /// # Errors
+    /// Task, model and planner errors.
+    pub fn run_episode(
+        &mut self,
+        task: &mut dyn DecomposedTask,
+        planner: &dyn Planner,
+    ) -> Result<EpisodeRecord> {
+        let episode = self.history.len();
+        let seed = derive_seed(self.config.seed, 2, episode as u64);
+        let mut timings = Timings::default();
+        let start = Instant::now();
+        let mut x = task.reset(seed)?;
+        timings.task += start.elapsed().as_secs_f64();
+        let n_proc = self.bounds.len();
+        let (mut states, mut actions, mut predictions, mut plans) =
+            (vec![x.as_slice().to_vec()], vec![], vec![], vec![]);
+        for n in 0..n_proc {
+            let start = Instant::now();
+            let (a, report) = self.choose(task, planner, n, &x, derive_seed(seed, 3, n as u64))?;
+            timings.plan += start.elapsed().as_secs_f64();
+            predictions.push(self.predict(n, &x, &a)?);
+            plans.push(report);
+            let start = Instant::now();
+            let y = task.execute(&a)?;
+            timings.task += start.elapsed().as_secs_f64();
+            timings.train += self.learn(n, &x, &a, &y)?;
+            states.push(y.as_slice().to_vec());
+            actions.push(a.as_slice().to_vec());
+            x = y;
+        }
+        let rewards: Vec<Option<f64>> = (0..=n_proc)
+            .map(|k| {
+                task.reward(k)
+                    .map(|r| r.value(&DVector::from_row_slice(&states[k])))
+                    .transpose()
+            })
+            .collect::<Result<_>>()?;
+        let total_reward = rewards[1..].iter().flatten().sum();
+        let random = plans.iter().all(|p| p.is_none());
+        let record = EpisodeRecord {
+            episode,
+            seed,
+            random,
+            states,
+            actions,
+            predictions,
+            rewards,
+            total_reward,
+            outcome: task.outcome(),
+            plans,
+            timings,
+        };
+        self.history.push(record.clone());
+        Ok(record)
+    }
+
+    fn predict(
+        &self,
+        n: usize,
+        x: &DVector<f64>,
+        a: &DVector<f64>,
+    ) -> Result<Option<PredictionRecord>> {
+        let m = &self.models[n];
+        if !m.can_predict() {
+            return Ok(None);
+        }
+        let input = DVector::from_iterator(x.len() + a.len(), x.iter().chain(a.iter()).copied());
+        let p = m.predict(&Gaussian::point(input)?, false)?;
+        Ok(Some(PredictionRecord {
+            mean: p.mean.as_slice().to_vec(),
+            variance: p.cov.diagonal().as_slice().to_vec(),
+        }))
+    }
+}

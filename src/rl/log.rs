@@ -1,0 +1,124 @@
+//! The episode log: one JSON object per line and episode, appended and flushed as each
+//! episode ends, so an interrupted run loses at most the episode in progress.
+
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::ddp::PlanReport;
+use crate::error::{Error, Result};
+
+/// The model's prediction of a stage's outcome, made before it was executed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PredictionRecord {
+    /// `E[x_{n+1}]`.
+    pub mean: Vec<f64>,
+    /// The diagonal of `cov[x_{n+1}]`.
+    pub variance: Vec<f64>,
+}
+
+/// Wall-clock seconds spent per part of an episode.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Timings {
+    /// Executing the task (the simulation or the robot).
+    pub task: f64,
+    /// Re-training the models.
+    pub train: f64,
+    /// Planning.
+    pub plan: f64,
+}
+
+/// One episode of on-line learning.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// The episode's index in its run.
+    pub episode: usize,
+    /// The seed the task was reset with.
+    pub seed: u64,
+    /// Whether the actions were random (the first episodes, or models not ready).
+    pub random: bool,
+    /// The observed states `x_0 … x_N`.
+    pub states: Vec<Vec<f64>>,
+    /// The executed actions `a_0 … a_{N−1}`.
+    pub actions: Vec<Vec<f64>>,
+    /// For each stage, the model's prediction of the next state (when it could predict).
+    pub predictions: Vec<Option<PredictionRecord>>,
+    /// `R_k(x_k)` for `k = 0 … N` (`None` where no reward is given).
+    pub rewards: Vec<Option<f64>>,
+    /// The sum of rewards on `x_1 … x_N`.
+    pub total_reward: f64,
+    /// The task's named outcomes (poured, spilled, …).
+    pub outcome: Vec<(String, f64)>,
+    /// The planners' reports per stage (`None` for random actions).
+    pub plans: Vec<Option<PlanReport>>,
+    /// Where the time went.
+    pub timings: Timings,
+}
+
+impl EpisodeRecord {
+    /// A named outcome.
+    pub fn outcome(&self, name: &str) -> Option<f64> {
+        self.outcome
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| *v)
+    }
+}
+
+/// An append-only JSON-lines file of [`EpisodeRecord`]s.
+#[derive(Debug, Clone)]
+pub struct EpisodeLog {
+    path: PathBuf,
+}
+
+impl EpisodeLog {
+    /// A log at `path` (created on the first append; existing content is kept).
+    pub fn new(path: impl Into<PathBuf>) -> Self {
+        EpisodeLog { path: path.into() }
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Appends one record and flushes it to disk.
+    ///
+    /// # Errors
+    /// I/O errors.
+    pub fn append(&self, record: &EpisodeRecord) -> Result<()> {
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&self.path)?;
+        let line = serde_json::to_string(record)?;
+        writeln!(f, "{line}")?;
+        f.sync_data()?;
+        Ok(())
+    }
+
+    /// Reads every record; an empty or missing file gives none.
+    ///
+    /// # Errors
+    /// [`Error::Serialization`] naming the first malformed line; I/O errors.
+    pub fn load(&self) -> Result<Vec<EpisodeRecord>> {
+        let f = match std::fs::File::open(&self.path) {
+            Ok(f) => f,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+            Err(e) => return Err(e.into()),
+        };
+        let mut out = Vec::new();
+        for (i, line) in std::io::BufReader::new(f).lines().enumerate() {
+            let line = line?;
+            if line.trim().is_empty() {
+                continue;
+            }
+            let r: EpisodeRecord = serde_json::from_str(&line).map_err(|e| {
+                Error::Serialization(format!("{}: line {}: {e}", self.path.display(), i + 1))
+            })?;
+            out.push(r);
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,20 @@
+//! On-line model-based reinforcement learning over a decomposed task (Section IV).
+//!
+//! Each episode: reset the task; at each stage `n` plan `a_n … a_{N−1}` from the observed
+//! `x_n` with the current models and execute only `a_n` (receding horizon); after each
+//! observed `x_{n+1}` add the sample `([x_n; a_n], x_{n+1})` to process `n`'s model and
+//! re-train it warm-started. The first episodes use uniform random actions (paper: 3), and
+//! the planner itself acts randomly while a downstream model cannot predict.
+//!
+//! * [`OnlineLearner`]: the loop, generic over any [`DecomposedTask`](crate::DecomposedTask),
+//!   any [`Planner`](crate::ddp::Planner) and the models of [`ModelKind`] (or custom ones);
+//! * [`EpisodeLog`]: JSON lines, one [`EpisodeRecord`] per episode, flushed as it ends;
+//!   [`OnlineLearner::resume`] replays a log so a resumed run equals an uninterrupted one.
+
+mod learner;
+mod log;
+mod model;
+
+pub use learner::{LearnerConfig, OnlineLearner};
+pub use log::{EpisodeLog, EpisodeRecord, PredictionRecord, Timings};
+pub use model::{ModelKind, OnlineModel};

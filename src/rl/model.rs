@@ -1,0 +1,129 @@
+//! The learned model of one process in the on-line loop: the network model, the LWR
+//! baseline, or any user's [`LearningModel`], behind one type that can also be saved.
+
+use std::path::Path;
+
+use nalgebra::DVector;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::gaussian::Gaussian;
+use crate::lwr::{Lwr, LwrParams};
+use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
+use crate::nn::{NnModel, NnParams};
+
+/// Which model learns each process.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ModelKind {
+    /// The network model `F + ΔF` (the paper's DNN).
+    Nn(NnParams),
+    /// Locally weighted regression (the paper's LWR baseline).
+    Lwr(LwrParams),
+}
+
+impl ModelKind {
+    /// The paper's network: 3 hidden layers of 200 ReLU units, dropout 0.01, AdaDelta;
+    /// normalised inputs/outputs (the crate's default) since the task's states mix scales.
+    pub fn paper_nn() -> Self {
+        ModelKind::Nn(NnParams::default())
+    }
+
+    /// The LWR baseline with its default settings.
+    pub fn paper_lwr() -> Self {
+        ModelKind::Lwr(LwrParams::default())
+    }
+
+    /// A fresh model `D_x → D_y`; the network's seed is mixed with `seed`.
+    ///
+    /// # Errors
+    /// Invalid parameters.
+    pub fn build(&self, input_dim: usize, output_dim: usize, seed: u64) -> Result<OnlineModel> {
+        Ok(match self {
+            ModelKind::Nn(p) => {
+                let params = p.clone().with_seed(p.seed ^ seed);
+                OnlineModel::Nn(Box::new(NnModel::new(input_dim, output_dim, params)?))
+            }
+            ModelKind::Lwr(p) => OnlineModel::Lwr(Lwr::new(input_dim, output_dim, p.clone())?),
+        })
+    }
+}
+
+/// A process model of the on-line loop.
+pub enum OnlineModel {
+    /// A network model.
+    Nn(Box<NnModel>),
+    /// An LWR model.
+    Lwr(Lwr),
+    /// A user's model (not saved by [`OnlineModel::save`]).
+    Custom(Box<dyn LearningModel + Send>),
+}
+
+impl std::fmt::Debug for OnlineModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            OnlineModel::Nn(_) => f.write_str("OnlineModel::Nn"),
+            OnlineModel::Lwr(_) => f.write_str("OnlineModel::Lwr"),
+            OnlineModel::Custom(_) => f.write_str("OnlineModel::Custom"),
+        }
+    }
+}
+
+impl OnlineModel {
+    fn inner(&self) -> &dyn LearningModel {
+        match self {
+            OnlineModel::Nn(m) => m.as_ref(),
+            OnlineModel::Lwr(m) => m,
+            OnlineModel::Custom(m) => m.as_ref(),
+        }
+    }
+
+    fn inner_mut(&mut self) -> &mut dyn LearningModel {
+        match self {
+            OnlineModel::Nn(m) => m.as_mut(),
+            OnlineModel::Lwr(m) => m,
+            OnlineModel::Custom(m) => m.as_mut(),
+        }
+    }
+
+    /// Saves the model as JSON.
+    ///
+    /// # Errors
+    /// I/O errors; [`Error::InvalidParameter`] for a custom model.
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
+        match self {
+            OnlineModel::Nn(m) => m.save(path),
+            OnlineModel::Lwr(m) => m.save(path),
+            OnlineModel::Custom(_) => Err(Error::invalid(
+                "model",
+                "custom models are saved by their owner",
+            )),
+        }
+    }
+}
+
+impl ProcessModel for OnlineModel {
+    fn input_dim(&self) -> usize {
+        self.inner().input_dim()
+    }
+    fn output_dim(&self) -> usize {
+        self.inner().output_dim()
+    }
+    fn can_predict(&self) -> bool {
+        self.inner().can_predict()
+    }
+    fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
+        self.inner().predict(x, with_jacobian)
+    }
+}
+
+impl LearningModel for OnlineModel {
+    fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> Result<()> {
+        self.inner_mut().add_sample(x, y)
+    }
+    fn fit(&mut self) -> Result<FitReport> {
+        self.inner_mut().fit()
+    }
+    fn num_samples(&self) -> usize {
+        self.inner().num_samples()
+    }
+}

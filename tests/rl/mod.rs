@@ -1,0 +1,226 @@
+//! The on-line loop end to end: learning beats random actions on an analytic task, the
+//! models' prediction error falls with data, logs round-trip, resuming equals running on,
+//! and the loop drives the pouring simulation.
+
+use nalgebra::DVector;
+use nnddp::ddp::{
+    ActionBounds, CemConfig, CemPlanner, DdpConfig, DdpPlanner, Planner, QuadraticReward, Reward,
+};
+use nnddp::nn::NnParams;
+use nnddp::pour::{PourConfig, PourTask};
+use nnddp::rl::{EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Timings};
+use nnddp::{DecomposedTask, Error, ProcessModel};
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{RngExt, SeedableRng};
+
+/// x0 ~ U[−1, 1]; x1 = x0 + a0 + ε; x2 = x1 + 0.5 a1 + ε (ε ~ U[±0.02]);
+/// R1 = −x1², R2 = −4 (x2 − 0.3)². The best actions score about 0, random ones far less.
+struct ToyTask {
+    bounds: Vec<ActionBounds>,
+    r1: QuadraticReward,
+    r2: QuadraticReward,
+    x: f64,
+    stage: usize,
+    rng: Xoshiro256PlusPlus,
+}
+
+impl ToyTask {
+    fn new() -> Self {
+        ToyTask {
+            bounds: vec![
+                ActionBounds::from_pairs(&[(-1.0, 1.0)]).unwrap(),
+                ActionBounds::from_pairs(&[(-1.0, 1.0)]).unwrap(),
+            ],
+            r1: QuadraticReward::target(
+                DVector::from_element(1, 0.0),
+                &DVector::from_element(1, 1.0),
+            )
+            .unwrap(),
+            r2: QuadraticReward::target(
+                DVector::from_element(1, 0.3),
+                &DVector::from_element(1, 4.0),
+            )
+            .unwrap(),
+            x: 0.0,
+            stage: 0,
+            rng: Xoshiro256PlusPlus::seed_from_u64(0),
+        }
+    }
+}
+
+impl DecomposedTask for ToyTask {
+    fn state_dims(&self) -> Vec<usize> {
+        vec![1, 1, 1]
+    }
+    fn action_bounds(&self) -> Vec<ActionBounds> {
+        self.bounds.clone()
+    }
+    fn reward(&self, k: usize) -> Option<&dyn Reward> {
+        match k {
+            1 => Some(&self.r1),
+            2 => Some(&self.r2),
+            _ => None,
+        }
+    }
+    fn reset(&mut self, seed: u64) -> nnddp::Result<DVector<f64>> {
+        self.rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        self.x = self.rng.random_range(-1.0..1.0);
+        self.stage = 0;
+        Ok(DVector::from_element(1, self.x))
+    }
+    fn stage(&self) -> usize {
+        self.stage
+    }
+    fn execute(&mut self, a: &DVector<f64>) -> nnddp::Result<DVector<f64>> {
+        nnddp::task::check_action(self.stage, &self.bounds[self.stage.min(1)], a)?;
+        let gain = if self.stage == 0 { 1.0 } else { 0.5 };
+        self.x += gain * a[0] + self.rng.random_range(-0.02..0.02);
+        self.stage += 1;
+        Ok(DVector::from_element(1, self.x))
+    }
+}
+
+fn tiny_nn() -> ModelKind {
+    let mut p = NnParams::default().with_hidden(&[16, 16]);
+    p.train.max_updates = 300;
+    ModelKind::Nn(p)
+}
+
+fn run(kind: &ModelKind, planner: &dyn Planner, episodes: usize, seed: u64) -> Vec<EpisodeRecord> {
+    let mut task = ToyTask::new();
+    let config = LearnerConfig {
+        seed,
+        ..LearnerConfig::default()
+    };
+    let mut learner = OnlineLearner::new(&task, kind, config).unwrap();
+    (0..episodes)
+        .map(|_| learner.run_episode(&mut task, planner).unwrap())
+        .collect()
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> f64 {
+    let v: Vec<f64> = v.collect();
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+#[test]
+fn planned_episodes_beat_random_ones_and_predictions_improve() {
+    let ddp = DdpPlanner::new(DdpConfig::default()).unwrap();
+    let cem = CemPlanner::new(CemConfig::default()).unwrap();
+    for (kind, planner) in [
+        (ModelKind::paper_lwr(), &ddp as &dyn Planner),
+        (tiny_nn(), &ddp as &dyn Planner),
+        (ModelKind::paper_lwr(), &cem as &dyn Planner),
+    ] {
+        let records = run(&kind, planner, 14, 3);
+        assert!(records[..3].iter().all(|r| r.random) && records[3..].iter().all(|r| !r.random));
+        // Random actions on the same task, for the baseline.
+        let random: f64 = mean(
+            run(&kind, planner, 3, 99)
+                .iter()
+                .chain(&records[..3])
+                .map(|r| r.total_reward),
+        );
+        let planned = mean(records[8..].iter().map(|r| r.total_reward));
+        // At least three quarters of the random actions' loss recovered.
+        assert!(
+            planned > 0.25 * random && random < -1.0,
+            "{kind:?}: planned {planned} vs random {random}"
+        );
+        // Prediction error of x1 falls as data grows.
+        let err =
+            |r: &EpisodeRecord| (r.predictions[0].as_ref().unwrap().mean[0] - r.states[1][0]).abs();
+        let early = mean(records[3..6].iter().map(err));
+        let late = mean(records[11..].iter().map(err));
+        assert!(late < early, "{kind:?}: prediction error {early} → {late}");
+        assert!(
+            records
+                .iter()
+                .all(|r| r.timings.train >= 0.0 && r.timings.plan >= 0.0)
+        );
+    }
+}
+
+fn without_timings(mut r: EpisodeRecord) -> EpisodeRecord {
+    r.timings = Timings::default();
+    r
+}
+
+#[test]
+fn logs_round_trip_and_resuming_equals_running_on() {
+    let dir = std::env::temp_dir().join(format!("nnddp-rl-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let planner = DdpPlanner::new(DdpConfig::default()).unwrap();
+    let kind = tiny_nn();
+    let whole = run(&kind, &planner, 6, 5);
+    // Interrupted after 4 episodes: the log holds them.
+    let log = EpisodeLog::new(dir.join("episodes.jsonl"));
+    let _ = std::fs::remove_file(log.path());
+    for r in &whole[..4] {
+        log.append(r).unwrap();
+    }
+    let loaded = log.load().unwrap();
+    assert_eq!(
+        loaded,
+        whole[..4].to_vec(),
+        "exact round trip, timings included"
+    );
+    let mut task = ToyTask::new();
+    let mut learner = OnlineLearner::new(
+        &task,
+        &kind,
+        LearnerConfig {
+            seed: 5,
+            ..LearnerConfig::default()
+        },
+    )
+    .unwrap();
+    learner.resume(&loaded).unwrap();
+    let rest: Vec<EpisodeRecord> = (0..2)
+        .map(|_| learner.run_episode(&mut task, &planner).unwrap())
+        .collect();
+    for (a, b) in rest.into_iter().zip(&whole[4..]) {
+        assert_eq!(without_timings(a), without_timings(b.clone()));
+    }
+    // A broken line is a typed error that names it.
+    std::fs::write(log.path(), "{\"episode\": 0}\n").unwrap();
+    match log.load() {
+        Err(Error::Serialization(msg)) => assert!(msg.contains("line 1"), "{msg}"),
+        other => panic!("{other:?}"),
+    }
+    // Records out of order are refused.
+    let mut learner = OnlineLearner::new(&task, &kind, LearnerConfig::default()).unwrap();
+    assert!(matches!(
+        learner.resume(&whole[1..2]),
+        Err(Error::InvalidParameter { .. })
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_loop_drives_the_pouring_simulation() {
+    let mut config = PourConfig::default();
+    config.material.particles = 30;
+    let mut task = PourTask::new(config).unwrap();
+    let mut p = NnParams::default().with_hidden(&[16, 16]);
+    p.train.max_updates = 200;
+    let planner = DdpPlanner::new(DdpConfig::default()).unwrap();
+    let mut learner =
+        OnlineLearner::new(&task, &ModelKind::Nn(p), LearnerConfig::default()).unwrap();
+    for e in 0..5 {
+        let r = learner.run_episode(&mut task, &planner).unwrap();
+        assert_eq!(
+            r.states.iter().map(|s| s.len()).collect::<Vec<_>>(),
+            vec![2, 3, 5, 4, 2]
+        );
+        assert_eq!(r.random, e < 3);
+        assert!(r.outcome("poured").is_some() && r.total_reward.is_finite());
+        for (a, b) in r.actions.iter().zip(task.action_bounds()) {
+            assert!(b.contains(&DVector::from_row_slice(a)));
+        }
+        if e >= 3 {
+            assert!(r.plans[0].is_some() && r.predictions.iter().all(|p| p.is_some()));
+        }
+    }
+    assert_eq!(learner.models()[1].input_dim(), 5);
+}
