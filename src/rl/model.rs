@@ -16,7 +16,7 @@ use crate::nn::{NnModel, NnParams};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum ModelKind {
     /// The network model `F + ΔF` (the paper's DNN).
-    Nn(NnParams),
+    Nn(Box<NnParams>),
     /// Locally weighted regression (the paper's LWR baseline).
     Lwr(LwrParams),
 }
@@ -25,7 +25,7 @@ impl ModelKind {
     /// The paper's network: 3 hidden layers of 200 ReLU units, dropout 0.01, AdaDelta;
     /// normalised inputs/outputs (the crate's default) since the task's states mix scales.
     pub fn paper_nn() -> Self {
-        ModelKind::Nn(NnParams::default())
+        ModelKind::Nn(Box::default())
     }
 
     /// The LWR baseline with its default settings.
@@ -40,10 +40,10 @@ impl ModelKind {
     pub fn build(&self, input_dim: usize, output_dim: usize, seed: u64) -> Result<OnlineModel> {
         Ok(match self {
             ModelKind::Nn(p) => {
-                let params = p.clone().with_seed(p.seed ^ seed);
+                let params = (**p).clone().with_seed(p.seed ^ seed);
                 OnlineModel::Nn(Box::new(NnModel::new(input_dim, output_dim, params)?))
             }
-            ModelKind::Lwr(p) => OnlineModel::Lwr(Lwr::new(input_dim, output_dim, p.clone())?),
+            ModelKind::Lwr(p) => OnlineModel::Lwr(Lwr::new(input_dim, output_dim, *p)?),
         })
     }
 }

@@ -83,7 +83,7 @@ impl DecomposedTask for ToyTask {
 fn tiny_nn() -> ModelKind {
     let mut p = NnParams::default().with_hidden(&[16, 16]);
     p.train.max_updates = 300;
-    ModelKind::Nn(p)
+    ModelKind::Nn(Box::new(p))
 }
 
 fn run(kind: &ModelKind, planner: &dyn Planner, episodes: usize, seed: u64) -> Vec<EpisodeRecord> {
@@ -206,7 +206,7 @@ fn the_loop_drives_the_pouring_simulation() {
     p.train.max_updates = 200;
     let planner = DdpPlanner::new(DdpConfig::default()).unwrap();
     let mut learner =
-        OnlineLearner::new(&task, &ModelKind::Nn(p), LearnerConfig::default()).unwrap();
+        OnlineLearner::new(&task, &ModelKind::Nn(Box::new(p)), LearnerConfig::default()).unwrap();
     for e in 0..5 {
         let r = learner.run_episode(&mut task, &planner).unwrap();
         assert_eq!(
