@@ -32,8 +32,8 @@ impl Scaling {
         }
     }
 
-    /// Mean and std-dev of each row of `data` (`D × N`), std floored to 1 where degenerate.
-    fn of_rows(data: &DMatrix<f64>) -> Self {
+    /// Mean and std-dev of each row of `data` (`D × N`), std floored at `min_std`.
+    fn of_rows(data: &DMatrix<f64>, min_std: f64) -> Self {
         let n = data.ncols() as f64;
         let (shift, scale) = data
             .row_iter()
@@ -41,17 +41,14 @@ impl Scaling {
                 let mean = row.sum() / n;
                 let var = row.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
                 let std = var.sqrt();
-                (
-                    mean,
-                    if std > 1e-12 * (1.0 + mean.abs()) {
-                        std
-                    } else {
-                        1.0
-                    },
-                )
+                (mean, std.max(min_std))
             })
             .unzip();
         Scaling { shift, scale }
+    }
+
+    fn is_identity(&self) -> bool {
+        self.shift.iter().all(|&v| v == 0.0) && self.scale.iter().all(|&v| v == 1.0)
     }
 
     fn validate(&self, what: &str, n: usize) -> Result<()> {
@@ -300,11 +297,40 @@ impl NnModel {
     }
 
     /// Recomputes the scalings from the data and folds the change into the networks.
+    /// Fresh random networks and optimiser states (same sizes, a seed derived from the
+    /// model's).
+    fn reinitialise(&mut self) {
+        let mut sizes = vec![self.input_dim()];
+        sizes.extend(&self.params.hidden);
+        sizes.push(self.output_dim());
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(self.params.seed ^ 0x6e6f_726d);
+        self.mean_net = Mlp::random(&sizes, self.params.mean_init, &mut rng)
+            .expect("sizes were valid at construction");
+        self.error_net = Mlp::random(&sizes, self.params.error_init, &mut rng)
+            .expect("sizes were valid at construction");
+        self.mean_opt = OptimizerState::default();
+        self.error_opt = OptimizerState::default();
+    }
+
     fn refresh_scalings(&mut self, x: &DMatrix<f64>, y: &DMatrix<f64>) {
-        if self.params.normalization == Normalization::None {
+        // Statistics of one or two samples are degenerate (zero std everywhere, floored):
+        // folding them in and out again blows the first layer's weights up. Train on raw
+        // values until there are enough samples to estimate them.
+        if self.params.normalization == Normalization::None
+            || x.ncols() < self.params.min_samples.max(3)
+        {
             return;
         }
-        let (new_x, new_y) = (Scaling::of_rows(x), Scaling::of_rows(y));
+        let floor = self.params.min_std;
+        let (new_x, new_y) = (Scaling::of_rows(x, floor), Scaling::of_rows(y, floor));
+        if self.input_scaling.is_identity() && self.output_scaling.is_identity() {
+            // The first statistics: start the networks afresh in normalised units. Folding a
+            // net trained on raw values into them would amplify its raw residuals by 1/std.
+            self.reinitialise();
+            self.input_scaling = new_x;
+            self.output_scaling = new_y;
+            return;
+        }
         for net in [&mut self.mean_net, &mut self.error_net] {
             fold_input_change(net, &self.input_scaling, &new_x);
         }
@@ -526,12 +552,18 @@ mod tests {
         let mut m =
             NnModel::new(2, 2, NnParams::default().with_hidden(&[8, 8]).with_seed(1)).unwrap();
         m.ready = true;
+        // The first statistics restart the networks; later refreshes fold exactly.
+        let x0 = DMatrix::from_row_slice(2, 3, &[0.0, 1.0, 3.0, -1.0, 0.5, 2.0]);
+        let y0 = DMatrix::from_row_slice(2, 3, &[50.0, 10.0, 20.0, 0.03, 0.01, 0.02]);
+        m.refresh_scalings(&x0, &y0);
+        assert!(!m.output_scaling.is_identity());
         let probe = Gaussian::point(DVector::from_vec(vec![0.3, -1.2])).unwrap();
         let before = m.predict_with(&probe, Propagation::Diagonal, None).unwrap();
         let x = DMatrix::from_row_slice(2, 3, &[1.0, 2.0, 4.0, -3.0, 0.5, 10.0]);
         let y = DMatrix::from_row_slice(2, 3, &[100.0, 300.0, 200.0, 0.01, 0.02, 0.04]);
+        let old = m.output_scaling.scale.clone();
         m.refresh_scalings(&x, &y);
-        assert_ne!(m.output_scaling.scale, vec![1.0, 1.0]);
+        assert_ne!(m.output_scaling.scale, old);
         let after = m.predict_with(&probe, Propagation::Diagonal, None).unwrap();
         for (a, b) in before
             .mean

@@ -12,10 +12,11 @@ use crate::nn::train::TrainParams;
 pub enum Normalization {
     /// Raw values, as in the authors' code.
     None,
-    /// Per-dimension `(v − mean) / std` from all stored samples, refreshed at every fit.
-    /// The change of statistics is folded into the first and last layers, so a warm start
-    /// continues from exactly the same function. Dimensions with std below `1e-12` (relative
-    /// to their mean) keep a scale of 1.
+    /// Per-dimension `(v − mean) / max(std, min_std)` from all stored samples, refreshed at
+    /// every fit. The change of statistics is folded into the first and last layers, so a
+    /// warm start continues from exactly the same function. The floor
+    /// [`NnParams::min_std`] (absolute, in the data's units) keeps a dimension that barely
+    /// varies in the data (numerical noise) from being blown up into a large input.
     Standardize,
 }
 
@@ -39,6 +40,9 @@ pub struct NnParams {
     pub min_samples: usize,
     /// Input/output standardisation.
     pub normalization: Normalization,
+    /// The smallest std-dev used by [`Normalization::Standardize`] (1e-3, absolute).
+    #[serde(default = "default_min_std")]
+    pub min_std: f64,
     /// Default propagation mode of [`ProcessModel::predict`](crate::ProcessModel::predict).
     pub propagation: Propagation,
     /// Default gradient of `E[y]` returned with the prediction.
@@ -49,6 +53,10 @@ pub struct NnParams {
     pub error_init: Init,
     /// Seed of initialisation, minibatch order and dropout.
     pub seed: u64,
+}
+
+fn default_min_std() -> f64 {
+    1e-3
 }
 
 impl NnParams {
@@ -62,6 +70,7 @@ impl NnParams {
             error_beta: 0.1,
             min_samples: 3,
             normalization: Normalization::None,
+            min_std: default_min_std(),
             propagation: Propagation::Diagonal,
             gradient: MeanGradient::Exact,
             mean_init: Init::MEAN_NET,
@@ -97,6 +106,12 @@ impl NnParams {
             return Err(Error::invalid(
                 "error_beta",
                 format!("{} is not in (0, 1)", self.error_beta),
+            ));
+        }
+        if !(self.min_std > 0.0 && self.min_std.is_finite()) {
+            return Err(Error::invalid(
+                "min_std",
+                format!("{} is not a positive number", self.min_std),
             ));
         }
         if self.min_samples == 0 {

@@ -23,7 +23,8 @@
 //!
 //! Rewards ([`TaskSettings`]): at `x2`, `−w_d (dx² + dy²) − w_s speed²` (compact; the
 //! redundant `x2` holds no displacement, so only the speed term); at `x4`,
-//! `1 − ((a_rcv − target)/target)² − w_spill a_spill / target`: pouring exactly the target
+//! `1 − ((a_rcv − target)/target)² − w_spill a_spill / target` (amounts clipped to `[0, 1]`
+//! so that a model's impossible predictions earn nothing): pouring exactly the target
 //! scores 1, pouring too little or too much loses quadratically, and spilling a fraction
 //! `s` of the material costs `w_spill · s / target` (defaults `target = 0.4`, `w_spill = 8`: spilling 5 % of
 //! the particles costs as much as pouring nothing).

@@ -1,13 +1,13 @@
 //! [`PourTask`]: the pouring scene as a [`DecomposedTask`] of five processes.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, dvector};
 use rand::RngExt;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
-use crate::ddp::{ActionBounds, QuadraticReward, Reward};
+use crate::ddp::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use crate::error::{Error, Result};
 use crate::pour::config::{PourConfig, StateLayout};
 use crate::pour::machine::{FlowStatus, FlowStop, GripperPose, Phase, StateMachine};
@@ -88,7 +88,7 @@ pub struct PourTask {
     snapshot: Snapshot,
     bounds: Vec<ActionBounds>,
     movement_reward: QuadraticReward,
-    outcome_reward: QuadraticReward,
+    outcome_reward: ClosureReward,
     episode: Option<Episode>,
     record_every: Option<usize>,
     frames: Vec<Frame>,
@@ -123,12 +123,7 @@ impl PourTask {
             DVector::zeros(dims[2]),
             &DVector::from_vec(movement_weights),
         )?;
-        let outcome_reward = QuadraticReward::new(
-            1.0,
-            DVector::from_vec(vec![0.0, -t.spill_weight / t.target]),
-            DVector::from_vec(vec![t.target, 0.0]),
-            DMatrix::from_diagonal(&DVector::from_vec(vec![1.0 / (t.target * t.target), 0.0])),
-        )?;
+        let outcome_reward = outcome_reward(t.target, t.spill_weight)?;
         let bounds = vec![
             ActionBounds::from_pairs(&[GRASP_RANGE])?,
             ActionBounds::from_pairs(&[(-0.12, 0.08), (-0.08, 0.08)])?,
@@ -564,4 +559,28 @@ impl DecomposedTask for PourTask {
             ("sim_time".into(), s.sim_time),
         ]
     }
+}
+
+/// `R(x4) = 1 − ((c(a_rcv) − target)/target)² − w_spill · c(a_spill)/target` with the
+/// amounts clipped to `[0, 1]` (`c`): a model that predicts a negative spill or more than all
+/// the material must not earn a bonus the planner could chase; outside `[0, 1]` the gradient
+/// is zero. Its Hessian is exact (piecewise constant).
+fn outcome_reward(target: f64, spill_weight: f64) -> Result<ClosureReward> {
+    let clip = |v: f64| v.clamp(0.0, 1.0);
+    let inside = |v: f64| if (0.0..=1.0).contains(&v) { 1.0 } else { 0.0 };
+    Ok(ClosureReward::new(
+        2,
+        move |x| {
+            1.0 - ((clip(x[0]) - target) / target).powi(2) - spill_weight * clip(x[1]) / target
+        },
+        move |x| {
+            dvector![
+                -2.0 * (clip(x[0]) - target) / (target * target) * inside(x[0]),
+                -spill_weight / target * inside(x[1])
+            ]
+        },
+    )?
+    .with_hessian(move |x| {
+        DMatrix::from_diagonal(&dvector![-2.0 / (target * target) * inside(x[0]), 0.0])
+    }))
 }

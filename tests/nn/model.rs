@@ -300,3 +300,39 @@ fn point_prediction_covariance_is_the_error_model() {
         .unwrap();
     assert!(q.cov[(0, 0)] > p.cov[(0, 0)] && q.cov[(1, 1)] > p.cov[(1, 1)]);
 }
+
+/// Regression: with standardisation, a model that saw one or two samples (zero std, floored)
+/// folded its raw-trained networks into the first real statistics, amplifying their raw
+/// residuals by 1/std; an output that barely varies then kept the loss in the hundreds and
+/// ruined the other outputs (found in the pouring task, whose receiver displacement is ~1e-6
+/// when nothing pushes it).
+#[test]
+fn low_variance_outputs_do_not_spoil_incremental_training() {
+    let mut p = NnParams::default();
+    p.train.max_updates = 500;
+    let mut m = NnModel::new(5, 5, p).unwrap();
+    let mut r = rng(1);
+    let mut last = None;
+    for _ in 0..20 {
+        let x = DVector::from_fn(5, |_, _| r.random_range(-0.1..0.1));
+        let y = DVector::from_fn(5, |j, _| if j >= 3 { x[j] } else { 1e-6 * x[j] });
+        m.add_sample(&x, &y).unwrap();
+        last = Some(m.fit().unwrap());
+    }
+    let loss = last.unwrap().final_loss;
+    assert!(loss < 0.05, "normalised training loss {loss}");
+    // The identity part generalises (20 samples in 5-D: modestly) better than zero.
+    let (mut err, mut zero) = (0.0, 0.0);
+    for _ in 0..50 {
+        let x = DVector::from_fn(5, |_, _| r.random_range(-0.08..0.08));
+        let p = m
+            .predict(&Gaussian::point(x.clone()).unwrap(), false)
+            .unwrap();
+        err += (p.mean[3] - x[3]).abs() + (p.mean[4] - x[4]).abs();
+        zero += x[3].abs() + x[4].abs();
+    }
+    assert!(
+        err < 0.9 * zero,
+        "mean error {err} vs {zero} for the zero predictor"
+    );
+}
