@@ -1,0 +1,459 @@
+//! The study machinery of `pour_online`: trials (in parallel, resumable), merging trials
+//! into learning curves, and comparing studies.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use nnddp::ddp::{CemConfig, CemPlanner, DdpConfig, DdpPlanner, Planner};
+use nnddp::nn::NnParams;
+use nnddp::pour::{PourConfig, PourTask, StateLayout};
+use nnddp::rl::{EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner};
+use serde::{Deserialize, Serialize};
+use statrs::distribution::{ContinuousCDF, StudentsT};
+
+use crate::common::{
+    AppResult, BLUE_, GREEN_, ORANGE_, Panel, RED_, Series, draw_grid, padded_range, write_csv,
+};
+
+/// What a study runs.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct StudyArgs {
+    pub model: String,
+    pub planner: String,
+    pub episodes: usize,
+    pub seed: u64,
+    pub redundant: bool,
+    pub particles: usize,
+    pub updates: usize,
+    pub quiet: bool,
+}
+
+/// A merged study's key figures.
+pub struct Study {
+    pub summary: serde_json::Value,
+}
+
+/// The moving-average window of the paper's Figs. 7 and 8.
+const WINDOW: usize = 15;
+/// Episodes whose mean is compared between methods.
+const LAST: usize = 20;
+
+fn pour_config(args: &StudyArgs) -> PourConfig {
+    let mut c = PourConfig::default();
+    c.material.particles = args.particles;
+    if args.redundant {
+        c.states = StateLayout::Redundant;
+    }
+    c
+}
+
+fn model_kind(args: &StudyArgs) -> AppResult<ModelKind> {
+    Ok(match args.model.as_str() {
+        "dnn" => {
+            let mut p = NnParams::default();
+            p.train.max_updates = args.updates;
+            ModelKind::Nn(Box::new(p))
+        }
+        "lwr" => ModelKind::paper_lwr(),
+        other => return Err(format!("--model must be dnn or lwr, not {other}").into()),
+    })
+}
+
+fn planner(args: &StudyArgs) -> AppResult<Box<dyn Planner + Send + Sync>> {
+    Ok(match args.planner.as_str() {
+        "ddp" => Box::new(DdpPlanner::new(DdpConfig::default())?),
+        "cem" => Box::new(CemPlanner::new(CemConfig::default())?),
+        other => return Err(format!("--planner must be ddp or cem, not {other}").into()),
+    })
+}
+
+/// Runs the given trials on `jobs` worker threads.
+pub fn run_trials(out: &Path, args: &StudyArgs, trials: &[usize], jobs: usize) -> AppResult {
+    model_kind(args)?;
+    planner(args)?;
+    let bars = MultiProgress::new();
+    if args.quiet {
+        bars.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let next = AtomicUsize::new(0);
+    let errors = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, trials.len().max(1)) {
+            scope.spawn(|| {
+                while let Some(&k) = trials.get(next.fetch_add(1, Ordering::SeqCst)) {
+                    let bar = bars.add(ProgressBar::new(args.episodes as u64));
+                    bar.set_style(
+                        ProgressStyle::with_template(
+                            "trial {prefix:>2} [{bar:30}] {pos}/{len} {msg} ({elapsed}, eta {eta})",
+                        )
+                        .expect("valid template")
+                        .progress_chars("=> "),
+                    );
+                    bar.set_prefix(k.to_string());
+                    if let Err(e) = run_trial(&out.join(format!("trial_{k}")), args, k, &bar) {
+                        errors
+                            .lock()
+                            .expect("no panics while holding it")
+                            .push(format!("trial {k}: {e}"));
+                    }
+                    bar.finish();
+                }
+            });
+        }
+    });
+    let errors = errors.into_inner().expect("threads joined");
+    if errors.is_empty() {
+        Ok(())
+    } else {
+        Err(errors.join("; ").into())
+    }
+}
+
+/// One trial: resumes from its log when there is one.
+fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppResult {
+    std::fs::create_dir_all(dir.join("models"))?;
+    let mut task = PourTask::new(pour_config(args))?;
+    let planner = planner(args)?;
+    let config = LearnerConfig {
+        seed: args.seed + k as u64,
+        ..LearnerConfig::default()
+    };
+    let mut learner = OnlineLearner::new(&task, &model_kind(args)?, config)?;
+    let log = EpisodeLog::new(dir.join("episodes.jsonl"));
+    let mut done = log.load()?;
+    done.truncate(args.episodes);
+    learner.resume(&done)?;
+    bar.set_position(done.len() as u64);
+    while learner.history().len() < args.episodes {
+        let r = learner.run_episode(&mut task, planner.as_ref())?;
+        log.append(&r)?;
+        let h = learner.history();
+        let recent = &h[h.len().saturating_sub(WINDOW)..];
+        let avg = recent.iter().map(|r| r.total_reward).sum::<f64>() / recent.len() as f64;
+        bar.set_message(format!(
+            "return {:+.2} (avg of last {} {avg:+.2})",
+            r.total_reward,
+            recent.len()
+        ));
+        bar.inc(1);
+    }
+    for (i, m) in learner.models().iter().enumerate() {
+        m.save(dir.join("models").join(format!("process_{i}.json")))?;
+    }
+    let rows: Vec<Vec<f64>> = learner
+        .history()
+        .iter()
+        .map(|r| episode_row(r, &task))
+        .collect();
+    write_csv(&dir.join("episodes.csv"), &COLUMNS, &rows)?;
+    std::fs::write(
+        dir.join("trial.json"),
+        serde_json::to_string_pretty(&serde_json::json!({"args": args, "trial": k}))?,
+    )?;
+    Ok(())
+}
+
+const COLUMNS: [&str; 10] = [
+    "episode",
+    "random",
+    "return",
+    "spill_penalty",
+    "poured",
+    "spilled",
+    "receiver_movement",
+    "task_s",
+    "train_s",
+    "plan_s",
+];
+
+fn spill_penalty(r: &EpisodeRecord, config: &PourConfig) -> f64 {
+    -config.task.spill_weight * r.outcome("spilled").unwrap_or(0.0) / config.task.target
+}
+
+fn episode_row(r: &EpisodeRecord, task: &PourTask) -> Vec<f64> {
+    vec![
+        r.episode as f64,
+        if r.random { 1.0 } else { 0.0 },
+        r.total_reward,
+        spill_penalty(r, task.config()),
+        r.outcome("poured").unwrap_or(f64::NAN),
+        r.outcome("spilled").unwrap_or(f64::NAN),
+        r.outcome("receiver_movement").unwrap_or(f64::NAN),
+        r.timings.task,
+        r.timings.train,
+        r.timings.plan,
+    ]
+}
+
+/// Per-trial series of one quantity.
+struct Trials {
+    returns: Vec<Vec<f64>>,
+    spill: Vec<Vec<f64>>,
+    records: Vec<Vec<EpisodeRecord>>,
+}
+
+fn load_trials(dir: &Path) -> AppResult<Trials> {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.is_dir()
+                && p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with("trial_"))
+        })
+        .collect();
+    paths.sort();
+    let config = PourConfig::default();
+    let mut t = Trials {
+        returns: Vec::new(),
+        spill: Vec::new(),
+        records: Vec::new(),
+    };
+    for p in paths {
+        let records = EpisodeLog::new(p.join("episodes.jsonl")).load()?;
+        if records.is_empty() {
+            continue;
+        }
+        t.returns
+            .push(records.iter().map(|r| r.total_reward).collect());
+        t.spill
+            .push(records.iter().map(|r| spill_penalty(r, &config)).collect());
+        t.records.push(records);
+    }
+    if t.records.is_empty() {
+        return Err(format!("no trials with episodes in {}", dir.display()).into());
+    }
+    Ok(t)
+}
+
+/// Trailing moving average over `WINDOW` episodes (shorter at the start).
+fn smooth(v: &[f64]) -> Vec<f64> {
+    (0..v.len())
+        .map(|i| {
+            let w = &v[i.saturating_sub(WINDOW - 1)..=i];
+            w.iter().sum::<f64>() / w.len() as f64
+        })
+        .collect()
+}
+
+/// Mean and std over trials per episode (up to the shortest trial).
+fn mean_std(series: &[Vec<f64>]) -> Vec<(f64, f64)> {
+    let len = series.iter().map(|s| s.len()).min().unwrap_or(0);
+    (0..len)
+        .map(|i| {
+            let vals: Vec<f64> = series.iter().map(|s| s[i]).collect();
+            let m = vals.iter().sum::<f64>() / vals.len() as f64;
+            let var =
+                vals.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (vals.len().max(2) - 1) as f64;
+            (m, if vals.len() > 1 { var.sqrt() } else { 0.0 })
+        })
+        .collect()
+}
+
+fn last_means(series: &[Vec<f64>]) -> Vec<f64> {
+    series
+        .iter()
+        .map(|s| {
+            let tail = &s[s.len().saturating_sub(LAST)..];
+            tail.iter().sum::<f64>() / tail.len() as f64
+        })
+        .collect()
+}
+
+fn stats(v: &[f64]) -> (f64, f64) {
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    let s = if v.len() > 1 {
+        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+    } else {
+        0.0
+    };
+    (m, s)
+}
+
+fn band(curve: &[(f64, f64)], color: plotters::style::RGBColor, label: &str) -> Vec<Series> {
+    vec![
+        Series::Band {
+            lower: curve
+                .iter()
+                .enumerate()
+                .map(|(i, (m, s))| (i as f64, m - s))
+                .collect(),
+            upper: curve
+                .iter()
+                .enumerate()
+                .map(|(i, (m, s))| (i as f64, m + s))
+                .collect(),
+            color,
+            label: format!("{label} ± std"),
+        },
+        Series::Line {
+            points: curve
+                .iter()
+                .enumerate()
+                .map(|(i, (m, _))| (i as f64, *m))
+                .collect(),
+            color,
+            label: label.to_string(),
+        },
+    ]
+}
+
+fn curve_panels(studies: &[(String, &Trials)]) -> Vec<Panel> {
+    let colors = [BLUE_, ORANGE_, GREEN_, RED_];
+    let mut panels = Vec::new();
+    for (title, pick) in [
+        ("sum of rewards per episode", 0),
+        ("spill penalty per episode", 1),
+    ] {
+        let mut series = Vec::new();
+        let mut values = Vec::new();
+        let mut len = 1;
+        for ((label, t), color) in studies.iter().zip(colors) {
+            let raw = if pick == 0 { &t.returns } else { &t.spill };
+            let curve = mean_std(&raw.iter().map(|s| smooth(s)).collect::<Vec<_>>());
+            values.extend(curve.iter().flat_map(|(m, s)| [m - s, m + s]));
+            len = len.max(curve.len());
+            series.extend(band(&curve, color, label));
+        }
+        panels.push(Panel {
+            title: format!("{title} ({WINDOW}-episode moving average, mean ± std over trials)"),
+            x_label: "episode".into(),
+            y_label: if pick == 0 {
+                "return".into()
+            } else {
+                "spill penalty".into()
+            },
+            x_range: (0.0, len as f64),
+            y_range: padded_range(values),
+            series,
+        });
+    }
+    panels
+}
+
+/// Merges the trials in `out` into curves, a plot and the study's key figures.
+pub fn merge(out: &Path, args: &StudyArgs) -> AppResult<Study> {
+    let t = load_trials(out)?;
+    let label = format!(
+        "{}-Sum/{}",
+        args.model.to_uppercase(),
+        if args.planner == "ddp" { "Grad" } else { "CEM" }
+    );
+    draw_grid(
+        &out.join("learning_curves.png"),
+        900,
+        380,
+        1,
+        &curve_panels(&[(label.clone(), &t)]),
+    )?;
+    let smooth_returns = mean_std(&t.returns.iter().map(|s| smooth(s)).collect::<Vec<_>>());
+    let smooth_spill = mean_std(&t.spill.iter().map(|s| smooth(s)).collect::<Vec<_>>());
+    let rows: Vec<Vec<f64>> = smooth_returns
+        .iter()
+        .zip(&smooth_spill)
+        .enumerate()
+        .map(|(i, (r, s))| vec![i as f64, r.0, r.1, s.0, s.1])
+        .collect();
+    write_csv(
+        &out.join("curves.csv"),
+        &[
+            "episode",
+            "return_mean",
+            "return_std",
+            "spill_mean",
+            "spill_std",
+        ],
+        &rows,
+    )?;
+    let random: Vec<f64> = t
+        .records
+        .iter()
+        .flatten()
+        .filter(|r| r.random)
+        .map(|r| r.total_reward)
+        .collect();
+    let (ret_m, ret_s) = stats(&last_means(&t.returns));
+    let (sp_m, sp_s) = stats(&last_means(&t.spill));
+    let all: Vec<&EpisodeRecord> = t.records.iter().flatten().collect();
+    let mean_of =
+        |f: fn(&EpisodeRecord) -> f64| all.iter().map(|r| f(r)).sum::<f64>() / all.len() as f64;
+    let summary = serde_json::json!({
+        "example": "pour_online",
+        "method": label,
+        "trials": t.records.len(),
+        "episodes": t.records.iter().map(|r| r.len()).min(),
+        "random_action_return": stats(&random).0,
+        "last20_return_mean": ret_m,
+        "last20_return_std": ret_s,
+        "last20_spill_penalty_mean": sp_m,
+        "last20_spill_penalty_std": sp_s,
+        "final_smoothed_return": smooth_returns.last().map(|v| v.0),
+        "seconds_per_episode": {"task": mean_of(|r| r.timings.task), "train": mean_of(|r| r.timings.train), "plan": mean_of(|r| r.timings.plan)},
+        "out": out.display().to_string(),
+    });
+    std::fs::write(
+        out.join("study.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )?;
+    Ok(Study { summary })
+}
+
+/// Welch's t-test: `(t, two-sided p)`.
+fn welch(a: &[f64], b: &[f64]) -> (f64, f64) {
+    let ((ma, sa), (mb, sb)) = (stats(a), stats(b));
+    let (va, vb) = (sa * sa / a.len() as f64, sb * sb / b.len() as f64);
+    let t = (ma - mb) / (va + vb).sqrt();
+    let df =
+        (va + vb).powi(2) / (va * va / (a.len() as f64 - 1.0) + vb * vb / (b.len() as f64 - 1.0));
+    let p = match StudentsT::new(0.0, 1.0, df) {
+        Ok(dist) if t.is_finite() => 2.0 * (1.0 - dist.cdf(t.abs())),
+        _ => f64::NAN,
+    };
+    (t, p)
+}
+
+/// Draws merged studies together; tests the first two against each other.
+pub fn compare(out: &Path, dirs: &[PathBuf], labels: &[String]) -> AppResult<serde_json::Value> {
+    let loaded: Vec<Trials> = dirs
+        .iter()
+        .map(|d| load_trials(d))
+        .collect::<AppResult<_>>()?;
+    let names: Vec<String> = dirs
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            labels
+                .get(i)
+                .cloned()
+                .unwrap_or_else(|| d.display().to_string())
+        })
+        .collect();
+    let studies: Vec<(String, &Trials)> = names.iter().cloned().zip(loaded.iter()).collect();
+    draw_grid(
+        &out.join("compare.png"),
+        900,
+        380,
+        1,
+        &curve_panels(&studies),
+    )?;
+    let per_study: Vec<serde_json::Value> = studies
+        .iter()
+        .map(|(n, t)| {
+            let (rm, rs) = stats(&last_means(&t.returns));
+            let (sm, ss) = stats(&last_means(&t.spill));
+            serde_json::json!({"label": n, "trials": t.records.len(), "last20_return_mean": rm, "last20_return_std": rs, "last20_spill_penalty_mean": sm, "last20_spill_penalty_std": ss})
+        })
+        .collect();
+    let test = (loaded.len() >= 2).then(|| {
+        let (tr, pr) = welch(&last_means(&loaded[0].returns), &last_means(&loaded[1].returns));
+        let (ts, ps) = welch(&last_means(&loaded[0].spill), &last_means(&loaded[1].spill));
+        serde_json::json!({"between": [names[0], names[1]], "return_t": tr, "return_p": pr, "spill_t": ts, "spill_p": ps})
+    });
+    let summary = serde_json::json!({"example": "pour_online", "compare": per_study, "welch_last20": test, "out": out.display().to_string()});
+    std::fs::write(
+        out.join("compare.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )?;
+    Ok(summary)
+}

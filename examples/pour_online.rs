@@ -1,0 +1,105 @@
+//! On-line model-based learning of the pouring task (the paper's Section IV, Figs. 7-8).
+//!
+//! `cargo run --release --example pour_online` runs one trial of DNN-Sum/Grad and draws its
+//! learning curve. A study runs several trials in parallel (`--trials`), or one trial per
+//! job (`--trial K`, e.g. a Slurm array) followed by `--merge`; `--compare A,B` draws merged
+//! studies side by side with a Welch t-test on the last 20 episodes.
+//!
+//! Each trial writes `trial_K/episodes.jsonl` (appended per episode; a re-run resumes from
+//! it), `trial_K/episodes.csv` and `trial_K/models/`. The study writes `curves.csv`,
+//! `study.json` and `learning_curves.png`.
+
+mod common;
+mod online;
+
+use clap::Parser;
+use common::{AppResult, prepare};
+use online::{Study, StudyArgs, compare, merge, run_trials};
+
+#[derive(Parser, Clone)]
+#[command(about = "On-line learning of the pouring task with NN or LWR models and DDP or CEM")]
+pub struct Args {
+    /// Output folder.
+    #[arg(long, default_value = "out/pour_online")]
+    out: std::path::PathBuf,
+    /// Process models: dnn or lwr.
+    #[arg(long, default_value = "dnn")]
+    model: String,
+    /// Planner: ddp or cem.
+    #[arg(long, default_value = "ddp")]
+    planner: String,
+    /// Episodes per trial.
+    #[arg(long, default_value_t = 40)]
+    episodes: usize,
+    /// Trials (run in parallel on the available cores).
+    #[arg(long, default_value_t = 1)]
+    trials: usize,
+    /// Run only trial K of the study (for job arrays); combine with --merge afterwards.
+    #[arg(long)]
+    trial: Option<usize>,
+    /// Only merge the trials found in --out into the study's curves.
+    #[arg(long)]
+    merge: bool,
+    /// Draw merged studies (comma-separated folders) together and test their difference.
+    #[arg(long, value_delimiter = ',')]
+    compare: Vec<std::path::PathBuf>,
+    /// Labels for --compare (comma-separated).
+    #[arg(long, value_delimiter = ',')]
+    labels: Vec<String>,
+    /// Base seed; trial K uses seed + K.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The redundant 47-D states (12, 13, 16, 4, 2).
+    #[arg(long)]
+    redundant: bool,
+    /// Particles in the source cup.
+    #[arg(long, default_value_t = 100)]
+    particles: usize,
+    /// Network training updates per re-fit (the authors allow up to 5000).
+    #[arg(long, default_value_t = 500)]
+    updates: usize,
+    /// Parallel workers (default: the available cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn main() -> AppResult {
+    let args = Args::parse();
+    let out = prepare(&args.out)?;
+    if !args.compare.is_empty() {
+        let summary = compare(&out, &args.compare, &args.labels)?;
+        println!("{summary}");
+        return Ok(());
+    }
+    let study_args = StudyArgs {
+        model: args.model.clone(),
+        planner: args.planner.clone(),
+        episodes: args.episodes,
+        seed: args.seed,
+        redundant: args.redundant,
+        particles: args.particles,
+        updates: args.updates,
+        quiet: args.quiet,
+    };
+    if !args.merge {
+        let trials: Vec<usize> = match args.trial {
+            Some(k) => vec![k],
+            None => (0..args.trials).collect(),
+        };
+        let jobs = args
+            .jobs
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        run_trials(&out, &study_args, &trials, jobs)?;
+        if args.trial.is_some() {
+            let summary = serde_json::json!({"example": "pour_online", "trial": args.trial, "out": out.display().to_string()});
+            println!("{summary}");
+            return Ok(());
+        }
+    }
+    let study: Study = merge(&out, &study_args)?;
+    println!("{}", study.summary);
+    Ok(())
+}
