@@ -10,6 +10,8 @@
 //! * `planning`: one full plan from stage 0 over the pouring task's chain (states 2, 3, 5,
 //!   4, 2; actions 1, 2, 0, 0) with 3×200 NN models (random weights) and with LWR models of
 //!   100 samples each: the paper's multi-criteria DDP (defaults) and CEM (defaults).
+//! * `pour`: one full pouring episode (grasp, move, tipping flow control, settle) with 100,
+//!   200 and 300 particles, and with 1000 particles of half the radius.
 //! * `peak`: a 512³ f64 matrix product through matrixmultiply (nalgebra's kernel), the
 //!   practical peak the batch propagation is compared with.
 //!
@@ -24,7 +26,8 @@ use nnddp::ddp::{
 use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::nn::{Init, Loss, MeanGradient, Mlp, OptimizerState, Propagation, TrainParams, train};
 use nnddp::nn::{NnModel, NnParams};
-use nnddp::{Gaussian, LearningModel, ProcessModel};
+use nnddp::pour::{PourConfig, PourTask};
+use nnddp::{DecomposedTask, Gaussian, LearningModel, ProcessModel};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use std::hint::black_box;
@@ -225,5 +228,26 @@ fn planning(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, propagation, rectified, lwr, planning, peak);
+fn pour(c: &mut Criterion) {
+    let mut group = c.benchmark_group("pour");
+    group.sample_size(10);
+    for (particles, radius) in [(100, 0.005), (200, 0.005), (300, 0.005), (1000, 0.0025)] {
+        let mut config = PourConfig::default();
+        config.material.particles = particles;
+        config.material.radius = radius;
+        let mut task = PourTask::new(config).expect("valid config");
+        let actions = [vec![0.5], vec![-0.06, 0.0], vec![], vec![]].map(DVector::from_vec);
+        group.bench_function(format!("episode_{particles}"), |b| {
+            b.iter(|| {
+                task.reset(3).expect("reset");
+                for a in &actions {
+                    black_box(task.execute(a).expect("stage"));
+                }
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, propagation, rectified, lwr, planning, pour, peak);
 criterion_main!(benches);

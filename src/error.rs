@@ -67,6 +67,31 @@ pub enum Error {
     /// Reading or writing a file failed.
     #[error("i/o: {0}")]
     Io(#[from] std::io::Error),
+    /// A robot pose cannot be reached (outside the workspace, or in collision).
+    #[error("unreachable pose: {reason}")]
+    Unreachable {
+        /// Why the pose was rejected.
+        reason: String,
+    },
+    /// A remote peer did not answer in time.
+    #[error("timed out waiting for {what}")]
+    Timeout {
+        /// What was awaited.
+        what: String,
+    },
+    /// A remote peer sent something that breaks the protocol (garbage, wrong version,
+    /// values out of range, an error reply).
+    #[error("protocol error: {reason}")]
+    Protocol {
+        /// What was wrong.
+        reason: String,
+    },
+    /// The connection to a remote peer was lost.
+    #[error("disconnected during {what}")]
+    Disconnected {
+        /// The operation that was running.
+        what: String,
+    },
 }
 
 impl From<serde_json::Error> for Error {

@@ -51,6 +51,7 @@ pub mod lwr;
 pub mod model;
 pub mod nn;
 pub mod pour;
+pub mod pr2;
 pub mod rectified;
 pub mod rl;
 pub mod task;

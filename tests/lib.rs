@@ -5,5 +5,6 @@ mod foundation;
 mod lwr;
 mod nn;
 mod pour;
+mod pr2;
 mod rl;
 mod support;

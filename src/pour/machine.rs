@@ -113,6 +113,12 @@ impl StateMachine {
         self.enter(Phase::Lift);
     }
 
+    /// Replaces the flow control (before the flow starts, e.g. a shaking amplitude chosen
+    /// by a planner).
+    pub fn set_flow(&mut self, flow: FlowControl) {
+        self.flow = flow;
+    }
+
     /// The current phase.
     pub fn phase(&self) -> Phase {
         self.phase

@@ -44,3 +44,9 @@ pub use config::{
 pub use machine::{FlowStatus, FlowStop, GripperPose, Phase, StateMachine};
 pub use scene::Place;
 pub use task::{EpisodeSummary, Frame, PourTask};
+
+/// The lip tip in the source cup's frame (origin at the grip point) for a grip `grasp`
+/// metres above the cup's outer bottom.
+pub fn lip_tip_for(config: &PourConfig, grasp: f64) -> [f64; 3] {
+    scene::Scene::lip_tip(config, grasp)
+}

@@ -79,6 +79,7 @@ struct Episode {
     flow_sum: [f64; 3],
     flow_weight: f64,
     lip_at_flow: [f64; 3],
+    pour_height: Option<f64>,
     summary: EpisodeSummary,
 }
 
@@ -140,6 +141,50 @@ impl PourTask {
             record_every: None,
             frames: Vec::new(),
         })
+    }
+
+    /// Sets the grip point's height at the pouring location for the next move (stage 1) of
+    /// the current episode, instead of `motion.pour_height`.
+    ///
+    /// # Errors
+    /// A non-positive or non-finite height; no episode.
+    pub fn set_pour_height(&mut self, height: f64) -> Result<()> {
+        crate::error::check_positive("pour height", height)?;
+        self.episode()?.pour_height = Some(height);
+        Ok(())
+    }
+
+    /// Sets the flow control of the current episode (before stage 2), e.g. a shaking
+    /// amplitude chosen by a planner.
+    ///
+    /// # Errors
+    /// No episode, or the cup is not grasped yet (stage 0 not run).
+    pub fn set_flow(&mut self, flow: crate::pour::FlowControl) -> Result<()> {
+        let machine = self
+            .episode()?
+            .machine
+            .as_mut()
+            .ok_or_else(|| Error::invalid("stage", "set the flow after the grasp"))?;
+        machine.set_flow(flow);
+        Ok(())
+    }
+
+    /// The grip height as a fraction of the cup, and the lip tip in the cup's frame for it.
+    pub fn lip_offset(&self) -> Option<[f64; 3]> {
+        let ep = self.episode.as_ref()?;
+        let g = &self.config.geometry;
+        Some(Scene::lip_tip(
+            &self.config,
+            ep.grasp_ratio * (g.source_inner[2] + g.wall),
+        ))
+    }
+
+    /// The receiver's displacement from where the episode placed it, now (`None` before the
+    /// grasp).
+    pub fn receiver_displacement(&self) -> Option<[f64; 2]> {
+        let ep = self.episode.as_ref()?;
+        let p = ep.scene.as_ref()?.receiver_position();
+        Some([p[0] - ep.receiver_start[0], p[1] - ep.receiver_start[1]])
     }
 
     /// The configuration.
@@ -501,6 +546,7 @@ impl DecomposedTask for PourTask {
             flow_sum: [0.0; 3],
             flow_weight: 0.0,
             lip_at_flow: [0.0; 3],
+            pour_height: None,
             summary: EpisodeSummary::default(),
         });
         Ok(self.observe(0))

@@ -221,7 +221,9 @@ impl OnlineLearner {
         Ok((plan.actions[0].clone(), (!random).then_some(plan.report)))
     }
 
-    /// Runs one episode: plan (or act randomly), execute, learn, at every stage.
+    /// Runs one episode: plan (or act randomly) and execute at every stage, then add the
+    /// episode's samples and re-train each process's model. On an error the learner is left
+    /// as it was before the episode.
     ///
     /// # Errors
     /// Task, model and planner errors.
@@ -248,10 +250,21 @@ impl OnlineLearner {
             let start = Instant::now();
             let y = task.execute(&a)?;
             timings.task += start.elapsed().as_secs_f64();
-            timings.train += self.learn(n, &x, &a, &y)?;
             states.push(y.as_slice().to_vec());
             actions.push(a.as_slice().to_vec());
             x = y;
+        }
+        // Process n's model is not used again in this episode (later stages plan with the
+        // models of n+1 … N−1), so training it right after x_{n+1} or here gives the same
+        // run; here, a failed episode leaves the models as they were.
+        for n in 0..n_proc {
+            let (x, a, y) = (&states[n], &actions[n], &states[n + 1]);
+            let (x, a, y) = (
+                DVector::from_row_slice(x),
+                DVector::from_row_slice(a),
+                DVector::from_row_slice(y),
+            );
+            timings.train += self.learn(n, &x, &a, &y)?;
         }
         let rewards: Vec<Option<f64>> = (0..=n_proc)
             .map(|k| {

@@ -1,9 +1,11 @@
 //! On-line model-based reinforcement learning over a decomposed task (Section IV).
 //!
 //! Each episode: reset the task; at each stage `n` plan `a_n … a_{N−1}` from the observed
-//! `x_n` with the current models and execute only `a_n` (receding horizon); after each
-//! observed `x_{n+1}` add the sample `([x_n; a_n], x_{n+1})` to process `n`'s model and
-//! re-train it warm-started. The first episodes use uniform random actions (paper: 3), and
+//! `x_n` with the current models and execute only `a_n` (receding horizon); add each sample
+//! `([x_n; a_n], x_{n+1})` to process `n`'s model and re-train it warm-started. (Process
+//! `n`'s model is not consulted again within the episode, so the samples are added when the
+//! episode ends: the same run as training right after each observation, and a failed
+//! episode leaves the models untouched.) The first episodes use uniform random actions (paper: 3), and
 //! the planner itself acts randomly while a downstream model cannot predict.
 //!
 //! * [`OnlineLearner`]: the loop, generic over any [`DecomposedTask`](crate::DecomposedTask),

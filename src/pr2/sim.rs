@@ -1,0 +1,242 @@
+//! [`SimPr2`]: a stand-in for the robot, built on the pouring scene with the shaking skill.
+//!
+//! * Workspace: the shoulder stands at `shoulder` (robot frame = scene frame); the lip must
+//!   stay within `[reach_min, reach_max]` horizontally of it and below `max_lip_height`,
+//!   and the cup's bottom must clear the receiver's rim when the cup is over the receiver.
+//!   Anything else is [`Error::Unreachable`] with the reason.
+//! * Grasp: fixed at half the cup's height (the robot holds the cup from the start).
+//! * Cameras: camera 1 measures `x`, camera 2 `y`; each reports the receiver movement, the
+//!   average flow position relative to the receiver, the flow variance (half the scene's
+//!   `var x + var y`) and the amount that flowed, with Gaussian noise.
+//! * Operator: places the receiver at a random position of the scene's region per episode.
+//! * Timing: [`SimPr2::robot_seconds`] adds up how long the real robot would take (arm
+//!   motion at `arm_speed`, the shaking as simulated, fixed overheads for planning, going
+//!   home and the operator).
+
+use rand::SeedableRng;
+use rand::rngs::Xoshiro256PlusPlus;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+use nalgebra::DVector;
+
+use crate::error::{Error, Result};
+use crate::pour::{FlowControl, PourConfig, PourTask};
+use crate::pr2::{Amounts, CameraReading, PourPose, Pr2};
+use crate::task::DecomposedTask;
+
+/// Settings of [`SimPr2`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimPr2Config {
+    /// The pouring scene (its flow control is replaced by shaking).
+    pub scene: PourConfig,
+    /// Shoulder position `(x, y)`.
+    pub shoulder: [f64; 2],
+    /// Horizontal reach of the lip from the shoulder, `[min, max]`.
+    pub reach: [f64; 2],
+    /// Highest lip position above the ground.
+    pub max_lip_height: f64,
+    /// Tilt held while shaking.
+    pub shake_angle: f64,
+    /// Shaking frequency (Hz).
+    pub shake_frequency: f64,
+    /// Standard deviation of where the arm ends up (m).
+    pub arm_noise: f64,
+    /// Standard deviation of the cameras' positions and amounts.
+    pub camera_noise: f64,
+    /// Arm speed for the timing (m/s).
+    pub arm_speed: f64,
+    /// Fixed seconds per episode: motion planning, going home, the operator.
+    pub overhead: f64,
+}
+
+impl Default for SimPr2Config {
+    fn default() -> Self {
+        let mut scene = PourConfig::default();
+        scene.task.target = 0.1;
+        SimPr2Config {
+            scene,
+            shoulder: [-0.45, 0.0],
+            reach: [0.2, 0.6],
+            max_lip_height: 0.3,
+            shake_angle: 1.9,
+            shake_frequency: 4.0,
+            arm_noise: 0.002,
+            camera_noise: 0.002,
+            arm_speed: 0.1,
+            overhead: 30.0,
+        }
+    }
+}
+
+/// The simulated robot (module docs).
+pub struct SimPr2 {
+    config: SimPr2Config,
+    task: PourTask,
+    rng: Xoshiro256PlusPlus,
+    receiver: [f64; 2],
+    robot_seconds: f64,
+}
+
+const GRASP: f64 = 0.5;
+
+impl SimPr2 {
+    /// Builds the scene (settles the filled cup once).
+    ///
+    /// # Errors
+    /// An invalid scene configuration.
+    pub fn new(config: SimPr2Config) -> Result<Self> {
+        let mut scene = config.scene.clone();
+        scene.flow = shaking(&config, 0.0);
+        let task = PourTask::new(scene)?;
+        Ok(SimPr2 {
+            config,
+            task,
+            rng: Xoshiro256PlusPlus::seed_from_u64(0),
+            receiver: [0.0; 2],
+            robot_seconds: 0.0,
+        })
+    }
+
+    /// Seconds the real robot would have spent so far.
+    pub fn robot_seconds(&self) -> f64 {
+        self.robot_seconds
+    }
+
+    /// The simulated scene (for pictures and summaries).
+    pub fn scene(&self) -> &PourTask {
+        &self.task
+    }
+
+    fn noise(&mut self, sd: f64) -> f64 {
+        if sd > 0.0 {
+            Normal::new(0.0, sd)
+                .expect("finite sd")
+                .sample(&mut self.rng)
+        } else {
+            0.0
+        }
+    }
+
+    /// Where the lip would be for `pose`, and the checks of the workspace model.
+    fn check_reachable(&self, pose: PourPose) -> Result<([f64; 3], f64)> {
+        let g = &self.config.scene.geometry;
+        let rim = g.wall + g.receiver_inner[2];
+        let lip = [
+            self.receiver[0] - pose.distance,
+            self.receiver[1],
+            rim + pose.height,
+        ];
+        let d = (lip[0] - self.config.shoulder[0]).hypot(lip[1] - self.config.shoulder[1]);
+        let [lo, hi] = self.config.reach;
+        if d < lo || d > hi {
+            return Err(Error::Unreachable {
+                reason: format!(
+                    "the lip would be {d:.3} m from the shoulder, outside the reach [{lo}, {hi}] m"
+                ),
+            });
+        }
+        if lip[2] > self.config.max_lip_height {
+            return Err(Error::Unreachable {
+                reason: format!(
+                    "the lip would be {:.3} m high, above {} m",
+                    lip[2], self.config.max_lip_height
+                ),
+            });
+        }
+        let height = g.source_inner[2] + g.wall;
+        let lip_local = crate::pour::lip_tip_for(&self.config.scene, GRASP * height);
+        let pivot_z = lip[2] - lip_local[2];
+        let bottom = pivot_z - GRASP * height;
+        let over_receiver = pose.distance < 0.5 * g.receiver_inner[0] + g.wall;
+        if over_receiver && bottom < rim + 0.005 {
+            return Err(Error::Unreachable {
+                reason: format!(
+                    "the cup's bottom ({bottom:.3} m) would hit the receiver's rim ({rim:.3} m)"
+                ),
+            });
+        }
+        Ok((lip, pivot_z))
+    }
+}
+
+fn shaking(config: &SimPr2Config, amplitude: f64) -> FlowControl {
+    FlowControl::Shaking {
+        angle: config.shake_angle,
+        amplitude,
+        frequency: config.shake_frequency,
+        tilt_speed: 0.8,
+    }
+}
+
+impl Pr2 for SimPr2 {
+    fn wait_for_operator(&mut self, seed: u64) -> Result<()> {
+        self.rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ 0x0bad_cafe);
+        let x0 = self.task.reset(seed)?;
+        self.receiver = [x0[0], x0[1]];
+        self.robot_seconds += self.config.overhead;
+        Ok(())
+    }
+
+    fn observe_receiver(&mut self) -> Result<[f64; 2]> {
+        Ok(self.receiver)
+    }
+
+    fn move_to(&mut self, pose: PourPose) -> Result<PourPose> {
+        let (lip, pivot_z) = self.check_reachable(pose)?;
+        self.task.execute(&DVector::from_element(1, GRASP))?;
+        self.task.set_pour_height(pivot_z)?;
+        let x2 = self
+            .task
+            .execute(&DVector::from_vec(vec![-pose.distance, 0.0]))?;
+        let start = self.config.scene.geometry.source_start;
+        let travel = (lip[0] - start[0]).hypot(lip[1] - start[1])
+            + 2.0 * self.config.scene.motion.travel_height;
+        self.robot_seconds += travel / self.config.arm_speed;
+        let (nh, nd) = (
+            self.noise(self.config.arm_noise),
+            self.noise(self.config.arm_noise),
+        );
+        Ok(PourPose {
+            height: pose.height + nh,
+            distance: -x2[3] + nd,
+        })
+    }
+
+    fn shake(&mut self, amplitude: f64) -> Result<CameraReading> {
+        let flow = shaking(&self.config, amplitude);
+        self.task.set_flow(flow)?;
+        let before = self.task.summary().map_or(0.0, |s| s.sim_time);
+        let x3 = self.task.execute(&DVector::zeros(0))?;
+        let s = self.task.summary().cloned().unwrap_or_default();
+        self.robot_seconds += s.sim_time - before;
+        let moved = self.task.receiver_displacement().unwrap_or([0.0; 2]);
+        let n = self.config.scene.material.particles as f64;
+        let flowed = (s.poured + s.spilled) as f64 / n;
+        let sd = self.config.camera_noise;
+        let mut camera = |axis: usize| -> [f64; 4] {
+            [
+                moved[axis] + self.noise(sd),
+                x3[axis] + self.noise(sd),
+                (0.5 * x3[2] + self.noise(sd * sd)).max(0.0),
+                flowed + self.noise(sd),
+            ]
+        };
+        Ok(CameraReading {
+            cameras: [camera(0), camera(1)],
+        })
+    }
+
+    fn read_amounts(&mut self) -> Result<Amounts> {
+        let x4 = self.task.execute(&DVector::zeros(0))?;
+        Ok(Amounts {
+            poured: x4[0],
+            spilled: x4[1],
+        })
+    }
+
+    fn return_home(&mut self) -> Result<()> {
+        self.robot_seconds += 0.4 / self.config.arm_speed;
+        Ok(())
+    }
+}
