@@ -229,16 +229,21 @@ fn load_trials(dir: &Path) -> AppResult<Trials> {
 
 /// Trailing moving average over `WINDOW` episodes (shorter at the start).
 fn smooth(v: &[f64]) -> Vec<f64> {
+    moving_average(v, WINDOW)
+}
+
+/// Trailing moving average over `window` episodes (shorter at the start).
+pub fn moving_average(v: &[f64], window: usize) -> Vec<f64> {
     (0..v.len())
         .map(|i| {
-            let w = &v[i.saturating_sub(WINDOW - 1)..=i];
+            let w = &v[i.saturating_sub(window.max(1) - 1)..=i];
             w.iter().sum::<f64>() / w.len() as f64
         })
         .collect()
 }
 
 /// Mean and std over trials per episode (up to the shortest trial).
-fn mean_std(series: &[Vec<f64>]) -> Vec<(f64, f64)> {
+pub fn mean_std(series: &[Vec<f64>]) -> Vec<(f64, f64)> {
     let len = series.iter().map(|s| s.len()).min().unwrap_or(0);
     (0..len)
         .map(|i| {
@@ -271,7 +276,7 @@ fn stats(v: &[f64]) -> (f64, f64) {
     (m, s)
 }
 
-fn band(curve: &[(f64, f64)], color: plotters::style::RGBColor, label: &str) -> Vec<Series> {
+pub fn band(curve: &[(f64, f64)], color: plotters::style::RGBColor, label: &str) -> Vec<Series> {
     vec![
         Series::Band {
             lower: curve

@@ -1,0 +1,206 @@
+//! On-line learning of the robot pouring task of Section V on the simulated PR2 (or a real
+//! one over TCP): sum of rewards, poured and spilled amounts per episode, mean ± std over
+//! runs with a 5-episode moving average (the paper's Fig. 10).
+//!
+//! `cargo run --release --example pr2_pour -- --runs 3 --episodes 40 --out out/pr2_pour`
+//! `cargo run --release --example pr2_pour -- --remote 192.168.1.5:7070` drives a robot bridge
+//! (protocol: docs/pr2-protocol.md).
+
+#[allow(dead_code)]
+mod common;
+#[allow(dead_code)]
+mod online;
+
+use std::time::Duration;
+
+use clap::Parser;
+use common::{AppResult, BLUE_, GREEN_, Panel, RED_, draw_grid, padded_range, prepare, write_csv};
+use nnddp::ddp::{DdpConfig, DdpPlanner};
+use nnddp::nn::NnParams;
+use nnddp::pr2::{Pr2, Pr2Task, RemotePr2, SafetyBounds, SimPr2, SimPr2Config};
+use nnddp::rl::{EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner};
+use online::{band, mean_std, moving_average};
+
+#[derive(Parser)]
+#[command(about = "On-line learning of the PR2 pouring task (Section V)")]
+struct Args {
+    /// Output folder.
+    #[arg(long, default_value = "out/pr2_pour")]
+    out: std::path::PathBuf,
+    /// Runs (in parallel on the simulated robot).
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
+    /// Episodes per run.
+    #[arg(long, default_value_t = 40)]
+    episodes: usize,
+    /// Base seed; run K uses seed + K.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Particles in the simulated cup.
+    #[arg(long, default_value_t = 100)]
+    particles: usize,
+    /// Network training updates per re-fit.
+    #[arg(long, default_value_t = 500)]
+    updates: usize,
+    /// Drive a robot bridge at HOST:PORT instead of the simulation (one run).
+    #[arg(long)]
+    remote: Option<String>,
+}
+
+fn run<R: Pr2>(
+    robot: R,
+    args: &Args,
+    k: usize,
+    dir: &std::path::Path,
+) -> AppResult<(Vec<EpisodeRecord>, Pr2Task<R>)> {
+    std::fs::create_dir_all(dir)?;
+    let mut task = Pr2Task::new(robot, SafetyBounds::default(), 100.0)?;
+    let mut params = NnParams::default();
+    params.train.max_updates = args.updates;
+    let config = LearnerConfig {
+        seed: args.seed + k as u64,
+        ..LearnerConfig::default()
+    };
+    let mut learner = OnlineLearner::new(&task, &ModelKind::Nn(Box::new(params)), config)?;
+    let planner = DdpPlanner::new(DdpConfig::default())?;
+    let log = EpisodeLog::new(dir.join("episodes.jsonl"));
+    let mut done = log.load()?;
+    done.truncate(args.episodes);
+    learner.resume(&done)?;
+    while learner.history().len() < args.episodes {
+        let r = learner.run_episode(&mut task, &planner)?;
+        log.append(&r)?;
+    }
+    let rows: Vec<Vec<f64>> = learner
+        .history()
+        .iter()
+        .map(|r| {
+            vec![
+                r.episode as f64,
+                r.total_reward,
+                r.outcome("poured").unwrap_or(f64::NAN),
+                r.outcome("spilled").unwrap_or(f64::NAN),
+            ]
+        })
+        .collect();
+    write_csv(
+        &dir.join("episodes.csv"),
+        &["episode", "return", "poured", "spilled"],
+        &rows,
+    )?;
+    Ok((learner.history().to_vec(), task))
+}
+
+fn main() -> AppResult {
+    let args = Args::parse();
+    let out = prepare(&args.out)?;
+    let mut robot_hours = 0.0;
+    let runs: Vec<Vec<EpisodeRecord>> = if let Some(addr) = &args.remote {
+        let robot = RemotePr2::connect(
+            addr.as_str(),
+            SafetyBounds::default(),
+            Duration::from_secs(10),
+            Duration::from_secs(120),
+        )?;
+        vec![run(robot, &args, 0, &out.join("run_0"))?.0]
+    } else {
+        let results: Vec<Result<(Vec<EpisodeRecord>, f64), String>> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..args.runs)
+                .map(|k| {
+                    let args = &args;
+                    let out = &out;
+                    s.spawn(move || -> Result<(Vec<EpisodeRecord>, f64), String> {
+                        let mut config = SimPr2Config::default();
+                        config.scene.material.particles = args.particles;
+                        let robot = SimPr2::new(config).map_err(|e| e.to_string())?;
+                        let dir = out.join(format!("run_{k}"));
+                        let (records, task) =
+                            run(robot, args, k, &dir).map_err(|e| format!("run {k}: {e}"))?;
+                        Ok((records, task.robot().robot_seconds()))
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join()
+                        .unwrap_or_else(|_| Err("a run panicked".to_string()))
+                })
+                .collect()
+        });
+        let mut all = Vec::new();
+        for r in results {
+            let (records, seconds) = r?;
+            robot_hours += seconds / 3600.0;
+            all.push(records);
+        }
+        all
+    };
+    let series = |f: &dyn Fn(&EpisodeRecord) -> f64| -> Vec<(f64, f64)> {
+        mean_std(
+            &runs
+                .iter()
+                .map(|r| moving_average(&r.iter().map(f).collect::<Vec<_>>(), 5))
+                .collect::<Vec<_>>(),
+        )
+    };
+    let panels: Vec<Panel> = [
+        (
+            "sum of rewards per episode",
+            "return",
+            BLUE_,
+            series(&|r| r.total_reward),
+        ),
+        (
+            "poured amount per episode",
+            "a_rcv",
+            GREEN_,
+            series(&|r| r.outcome("poured").unwrap_or(0.0)),
+        ),
+        (
+            "spilled amount per episode",
+            "a_spill",
+            RED_,
+            series(&|r| r.outcome("spilled").unwrap_or(0.0)),
+        ),
+    ]
+    .into_iter()
+    .map(|(title, y, color, curve)| Panel {
+        title: format!("{title} (5-episode moving average, mean ± std over runs)"),
+        x_label: "episode".into(),
+        y_label: y.into(),
+        x_range: (0.0, curve.len().max(1) as f64),
+        y_range: padded_range(curve.iter().flat_map(|(m, s)| [m - s, m + s])),
+        series: band(&curve, color, y),
+    })
+    .collect();
+    draw_grid(&out.join("learning_curves.png"), 900, 330, 1, &panels)?;
+    let last = |f: &dyn Fn(&EpisodeRecord) -> f64| -> f64 {
+        let v: Vec<f64> = runs
+            .iter()
+            .flat_map(|r| r[r.len().saturating_sub(10)..].iter().map(f))
+            .collect();
+        v.iter().sum::<f64>() / v.len().max(1) as f64
+    };
+    let first = |f: &dyn Fn(&EpisodeRecord) -> f64| -> f64 {
+        let v: Vec<f64> = runs
+            .iter()
+            .flat_map(|r| r[..r.len().min(10)].iter().map(f))
+            .collect();
+        v.iter().sum::<f64>() / v.len().max(1) as f64
+    };
+    let summary = serde_json::json!({
+        "example": "pr2_pour",
+        "runs": runs.len(),
+        "episodes": args.episodes,
+        "first10_return": first(&|r| r.total_reward),
+        "last10_return": last(&|r| r.total_reward),
+        "last10_poured": last(&|r| r.outcome("poured").unwrap_or(0.0)),
+        "last10_spilled": last(&|r| r.outcome("spilled").unwrap_or(0.0)),
+        "robot_hours": robot_hours,
+        "out": out.display().to_string(),
+    });
+    std::fs::write(out.join("summary.json"), summary.to_string())?;
+    println!("{summary}");
+    Ok(())
+}
