@@ -6,7 +6,6 @@
 //! `cargo run --release --example pr2_pour -- --remote 192.168.1.5:7070` drives a robot bridge
 //! (protocol: docs/pr2-protocol.md).
 
-#[allow(dead_code)]
 mod common;
 #[allow(dead_code)]
 mod online;
