@@ -331,3 +331,13 @@ impl Reward for ClosureReward {
         }
     }
 }
+
+/// `v` clipped to `[0, 1]`: amounts and fractions in task rewards.
+pub(crate) fn clip_unit(v: f64) -> f64 {
+    v.clamp(0.0, 1.0)
+}
+
+/// The derivative of [`clip_unit`]: 1 inside `[0, 1]`, 0 outside.
+pub(crate) fn unit_slope(v: f64) -> f64 {
+    if (0.0..=1.0).contains(&v) { 1.0 } else { 0.0 }
+}

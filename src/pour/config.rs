@@ -271,16 +271,7 @@ impl StateLayout {
     }
 }
 
-fn positive(name: &str, v: f64) -> Result<()> {
-    if v > 0.0 && v.is_finite() {
-        Ok(())
-    } else {
-        Err(Error::invalid(
-            name,
-            format!("{v} must be a positive number"),
-        ))
-    }
-}
+use crate::error::check_positive as positive;
 
 fn non_negative(name: &str, v: f64) -> Result<()> {
     if v >= 0.0 && v.is_finite() {

@@ -612,8 +612,7 @@ impl DecomposedTask for PourTask {
 /// the material must not earn a bonus the planner could chase; outside `[0, 1]` the gradient
 /// is zero. Its Hessian is exact (piecewise constant).
 fn outcome_reward(target: f64, spill_weight: f64) -> Result<ClosureReward> {
-    let clip = |v: f64| v.clamp(0.0, 1.0);
-    let inside = |v: f64| if (0.0..=1.0).contains(&v) { 1.0 } else { 0.0 };
+    use crate::ddp::reward::{clip_unit as clip, unit_slope as inside};
     Ok(ClosureReward::new(
         2,
         move |x| {

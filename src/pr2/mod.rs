@@ -189,8 +189,7 @@ impl<R: Pr2> Pr2Task<R> {
 
 /// `(1 − 5 (0.1 − c(a_rcv))) − 100 c(a_spill)`, `c` clipping to `[0, 1]`.
 fn paper_reward() -> Result<ClosureReward> {
-    let clip = |v: f64| v.clamp(0.0, 1.0);
-    let inside = |v: f64| if (0.0..=1.0).contains(&v) { 1.0 } else { 0.0 };
+    use crate::ddp::reward::{clip_unit as clip, unit_slope as inside};
     Ok(ClosureReward::new(
         2,
         move |x| 1.0 - 5.0 * (0.1 - clip(x[0])) - 100.0 * clip(x[1]),
