@@ -58,4 +58,4 @@ pub use chain::{ActionBounds, Actions, Chain, Process, Rollout};
 pub use criterion::Criterion;
 pub use gradient::{DdpConfig, DdpPlanner, GradientMode, MultiCriteria, StepRule};
 pub use plan::{PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason};
-pub use reward::{ClosureReward, QuadraticReward, Reward, RewardMoments};
+pub use reward::{ClosureReward, ModelReward, QuadraticReward, Reward, RewardMoments};

@@ -341,3 +341,62 @@ pub(crate) fn clip_unit(v: f64) -> f64 {
 pub(crate) fn unit_slope(v: f64) -> f64 {
     if (0.0..=1.0).contains(&v) { 1.0 } else { 0.0 }
 }
+
+/// A learned reward: a [`ProcessModel`](crate::ProcessModel) with one output used as
+/// `R(x)`. The value and gradient are the model's mean and Jacobian at a point; the
+/// expected value and variance for a Gaussian state are the model's own prediction (its
+/// propagated mean and variance, the model error included), so `ESum`, `Ucb` and `Lcb` see
+/// the model's uncertainty.
+pub struct ModelReward<M> {
+    model: M,
+}
+
+impl<M: crate::ProcessModel + Send + Sync> ModelReward<M> {
+    /// Wraps a model with one output.
+    ///
+    /// # Errors
+    /// A model whose output dimension is not 1.
+    pub fn new(model: M) -> Result<Self> {
+        check_dim("reward model output", 1, model.output_dim())?;
+        Ok(ModelReward { model })
+    }
+
+    /// The model.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+
+    fn at_point(&self, x: &DVector<f64>, jacobian: bool) -> Result<crate::Prediction> {
+        check_state(self.model.input_dim(), x)?;
+        self.model.predict(&Gaussian::point(x.clone())?, jacobian)
+    }
+}
+
+impl<M: crate::ProcessModel + Send + Sync> Reward for ModelReward<M> {
+    fn dim(&self) -> usize {
+        self.model.input_dim()
+    }
+
+    fn value(&self, x: &DVector<f64>) -> Result<f64> {
+        Ok(self.at_point(x, false)?.mean[0])
+    }
+
+    fn gradient(&self, x: &DVector<f64>) -> Result<DVector<f64>> {
+        let j = self
+            .at_point(x, true)?
+            .jacobian
+            .ok_or_else(|| Error::invalid("reward model", "returned no Jacobian"))?;
+        Ok(j.row(0).transpose())
+    }
+
+    fn expected(&self, x: &Gaussian) -> Result<RewardMoments> {
+        check_dim("reward state", self.dim(), x.dim())?;
+        let at_mean = self.value(x.mean())?;
+        let p = self.model.predict(x, false)?;
+        Ok(RewardMoments {
+            at_mean,
+            mean: p.mean[0],
+            variance: p.cov[(0, 0)].max(0.0),
+        })
+    }
+}

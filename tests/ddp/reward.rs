@@ -186,3 +186,39 @@ fn bad_rewards_and_states_give_typed_errors() {
         Err(Error::DimensionMismatch { .. })
     ));
 }
+
+#[test]
+fn a_learned_model_serves_as_a_reward() {
+    use nnddp::analytic::FnModel;
+    use nnddp::ddp::ModelReward;
+    // R(x) = sin(x0) x1 + 0.1 noise variance, through the model interface.
+    let model = FnModel::new(
+        2,
+        1,
+        |x| dvector![x[0].sin() * x[1]],
+        |x| dmatrix![x[0].cos() * x[1], x[0].sin()],
+    )
+    .unwrap()
+    .with_noise(dmatrix![0.1])
+    .unwrap();
+    let r = ModelReward::new(model).unwrap();
+    let x = dvector![0.4, -1.3];
+    assert!((r.value(&x).unwrap() - 0.4f64.sin() * -1.3).abs() < 1e-15);
+    let fd = finite_difference(|v| dvector![r.value(v).unwrap()], &x, 1e-6);
+    assert!(
+        rel_max_error(
+            &DMatrix::from_row_slice(1, 2, r.gradient(&x).unwrap().as_slice()),
+            &fd
+        ) < 1e-8
+    );
+    let m = r.expected(&Gaussian::point(x.clone()).unwrap()).unwrap();
+    assert!(
+        (m.variance - 0.1).abs() < 1e-15,
+        "the model's error is the reward's variance"
+    );
+    let two_out = FnModel::new(1, 2, |x| dvector![x[0], x[0]], |_| dmatrix![1.0; 1.0]).unwrap();
+    assert!(matches!(
+        ModelReward::new(two_out),
+        Err(Error::DimensionMismatch { .. })
+    ));
+}
