@@ -38,9 +38,12 @@
 //! Modules: [`gaussian`] (validated `N(μ, Σ)`), [`model`] (the [`ProcessModel`] and
 //! [`LearningModel`] traits), [`rectified`] (rectified-Gaussian moments, Eq. 9-12),
 //! [`nn`] (networks, training, moment propagation, the combined model), [`lwr`] (the
-//! locally weighted regression baseline), [`analytic`] (linear and function models), [`ddp`] (chains, criteria, the
-//! multi-criteria gradient planner and CEM),
-//! [`error`].
+//! locally weighted regression baseline), [`analytic`] (linear and function models),
+//! [`ddp`] (chains, criteria, the multi-criteria gradient planner and CEM, Section III),
+//! [`task`] (the [`DecomposedTask`] trait), [`pour`] (the rapier3d pouring simulation,
+//! Section IV), [`pr2`] (the robot task of Section V, simulated or over TCP), [`rl`] (the
+//! on-line learning loop and its episode log), [`error`].
+//!
 
 pub mod analytic;
 pub mod ddp;

@@ -3,7 +3,7 @@
 //! 1. Initial guesses (the request's, clipped, plus uniform random ones up to
 //!    [`DdpConfig::initial_guesses`]) are evaluated; with the multi-criteria scheme on,
 //!    reference states are selected from the request's references and the guesses'
-//!    predicted paths ([`crate::ddp::reference`]), and their linking actions join the
+//!    predicted paths (the `reference` module), and their linking actions join the
 //!    guesses.
 //! 2. Phase 0 ascends the true criterion from the best guess. Each later phase starts from
 //!    the best plan seen so far plus a random jump `N(0, (jump_scale · range)²)` and
@@ -344,7 +344,7 @@ impl<'c, 'a> Search<'c, 'a> {
     }
 
     /// Selects the reference states from the request's references and the guesses'
-    /// predicted paths ([`crate::ddp::reference`]); adds the linking actions as a guess and
+    /// predicted paths (the `reference` module); adds the linking actions as a guess and
     /// returns the states.
     fn solve_references(
         &mut self,

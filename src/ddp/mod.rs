@@ -17,7 +17,7 @@
 //! * [`criterion`]: `Sum` (the paper's), `ESum`, `Ucb`, `Lcb`;
 //! * [`plan`]: the [`Planner`] trait, requests, plans and their reports (receding horizon);
 //! * [`gradient`]: [`DdpPlanner`], the paper's multi-criteria gradient ascent, with the
-//!   relaxed reference-state problem of [`reference`];
+//!   reference states (private module `reference`);
 //! * [`cem`]: [`CemPlanner`], the cross-entropy method behind the same trait.
 //!
 //! ```
