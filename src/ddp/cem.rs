@@ -121,17 +121,13 @@ impl Planner for CemPlanner {
     }
 
     fn plan(&self, chain: &Chain<'_>, request: &PlanRequest) -> Result<Plan> {
-        let mut guesses = request.checked_guesses(chain)?;
-        if !chain.can_predict_from(request.stage) {
-            return Ok(Plan::random(chain, request, self.name()));
-        }
         let c = self.config;
+        let mut rng = request.rng();
+        let Some(guesses) = request.starting_guesses(chain, c.initial_guesses, &mut rng)? else {
+            return Ok(Plan::random(chain, request, self.name()));
+        };
         let n = request.stage;
         let procs = &chain.processes()[n..];
-        let mut rng = request.rng();
-        while guesses.len() < c.initial_guesses {
-            guesses.push(chain.random_actions(n, &mut rng));
-        }
         let mut report = PlanReport::new(self.name(), StopReason::IterationLimit);
         let evaluate = |a: &Actions, report: &mut PlanReport| -> Result<f64> {
             report.evaluations += 1;

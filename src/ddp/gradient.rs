@@ -18,6 +18,7 @@
 //!    `max_iterations`. The best plan ever evaluated (true criterion) is returned.
 
 use nalgebra::DVector;
+use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
@@ -231,11 +232,13 @@ impl Planner for DdpPlanner {
     }
 
     fn plan(&self, chain: &Chain<'_>, request: &PlanRequest) -> Result<Plan> {
-        let guesses = request.checked_guesses(chain)?;
-        if !chain.can_predict_from(request.stage) {
+        let mut rng = request.rng();
+        let Some(guesses) =
+            request.starting_guesses(chain, self.config.initial_guesses, &mut rng)?
+        else {
             return Ok(Plan::random(chain, request, self.name()));
-        }
-        Search::new(chain, request, self.config).run(guesses)
+        };
+        Search::new(chain, request, self.config).run(guesses, rng)
     }
 }
 
@@ -277,13 +280,8 @@ impl<'c, 'a> Search<'c, 'a> {
         Ok((v, r))
     }
 
-    fn run(mut self, given: Vec<Actions>) -> Result<Plan> {
-        let mut rng = self.request.rng();
+    fn run(mut self, guesses: Vec<Actions>, mut rng: Xoshiro256PlusPlus) -> Result<Plan> {
         let n = self.request.stage;
-        let mut guesses = given;
-        while guesses.len() < self.config.initial_guesses {
-            guesses.push(self.chain.random_actions(n, &mut rng));
-        }
         let mut evaluated = Vec::with_capacity(guesses.len());
         for g in guesses {
             let (v, r) = self.rollout(&g, false)?;
@@ -300,7 +298,7 @@ impl<'c, 'a> Search<'c, 'a> {
             None => None,
         };
         let mut start = self.best.1.clone();
-        let jump = |a: &mut Actions, rng: &mut rand::rngs::Xoshiro256PlusPlus, s: &Self| {
+        let jump = |a: &mut Actions, rng: &mut Xoshiro256PlusPlus, s: &Self| {
             for ((ak, r), p) in a.iter_mut().zip(&s.ranges).zip(&s.chain.processes()[n..]) {
                 for i in 0..ak.len() {
                     let sd = s.config.jump_scale * r[i];

@@ -78,8 +78,27 @@ impl PlanRequest {
         Xoshiro256PlusPlus::seed_from_u64(self.seed)
     }
 
+    /// The starting guesses of a planner: the request's (checked and clipped), topped up with
+    /// uniform random ones to `count`, drawn from `rng`; `None` when a model from the stage
+    /// on cannot predict yet (the planner then answers [`Plan::random`]).
+    pub(crate) fn starting_guesses(
+        &self,
+        chain: &Chain<'_>,
+        count: usize,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<Option<Vec<Actions>>> {
+        let mut guesses = self.checked_guesses(chain)?;
+        if !chain.can_predict_from(self.stage) {
+            return Ok(None);
+        }
+        while guesses.len() < count {
+            guesses.push(chain.random_actions(self.stage, rng));
+        }
+        Ok(Some(guesses))
+    }
+
     /// Checks the request against the chain and returns the guesses clipped to the bounds.
-    pub(crate) fn checked_guesses(&self, chain: &Chain<'_>) -> Result<Vec<Actions>> {
+    fn checked_guesses(&self, chain: &Chain<'_>) -> Result<Vec<Actions>> {
         let n = self.stage;
         let centre: Actions = chain.processes()[n.min(chain.len() - 1)..]
             .iter()
