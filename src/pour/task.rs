@@ -169,16 +169,6 @@ impl PourTask {
         Ok(())
     }
 
-    /// The grip height as a fraction of the cup, and the lip tip in the cup's frame for it.
-    pub fn lip_offset(&self) -> Option<[f64; 3]> {
-        let ep = self.episode.as_ref()?;
-        let g = &self.config.geometry;
-        Some(Scene::lip_tip(
-            &self.config,
-            ep.grasp_ratio * (g.source_inner[2] + g.wall),
-        ))
-    }
-
     /// The receiver's displacement from where the episode placed it, now (`None` before the
     /// grasp).
     pub fn receiver_displacement(&self) -> Option<[f64; 2]> {
