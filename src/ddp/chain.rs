@@ -240,11 +240,11 @@ impl<'a> Chain<'a> {
             .collect()
     }
 
-    /// Checks a start stage, state and action sequence.
+    /// Checks a start stage and its state.
     ///
     /// # Errors
-    /// A stage beyond the last process, wrong dimensions, non-finite or out-of-bounds actions.
-    pub fn check_request(&self, n: usize, x: &Gaussian, actions: &[DVector<f64>]) -> Result<()> {
+    /// A stage beyond the last process, or a state of the wrong dimension.
+    pub fn check_start(&self, n: usize, x: &Gaussian) -> Result<()> {
         if n >= self.len() {
             return Err(Error::invalid(
                 "stage",
@@ -254,7 +254,15 @@ impl<'a> Chain<'a> {
                 ),
             ));
         }
-        check_dim(&format!("state {n}"), self.state_dims[n], x.dim())?;
+        check_dim(&format!("state {n}"), self.state_dims[n], x.dim())
+    }
+
+    /// Checks a start stage, state and action sequence.
+    ///
+    /// # Errors
+    /// A stage beyond the last process, wrong dimensions, non-finite or out-of-bounds actions.
+    pub fn check_request(&self, n: usize, x: &Gaussian, actions: &[DVector<f64>]) -> Result<()> {
+        self.check_start(n, x)?;
         check_dim("number of actions", self.len() - n, actions.len())?;
         for (i, (a, p)) in actions.iter().zip(&self.processes[n..]).enumerate() {
             let what = format!("action {}", n + i);

@@ -100,11 +100,7 @@ impl PlanRequest {
     /// Checks the request against the chain and returns the guesses clipped to the bounds.
     fn checked_guesses(&self, chain: &Chain<'_>) -> Result<Vec<Actions>> {
         let n = self.stage;
-        let centre: Actions = chain.processes()[n.min(chain.len() - 1)..]
-            .iter()
-            .map(|p| p.bounds.centre())
-            .collect();
-        chain.check_request(n, &self.state, &centre)?;
+        chain.check_start(n, &self.state)?;
         let mut out = Vec::with_capacity(self.guesses.len());
         for g in &self.guesses {
             check_dim("actions in a guess", chain.len() - n, g.len())?;

@@ -241,30 +241,14 @@ impl Scene {
         )
     }
 
-    /// Which particles are over the receiver's footprint (walls included) and below its
-    /// rim plus two radii: landing in it, or hitting its rim.
-    pub fn at_receiver(&self) -> Vec<bool> {
-        let g = &self.config.geometry;
-        let r = self.config.material.radius;
-        let rcv = *self.world.bodies[self.receiver].position();
-        let (hx, hy) = (
-            0.5 * g.receiver_inner[0] + g.wall,
-            0.5 * g.receiver_inner[1] + g.wall,
-        );
-        let rim = g.wall + g.receiver_inner[2] + 2.0 * r;
-        self.particles
-            .iter()
-            .map(|h| {
-                let l = to_f64(rcv.inverse_transform_point(self.world.bodies[*h].translation()));
-                l[0].abs() <= hx && l[1].abs() <= hy && l[2] <= rim
-            })
-            .collect()
-    }
-
     /// Where every particle is. The source region is the cup's inner box widened by a radius,
     /// and over its `+x` wall up to the lip's reach, so particles resting on the lip or the
     /// rim still count as in the cup.
-    pub fn classify(&self) -> Vec<Place> {
+    ///
+    /// Also sets `reached[i]` for every particle over the receiver's footprint (walls
+    /// included) and below its rim plus two radii (landing in it, or hitting its rim); the
+    /// caller keeps the flags across steps to count what bounces out.
+    pub fn classify(&self, reached: &mut [bool]) -> Vec<Place> {
         let g = &self.config.geometry;
         let r = self.config.material.radius;
         let src = *self.world.bodies[self.source].position();
@@ -276,10 +260,15 @@ impl Scene {
         let s_side = 0.5 * g.source_inner[1] + r;
         let (r_x, r_y) = (0.5 * g.receiver_inner[0], 0.5 * g.receiver_inner[1]);
         let (r_bottom, r_top) = (g.wall - r, g.wall + g.receiver_inner[2] + r);
+        let (f_x, f_y) = (r_x + g.wall, r_y + g.wall);
+        let rim = g.wall + g.receiver_inner[2] + 2.0 * r;
         self.particles
             .iter()
-            .map(|h| {
+            .zip(reached.iter_mut())
+            .map(|(h, reached)| {
                 let p = self.world.bodies[*h].translation();
+                let lr = to_f64(rcv.inverse_transform_point(p));
+                *reached |= lr[0].abs() <= f_x && lr[1].abs() <= f_y && lr[2] <= rim;
                 let l = to_f64(src.inverse_transform_point(p));
                 if l[0] >= s_back
                     && l[0] <= s_front
@@ -289,7 +278,7 @@ impl Scene {
                 {
                     return Place::Source;
                 }
-                let l = to_f64(rcv.inverse_transform_point(p));
+                let l = lr;
                 if l[0].abs() <= r_x && l[1].abs() <= r_y && l[2] >= r_bottom && l[2] <= r_top {
                     Place::Receiver
                 } else if (p.z as f64) < 3.0 * r {

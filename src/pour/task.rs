@@ -276,10 +276,7 @@ impl PourTask {
         let pose = machine.advance(dt, ep.status);
         scene.set_gripper(pose);
         scene.step();
-        let places = scene.classify();
-        for (seen, now) in ep.entered.iter_mut().zip(scene.at_receiver()) {
-            *seen |= now;
-        }
+        let places = scene.classify(&mut ep.entered);
         let (mut poured, mut spilled, mut in_source, mut bounced) = (0, 0, 0, 0);
         let positions = scene.particle_positions();
         let origin = scene.receiver_position();
