@@ -8,12 +8,14 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result, check_dim, check_finite};
 use crate::linalg;
 
-/// One affine layer `W x + b`, with `W ∘ W` cached for variance propagation.
+/// One affine layer `W x + b`, with `W ∘ W` (for batch variance propagation) and the
+/// kernels' aligned copy of `W` cached.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Layer {
     pub(crate) w: DMatrix<f64>,
     pub(crate) b: DVector<f64>,
     pub(crate) w_sq: DMatrix<f64>,
+    pub(crate) packed: linalg::Packed,
 }
 
 impl Layer {
@@ -32,7 +34,8 @@ impl Layer {
         check_finite("layer weights", w.iter())?;
         check_finite("layer bias", b.iter())?;
         let w_sq = w.component_mul(&w);
-        Ok(Layer { w, b, w_sq })
+        let packed = linalg::Packed::from_matrix(&w);
+        Ok(Layer { w, b, w_sq, packed })
     }
 
     /// The weight matrix `W` (`n_out × n_in`).
@@ -57,16 +60,23 @@ impl Layer {
 
     /// `W X + b 1ᵀ` for a batch of column inputs.
     pub(crate) fn affine(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
-        let mut p = linalg::matmul(&self.w, x);
+        let mut p = if x.ncols() == 1 {
+            let mut y = DMatrix::zeros(self.n_out(), 1);
+            linalg::gemv(&self.packed, x.as_slice(), y.as_mut_slice());
+            y
+        } else {
+            &self.w * x
+        };
         for mut col in p.column_iter_mut() {
             col += &self.b;
         }
         p
     }
 
-    /// Refreshes the `W ∘ W` cache after the weights changed.
+    /// Refreshes the cached `W ∘ W` and packed `W` after the weights changed.
     pub(crate) fn refresh(&mut self) {
         self.w_sq = self.w.component_mul(&self.w);
+        self.packed = linalg::Packed::from_matrix(&self.w);
     }
 }
 
@@ -275,12 +285,16 @@ impl Mlp {
 pub(crate) fn chain_rule_back(net: &Mlp, slopes: &[DMatrix<f64>]) -> DMatrix<f64> {
     let (hidden, out) = net.split();
     // Λᵀ: n_i × D_y, column r = row r of the partial product.
-    let mut lambda_t = out.w.transpose();
+    let mut lambda_t = linalg::Packed::from_matrix(&out.w.transpose());
     for (layer, d) in hidden.iter().zip(slopes).rev() {
-        scale_rows(&mut lambda_t, d.as_slice());
-        lambda_t = linalg::gemv_t(&layer.w, &lambda_t);
+        for r in 0..lambda_t.ncols() {
+            for (v, s) in lambda_t.column_mut(r).iter_mut().zip(d.as_slice()) {
+                *v *= s;
+            }
+        }
+        lambda_t = linalg::gemv_t(&layer.packed, &lambda_t);
     }
-    lambda_t.transpose()
+    lambda_t.to_matrix().transpose()
 }
 
 /// Multiplies row `k` of `m` by `d[k]`.

@@ -33,7 +33,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, check_dim};
 use crate::gaussian::{CovStructure, Gaussian};
-use crate::linalg;
+use crate::linalg::{self, Packed};
 use crate::nn::mlp::{Layer, Mlp, chain_rule_back, scale_rows};
 use crate::rectified::{MomentColumns, rectified_moments_batch};
 
@@ -125,8 +125,8 @@ impl Mlp {
                 .collect();
             return Ok((mean, covs));
         };
-        let s1 = linalg::matmul(&first.w_sq, variances);
-        let (mu, var, _) = diagonal_hidden(hidden, means, s1, false);
+        let s1 = &first.w_sq * variances;
+        let (mu, var) = diagonal_hidden(hidden, means, s1);
         let mean = out.affine(&mu);
         let covs = var
             .column_iter()
@@ -153,18 +153,22 @@ impl Mlp {
     fn propagate_diagonal(&self, x: &Gaussian, gradient: Option<MeanGradient>) -> Moments {
         let (hidden, out) = self.split();
         let s1 = first_layer_variances(&hidden[0], x);
-        let m0 = DMatrix::from_column_slice(x.dim(), 1, x.mean().as_slice());
-        let (mu, var, trace) = diagonal_hidden(hidden, &m0, s1, gradient.is_some());
-        let mean = out.affine(&mu).column(0).into_owned();
-        let cov = scaled_gram(&out.w, var.as_slice());
-        let jacobian = gradient.map(|kind| match kind {
-            MeanGradient::Exact => exact_gradient(self, &trace),
-            MeanGradient::Paper => {
-                let slopes: Vec<DMatrix<f64>> = trace
-                    .iter()
-                    .map(|layer| DMatrix::from_column_slice(layer.len(), 1, &layer.dmean_dmu))
-                    .collect();
-                chain_rule_back(self, &slopes)
+        let (moments, trace) = diagonal_hidden_single(hidden, x.mean().as_slice(), s1);
+        let mut mean = DVector::zeros(out.n_out());
+        linalg::gemv(&out.packed, &moments.mean, mean.as_mut_slice());
+        mean += &out.b;
+        let cov = scaled_gram(&out.w, &moments.var);
+        let jacobian = gradient.map(|kind| {
+            let trace: Vec<&MomentColumns> = trace.iter().chain([&moments]).collect();
+            match kind {
+                MeanGradient::Exact => exact_gradient(self, &trace),
+                MeanGradient::Paper => {
+                    let slopes: Vec<DMatrix<f64>> = trace
+                        .iter()
+                        .map(|layer| DMatrix::from_column_slice(layer.len(), 1, &layer.dmean_dmu))
+                        .collect();
+                    chain_rule_back(self, &slopes)
+                }
             }
         });
         Moments {
@@ -220,13 +224,13 @@ fn correlated_layer(
     let (mut p, mut s_rem): (DVector<f64>, DVector<f64>) = (DVector::zeros(n), DVector::zeros(n));
     match rem {
         Some(d) => linalg::gemv_mean_var(
-            &layer.w,
+            &layer.packed,
             mu.as_slice(),
             d.as_slice(),
             p.as_mut_slice(),
             s_rem.as_mut_slice(),
         ),
-        None => linalg::gemv(&layer.w, mu.as_slice(), p.as_mut_slice()),
+        None => linalg::gemv(&layer.packed, mu.as_slice(), p.as_mut_slice()),
     }
     p += &layer.b;
     let mut b = match sens {
@@ -262,7 +266,7 @@ fn correlated_layer(
 /// `W Σ Wᵀ`, exact linear-Gaussian moments of a network without hidden layers.
 fn affine_moments(out: &Layer, x: &Gaussian, with_jacobian: bool) -> Moments {
     let mut mean = DVector::zeros(out.n_out());
-    linalg::gemv(&out.w, x.mean().as_slice(), mean.as_mut_slice());
+    linalg::gemv(&out.packed, x.mean().as_slice(), mean.as_mut_slice());
     mean += &out.b;
     Moments {
         mean,
@@ -272,104 +276,140 @@ fn affine_moments(out: &Layer, x: &Gaussian, with_jacobian: bool) -> Moments {
 }
 
 /// `s_1 = diag(W_1 Σ W_1ᵀ)`, using `(W ∘ W) σ²` for a diagonal `Σ`.
-fn first_layer_variances(first: &Layer, x: &Gaussian) -> DMatrix<f64> {
+fn first_layer_variances(first: &Layer, x: &Gaussian) -> Vec<f64> {
     match x.structure() {
-        CovStructure::Zero => DMatrix::zeros(first.n_out(), 1),
+        CovStructure::Zero => vec![0.0; first.n_out()],
         CovStructure::Diagonal => {
             let var = x.variances();
-            let mut s = DMatrix::zeros(first.n_out(), 1);
-            linalg::gemv(&first.w_sq, var.as_slice(), s.as_mut_slice());
+            let mut s = vec![0.0; first.n_out()];
+            linalg::gemv_squared(&first.packed, var.as_slice(), &mut s);
             s
         }
         CovStructure::Full => {
             let ws = &first.w * x.cov();
-            DMatrix::from_iterator(
-                first.n_out(),
-                1,
-                (0..first.n_out()).map(|k| ws.row(k).dot(&first.w.row(k)).max(0.0)),
-            )
+            (0..first.n_out())
+                .map(|k| ws.row(k).dot(&first.w.row(k)).max(0.0))
+                .collect()
         }
     }
 }
 
-/// Runs the diagonal recursion through the hidden layers for a batch of columns, keeping
-/// the per-unit moments (for the Jacobian) when `keep_trace`.
+/// The diagonal recursion through the hidden layers for one input: the moments of the top
+/// hidden layer, and those of the layers below it (for the Jacobian).
+fn diagonal_hidden_single(
+    hidden: &[Layer],
+    m0: &[f64],
+    s1: Vec<f64>,
+) -> (MomentColumns, Vec<MomentColumns>) {
+    let first = &hidden[0];
+    let mut p = vec![0.0; first.n_out()];
+    linalg::gemv(&first.packed, m0, &mut p);
+    let mut s = s1;
+    let mut below = Vec::with_capacity(hidden.len() - 1);
+    let mut moments = MomentColumns::default();
+    for (i, layer) in hidden.iter().enumerate() {
+        for (pk, bk) in p.iter_mut().zip(layer.b.iter()) {
+            *pk += bk;
+        }
+        rectified_moments_batch(&p, &s, &mut moments);
+        let Some(next) = hidden.get(i + 1) else {
+            break;
+        };
+        (p, s) = (vec![0.0; next.n_out()], vec![0.0; next.n_out()]);
+        linalg::gemv_mean_var(&next.packed, &moments.mean, &moments.var, &mut p, &mut s);
+        below.push(std::mem::take(&mut moments));
+    }
+    (moments, below)
+}
+
+/// The diagonal recursion through the hidden layers for a batch of columns: the means and
+/// variances of the top hidden layer.
 fn diagonal_hidden(
     hidden: &[Layer],
     m0: &DMatrix<f64>,
     s1: DMatrix<f64>,
-    keep_trace: bool,
-) -> (DMatrix<f64>, DMatrix<f64>, Vec<MomentColumns>) {
-    let mut trace = Vec::new();
+) -> (DMatrix<f64>, DMatrix<f64>) {
     let mut p = hidden[0].affine(m0);
     let mut s = s1;
-    let mut mu = DMatrix::zeros(p.nrows(), p.ncols());
-    let mut var = DMatrix::zeros(p.nrows(), p.ncols());
+    let mut moments = MomentColumns::default();
     for (i, _) in hidden.iter().enumerate() {
-        let mut moments = MomentColumns::default();
         rectified_moments_batch(p.as_slice(), s.as_slice(), &mut moments);
-        mu = DMatrix::from_column_slice(p.nrows(), p.ncols(), &moments.mean);
-        var = DMatrix::from_column_slice(p.nrows(), p.ncols(), &moments.var);
-        if keep_trace {
-            trace.push(moments);
-        }
-        if let Some(next) = hidden.get(i + 1) {
-            if mu.ncols() == 1 {
-                let (mut pn, mut sn) = (
-                    DMatrix::zeros(next.n_out(), 1),
-                    DMatrix::zeros(next.n_out(), 1),
-                );
-                linalg::gemv_mean_var(
-                    &next.w,
-                    mu.as_slice(),
-                    var.as_slice(),
-                    pn.as_mut_slice(),
-                    sn.as_mut_slice(),
-                );
-                pn += &next.b;
-                (p, s) = (pn, sn);
-            } else {
-                p = next.affine(&mu);
-                s = linalg::matmul(&next.w_sq, &var);
-            }
+        let mu = DMatrix::from_column_slice(p.nrows(), p.ncols(), &moments.mean);
+        let var = DMatrix::from_column_slice(p.nrows(), p.ncols(), &moments.var);
+        match hidden.get(i + 1) {
+            Some(next) => (p, s) = (next.affine(&mu), &next.w_sq * &var),
+            None => return (mu, var),
         }
     }
-    (mu, var, trace)
+    unreachable!("the loop returns at the top hidden layer")
 }
 
 /// The exact `∂E[y]/∂μ` of the diagonal mode by reverse accumulation (see module docs).
-fn exact_gradient(net: &Mlp, trace: &[MomentColumns]) -> DMatrix<f64> {
+fn exact_gradient(net: &Mlp, trace: &[&MomentColumns]) -> DMatrix<f64> {
     let (hidden, out) = net.split();
-    let mut lam_mu = out.w.transpose(); // n_i × D_y
-    let mut lam_var = DMatrix::zeros(lam_mu.nrows(), lam_mu.ncols());
+    let d_y = out.n_out();
+    // ∂E[y_r]/∂μ_i and ∂E[y_r]/∂v_i of the top hidden layer's outputs, column r.
+    let mut lam_mu = Packed::from_matrix(&out.w.transpose());
+    let mut lam_var = Packed::zeros(lam_mu.nrows(), d_y);
     for (i, layer) in hidden.iter().enumerate().rev() {
-        let moments = &trace[i];
-        let d_y = lam_mu.ncols();
-        let mut lam_p = DMatrix::zeros(moments.len(), d_y);
-        let mut lam_s = DMatrix::zeros(moments.len(), d_y);
+        let m = trace[i];
+        let mut lam_p = Packed::zeros(m.len(), d_y);
+        let mut lam_s = Packed::zeros(m.len(), d_y);
         for r in 0..d_y {
-            for k in 0..moments.len() {
-                let (a, v) = (lam_mu[(k, r)], lam_var[(k, r)]);
-                lam_p[(k, r)] = a * moments.dmean_dmu[k] + v * moments.dvar_dmu[k];
-                lam_s[(k, r)] = a * moments.dmean_ds[k] + v * moments.dvar_ds[k];
-            }
+            let (a, v) = (lam_mu.column(r), lam_var.column(r));
+            let chain = |out: &mut [f64], da: &[f64], dv: &[f64]| {
+                for ((o, (&a, &v)), (&da, &dv)) in
+                    out.iter_mut().zip(a.iter().zip(v)).zip(da.iter().zip(dv))
+                {
+                    *o = a * da + v * dv;
+                }
+            };
+            chain(lam_p.column_mut(r), &m.dmean_dmu, &m.dvar_dmu);
+            chain(lam_s.column_mut(r), &m.dmean_ds, &m.dvar_ds);
         }
         if i > 0 {
-            (lam_mu, lam_var) = linalg::gemv_t_mean_var(&layer.w, &lam_p, &lam_s);
+            (lam_mu, lam_var) = linalg::gemv_t_mean_var(&layer.packed, &lam_p, &lam_s);
         } else {
-            lam_mu = linalg::gemv_t(&layer.w, &lam_p);
+            lam_mu = linalg::gemv_t(&layer.packed, &lam_p);
         }
     }
-    lam_mu.transpose()
+    lam_mu.to_matrix().transpose()
 }
 
-/// `W diag(v) Wᵀ`, exactly symmetric.
+/// `W diag(v) Wᵀ`, exactly symmetric: entry `(a, b)` is the dot product of rows `a` and
+/// `b` of `W` weighted by `v`, computed for `a ≤ b` and mirrored.
 fn scaled_gram(w: &DMatrix<f64>, v: &[f64]) -> DMatrix<f64> {
-    let mut wv = w.clone();
-    for (mut col, &vk) in wv.column_iter_mut().zip(v) {
-        col *= vk;
+    let n = w.nrows();
+    let rows = w.transpose(); // column a = row a of W, contiguous
+    let mut g = DMatrix::zeros(n, n);
+    for b in 0..n {
+        let scaled: Vec<f64> = rows
+            .column(b)
+            .as_slice()
+            .iter()
+            .zip(v)
+            .map(|(x, y)| x * y)
+            .collect();
+        for a in 0..=b {
+            g[(a, b)] = dot(rows.column(a).as_slice(), &scaled);
+        }
     }
-    symmetric(wv * w.transpose())
+    g.fill_lower_triangle_with_upper_triangle();
+    g
+}
+
+/// A dot product with eight independent accumulators, so that it vectorises.
+fn dot(x: &[f64], y: &[f64]) -> f64 {
+    const LANES: usize = 8;
+    let mut acc = [0.0; LANES];
+    for (a, b) in x.chunks_exact(LANES).zip(y.chunks_exact(LANES)) {
+        for t in 0..LANES {
+            acc[t] += a[t] * b[t];
+        }
+    }
+    let body = x.len() - x.len() % LANES;
+    let tail: f64 = x[body..].iter().zip(&y[body..]).map(|(a, b)| a * b).sum();
+    acc.iter().sum::<f64>() + tail
 }
 
 fn symmetric(m: DMatrix<f64>) -> DMatrix<f64> {

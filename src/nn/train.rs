@@ -417,7 +417,7 @@ fn loss_and_grads<R: rand::Rng + ?Sized>(
             *g = row.sum();
         }
         if i > 0 {
-            delta = crate::linalg::gemv_t(&layer.w, &delta).component_mul(&gates[i - 1]);
+            delta = layer.w.tr_mul(&delta).component_mul(&gates[i - 1]);
         }
     }
     l
