@@ -297,15 +297,6 @@ pub(crate) fn chain_rule_back(net: &Mlp, slopes: &[DMatrix<f64>]) -> DMatrix<f64
     lambda_t.to_matrix().transpose()
 }
 
-/// Multiplies row `k` of `m` by `d[k]`.
-pub(crate) fn scale_rows(m: &mut DMatrix<f64>, d: &[f64]) {
-    for mut col in m.column_iter_mut() {
-        for (v, s) in col.iter_mut().zip(d) {
-            *v *= s;
-        }
-    }
-}
-
 impl TryFrom<MlpJson> for Mlp {
     type Error = Error;
     fn try_from(json: MlpJson) -> Result<Self> {

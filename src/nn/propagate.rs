@@ -34,7 +34,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Result, check_dim};
 use crate::gaussian::{CovStructure, Gaussian};
 use crate::linalg::{self, Packed};
-use crate::nn::mlp::{Layer, Mlp, chain_rule_back, scale_rows};
+use crate::nn::mlp::{Layer, Mlp, chain_rule_back};
 use crate::rectified::{MomentColumns, rectified_moments_batch};
 
 /// How covariance is carried through the hidden layers.
@@ -197,7 +197,11 @@ impl Mlp {
             (mu, sens, rem) = (m, Some(a), Some(d));
         }
         let a_n = sens.expect("correlated propagation has at least one hidden layer");
-        let g = &out.w * &a_n;
+        // W A_n as (A_nᵀ Wᵀ)ᵀ: a thin product for the kernels (D_y columns).
+        let w_t = Packed::from_matrix(&out.w.transpose());
+        let g = linalg::gemv_t(&Packed::from_matrix(&a_n), &w_t)
+            .to_matrix()
+            .transpose();
         let mean = out.affine(&mu).column(0).into_owned();
         let d = rem.expect("remainder set with the sensitivity");
         let cov = symmetric(&g * sigma0 * g.transpose() + scaled_gram(&out.w, d.as_slice()));
@@ -238,15 +242,20 @@ fn correlated_layer(
         Some(a) => &layer.w * a,
     };
     // q = diag(B Σ Bᵀ), accumulated column by column.
-    let mut q: DVector<f64> = DVector::zeros(n);
+    let mut q = vec![0.0; n];
     if diagonal_input {
-        for (col, &v) in b.column_iter().zip(sigma0.diagonal().iter()) {
-            q.zip_apply(&col, |qk, bk| *qk += bk * bk * v);
+        for (col, &v) in b.as_slice().chunks_exact(n).zip(sigma0.diagonal().iter()) {
+            for (qk, &bk) in q.iter_mut().zip(col) {
+                *qk += bk * bk * v;
+            }
         }
     } else {
         let b_sigma = &b * sigma0;
-        for (col, scol) in b.column_iter().zip(b_sigma.column_iter()) {
-            q.zip_zip_apply(&col, &scol, |qk, bk, sk| *qk += bk * sk);
+        let columns = b.as_slice().chunks_exact(n);
+        for (col, scol) in columns.zip(b_sigma.as_slice().chunks_exact(n)) {
+            for ((qk, &bk), &sk) in q.iter_mut().zip(col).zip(scol) {
+                *qk += bk * sk;
+            }
         }
     }
     let total: Vec<f64> = q
@@ -256,10 +265,15 @@ fn correlated_layer(
         .collect();
     let mut m = MomentColumns::default();
     rectified_moments_batch(p.as_slice(), &total, &mut m);
-    let d = DVector::from_fn(n, |k, _| {
-        (m.var[k] - m.dmean_dmu[k] * m.dmean_dmu[k] * q[k]).max(0.0)
-    });
-    scale_rows(&mut b, &m.dmean_dmu);
+    let d = DVector::from_iterator(
+        n,
+        (m.var.iter().zip(&m.dmean_dmu).zip(&q)).map(|((v, g), qk)| (v - g * g * qk).max(0.0)),
+    );
+    for col in b.as_mut_slice().chunks_exact_mut(n) {
+        for (bk, g) in col.iter_mut().zip(&m.dmean_dmu) {
+            *bk *= g;
+        }
+    }
     (DMatrix::from_column_slice(n, 1, &m.mean), b, d)
 }
 
