@@ -195,14 +195,16 @@ fn forward_portable(
     y: &mut [f64],
 ) {
     y.fill(0.0);
-    for (col, &xj) in w.chunks_exact(ld).zip(x) {
+    // `w` is empty when `ld` is 0 (no rows).
+    let columns = || w.chunks_exact(ld.max(1));
+    for (col, &xj) in columns().zip(x) {
         for (yi, &wij) in y.iter_mut().zip(col) {
             *yi += wij * xj;
         }
     }
     if let Some((v, s)) = var {
         s.fill(0.0);
-        for (col, &vj) in w.chunks_exact(ld).zip(v) {
+        for (col, &vj) in columns().zip(v) {
             for (si, &wij) in s.iter_mut().zip(col) {
                 *si += wij * wij * vj;
             }
