@@ -110,37 +110,45 @@ enum Isa {
     Portable,
 }
 
+impl Isa {
+    /// The vector instruction sets, best first.
+    #[cfg(target_arch = "x86_64")]
+    const VECTOR: [Isa; 2] = [Isa::Avx512, Isa::Avx2];
+    #[cfg(not(target_arch = "x86_64"))]
+    const VECTOR: [Isa; 0] = [];
+
+    /// Whether this CPU can run the kernels of `self`.
+    fn supported(self) -> bool {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+            Isa::Portable => true,
+        }
+    }
+}
+
+/// The best instruction set of this CPU (feature detection is cached by `std`).
+fn isa() -> Isa {
+    Isa::VECTOR
+        .into_iter()
+        .find(|i| i.supported())
+        .unwrap_or(Isa::Portable)
+}
+
 /// Every instruction set the kernels can use on this CPU, best first (for the tests, which
 /// check each one).
 #[cfg(test)]
 fn available() -> Vec<Isa> {
-    let mut all = Vec::new();
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            all.push(Isa::Avx512);
-        }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            all.push(Isa::Avx2);
-        }
-    }
-    all.push(Isa::Portable);
-    all
-}
-
-fn isa() -> Isa {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            return Isa::Avx512;
-        }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            return Isa::Avx2;
-        }
-    }
-    Isa::Portable
+    Isa::VECTOR
+        .into_iter()
+        .filter(|i| i.supported())
+        .chain([Isa::Portable])
+        .collect()
 }
 
 /// `y = W x`; `y` has length `W.nrows()`.
