@@ -157,7 +157,7 @@ pub(crate) fn gemv(w: &Packed, x: &[f64], y: &mut [f64]) {
         w.ncols() == x.len() && w.nrows() == y.len(),
         "gemv: shapes differ"
     );
-    forward(isa(), w, x, None, y);
+    forward(isa(), w, Some((x, y)), None);
 }
 
 /// `y = W x` and `s = (W ∘ W) v` in one pass over `W`, squaring on the fly: the mean and
@@ -171,43 +171,54 @@ pub(crate) fn gemv_mean_var(w: &Packed, x: &[f64], v: &[f64], y: &mut [f64], s: 
         w.nrows() == y.len() && y.len() == s.len(),
         "gemv_mean_var: output lengths differ"
     );
-    forward(isa(), w, x, Some((v, s)), y);
+    forward(isa(), w, Some((x, y)), Some((v, s)));
 }
 
 /// `s = (W ∘ W) v`.
 pub(crate) fn gemv_squared(w: &Packed, v: &[f64], s: &mut [f64]) {
-    let mut y = vec![0.0; w.nrows()];
-    gemv_mean_var(w, v, v, &mut y, s);
+    assert!(
+        w.ncols() == v.len() && w.nrows() == s.len(),
+        "gemv_squared: shapes differ"
+    );
+    forward(isa(), w, None, Some((v, s)));
 }
 
-/// Dispatches `y = W x` (and `s = (W ∘ W) v`); shapes checked by the callers.
-fn forward(isa: Isa, w: &Packed, x: &[f64], var: Option<(&[f64], &mut [f64])>, y: &mut [f64]) {
-    let (ws, ld) = (w.as_slice(), w.ld());
+/// Dispatches `y = W x` (for `mean = Some((x, y))`) and `s = (W ∘ W) v` (for
+/// `var = Some((v, s))`); shapes checked by the callers.
+fn forward(
+    isa: Isa,
+    w: &Packed,
+    mean: Option<(&[f64], &mut [f64])>,
+    var: Option<(&[f64], &mut [f64])>,
+) {
+    let (ws, ld, cols) = (w.as_slice(), w.ld(), w.ncols());
     match isa {
-        // SAFETY: the CPU has the instruction set (`isa` comes from `isa()` or `available()`); `ws` is `ld × x.len()`
-        // with `ld` a multiple of 8, 64-byte aligned columns; `y` (and `s`) have
-        // `w.nrows() ≤ ld` values, `v` has `x.len()` (checked by the callers).
+        // SAFETY: the CPU has the instruction set (`isa` comes from `isa()` or
+        // `available()`); `ws` is `ld × cols` with `ld` a multiple of 8 and 64-byte aligned
+        // columns; `x`, `v` have `cols` values and `y`, `s` have `w.nrows() ≤ ld` (checked
+        // by the callers).
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { x86::avx512::forward(ws, ld, x, var, y) },
+        Isa::Avx512 => unsafe { x86::avx512::forward(ws, ld, cols, mean, var) },
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { x86::avx2::forward(ws, ld, x, var, y) },
-        Isa::Portable => forward_portable(ws, ld, x, var, y),
+        Isa::Avx2 => unsafe { x86::avx2::forward(ws, ld, cols, mean, var) },
+        Isa::Portable => forward_portable(ws, ld, mean, var),
     }
 }
 
 fn forward_portable(
     w: &[f64],
     ld: usize,
-    x: &[f64],
+    mean: Option<(&[f64], &mut [f64])>,
     var: Option<(&[f64], &mut [f64])>,
-    y: &mut [f64],
 ) {
-    y.fill(0.0);
     // `w` is empty when `ld` is 0 (no rows).
     let columns = || w.chunks_exact(ld.max(1));
-    for (col, &xj) in columns().zip(x) {
-        for (yi, &wij) in y.iter_mut().zip(col) {
-            *yi += wij * xj;
+    if let Some((x, y)) = mean {
+        y.fill(0.0);
+        for (col, &xj) in columns().zip(x) {
+            for (yi, &wij) in y.iter_mut().zip(col) {
+                *yi += wij * xj;
+            }
         }
     }
     if let Some((v, s)) = var {
@@ -346,18 +357,20 @@ mod tests {
         let v = sample(nc, 1, 0.53).map(f64::abs);
         let column = |y: &[f64]| DMatrix::from_column_slice(nr, 1, y);
         let mut y = vec![0.0; nr];
-        forward(isa, &pw, x.as_slice(), None, &mut y);
+        forward(isa, &pw, Some((x.as_slice(), &mut y)), None);
         assert!(close(&column(&y), &(&w * &x)), "{isa:?} {nr}x{nc}");
         let (mut y2, mut s2) = (vec![0.0; nr], vec![0.0; nr]);
         forward(
             isa,
             &pw,
-            x.as_slice(),
+            Some((x.as_slice(), &mut y2)),
             Some((v.as_slice(), &mut s2)),
-            &mut y2,
         );
         assert!(close(&column(&y2), &(&w * &x)), "{isa:?} {nr}x{nc}");
         assert!(close(&column(&s2), &(&w_sq * &v)), "{isa:?} {nr}x{nc}");
+        let mut s3 = vec![0.0; nr];
+        forward(isa, &pw, None, Some((v.as_slice(), &mut s3)));
+        assert!(close(&column(&s3), &(&w_sq * &v)), "{isa:?} {nr}x{nc}");
         for r in [1, 2, 3, 4, 5, 6, 7, 10] {
             let (l1, l2) = (sample(nr, r, 0.23), sample(nr, r, 0.71));
             let (p1, p2) = (Packed::from_matrix(&l1), Packed::from_matrix(&l2));

@@ -35,53 +35,68 @@ macro_rules! simd_kernels {
             const JP: [usize; 4] = BLOCKING.2;
             const UP: [usize; 4] = BLOCKING.3;
 
-            /// `y = W x` and, with `var = Some((v, s))`, `s = (W ∘ W) v`.
+            /// `y = W x` with `mean = Some((x, y))` and `s = (W ∘ W) v` with
+            /// `var = Some((v, s))`.
             ///
             /// # Safety
-            /// The CPU supports the module's instruction set; `w` holds `x.len()` columns
-            /// of `ld` values (`ld` a multiple of 8), `y.len() ≤ ld`, and `v.len() ==
-            /// x.len()`, `s.len() == y.len()`.
+            /// The CPU supports the module's instruction set; `w` holds `cols` columns of
+            /// `ld` values (`ld` a multiple of 8); `x`, `v` have `cols` values, `y`, `s` at
+            /// most `ld` (and the same number when both are given).
             #[target_feature(enable = $feature)]
             pub(in crate::linalg) unsafe fn forward(
                 w: &[f64],
                 ld: usize,
-                x: &[f64],
+                cols: usize,
+                mean: Option<(&[f64], &mut [f64])>,
                 var: Option<(&[f64], &mut [f64])>,
-                y: &mut [f64],
             ) {
-                assert!(w.len() == ld * x.len() && y.len() <= ld && ld % 8 == 0);
-                match var {
-                    Some((v, s)) => {
-                        assert!(v.len() == x.len() && s.len() == y.len());
-                        rows::<4, true>(w, ld, x, v, y, s)
+                assert!(w.len() == ld * cols && ld % 8 == 0);
+                if let Some((x, y)) = &mean {
+                    assert!(x.len() == cols && y.len() <= ld);
+                }
+                if let Some((v, s)) = &var {
+                    assert!(v.len() == cols && s.len() <= ld);
+                }
+                match (mean, var) {
+                    (Some((x, y)), Some((v, s))) => {
+                        assert_eq!(y.len(), s.len());
+                        rows::<4, true, true>(w, ld, cols, x, v, y, s)
                     }
-                    None => rows::<8, false>(w, ld, x, &[], y, &mut []),
+                    (Some((x, y)), None) => rows::<8, true, false>(w, ld, cols, x, &[], y, &mut []),
+                    (None, Some((v, s))) => rows::<8, false, true>(w, ld, cols, &[], v, &mut [], s),
+                    (None, None) => {}
                 }
             }
 
             #[target_feature(enable = $feature)]
             #[inline]
-            fn rows<const R: usize, const VAR: bool>(
+            #[allow(clippy::too_many_arguments)]
+            fn rows<const R: usize, const MEAN: bool, const VAR: bool>(
                 w: &[f64],
                 ld: usize,
+                cols: usize,
                 x: &[f64],
                 v: &[f64],
                 y: &mut [f64],
                 s: &mut [f64],
             ) {
-                let n = y.len();
+                let n = if MEAN { y.len() } else { s.len() };
                 let mut r0 = 0;
                 while r0 + R * LANES <= ld && r0 < n {
-                    let (am, av) = row_block::<R, VAR>(w, ld, r0, x, v);
-                    keep(&am, r0, y);
+                    let (am, av) = row_block::<R, MEAN, VAR>(w, ld, cols, r0, x, v);
+                    if MEAN {
+                        keep(&am, r0, y);
+                    }
                     if VAR {
                         keep(&av, r0, s);
                     }
                     r0 += R * LANES;
                 }
                 while r0 < n {
-                    let (am, av) = row_vector::<VAR>(w, ld, r0, x, v);
-                    keep(&[am], r0, y);
+                    let (am, av) = row_vector::<MEAN, VAR>(w, ld, cols, r0, x, v);
+                    if MEAN {
+                        keep(&[am], r0, y);
+                    }
                     if VAR {
                         keep(&[av], r0, s);
                     }
@@ -105,24 +120,27 @@ macro_rules! simd_kernels {
             /// Rows `r0..r0 + R · LANES` (`≤ ld`), `R` accumulators each for `y` and `s`.
             #[target_feature(enable = $feature)]
             #[inline]
-            fn row_block<const R: usize, const VAR: bool>(
+            fn row_block<const R: usize, const MEAN: bool, const VAR: bool>(
                 w: &[f64],
                 ld: usize,
+                cols: usize,
                 r0: usize,
                 x: &[f64],
                 v: &[f64],
             ) -> ([$vector; R], [$vector; R]) {
                 let mut am: [$vector; R] = [$zero(); R];
                 let mut av: [$vector; R] = [$zero(); R];
-                for j in 0..x.len() {
+                for j in 0..cols {
                     // SAFETY: column j starts at j·ld and rows r0..r0 + R·LANES ≤ ld.
                     let col = unsafe { w.as_ptr().add(j * ld + r0) };
-                    let xj = $set1(x[j]);
+                    let xj = if MEAN { $set1(x[j]) } else { $zero() };
                     let vj = if VAR { $set1(v[j]) } else { $zero() };
                     for t in 0..R {
                         // SAFETY: see `col`; t·LANES + LANES ≤ R·LANES.
                         let c = unsafe { $load(col.add(t * LANES)) };
-                        am[t] = $fmadd(c, xj, am[t]);
+                        if MEAN {
+                            am[t] = $fmadd(c, xj, am[t]);
+                        }
                         if VAR {
                             av[t] = $fmadd($mul(c, c), vj, av[t]);
                         }
@@ -134,9 +152,10 @@ macro_rules! simd_kernels {
             /// Rows `r0..r0 + LANES` (`≤ ld`) with four column-interleaved accumulators.
             #[target_feature(enable = $feature)]
             #[inline]
-            fn row_vector<const VAR: bool>(
+            fn row_vector<const MEAN: bool, const VAR: bool>(
                 w: &[f64],
                 ld: usize,
+                cols: usize,
                 r0: usize,
                 x: &[f64],
                 v: &[f64],
@@ -144,10 +163,12 @@ macro_rules! simd_kernels {
                 const K: usize = 4;
                 let mut am: [$vector; K] = [$zero(); K];
                 let mut av: [$vector; K] = [$zero(); K];
-                for j in 0..x.len() {
+                for j in 0..cols {
                     // SAFETY: column j starts at j·ld and rows r0..r0 + LANES ≤ ld.
                     let c = unsafe { $load(w.as_ptr().add(j * ld + r0)) };
-                    am[j % K] = $fmadd(c, $set1(x[j]), am[j % K]);
+                    if MEAN {
+                        am[j % K] = $fmadd(c, $set1(x[j]), am[j % K]);
+                    }
                     if VAR {
                         av[j % K] = $fmadd($mul(c, c), $set1(v[j]), av[j % K]);
                     }
