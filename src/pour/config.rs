@@ -122,7 +122,8 @@ impl Default for Material {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Solver {
-    /// Time step.
+    /// Time step (default 1/180 s: with 4 solver iterations a 1/720 s substep; 1/240 s
+    /// gives the same pouring statistics at 1.3 times the cost, see BENCHMARKS.md).
     pub dt: f64,
     /// Solver iterations per step.
     pub iterations: usize,
@@ -140,7 +141,7 @@ pub struct Solver {
 impl Default for Solver {
     fn default() -> Self {
         Solver {
-            dt: 1.0 / 240.0,
+            dt: 1.0 / 180.0,
             iterations: 4,
             length_unit: 0.02,
             soft_ccd: 0.01,

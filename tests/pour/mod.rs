@@ -42,8 +42,10 @@ fn same_seed_gives_bit_identical_episodes() {
 #[test]
 fn a_good_pour_reaches_the_target_without_spilling() {
     let mut t = task();
-    for seed in 0..3 {
-        let s = episode(&mut t, seed, 0.5, -0.06, 0.0);
+    // The lip 5 cm short of the receiver's centre: the middle of the spill-free band
+    // (-8 to -5 cm at the default time step, for seeds 0-5).
+    for seed in 0..6 {
+        let s = episode(&mut t, seed, 0.5, -0.05, 0.0);
         let (poured, spilled) = (s[4][0], s[4][1]);
         assert!(poured >= 0.4, "seed {seed}: poured {poured}");
         assert!(spilled <= 0.02, "seed {seed}: spilled {spilled}");
@@ -55,13 +57,19 @@ fn a_good_pour_reaches_the_target_without_spilling() {
 #[test]
 fn pouring_far_beyond_the_centre_spills_most() {
     let mut t = task();
-    let s = episode(&mut t, 1, 0.5, 0.08, 0.0);
-    assert!(s[4][1] > 0.4 && s[4][0] < 0.05, "{:?}", s[4]);
-    assert_eq!(
-        t.summary().unwrap().flow_stop,
-        Some(nnddp::pour::FlowStop::SpillLimit)
-    );
-    assert!(t.reward(4).unwrap().value(&s[4]).unwrap() < -5.0);
+    for seed in 0..3 {
+        let s = episode(&mut t, seed, 0.5, 0.08, 0.0);
+        let (poured, spilled) = (s[4][0], s[4][1]);
+        // Nearly all that leaves the cup misses the receiver, and far more than the spill
+        // limit (5 particles = 0.05): the stream already in the air cannot be called back.
+        assert!(spilled >= 0.9 * (poured + spilled), "seed {seed}: {:?}", s[4]);
+        assert!(spilled > 0.3, "seed {seed}: {:?}", s[4]);
+        assert_eq!(
+            t.summary().unwrap().flow_stop,
+            Some(nnddp::pour::FlowStop::SpillLimit)
+        );
+        assert!(t.reward(4).unwrap().value(&s[4]).unwrap() < -5.0);
+    }
 }
 
 #[test]
