@@ -11,7 +11,8 @@
 //!   4, 2; actions 1, 2, 0, 0) with 3×200 NN models (random weights) and with LWR models of
 //!   100 samples each: the paper's multi-criteria DDP (defaults) and CEM (defaults).
 //! * `pour`: one full pouring episode (grasp, move, tipping flow control, settle) with 100,
-//!   200 and 300 particles, and with 1000 particles of half the radius.
+//!   200 and 300 particles, and with 1000 particles of half the radius, at the default time
+//!   step; and 300 particles at the scene's first step of 1/240 s, for the ratio.
 //! * `peak`: a 512³ f64 matrix product through matrixmultiply (nalgebra's kernel), the
 //!   practical peak the batch propagation is compared with.
 //!
@@ -231,13 +232,27 @@ fn planning(c: &mut Criterion) {
 fn pour(c: &mut Criterion) {
     let mut group = c.benchmark_group("pour");
     group.sample_size(10);
-    for (particles, radius) in [(100, 0.005), (200, 0.005), (300, 0.005), (1000, 0.0025)] {
+    // The default time step for each size, and the scene's first one (1/240 s) side by side
+    // for 300 particles.
+    let cases = [
+        (100, 0.005, None),
+        (200, 0.005, None),
+        (300, 0.005, None),
+        (300, 0.005, Some(240.0)),
+        (1000, 0.0025, None),
+    ];
+    for (particles, radius, steps_per_second) in cases {
         let mut config = PourConfig::default();
         config.material.particles = particles;
         config.material.radius = radius;
+        let mut name = format!("episode_{particles}");
+        if let Some(rate) = steps_per_second {
+            config.solver.dt = 1.0 / rate;
+            name += &format!("_dt1_{rate}");
+        }
         let mut task = PourTask::new(config).expect("valid config");
         let actions = [vec![0.5], vec![-0.06, 0.0], vec![], vec![]].map(DVector::from_vec);
-        group.bench_function(format!("episode_{particles}"), |b| {
+        group.bench_function(name, |b| {
             b.iter(|| {
                 task.reset(3).expect("reset");
                 for a in &actions {

@@ -32,6 +32,12 @@
 //! The grasp height matters physically: the cup pivots about the grip point, so a low grip
 //! raises the lip (a higher, faster pour that bounces) and a high grip lowers the cup's
 //! bottom below the receiver's rim, where it can hit and push the receiver.
+//!
+//! Physics ([`Solver`]): rapier at `dt = 1/180` s with 4 solver iterations (a 1/720 s
+//! substep), `length_unit = 0.02` m, soft CCD of 1 cm on the particles; kinematic walls move
+//! less than their thickness per step (checked by [`PourConfig::validate`]). One episode
+//! costs about 0.22 s of wall time with 100 particles and 0.84 s with 300 on the project's
+//! 2-core machine (BENCHMARKS.md, "Pouring episode").
 
 pub mod config;
 pub mod machine;

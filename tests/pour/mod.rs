@@ -62,7 +62,11 @@ fn pouring_far_beyond_the_centre_spills_most() {
         let (poured, spilled) = (s[4][0], s[4][1]);
         // Nearly all that leaves the cup misses the receiver, and far more than the spill
         // limit (5 particles = 0.05): the stream already in the air cannot be called back.
-        assert!(spilled >= 0.9 * (poured + spilled), "seed {seed}: {:?}", s[4]);
+        assert!(
+            spilled >= 0.9 * (poured + spilled),
+            "seed {seed}: {:?}",
+            s[4]
+        );
         assert!(spilled > 0.3, "seed {seed}: {:?}", s[4]);
         assert_eq!(
             t.summary().unwrap().flow_stop,
