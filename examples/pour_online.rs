@@ -6,7 +6,8 @@
 //! studies side by side with a Welch t-test on the last 20 episodes.
 //!
 //! Each trial writes `trial_K/episodes.jsonl` (appended per episode; a re-run resumes from
-//! it), `trial_K/episodes.csv` and `trial_K/models/`. The study writes `curves.csv`,
+//! it, but only under the settings recorded in `trial_K/episodes.setup.json`),
+//! `trial_K/episodes.csv` and `trial_K/models/`. The study writes `curves.csv`,
 //! `study.json` and `learning_curves.png`.
 
 mod common;

@@ -46,8 +46,11 @@ struct Args {
     remote: Option<String>,
 }
 
+/// One run on `robot` (described by `robot_setup` for the episode log) in `dir`, resumed
+/// from its log when there is one.
 fn run<R: Pr2>(
     robot: R,
+    robot_setup: serde_json::Value,
     args: &Args,
     k: usize,
     dir: &std::path::Path,
@@ -60,9 +63,19 @@ fn run<R: Pr2>(
         seed: args.seed + k as u64,
         ..LearnerConfig::default()
     };
-    let mut learner = OnlineLearner::new(&task, &ModelKind::Nn(Box::new(params)), config)?;
-    let planner = DdpPlanner::new(DdpConfig::default())?;
-    let log = EpisodeLog::new(dir.join("episodes.jsonl"));
+    let kind = ModelKind::Nn(Box::new(params));
+    let mut learner = OnlineLearner::new(&task, &kind, config)?;
+    let planner_config = DdpConfig::default();
+    let planner = DdpPlanner::new(planner_config)?;
+    let setup = serde_json::json!({
+        "nnddp": env!("CARGO_PKG_VERSION"),
+        "robot": robot_setup,
+        "safety": SafetyBounds::default(),
+        "model": kind,
+        "planner": { "ddp": planner_config },
+        "learner": config,
+    });
+    let log = EpisodeLog::with_setup(dir.join("episodes.jsonl"), &setup)?;
     let mut done = log.load()?;
     done.truncate(args.episodes);
     learner.resume(&done)?;
@@ -101,7 +114,8 @@ fn main() -> AppResult {
             Duration::from_secs(10),
             Duration::from_secs(120),
         )?;
-        vec![run(robot, &args, 0, &out.join("run_0"))?.0]
+        let setup = serde_json::json!({ "remote": addr });
+        vec![run(robot, setup, &args, 0, &out.join("run_0"))?.0]
     } else {
         let results: Vec<Result<(Vec<EpisodeRecord>, f64), String>> = std::thread::scope(|s| {
             let handles: Vec<_> = (0..args.runs)
@@ -111,10 +125,11 @@ fn main() -> AppResult {
                     s.spawn(move || -> Result<(Vec<EpisodeRecord>, f64), String> {
                         let mut config = SimPr2Config::default();
                         config.scene.material.particles = args.particles;
+                        let setup = serde_json::json!({ "sim": config });
                         let robot = SimPr2::new(config).map_err(|e| e.to_string())?;
                         let dir = out.join(format!("run_{k}"));
-                        let (records, task) =
-                            run(robot, args, k, &dir).map_err(|e| format!("run {k}: {e}"))?;
+                        let (records, task) = run(robot, setup, args, k, &dir)
+                            .map_err(|e| format!("run {k}: {e}"))?;
                         Ok((records, task.robot().robot_seconds()))
                     })
                 })

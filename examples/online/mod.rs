@@ -61,10 +61,23 @@ fn model_kind(args: &StudyArgs) -> AppResult<ModelKind> {
     })
 }
 
-fn planner(args: &StudyArgs) -> AppResult<Box<dyn Planner + Send + Sync>> {
+/// The planner and its settings (for the episode log's setup).
+fn planner(args: &StudyArgs) -> AppResult<(Box<dyn Planner + Send + Sync>, serde_json::Value)> {
     Ok(match args.planner.as_str() {
-        "ddp" => Box::new(DdpPlanner::new(DdpConfig::default())?),
-        "cem" => Box::new(CemPlanner::new(CemConfig::default())?),
+        "ddp" => {
+            let c = DdpConfig::default();
+            (
+                Box::new(DdpPlanner::new(c)?),
+                serde_json::json!({ "ddp": c }),
+            )
+        }
+        "cem" => {
+            let c = CemConfig::default();
+            (
+                Box::new(CemPlanner::new(c)?),
+                serde_json::json!({ "cem": c }),
+            )
+        }
         other => return Err(format!("--planner must be ddp or cem, not {other}").into()),
     })
 }
@@ -115,13 +128,23 @@ pub fn run_trials(out: &Path, args: &StudyArgs, trials: &[usize], jobs: usize) -
 fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppResult {
     std::fs::create_dir_all(dir.join("models"))?;
     let mut task = PourTask::new(pour_config(args))?;
-    let planner = planner(args)?;
+    let (planner, planner_setup) = planner(args)?;
     let config = LearnerConfig {
         seed: args.seed + k as u64,
         ..LearnerConfig::default()
     };
-    let mut learner = OnlineLearner::new(&task, &model_kind(args)?, config)?;
-    let log = EpisodeLog::new(dir.join("episodes.jsonl"));
+    let kind = model_kind(args)?;
+    let mut learner = OnlineLearner::new(&task, &kind, config)?;
+    // Everything that shapes the episodes except their number, so a finished study can be
+    // extended with more `--episodes` but never resumed under other settings.
+    let setup = serde_json::json!({
+        "nnddp": env!("CARGO_PKG_VERSION"),
+        "task": task.config(),
+        "model": kind,
+        "planner": planner_setup,
+        "learner": config,
+    });
+    let log = EpisodeLog::with_setup(dir.join("episodes.jsonl"), &setup)?;
     let mut done = log.load()?;
     done.truncate(args.episodes);
     learner.resume(&done)?;

@@ -1,5 +1,10 @@
 //! The episode log: one JSON object per line and episode, appended and flushed as each
 //! episode ends, so an interrupted run loses at most the episode in progress.
+//!
+//! A run resumed from its log must be the same run: [`EpisodeLog::with_setup`] keeps a
+//! description of what produced the records (task and learner configuration, model kind,
+//! planner settings, crate version) beside the log and refuses to reopen it under another
+//! one, naming the first setting that differs.
 
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
@@ -73,9 +78,61 @@ pub struct EpisodeLog {
 }
 
 impl EpisodeLog {
-    /// A log at `path` (created on the first append; existing content is kept).
+    /// A log at `path` (created on the first append; existing content is kept). Nothing
+    /// checks that existing records came from the same setup; see [`Self::with_setup`].
     pub fn new(path: impl Into<PathBuf>) -> Self {
         EpisodeLog { path: path.into() }
+    }
+
+    /// A log at `path` for a run described by `setup`, kept in [`Self::setup_path`]: written
+    /// when the log is new, compared when it exists.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] if the log was started with another setup (the message
+    /// names the first differing setting) or holds records but no setup file;
+    /// [`Error::Serialization`] for an unreadable setup file; I/O errors.
+    pub fn with_setup(path: impl Into<PathBuf>, setup: &impl Serialize) -> Result<Self> {
+        let log = EpisodeLog::new(path);
+        let wanted = serde_json::to_value(setup)?;
+        let setup_path = log.setup_path();
+        match std::fs::read_to_string(&setup_path) {
+            Ok(text) => {
+                let stored: serde_json::Value = serde_json::from_str(&text)
+                    .map_err(|e| Error::Serialization(format!("{}: {e}", setup_path.display())))?;
+                if let Some(difference) = first_difference(&stored, &wanted, "") {
+                    return Err(Error::invalid(
+                        "episode log",
+                        format!(
+                            "{} was written by a run with another setup ({difference}); \
+                             resume with the same settings or start in another folder",
+                            log.path.display()
+                        ),
+                    ));
+                }
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                if !log.load()?.is_empty() {
+                    return Err(Error::invalid(
+                        "episode log",
+                        format!(
+                            "{} holds episodes but no setup ({} is missing), so what \
+                             produced them cannot be checked; start in another folder",
+                            log.path.display(),
+                            setup_path.display()
+                        ),
+                    ));
+                }
+                std::fs::write(&setup_path, serde_json::to_string_pretty(&wanted)?)?;
+            }
+            Err(e) => return Err(e.into()),
+        }
+        Ok(log)
+    }
+
+    /// Where [`Self::with_setup`] keeps the setup: the log's path with the extension
+    /// `setup.json` (`episodes.jsonl` → `episodes.setup.json`).
+    pub fn setup_path(&self) -> PathBuf {
+        self.path.with_extension("setup.json")
     }
 
     /// The file.
@@ -120,5 +177,40 @@ impl EpisodeLog {
             out.push(r);
         }
         Ok(out)
+    }
+}
+
+/// The first place where two JSON values differ, as `key.path: old → new`.
+fn first_difference(old: &serde_json::Value, new: &serde_json::Value, at: &str) -> Option<String> {
+    use serde_json::Value;
+    let child = |key: &str| {
+        if at.is_empty() {
+            key.to_string()
+        } else {
+            format!("{at}.{key}")
+        }
+    };
+    match (old, new) {
+        (Value::Object(a), Value::Object(b)) => {
+            let keys = a.keys().chain(b.keys().filter(|k| !a.contains_key(*k)));
+            keys.map(|k| {
+                (
+                    k,
+                    a.get(k).unwrap_or(&Value::Null),
+                    b.get(k).unwrap_or(&Value::Null),
+                )
+            })
+            .find_map(|(k, x, y)| first_difference(x, y, &child(k)))
+        }
+        (Value::Array(a), Value::Array(b)) if a.len() == b.len() => a
+            .iter()
+            .zip(b)
+            .enumerate()
+            .find_map(|(i, (x, y))| first_difference(x, y, &child(&i.to_string()))),
+        _ if old == new => None,
+        _ => Some(format!(
+            "{}: {old} → {new}",
+            if at.is_empty() { "setup" } else { at }
+        )),
     }
 }

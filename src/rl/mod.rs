@@ -11,7 +11,8 @@
 //! * [`OnlineLearner`]: the loop, generic over any [`DecomposedTask`](crate::DecomposedTask),
 //!   any [`Planner`](crate::ddp::Planner) and the models of [`ModelKind`] (or custom ones);
 //! * [`EpisodeLog`]: JSON lines, one [`EpisodeRecord`] per episode, flushed as it ends;
-//!   [`OnlineLearner::resume`] replays a log so a resumed run equals an uninterrupted one.
+//!   [`OnlineLearner::resume`] replays a log so a resumed run equals an uninterrupted one,
+//!   and [`EpisodeLog::with_setup`] refuses to resume a log under other settings.
 
 mod learner;
 mod log;

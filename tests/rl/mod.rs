@@ -1,6 +1,6 @@
 //! The on-line loop end to end: learning beats random actions on an analytic task, the
 //! models' prediction error falls with data, logs round-trip, resuming equals running on,
-//! and the loop drives the pouring simulation.
+//! a log is never resumed under another setup, and the loop drives the pouring simulation.
 
 use nalgebra::DVector;
 use nnddp::ddp::{
@@ -195,6 +195,81 @@ fn logs_round_trip_and_resuming_equals_running_on() {
         Err(Error::InvalidParameter { .. })
     ));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// What one pouring study's trial would record as its setup.
+fn study_setup(pour: &PourConfig) -> serde_json::Value {
+    serde_json::json!({ "task": pour, "planner": { "ddp": DdpConfig::default() }, "seed": 3 })
+}
+
+fn one_record() -> EpisodeRecord {
+    EpisodeRecord {
+        episode: 0,
+        seed: 11,
+        random: true,
+        states: vec![vec![0.1], vec![0.2]],
+        actions: vec![vec![0.3]],
+        predictions: vec![None],
+        rewards: vec![None, Some(-0.5)],
+        total_reward: -0.5,
+        outcome: vec![("poured".into(), 0.4)],
+        plans: vec![None],
+        timings: Timings::default(),
+    }
+}
+
+/// Regression: re-running a study after the pouring time step changed silently resumed the
+/// old trials from their logs.
+#[test]
+fn a_log_is_never_resumed_under_another_setup() {
+    let dir = std::env::temp_dir().join(format!("nnddp-log-setup-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("episodes.jsonl");
+    let setup = study_setup(&PourConfig::default());
+    let log = EpisodeLog::with_setup(&path, &setup).unwrap();
+    assert_eq!(log.setup_path(), dir.join("episodes.setup.json"));
+    let stored: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(log.setup_path()).unwrap()).unwrap();
+    assert_eq!(stored, setup, "a new log records its setup");
+    log.append(&one_record()).unwrap();
+
+    // The same setup reopens it with its records.
+    let again = EpisodeLog::with_setup(&path, &setup).unwrap();
+    assert_eq!(again.load().unwrap(), vec![one_record()]);
+
+    // Another time step is refused, and the message names it.
+    let mut pour = PourConfig::default();
+    pour.solver.dt = 1.0 / 240.0;
+    match EpisodeLog::with_setup(&path, &study_setup(&pour)) {
+        Err(Error::InvalidParameter { reason, .. }) => {
+            assert!(reason.contains("task.solver.dt"), "{reason}")
+        }
+        other => panic!("resumed under another time step: {other:?}"),
+    }
+    // So is a setting the log did not have.
+    let mut extended = setup.clone();
+    extended["planner"]["cem"] = serde_json::json!(CemConfig::default());
+    match EpisodeLog::with_setup(&path, &extended) {
+        Err(Error::InvalidParameter { reason, .. }) => {
+            assert!(reason.contains("planner.cem"), "{reason}")
+        }
+        other => panic!("resumed with an added setting: {other:?}"),
+    }
+
+    // Records whose setup is unknown cannot be checked, and a broken setup file is a
+    // serialization error.
+    std::fs::remove_file(log.setup_path()).unwrap();
+    assert!(matches!(
+        EpisodeLog::with_setup(&path, &setup),
+        Err(Error::InvalidParameter { .. })
+    ));
+    std::fs::write(log.setup_path(), "{ not json").unwrap();
+    assert!(matches!(
+        EpisodeLog::with_setup(&path, &setup),
+        Err(Error::Serialization(_))
+    ));
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
