@@ -56,7 +56,8 @@ fn run<R: Pr2>(
     dir: &std::path::Path,
 ) -> AppResult<(Vec<EpisodeRecord>, Pr2Task<R>)> {
     std::fs::create_dir_all(dir)?;
-    let mut task = Pr2Task::new(robot, SafetyBounds::default(), 100.0)?;
+    let safety = SafetyBounds::default();
+    let mut task = Pr2Task::new(robot, safety, 100.0)?;
     let mut params = NnParams::default();
     params.train.max_updates = args.updates;
     let config = LearnerConfig {
@@ -70,7 +71,7 @@ fn run<R: Pr2>(
     let setup = serde_json::json!({
         "nnddp": env!("CARGO_PKG_VERSION"),
         "robot": robot_setup,
-        "safety": SafetyBounds::default(),
+        "safety": safety,
         "model": kind,
         "planner": { "ddp": planner_config },
         "learner": config,
