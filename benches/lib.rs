@@ -86,11 +86,7 @@ fn propagation(c: &mut Criterion) {
     let ys = DMatrix::from_fn(4, 10, |_, _| rng.random_range(-1.0..1.0));
     // 50 updates per call, so the once-per-call costs (checks, refreshing W ∘ W) are
     // amortised as in real training; divide by 50 for the cost of one update.
-    let params = TrainParams {
-        max_updates: 50,
-        stop_std: 0.0,
-        ..TrainParams::default()
-    };
+    let params = TrainParams::paper().fixed_updates(50);
     let mut trained = net.clone();
     let mut state = OptimizerState::default();
     g.bench_function("train_50_updates_batch10", |b| {
@@ -171,7 +167,9 @@ fn pour_models(kind: &str) -> Vec<Box<dyn ProcessModel>> {
                 let sizes = [dx, 200, 200, 200, dy];
                 let mean = Mlp::random(&sizes, Init::MEAN_NET, &mut rng).expect("sizes");
                 let error = Mlp::random(&sizes, Init::ERROR_NET, &mut rng).expect("sizes");
-                Box::new(NnModel::from_networks(mean, error, NnParams::default()).expect("nets"))
+                Box::new(
+                    NnModel::from_networks(mean, error, NnParams::paper_training()).expect("nets"),
+                )
             } else {
                 let mut m = Lwr::new(dx, dy, LwrParams::default()).expect("params");
                 for _ in 0..100 {

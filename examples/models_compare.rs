@@ -131,7 +131,7 @@ fn main() -> AppResult {
         let mut nn = NnModel::new(
             problem.dim,
             1,
-            NnParams::default()
+            NnParams::paper_training()
                 .with_hidden(&[200, 200])
                 .with_seed(args.seed + k as u64),
         )?;

@@ -55,12 +55,14 @@ fn data(seed: u64) -> Vec<(f64, f64)> {
 }
 
 fn train(data: &[(f64, f64)], beta: f64, updates: usize, seed: u64) -> AppResult<NnModel> {
-    let mut params = NnParams::default().with_hidden(&[200, 200]).with_seed(seed);
+    let mut params = NnParams::paper_training()
+        .with_hidden(&[200, 200])
+        .with_seed(seed);
     params.error_beta = beta;
     let mut converge = params.train;
     converge.optimizer = Optimizer::ADAM;
     converge.max_updates = updates;
-    converge.stop_std = 0.0;
+    converge.stop = nnddp::nn::StopRule::None;
     params.error_train = Some(converge);
     let mut model = NnModel::new(1, 1, params)?;
     for &(x, y) in data {

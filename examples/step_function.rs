@@ -37,7 +37,7 @@ fn main() -> AppResult {
     let mut model = NnModel::new(
         1,
         1,
-        NnParams::default()
+        NnParams::paper_training()
             .with_hidden(&[200, 200])
             .with_seed(args.seed),
     )?;

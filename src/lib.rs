@@ -61,7 +61,7 @@ pub mod task;
 
 pub use error::{Error, Result};
 pub use gaussian::{CovStructure, Gaussian};
-pub use model::{FitReport, LearningModel, Prediction, ProcessModel};
+pub use model::{FitReport, LearningModel, Prediction, ProcessModel, StopReason};
 pub use task::DecomposedTask;
 
 /// The README's code samples, compiled and run as doctests.

@@ -36,7 +36,7 @@ use crate::error::{
     Error, Result, check_dim, check_finite, check_format, check_positive, check_sample,
 };
 use crate::gaussian::Gaussian;
-use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
+use crate::model::{FitReport, LearningModel, Prediction, ProcessModel, StopReason};
 
 /// Which Jacobian of `E[y]` an [`Lwr`] model returns.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -401,7 +401,9 @@ impl LearningModel for Lwr {
             samples: self.num_samples(),
             updates: 0,
             final_loss: 0.0,
-            converged: true,
+            stop: StopReason::ClosedForm,
+            seconds: 0.0,
+            error_loss: None,
         })
     }
 

@@ -55,17 +55,62 @@ pub trait ProcessModel {
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction>;
 }
 
+/// Why a fit ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum StopReason {
+    /// A convergence criterion was met (for the networks:
+    /// [`StopRule::Plateau`](crate::nn::StopRule::Plateau)).
+    Converged,
+    /// The authors' early stop fired: the loss was flat in absolute terms
+    /// ([`StopRule::LossSpread`](crate::nn::StopRule::LossSpread)), which need not mean
+    /// converged.
+    LossFlat,
+    /// The update limit was reached first.
+    UpdateLimit,
+    /// Fitted in closed form (e.g. LWR stores its samples), nothing iterative.
+    ClosedForm,
+}
+
 /// What a call to [`LearningModel::fit`] did.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FitReport {
     /// Number of samples the model was fitted on.
     pub samples: usize,
-    /// Parameter updates performed (0 for models fitted in closed form).
+    /// Parameter updates performed, over all the model's parts (0 in closed form).
     pub updates: usize,
-    /// Training loss at the end (model-specific; `NaN`-free).
+    /// Training loss of the mean model at the end (model-specific; `NaN`-free).
     pub final_loss: f64,
-    /// Whether an early-stopping rule ended the fit (rather than the update limit).
-    pub converged: bool,
+    /// Why the fit ended; for a model of several parts, the worst of them
+    /// (`UpdateLimit` before `LossFlat` before `Converged`).
+    pub stop: StopReason,
+    /// Wall-clock seconds of the fit.
+    pub seconds: f64,
+    /// The error model's final loss (the network model's `ΔF` on Eq. 23), if it has one.
+    pub error_loss: Option<f64>,
+}
+
+impl FitReport {
+    /// Whether the fit ended on a convergence criterion or in closed form.
+    pub fn converged(&self) -> bool {
+        matches!(self.stop, StopReason::Converged | StopReason::ClosedForm)
+    }
+}
+
+impl StopReason {
+    /// The worse of two reasons (for a model of several parts).
+    pub fn worst(self, other: StopReason) -> StopReason {
+        let rank = |r: StopReason| match r {
+            StopReason::ClosedForm => 0,
+            StopReason::Converged => 1,
+            StopReason::LossFlat => 2,
+            StopReason::UpdateLimit => 3,
+        };
+        if rank(other) > rank(self) {
+            other
+        } else {
+            self
+        }
+    }
 }
 
 /// A process model that learns incrementally from samples.

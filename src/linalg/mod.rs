@@ -15,8 +15,11 @@
 
 use nalgebra::DMatrix;
 
+mod gemm;
 #[cfg(target_arch = "x86_64")]
 mod x86;
+
+pub(crate) use gemm::{Op, gemm};
 
 /// Rows of every column of a [`Packed`] matrix are padded to a multiple of this.
 pub(crate) const PAD: usize = 8;

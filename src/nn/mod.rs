@@ -61,8 +61,11 @@
 //! dimension error. A bare network ([`Mlp`]) serialises as its `{"layers": [...]}` object,
 //! which is also the way to import weights trained elsewhere.
 
+pub mod affine;
+mod backprop;
 pub mod mlp;
 pub mod model;
+mod optim;
 pub mod params;
 pub mod propagate;
 pub mod train;
@@ -71,4 +74,4 @@ pub use mlp::{Init, Layer, Mlp};
 pub use model::{MODEL_FORMAT, NnModel, Scaling};
 pub use params::{NnParams, Normalization};
 pub use propagate::{MeanGradient, Moments, Propagation};
-pub use train::{Loss, Optimizer, OptimizerState, TrainParams, TrainReport, train};
+pub use train::{Loss, Optimizer, OptimizerState, StopRule, TrainParams, TrainReport, train};

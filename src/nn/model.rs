@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result, check_dim, check_finite, check_format, check_sample};
 use crate::gaussian::Gaussian;
 use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
+use crate::nn::affine::Affine;
 use crate::nn::mlp::Mlp;
 use crate::nn::params::{NnParams, Normalization};
 use crate::nn::propagate::{MeanGradient, Propagation};
@@ -76,12 +77,24 @@ pub struct NnModel {
     error_net: Mlp,
     mean_opt: OptimizerState,
     error_opt: OptimizerState,
+    /// The cross-fitting copies of `F`, one per fold (empty without cross-fitting).
+    folds: Vec<FoldNet>,
+    /// The affine part of `F` (normalised units), when [`NnParams::linear_ridge`] is set.
+    affine: Option<Affine>,
     inputs: Vec<DVector<f64>>,
     outputs: Vec<DVector<f64>>,
     input_scaling: Scaling,
     output_scaling: Scaling,
     fits: u64,
     ready: bool,
+}
+
+/// A copy of the mean network trained without one fold of the samples, whose residuals on
+/// that fold are out-of-sample (see [`NnParams::error_folds`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct FoldNet {
+    net: Mlp,
+    opt: OptimizerState,
 }
 
 /// The JSON layout of a saved model (documented in [`crate::nn`]).
@@ -93,6 +106,10 @@ struct NnModelRepr {
     error_net: Mlp,
     mean_opt: OptimizerState,
     error_opt: OptimizerState,
+    #[serde(default)]
+    folds: Vec<FoldNet>,
+    #[serde(default)]
+    affine: Option<Affine>,
     inputs: Vec<Vec<f64>>,
     outputs: Vec<Vec<f64>>,
     input_scaling: Scaling,
@@ -117,7 +134,12 @@ impl NnModel {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(params.seed);
         let mean_net = Mlp::random(&sizes, params.mean_init, &mut rng)?;
         let error_net = Mlp::random(&sizes, params.error_init, &mut rng)?;
+        let mean_net = residual_start(mean_net, &params);
         Ok(NnModel {
+            folds: fold_copies(&mean_net, params.cross_fit_folds()),
+            affine: params
+                .linear_ridge
+                .map(|_| Affine::zero(input_dim, output_dim)),
             mean_net,
             error_net,
             mean_opt: OptimizerState::default(),
@@ -151,6 +173,8 @@ impl NnModel {
         )?;
         let (dx, dy) = (mean_net.input_dim(), mean_net.output_dim());
         Ok(NnModel {
+            folds: fold_copies(&mean_net, params.cross_fit_folds()),
+            affine: params.linear_ridge.map(|_| Affine::zero(dx, dy)),
             params: NnParams {
                 hidden: mean_net.hidden_sizes(),
                 normalization: Normalization::None,
@@ -214,7 +238,20 @@ impl NnModel {
         }
         let (sx, sy) = (&self.input_scaling, &self.output_scaling);
         let normalised = scale_gaussian(x, sx)?;
-        let m = self.mean_net.propagate(&normalised, mode, gradient)?;
+        let uncertain = normalised.cov().iter().any(|&v| v != 0.0);
+        // The affine part's cross-covariance needs the network's Jacobian.
+        let net_gradient = match (&self.affine, gradient) {
+            (Some(_), None) if uncertain => Some(MeanGradient::Paper),
+            _ => gradient,
+        };
+        let mut m = self.mean_net.propagate(&normalised, mode, net_gradient)?;
+        if let Some(affine) = &self.affine {
+            let j = m.jacobian.take();
+            if gradient.is_some() {
+                m.jacobian = j.clone();
+            }
+            affine.add_to_moments(normalised.mean(), normalised.cov(), &mut m, j.as_ref());
+        }
         let err = self.error_net.forward(normalised.mean())?;
         let dy = self.output_dim();
         let mean = DVector::from_fn(dy, |i, _| m.mean[i] * sy.scale[i] + sy.shift[i]);
@@ -290,6 +327,54 @@ impl NnModel {
         Self::from_json(&std::fs::read_to_string(path)?)
     }
 
+    /// The targets `|y − F(x)|` of the error network (normalised units): out-of-sample
+    /// residuals of the fold copies when cross-fitting (each fold copy trained, warm, on
+    /// the other folds), the mean network's own residuals otherwise or while there are
+    /// fewer than two samples.
+    fn error_targets(
+        &mut self,
+        xn: &DMatrix<f64>,
+        yn: &DMatrix<f64>,
+        net_targets: &DMatrix<f64>,
+        rng: &mut Xoshiro256PlusPlus,
+        reports: &mut Vec<crate::nn::TrainReport>,
+    ) -> Result<DMatrix<f64>> {
+        let mut residual = (self.mean_net.forward_unchecked(xn) - net_targets).abs();
+        let k_folds = self.folds.len();
+        let n = xn.ncols();
+        if k_folds < 2 || n < 2 {
+            return Ok(residual);
+        }
+        let tp = self.params.train;
+        for (k, fold) in self.folds.iter_mut().enumerate() {
+            let (held, kept): (Vec<usize>, Vec<usize>) = (0..n).partition(|i| i % k_folds == k);
+            if held.is_empty() {
+                continue;
+            }
+            let (xk, yk) = (xn.select_columns(&kept), yn.select_columns(&kept));
+            let (xh, yh) = (xn.select_columns(&held), yn.select_columns(&held));
+            let affine = self.params.linear_ridge.map(|r| Affine::fit(&xk, &yk, r));
+            let (tk, th) = match &affine {
+                Some(a) => (&yk - a.apply(&xk), &yh - a.apply(&xh)),
+                None => (yk, yh),
+            };
+            reports.push(train(
+                &mut fold.net,
+                &mut fold.opt,
+                &xk,
+                &tk,
+                Loss::Squared,
+                &tp,
+                rng,
+            )?);
+            let r = (fold.net.forward_unchecked(&xh) - th).abs();
+            for (j, &i) in held.iter().enumerate() {
+                residual.set_column(i, &r.column(j));
+            }
+        }
+        Ok(residual)
+    }
+
     fn data_matrices(&self) -> (DMatrix<f64>, DMatrix<f64>) {
         let x = DMatrix::from_columns(&self.inputs);
         let y = DMatrix::from_columns(&self.outputs);
@@ -308,6 +393,8 @@ impl NnModel {
             .expect("sizes were valid at construction");
         self.error_net = Mlp::random(&sizes, self.params.error_init, &mut rng)
             .expect("sizes were valid at construction");
+        self.mean_net = residual_start(self.mean_net.clone(), &self.params);
+        self.folds = fold_copies(&self.mean_net, self.params.cross_fit_folds());
         self.mean_opt = OptimizerState::default();
         self.error_opt = OptimizerState::default();
     }
@@ -331,14 +418,49 @@ impl NnModel {
             self.output_scaling = new_y;
             return;
         }
-        for net in [&mut self.mean_net, &mut self.error_net] {
+        let folds = self.folds.iter_mut().map(|f| &mut f.net);
+        for net in [&mut self.mean_net, &mut self.error_net]
+            .into_iter()
+            .chain(folds)
+        {
             fold_input_change(net, &self.input_scaling, &new_x);
         }
-        fold_output_change(&mut self.mean_net, &self.output_scaling, &new_y, true);
+        // With an affine part the networks model a residual, which is rescaled, not shifted.
+        let shifted = self.affine.is_none();
+        let folds = self.folds.iter_mut().map(|f| &mut f.net);
+        for net in std::iter::once(&mut self.mean_net).chain(folds) {
+            fold_output_change(net, &self.output_scaling, &new_y, shifted);
+        }
         fold_output_change(&mut self.error_net, &self.output_scaling, &new_y, false);
         self.input_scaling = new_x;
         self.output_scaling = new_y;
     }
+}
+
+/// With an affine part, the network starts as the zero function (its output layer zeroed):
+/// it models what the affine part leaves, and for an affine process that is nothing.
+fn residual_start(mut net: Mlp, params: &NnParams) -> Mlp {
+    if params.linear_ridge.is_some() {
+        let last = net.layers_mut().len() - 1;
+        let layer = &mut net.layers_mut()[last];
+        layer.w.fill(0.0);
+        layer.b.fill(0.0);
+        layer.refresh();
+    }
+    net
+}
+
+/// `k` copies of the mean network for cross-fitting (none for `k < 2`).
+fn fold_copies(net: &Mlp, k: usize) -> Vec<FoldNet> {
+    if k < 2 {
+        return Vec::new();
+    }
+    (0..k)
+        .map(|_| FoldNet {
+            net: net.clone(),
+            opt: OptimizerState::default(),
+        })
+        .collect()
 }
 
 /// Makes the first layer accept the new scaling while computing the same function.
@@ -434,37 +556,52 @@ impl LearningModel for NnModel {
         let stream =
             self.params.seed ^ (self.fits.wrapping_add(1)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(stream);
-        let tp = &self.params.train;
-        let mean_report = train(
+        let tp = self.params.train;
+        let targets = match self.params.linear_ridge {
+            Some(ridge) => {
+                let affine = Affine::fit(&xn, &yn, ridge);
+                let t = &yn - affine.apply(&xn);
+                self.affine = Some(affine);
+                t
+            }
+            None => yn.clone(),
+        };
+        let mut reports = vec![train(
             &mut self.mean_net,
             &mut self.mean_opt,
             &xn,
-            &yn,
+            &targets,
             Loss::Squared,
-            tp,
+            &tp,
             &mut rng,
-        )?;
-        let residual = (self.mean_net.forward_unchecked(&xn) - &yn).abs();
+        )?];
+        let residual = self.error_targets(&xn, &yn, &targets, &mut rng, &mut reports)?;
         let loss = Loss::Asymmetric {
             beta: self.params.error_beta,
         };
-        let etp = self.params.error_train_params();
+        let etp = *self.params.error_train_params();
         let error_report = train(
             &mut self.error_net,
             &mut self.error_opt,
             &xn,
             &residual,
             loss,
-            etp,
+            &etp,
             &mut rng,
         )?;
         self.fits += 1;
         self.ready = self.inputs.len() >= self.params.min_samples;
+        let mean_loss = reports[0].final_loss;
+        reports.push(error_report);
         Ok(FitReport {
             samples: self.inputs.len(),
-            updates: mean_report.updates + error_report.updates,
-            final_loss: mean_report.final_loss,
-            converged: mean_report.converged && error_report.converged,
+            updates: reports.iter().map(|r| r.updates).sum(),
+            final_loss: mean_loss,
+            stop: reports
+                .iter()
+                .fold(reports[0].stop, |acc, r| acc.worst(r.stop)),
+            seconds: reports.iter().map(|r| r.seconds).sum(),
+            error_loss: Some(error_report.final_loss),
         })
     }
 
@@ -484,6 +621,8 @@ impl From<NnModel> for NnModelRepr {
             error_net: m.error_net,
             mean_opt: m.mean_opt,
             error_opt: m.error_opt,
+            folds: m.folds,
+            affine: m.affine,
             inputs: rows(m.inputs),
             outputs: rows(m.outputs),
             input_scaling: m.input_scaling,
@@ -510,6 +649,33 @@ impl TryFrom<NnModelRepr> for NnModel {
         check_dim("error network input width", dx, r.error_net.input_dim())?;
         check_dim("error network output width", dy, r.error_net.output_dim())?;
         check_dim("stored output count", r.inputs.len(), r.outputs.len())?;
+        if let Some(a) = &r.affine {
+            if a.a.shape() != (dy, dx) || a.c.len() != dy {
+                return Err(Error::Serialization(format!(
+                    "the affine part is {:?} with {} offsets for a {dx} → {dy} model",
+                    a.a.shape(),
+                    a.c.len()
+                )));
+            }
+            check_finite("affine part", a.a.iter().chain(a.c.iter()))?;
+        }
+        if !r.folds.is_empty() {
+            check_dim(
+                "cross-fitting copies",
+                r.params.cross_fit_folds(),
+                r.folds.len(),
+            )?;
+        }
+        for f in &r.folds {
+            if f.net.hidden_sizes() != r.params.hidden
+                || f.net.input_dim() != dx
+                || f.net.output_dim() != dy
+            {
+                return Err(Error::Serialization(
+                    "a cross-fitting copy does not have the mean network's shape".into(),
+                ));
+            }
+        }
         r.input_scaling.validate("input scaling", dx)?;
         r.output_scaling.validate("output scaling", dy)?;
         let column = |v: Vec<f64>, n: usize, what: &str| -> Result<DVector<f64>> {
@@ -533,6 +699,8 @@ impl TryFrom<NnModelRepr> for NnModel {
             error_net: r.error_net,
             mean_opt: r.mean_opt,
             error_opt: r.error_opt,
+            folds: r.folds,
+            affine: r.affine,
             inputs,
             outputs,
             input_scaling: r.input_scaling,
@@ -549,8 +717,12 @@ mod tests {
 
     #[test]
     fn refreshing_the_scalings_keeps_the_function() {
-        let mut m =
-            NnModel::new(2, 2, NnParams::default().with_hidden(&[8, 8]).with_seed(1)).unwrap();
+        let mut m = NnModel::new(
+            2,
+            2,
+            NnParams::paper_training().with_hidden(&[8, 8]).with_seed(1),
+        )
+        .unwrap();
         m.ready = true;
         // The first statistics restart the networks; later refreshes fold exactly.
         let x0 = DMatrix::from_row_slice(2, 3, &[0.0, 1.0, 3.0, -1.0, 0.5, 2.0]);

@@ -22,9 +22,10 @@ pub enum Normalization {
 
 /// All settings of an [`NnModel`](crate::nn::NnModel).
 ///
-/// [`NnParams::paper`] gives the authors' settings (METHOD.md 1); [`Default`] is the same
-/// but with [`Normalization::Standardize`], which makes the early-stopping threshold
-/// scale-free and is what we recommend for new problems.
+/// Three presets: [`NnParams::paper`], the authors' settings (Section II and their code);
+/// [`NnParams::paper_training`], the same on standardised data; and [`Default`], the
+/// settings that learn on-line: standardised data, an affine part, training to convergence
+/// and cross-fitted error targets (`docs/model-learning.md` has the measurements).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct NnParams {
     /// Hidden layer widths (paper: `[200, 200, 200]`).
@@ -36,6 +37,18 @@ pub struct NnParams {
     pub error_train: Option<TrainParams>,
     /// `β` of the error network's asymmetric loss, Eq. 23 (0.1).
     pub error_beta: f64,
+    /// Folds of the cross-fitted residuals the error network is trained on: with `K ≥ 2`,
+    /// sample `i` belongs to fold `i mod K`, and `K` copies of `F`, each trained (warm) on
+    /// all samples but one fold, give out-of-sample residuals `|y − F_{−k}(x)|` as the
+    /// targets of `ΔF`, so that `ΔF` estimates the error at new inputs rather than the
+    /// residuals of a network that interpolates its own samples. `0` (the paper) trains
+    /// `ΔF` on `F`'s in-sample residuals.
+    #[serde(default)]
+    pub error_folds: usize,
+    /// Ridge penalty of the affine part `A x + c` of `F` ([`crate::nn::affine`]); `None`
+    /// (the paper) for a pure MLP.
+    #[serde(default)]
+    pub linear_ridge: Option<f64>,
     /// Samples needed before the model predicts (3).
     pub min_samples: usize,
     /// Input/output standardisation.
@@ -65,9 +78,11 @@ impl NnParams {
     pub fn paper() -> Self {
         NnParams {
             hidden: vec![200, 200, 200],
-            train: TrainParams::default(),
+            train: TrainParams::paper(),
             error_train: None,
             error_beta: 0.1,
+            error_folds: 0,
+            linear_ridge: None,
             min_samples: 3,
             normalization: Normalization::None,
             min_std: default_min_std(),
@@ -76,6 +91,15 @@ impl NnParams {
             mean_init: Init::MEAN_NET,
             error_init: Init::ERROR_NET,
             seed: 0,
+        }
+    }
+
+    /// The authors' networks and training ([`NnParams::paper`]) on standardised data
+    /// ([`Normalization::Standardize`]): the paper's learning, made scale-free.
+    pub fn paper_training() -> Self {
+        NnParams {
+            normalization: Normalization::Standardize,
+            ..NnParams::paper()
         }
     }
 
@@ -114,6 +138,20 @@ impl NnParams {
                 format!("{} is not a positive number", self.min_std),
             ));
         }
+        if let Some(r) = self.linear_ridge {
+            if !(r >= 0.0 && r.is_finite()) {
+                return Err(Error::invalid(
+                    "linear_ridge",
+                    format!("{r} is not a non-negative number"),
+                ));
+            }
+        }
+        if self.error_folds > 20 {
+            return Err(Error::invalid(
+                "error_folds",
+                format!("{} folds (at most 20)", self.error_folds),
+            ));
+        }
         if self.min_samples == 0 {
             return Err(Error::invalid("min_samples", "must be at least 1"));
         }
@@ -125,6 +163,15 @@ impl NnParams {
         self.train.validate()
     }
 
+    /// The number of cross-fitting folds in use (0 when `error_folds < 2`).
+    pub fn cross_fit_folds(&self) -> usize {
+        if self.error_folds >= 2 {
+            self.error_folds
+        } else {
+            0
+        }
+    }
+
     /// The training settings of the error network.
     pub fn error_train_params(&self) -> &TrainParams {
         self.error_train.as_ref().unwrap_or(&self.train)
@@ -132,9 +179,15 @@ impl NnParams {
 }
 
 impl Default for NnParams {
+    /// The settings that learn on-line (see `docs/model-learning.md` for the measurements):
+    /// the paper's networks with standardised data, [`TrainParams::default`] (Adam to
+    /// convergence with weight decay), and `ΔF` trained on 4-fold cross-fitted residuals.
     fn default() -> Self {
         NnParams {
             normalization: Normalization::Standardize,
+            train: TrainParams::default(),
+            error_folds: 4,
+            linear_ridge: Some(1e-3),
             ..NnParams::paper()
         }
     }

@@ -1,25 +1,44 @@
-//! Minibatch training of an [`Mlp`]: losses, optimisers and the early-stopping rule.
+//! Training of an [`Mlp`]: losses, the stopping rules and the two presets.
 //!
 //! Losses, over a minibatch of `N` samples with `D` outputs:
 //!
 //! * squared error `L = 1/(N D) Σ (F(x_n) − y_n)²` for the mean network `F`;
 //! * the asymmetric loss of Eq. 23 for the error network `ΔF`:
-//!   `L = 1/(N D) Σ [max(0, Δy − ΔF(x))² + β min(0, Δy − ΔF(x))²]`, `0 < β < 1`.
+//!   `L = 1/(N D) Σ [max(0, Δy − ΔF(x))² + β min(0, Δy − ΔF(x))²]`, `0 < β < 1`;
 //!
-//! Dropout (inverted: kept units scaled by `1/(1 − p)`) follows every hidden ReLU during
-//! training only. Optimisers: AdaDelta (`ρ = 0.9`, `ε = 1e-6`, the authors' setting and the
-//! default) or Adam. Early stop (METHOD.md 1): every `check_every` updates the mean loss
-//! `m` of those updates feeds an exponential moving average with rate `α`; its running
-//! variance `v ← (1 − α) v + α (m − mean_old)²` starts at `(init_std_factor · stop_std)²`,
-//! and training stops once `√v < stop_std`, or after `max_updates` updates.
+//! plus, optionally, `λ/2 Σ ‖W_i‖²` over the weights (not the biases). Dropout (inverted:
+//! kept units scaled by `1/(1 − p)`) follows every hidden ReLU during training only.
+//!
+//! Two presets:
+//!
+//! * [`TrainParams::paper`], the authors' settings (Section II and their code): AdaDelta
+//!   (`ρ = 0.9`, `ε = 1e-6`), minibatches of 10, dropout 0.01, at most 5000 updates, and
+//!   their early stop [`StopRule::LossSpread`]: every `check_every` updates the window's
+//!   mean loss `m` feeds a moving average with rate `α` whose running variance
+//!   `v ← (1 − α) v + α (m − mean_old)²` starts at `(init_std_factor · stop_std)²`; training
+//!   stops once `√v < stop_std`. That fires when the loss is *flat in absolute terms*, which
+//!   for a loss of 1e-2 still falling by 1 % per window is long before convergence.
+//! * [`TrainParams::default`], the settings the on-line learner uses (a deviation from the
+//!   paper, measured in `docs/model-learning.md`): Adam on the full data set while it has
+//!   at most `batch_size` samples, weight decay, no dropout, and [`StopRule::Plateau`], a
+//!   convergence test: every `check_every` updates the window's mean objective is compared
+//!   with the best so far; an improvement of less than `rel_tol` (relative) halves the step
+//!   size, and the fit has converged when it stalls again after `halvings` halvings (or the
+//!   data loss falls below `abs_tol`: the targets are fitted to that tolerance). At the final step size the objective then changes by
+//!   less than `rel_tol` per window: a relative-tolerance convergence criterion on the
+//!   objective actually minimised, independent of its scale.
 
-use nalgebra::{DMatrix, DVector};
-use rand::RngExt;
+use std::time::Instant;
+
+use nalgebra::DMatrix;
 use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result, check_positive};
+use crate::error::{Error, Result};
+use crate::model::StopReason;
+use crate::nn::backprop::Workspace;
 use crate::nn::mlp::Mlp;
+pub use crate::nn::optim::{Optimizer, OptimizerState};
 
 /// The training objective.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -35,9 +54,21 @@ pub enum Loss {
 
 impl Loss {
     /// Loss value and `∂L/∂prediction` for predictions `f` and targets `y` (`D × N`).
+    #[cfg(test)]
     pub(crate) fn value_and_grad(&self, f: &DMatrix<f64>, y: &DMatrix<f64>) -> (f64, DMatrix<f64>) {
-        let scale = 1.0 / (f.len() as f64);
         let mut grad = DMatrix::zeros(f.nrows(), f.ncols());
+        let l = self.value_and_grad_into(f, y, &mut grad);
+        (l, grad)
+    }
+
+    /// Loss value, with `∂L/∂prediction` written into `grad` (same shape as `f`).
+    pub(crate) fn value_and_grad_into(
+        &self,
+        f: &DMatrix<f64>,
+        y: &DMatrix<f64>,
+        grad: &mut DMatrix<f64>,
+    ) -> f64 {
+        let scale = 1.0 / (f.len() as f64);
         let mut total = 0.0;
         for ((g, &fv), &yv) in grad.iter_mut().zip(f.iter()).zip(y.iter()) {
             let e = yv - fv;
@@ -49,7 +80,7 @@ impl Loss {
             total += l;
             *g = -dl_de * scale;
         }
-        (total * scale, grad)
+        total * scale
     }
 
     fn validate(&self) -> Result<()> {
@@ -62,114 +93,137 @@ impl Loss {
     }
 }
 
-/// The optimiser and its settings.
+/// When a training call ends before its update limit.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub enum Optimizer {
-    /// AdaDelta (Zeiler 2012).
-    AdaDelta {
-        /// Decay of the running averages.
-        rho: f64,
-        /// Conditioning constant.
-        eps: f64,
+pub enum StopRule {
+    /// Never early: always `max_updates` updates.
+    None,
+    /// The authors' early stop (module docs): the moving std-dev of the window loss falls
+    /// below `stop_std`.
+    LossSpread {
+        /// Rate of the loss moving average (0.4).
+        ema_alpha: f64,
+        /// Stop once the moving std-dev of the loss is below this (1e-3).
+        stop_std: f64,
+        /// Initial moving std-dev, as a multiple of `stop_std` (2).
+        init_std_factor: f64,
     },
-    /// Adam (Kingma & Ba 2015).
-    Adam {
-        /// Step size.
-        lr: f64,
-        /// Decay of the first moment.
-        beta1: f64,
-        /// Decay of the second moment.
-        beta2: f64,
-        /// Conditioning constant.
-        eps: f64,
+    /// Convergence of the objective with a halving step size (module docs).
+    Plateau {
+        /// Smallest relative improvement per window that counts as progress.
+        rel_tol: f64,
+        /// Step halvings before a stall means "converged".
+        halvings: u32,
+        /// A data loss below this has converged outright (what is left to gain is the
+        /// weight decay of weights the fit does not need).
+        abs_tol: f64,
     },
 }
 
-impl Optimizer {
-    /// The authors' AdaDelta: `ρ = 0.9`, `ε = 1e-6`.
-    pub const PAPER: Optimizer = Optimizer::AdaDelta {
-        rho: 0.9,
-        eps: 1e-6,
-    };
-    /// Adam with its customary defaults.
-    pub const ADAM: Optimizer = Optimizer::Adam {
-        lr: 1e-3,
-        beta1: 0.9,
-        beta2: 0.999,
-        eps: 1e-8,
+impl StopRule {
+    /// The authors' rule with their constants.
+    pub const PAPER: StopRule = StopRule::LossSpread {
+        ema_alpha: 0.4,
+        stop_std: 1e-3,
+        init_std_factor: 2.0,
     };
 
     fn validate(&self) -> Result<()> {
-        let unit = |name: &str, v: f64| {
-            if v > 0.0 && v < 1.0 {
+        let non_negative = |name: &str, v: f64| {
+            if v >= 0.0 && v.is_finite() {
                 Ok(())
             } else {
-                Err(Error::invalid(name, format!("{v} is not in (0, 1)")))
+                Err(Error::invalid(
+                    name,
+                    format!("{v} is not a non-negative number"),
+                ))
             }
         };
         match *self {
-            Optimizer::AdaDelta { rho, eps } => unit("rho", rho).and(check_positive("eps", eps)),
-            Optimizer::Adam {
-                lr,
-                beta1,
-                beta2,
-                eps,
-            } => check_positive("lr", lr)
-                .and(unit("beta1", beta1))
-                .and(unit("beta2", beta2))
-                .and(check_positive("eps", eps)),
+            StopRule::None => Ok(()),
+            StopRule::LossSpread {
+                ema_alpha,
+                stop_std,
+                init_std_factor,
+            } => {
+                if !(ema_alpha > 0.0 && ema_alpha <= 1.0) {
+                    return Err(Error::invalid(
+                        "ema_alpha",
+                        format!("{ema_alpha} is not in (0, 1]"),
+                    ));
+                }
+                non_negative("stop_std", stop_std)?;
+                non_negative("init_std_factor", init_std_factor)
+            }
+            StopRule::Plateau {
+                rel_tol,
+                halvings,
+                abs_tol,
+            } => {
+                if !(rel_tol > 0.0 && rel_tol < 1.0) {
+                    return Err(Error::invalid(
+                        "rel_tol",
+                        format!("{rel_tol} is not in (0, 1)"),
+                    ));
+                }
+                if halvings > 60 {
+                    return Err(Error::invalid("halvings", format!("{halvings} > 60")));
+                }
+                non_negative("abs_tol", abs_tol)
+            }
         }
     }
 }
 
-/// Training hyper-parameters; defaults are the authors' (METHOD.md 1).
+/// Training hyper-parameters; [`Default`] is the on-line learner's preset,
+/// [`TrainParams::paper`] the authors' (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrainParams {
     /// The optimiser.
     pub optimizer: Optimizer,
-    /// Minibatch size (10).
+    /// Minibatch size; a data set no larger is trained on in full batches.
     pub batch_size: usize,
-    /// Maximum updates per training call (5000).
+    /// Maximum updates per training call.
     pub max_updates: usize,
-    /// Dropout probability after each hidden ReLU, training only (0.01).
+    /// Dropout probability after each hidden ReLU, training only.
     pub dropout: f64,
-    /// Updates between early-stopping checks (50).
+    /// Updates per window of the stopping rule.
     pub check_every: usize,
-    /// Rate of the loss moving average (0.4).
-    pub ema_alpha: f64,
-    /// Stop once the moving std-dev of the loss is below this (1e-3).
-    pub stop_std: f64,
-    /// Initial moving std-dev, as a multiple of `stop_std` (2).
-    pub init_std_factor: f64,
-    /// L2 penalty `λ/2 ‖W‖²` on the weights (not the biases) added to the loss (0, as the
-    /// authors; a small value limits overfitting of noisy data by wide networks).
-    #[serde(default)]
+    /// When training ends before `max_updates`.
+    pub stop: StopRule,
+    /// L2 penalty `λ/2 ‖W‖²` on the weights (not the biases) added to the objective.
     pub weight_decay: f64,
 }
 
-impl Default for TrainParams {
-    fn default() -> Self {
+impl TrainParams {
+    /// The authors' settings: AdaDelta, minibatch 10, at most 5000 updates, dropout 0.01,
+    /// their early stop every 50 updates, no weight decay.
+    pub fn paper() -> Self {
         TrainParams {
             optimizer: Optimizer::PAPER,
             batch_size: 10,
             max_updates: 5000,
             dropout: 0.01,
             check_every: 50,
-            ema_alpha: 0.4,
-            stop_std: 1e-3,
-            init_std_factor: 2.0,
+            stop: StopRule::PAPER,
             weight_decay: 0.0,
         }
     }
-}
 
-impl TrainParams {
+    /// Same settings, always `updates` updates (no early stop).
+    pub fn fixed_updates(mut self, updates: usize) -> Self {
+        self.max_updates = updates;
+        self.stop = StopRule::None;
+        self
+    }
+
     /// Checks every value; called before any training.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] naming the first bad value.
     pub fn validate(&self) -> Result<()> {
         self.optimizer.validate()?;
+        self.stop.validate()?;
         if self.batch_size == 0 {
             return Err(Error::invalid("batch_size", "must be at least 1"));
         }
@@ -182,63 +236,35 @@ impl TrainParams {
                 format!("{} is not in [0, 1)", self.dropout),
             ));
         }
-        if !(self.ema_alpha > 0.0 && self.ema_alpha <= 1.0) {
-            return Err(Error::invalid(
-                "ema_alpha",
-                format!("{} is not in (0, 1]", self.ema_alpha),
-            ));
-        }
-        if !(self.stop_std >= 0.0 && self.stop_std.is_finite()) {
-            return Err(Error::invalid(
-                "stop_std",
-                format!("{} is not a non-negative number", self.stop_std),
-            ));
-        }
         if !(self.weight_decay >= 0.0 && self.weight_decay.is_finite()) {
             return Err(Error::invalid(
                 "weight_decay",
                 format!("{} is not a non-negative number", self.weight_decay),
             ));
         }
-        if !(self.init_std_factor >= 0.0 && self.init_std_factor.is_finite()) {
-            return Err(Error::invalid(
-                "init_std_factor",
-                "must be a non-negative number",
-            ));
-        }
         Ok(())
     }
 }
 
-/// Per-parameter optimiser accumulators, kept across warm-started training calls.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-pub struct OptimizerState {
-    /// First accumulator per layer (AdaDelta: E[g²]; Adam: m), weights then bias.
-    first: Vec<(DMatrix<f64>, DVector<f64>)>,
-    /// Second accumulator per layer (AdaDelta: E[Δx²]; Adam: v).
-    second: Vec<(DMatrix<f64>, DVector<f64>)>,
-    /// Updates taken so far (Adam's bias correction).
-    steps: u64,
-}
-
-impl OptimizerState {
-    fn ensure_shape(&mut self, net: &Mlp) {
-        let fits = self.first.len() == net.layers.len()
-            && self
-                .first
-                .iter()
-                .zip(&net.layers)
-                .all(|((w, _), l)| w.shape() == l.w.shape());
-        if !fits {
-            let zeros = || {
-                net.layers
-                    .iter()
-                    .map(|l| (l.w.map(|_| 0.0), l.b.map(|_| 0.0)))
-                    .collect::<Vec<_>>()
-            };
-            self.first = zeros();
-            self.second = zeros();
-            self.steps = 0;
+impl Default for TrainParams {
+    fn default() -> Self {
+        TrainParams {
+            optimizer: Optimizer::Adam {
+                lr: 3e-3,
+                beta1: 0.9,
+                beta2: 0.999,
+                eps: 1e-8,
+            },
+            batch_size: 64,
+            max_updates: 3000,
+            dropout: 0.0,
+            check_every: 25,
+            stop: StopRule::Plateau {
+                rel_tol: 1e-3,
+                halvings: 4,
+                abs_tol: 1e-5,
+            },
+            weight_decay: 1e-3,
         }
     }
 }
@@ -248,14 +274,13 @@ impl OptimizerState {
 pub struct TrainReport {
     /// Updates performed.
     pub updates: usize,
-    /// Mean loss over the last check window (or all updates if fewer).
+    /// Mean data loss over the last window (or all updates if fewer), weight decay excluded.
     pub final_loss: f64,
-    /// Whether the early-stopping rule fired.
-    pub converged: bool,
+    /// Why training ended.
+    pub stop: StopReason,
+    /// Wall-clock seconds.
+    pub seconds: f64,
 }
-
-/// Gradients of one minibatch, per layer (weights, bias).
-type Grads = Vec<(DMatrix<f64>, DVector<f64>)>;
 
 /// Trains `net` on the columns of `x` (`D_x × N`) and `y` (`D_y × N`), warm-starting from
 /// its current weights and `state`.
@@ -271,6 +296,7 @@ pub fn train<R: rand::Rng + ?Sized>(
     params: &TrainParams,
     rng: &mut R,
 ) -> Result<TrainReport> {
+    let start = Instant::now();
     params.validate()?;
     loss.validate()?;
     crate::error::check_dim("training inputs", net.input_dim(), x.nrows())?;
@@ -284,36 +310,30 @@ pub fn train<R: rand::Rng + ?Sized>(
         });
     }
     state.ensure_shape(net);
-    let mut grads: Grads = net
-        .layers
-        .iter()
-        .map(|l| (l.w.map(|_| 0.0), l.b.map(|_| 0.0)))
-        .collect();
-    let mut order: Vec<usize> = (0..x.ncols()).collect();
-    let mut cursor = order.len();
-    let mut stopper = EarlyStop::new(params);
-    let mut window = (0.0, 0usize);
-    let mut last_mean = f64::NAN;
-    let mut updates = 0;
-    let mut converged = false;
+    let mut batches = Batches::new(x.ncols(), params.batch_size);
+    let mut ws = Workspace::new(net, batches.size);
+    let full_batch = batches.size == x.ncols();
+    if full_batch {
+        ws.load(x, y, &batches.order);
+    }
+    let mut stopper = Stopper::new(&params.stop);
+    let (mut window, mut last_mean) = ((0.0, 0usize), f64::NAN);
+    let (mut updates, mut reason) = (0, StopReason::UpdateLimit);
     while updates < params.max_updates {
-        let batch = next_batch(&mut order, &mut cursor, params.batch_size, rng);
-        let xb = x.select_columns(&batch);
-        let yb = y.select_columns(&batch);
-        let l = loss_and_grads(net, &xb, &yb, loss, params.dropout, rng, &mut grads);
-        if params.weight_decay > 0.0 {
-            for ((gw, _), layer) in grads.iter_mut().zip(&net.layers) {
-                *gw += &layer.w * params.weight_decay;
-            }
+        if !full_batch {
+            ws.load(x, y, batches.next(rng));
         }
-        apply_update(net, state, &grads, &params.optimizer);
+        let l = ws.loss_and_grads(net, loss, params.dropout, rng);
+        let decay = (stopper.step_scale, params.weight_decay);
+        state.step(net, &ws.grads, &params.optimizer, decay);
         updates += 1;
         window = (window.0 + l, window.1 + 1);
         if window.1 == params.check_every {
             last_mean = window.0 / window.1 as f64;
             window = (0.0, 0);
-            if stopper.update(last_mean) {
-                converged = true;
+            let objective = last_mean + 0.5 * params.weight_decay * weight_norm2(net);
+            if let Some(r) = stopper.update(last_mean, objective) {
+                reason = r;
                 break;
             }
         }
@@ -321,7 +341,7 @@ pub fn train<R: rand::Rng + ?Sized>(
     for layer in net.layers_mut() {
         layer.refresh();
     }
-    let final_loss = if window.1 > 0 && last_mean.is_nan() {
+    let final_loss = if last_mean.is_nan() && window.1 > 0 {
         window.0 / window.1 as f64
     } else {
         last_mean
@@ -333,176 +353,114 @@ pub fn train<R: rand::Rng + ?Sized>(
         } else {
             0.0
         },
-        converged,
+        stop: reason,
+        seconds: start.elapsed().as_secs_f64(),
     })
 }
 
-fn next_batch<R: rand::Rng + ?Sized>(
-    order: &mut [usize],
-    cursor: &mut usize,
+/// `Σ_i ‖W_i‖²` over the weight matrices.
+fn weight_norm2(net: &Mlp) -> f64 {
+    net.layers.iter().map(|l| l.w.norm_squared()).sum()
+}
+
+/// Minibatches drawn without replacement, reshuffled at every pass over the data.
+struct Batches {
+    order: Vec<usize>,
+    cursor: usize,
     size: usize,
-    rng: &mut R,
-) -> Vec<usize> {
-    let size = size.min(order.len());
-    if *cursor + size > order.len() {
-        order.shuffle(rng);
-        *cursor = 0;
-    }
-    let batch = order[*cursor..*cursor + size].to_vec();
-    *cursor += size;
-    batch
 }
 
-struct EarlyStop {
-    alpha: f64,
-    stop_std: f64,
-    mean: Option<f64>,
-    var: f64,
-}
-
-impl EarlyStop {
-    fn new(p: &TrainParams) -> Self {
-        EarlyStop {
-            alpha: p.ema_alpha,
-            stop_std: p.stop_std,
-            mean: None,
-            var: (p.init_std_factor * p.stop_std).powi(2),
+impl Batches {
+    fn new(n: usize, size: usize) -> Self {
+        Batches {
+            order: (0..n).collect(),
+            cursor: n,
+            size: size.min(n),
         }
     }
 
-    /// Feeds one window mean; true when training should stop.
-    fn update(&mut self, m: f64) -> bool {
-        match self.mean {
-            None => self.mean = Some(m),
-            Some(old) => {
-                self.var = (1.0 - self.alpha) * self.var + self.alpha * (m - old).powi(2);
-                self.mean = Some((1.0 - self.alpha) * old + self.alpha * m);
+    fn next<R: rand::Rng + ?Sized>(&mut self, rng: &mut R) -> &[usize] {
+        if self.cursor + self.size > self.order.len() {
+            self.order.shuffle(rng);
+            self.cursor = 0;
+        }
+        self.cursor += self.size;
+        &self.order[self.cursor - self.size..self.cursor]
+    }
+}
+
+/// The state of a [`StopRule`] during one training call.
+struct Stopper {
+    rule: StopRule,
+    /// Moving mean (spread rule) or best objective so far (plateau rule).
+    level: Option<f64>,
+    /// Running variance of the spread rule.
+    var: f64,
+    /// Halvings so far (plateau rule).
+    halvings: u32,
+    /// The optimiser's step multiplier.
+    step_scale: f64,
+}
+
+impl Stopper {
+    fn new(rule: &StopRule) -> Self {
+        let var = match *rule {
+            StopRule::LossSpread {
+                stop_std,
+                init_std_factor,
+                ..
+            } => (init_std_factor * stop_std).powi(2),
+            _ => 0.0,
+        };
+        Stopper {
+            rule: *rule,
+            level: None,
+            var,
+            halvings: 0,
+            step_scale: 1.0,
+        }
+    }
+
+    /// Feeds one window's mean data loss `loss` and objective `m` (the loss plus weight
+    /// decay); `Some` when training should stop.
+    fn update(&mut self, loss: f64, m: f64) -> Option<StopReason> {
+        match self.rule {
+            StopRule::None => None,
+            StopRule::LossSpread {
+                ema_alpha,
+                stop_std,
+                ..
+            } => {
+                if let Some(old) = self.level {
+                    self.var = (1.0 - ema_alpha) * self.var + ema_alpha * (m - old).powi(2);
+                    self.level = Some((1.0 - ema_alpha) * old + ema_alpha * m);
+                } else {
+                    self.level = Some(m);
+                }
+                (self.var.sqrt() < stop_std).then_some(StopReason::LossFlat)
+            }
+            StopRule::Plateau {
+                rel_tol,
+                halvings,
+                abs_tol,
+            } => {
+                if loss < abs_tol {
+                    return Some(StopReason::Converged);
+                }
+                let best = self.level.unwrap_or(f64::INFINITY);
+                if m < best * (1.0 - rel_tol) {
+                    self.level = Some(m);
+                    return None;
+                }
+                self.level = Some(best.min(m));
+                if self.halvings >= halvings {
+                    return Some(StopReason::Converged);
+                }
+                self.halvings += 1;
+                self.step_scale *= 0.5;
+                None
             }
         }
-        self.var.sqrt() < self.stop_std
-    }
-}
-
-/// Forward with dropout, loss, and backpropagation for one minibatch.
-fn loss_and_grads<R: rand::Rng + ?Sized>(
-    net: &Mlp,
-    xb: &DMatrix<f64>,
-    yb: &DMatrix<f64>,
-    loss: Loss,
-    dropout: f64,
-    rng: &mut R,
-    grads: &mut Grads,
-) -> f64 {
-    let (hidden, out) = net.split();
-    let keep_scale = 1.0 / (1.0 - dropout);
-    // inputs[i] is the input of layer i; gates[i] = step(p_i) · mask_i / (1 − p).
-    let mut inputs = vec![xb.clone()];
-    let mut gates = Vec::with_capacity(hidden.len());
-    for layer in hidden {
-        let p = layer.affine(inputs.last().expect("inputs start non-empty"));
-        let gate = p.map(|v| {
-            let kept = dropout == 0.0 || rng.random::<f64>() >= dropout;
-            if v > 0.0 && kept { keep_scale } else { 0.0 }
-        });
-        inputs.push(p.component_mul(&gate));
-        gates.push(gate);
-    }
-    let f = out.affine(inputs.last().expect("inputs start non-empty"));
-    let (l, mut delta) = loss.value_and_grad(&f, yb);
-    // Gradients go into the caller's buffers: no large allocation per update.
-    for (i, layer) in net.layers.iter().enumerate().rev() {
-        let (gw, gb) = &mut grads[i];
-        gw.gemm(1.0, &delta, &inputs[i].transpose(), 0.0);
-        for (g, row) in gb.iter_mut().zip(delta.row_iter()) {
-            *g = row.sum();
-        }
-        if i > 0 {
-            delta = layer.w.tr_mul(&delta).component_mul(&gates[i - 1]);
-        }
-    }
-    l
-}
-
-fn apply_update(net: &mut Mlp, state: &mut OptimizerState, grads: &Grads, opt: &Optimizer) {
-    state.steps += 1;
-    let steps = state.steps;
-    for (((layer, (gw, gb)), first), second) in net
-        .layers
-        .iter_mut()
-        .zip(grads)
-        .zip(state.first.iter_mut())
-        .zip(state.second.iter_mut())
-    {
-        step_params(
-            layer.w.as_mut_slice(),
-            gw.as_slice(),
-            first.0.as_mut_slice(),
-            second.0.as_mut_slice(),
-            opt,
-            steps,
-        );
-        step_params(
-            layer.b.as_mut_slice(),
-            gb.as_slice(),
-            first.1.as_mut_slice(),
-            second.1.as_mut_slice(),
-            opt,
-            steps,
-        );
-    }
-}
-
-fn step_params(
-    x: &mut [f64],
-    g: &[f64],
-    s1: &mut [f64],
-    s2: &mut [f64],
-    opt: &Optimizer,
-    steps: u64,
-) {
-    match *opt {
-        Optimizer::AdaDelta { rho, eps } => adadelta_step(x, g, s1, s2, rho, eps),
-        Optimizer::Adam {
-            lr,
-            beta1,
-            beta2,
-            eps,
-        } => {
-            let t = steps.min(i32::MAX as u64) as i32;
-            let corrections = (1.0 - beta1.powi(t), 1.0 - beta2.powi(t));
-            adam_step(x, g, s1, s2, lr, (beta1, beta2), corrections, eps);
-        }
-    }
-}
-
-/// One AdaDelta update (Zeiler 2012, Algorithm 1); vectorised per instruction set.
-#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+avx", "aarch64+neon"))]
-fn adadelta_step(x: &mut [f64], g: &[f64], eg2: &mut [f64], edx2: &mut [f64], rho: f64, eps: f64) {
-    for (((x, &g), eg2), edx2) in x.iter_mut().zip(g).zip(eg2.iter_mut()).zip(edx2.iter_mut()) {
-        *eg2 = rho * *eg2 + (1.0 - rho) * g * g;
-        let dx = -((*edx2 + eps) / (*eg2 + eps)).sqrt() * g;
-        *edx2 = rho * *edx2 + (1.0 - rho) * dx * dx;
-        *x += dx;
-    }
-}
-
-/// One Adam update with bias corrections `(1 − β1^t, 1 − β2^t)`.
-#[allow(clippy::too_many_arguments)]
-#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+avx", "aarch64+neon"))]
-fn adam_step(
-    x: &mut [f64],
-    g: &[f64],
-    m: &mut [f64],
-    v: &mut [f64],
-    lr: f64,
-    (beta1, beta2): (f64, f64),
-    (c1, c2): (f64, f64),
-    eps: f64,
-) {
-    for (((x, &g), m), v) in x.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-        *m = beta1 * *m + (1.0 - beta1) * g;
-        *v = beta2 * *v + (1.0 - beta2) * g * g;
-        *x -= lr * (*m / c1) / ((*v / c2).sqrt() + eps);
     }
 }
 
@@ -510,6 +468,7 @@ fn adam_step(
 mod tests {
     use super::*;
     use crate::nn::mlp::Init;
+    use rand::RngExt;
     use rand::SeedableRng;
     use rand::rngs::Xoshiro256PlusPlus;
 
@@ -526,12 +485,10 @@ mod tests {
         let (net, x, y) = net_and_batch();
         for loss in [Loss::Squared, Loss::Asymmetric { beta: 0.1 }] {
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
-            let mut grads: Grads = net
-                .layers
-                .iter()
-                .map(|l| (l.w.map(|_| 0.0), l.b.map(|_| 0.0)))
-                .collect();
-            loss_and_grads(&net, &x, &y, loss, 0.0, &mut rng, &mut grads);
+            let mut ws = Workspace::new(&net, x.ncols());
+            ws.load(&x, &y, &(0..x.ncols()).collect::<Vec<_>>());
+            ws.loss_and_grads(&net, loss, 0.0, &mut rng);
+            let grads = &ws.grads;
             let value = |n: &Mlp| loss.value_and_grad(&n.forward_unchecked(&x), &y).0;
             let h = 1e-6;
             for (li, (gw, gb)) in grads.iter().enumerate() {

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::ddp::{ActionBounds, Chain, PlanRequest, Planner, Process};
 use crate::error::{Error, Result};
 use crate::gaussian::Gaussian;
-use crate::model::{LearningModel, ProcessModel};
+use crate::model::{FitReport, LearningModel, ProcessModel};
 use crate::rl::log::{EpisodeRecord, PredictionRecord, Timings};
 use crate::rl::model::{ModelKind, OnlineModel};
 use crate::task::DecomposedTask;
@@ -153,12 +153,13 @@ impl OnlineLearner {
         x: &DVector<f64>,
         a: &DVector<f64>,
         y: &DVector<f64>,
-    ) -> Result<f64> {
+    ) -> Result<FitReport> {
         let start = Instant::now();
         let input = DVector::from_iterator(x.len() + a.len(), x.iter().chain(a.iter()).copied());
         self.models[k].add_sample(&input, y)?;
-        self.models[k].fit()?;
-        Ok(start.elapsed().as_secs_f64())
+        let mut report = self.models[k].fit()?;
+        report.seconds = start.elapsed().as_secs_f64();
+        Ok(report)
     }
 
     /// Past episodes' actions and states from stage `n` on, best return first.
@@ -257,6 +258,7 @@ impl OnlineLearner {
         // Process n's model is not used again in this episode (later stages plan with the
         // models of n+1 … N−1), so training it right after x_{n+1} or here gives the same
         // run; here, a failed episode leaves the models as they were.
+        let mut fits = Vec::with_capacity(n_proc);
         for n in 0..n_proc {
             let (x, a, y) = (&states[n], &actions[n], &states[n + 1]);
             let (x, a, y) = (
@@ -264,7 +266,9 @@ impl OnlineLearner {
                 DVector::from_row_slice(a),
                 DVector::from_row_slice(y),
             );
-            timings.train += self.learn(n, &x, &a, &y)?;
+            let report = self.learn(n, &x, &a, &y)?;
+            timings.train += report.seconds;
+            fits.push(report);
         }
         let rewards: Vec<Option<f64>> = (0..=n_proc)
             .map(|k| {
@@ -286,6 +290,7 @@ impl OnlineLearner {
             total_reward,
             outcome: task.outcome(),
             plans,
+            fits,
             timings,
         };
         self.history.push(record.clone());

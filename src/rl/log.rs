@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::ddp::PlanReport;
 use crate::error::{Error, Result};
+use crate::model::FitReport;
 
 /// The model's prediction of a stage's outcome, made before it was executed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -21,6 +22,41 @@ pub struct PredictionRecord {
     pub mean: Vec<f64>,
     /// The diagonal of `cov[x_{n+1}]`.
     pub variance: Vec<f64>,
+}
+
+/// A model's one-step prediction against what was observed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepCheck {
+    /// Observed minus predicted mean, per dimension.
+    pub error: Vec<f64>,
+    /// `|error| / σ` per dimension (`σ` the predicted std-dev; infinite for `σ = 0` and a
+    /// non-zero error, 0 for both zero).
+    pub z: Vec<f64>,
+}
+
+impl StepCheck {
+    /// Compares `prediction` with the `observed` state.
+    pub fn new(prediction: &PredictionRecord, observed: &[f64]) -> Self {
+        let error: Vec<f64> = observed
+            .iter()
+            .zip(&prediction.mean)
+            .map(|(o, m)| o - m)
+            .collect();
+        let z = error
+            .iter()
+            .zip(&prediction.variance)
+            .map(|(e, v)| match (e.abs(), v.max(0.0).sqrt()) {
+                (a, _) if a == 0.0 => 0.0,
+                (a, s) => a / s,
+            })
+            .collect();
+        StepCheck { error, z }
+    }
+
+    /// The share of dimensions inside the predicted ±2σ.
+    pub fn inside_2sigma(&self) -> f64 {
+        self.z.iter().filter(|&&z| z <= 2.0).count() as f64 / self.z.len().max(1) as f64
+    }
 }
 
 /// Wall-clock seconds spent per part of an episode.
@@ -57,11 +93,24 @@ pub struct EpisodeRecord {
     pub outcome: Vec<(String, f64)>,
     /// The planners' reports per stage (`None` for random actions).
     pub plans: Vec<Option<PlanReport>>,
+    /// How each process's model re-fit after the episode (updates, losses, stop reason,
+    /// seconds), one per process.
+    #[serde(default)]
+    pub fits: Vec<FitReport>,
     /// Where the time went.
     pub timings: Timings,
 }
 
 impl EpisodeRecord {
+    /// The one-step check of process `n`'s model in this episode: the observed next state
+    /// against the prediction made before the stage ran (`None` where the model could not
+    /// predict yet).
+    pub fn step_check(&self, n: usize) -> Option<StepCheck> {
+        let p = self.predictions.get(n)?.as_ref()?;
+        let observed = self.states.get(n + 1)?;
+        Some(StepCheck::new(p, observed))
+    }
+
     /// A named outcome.
     pub fn outcome(&self, name: &str) -> Option<f64> {
         self.outcome

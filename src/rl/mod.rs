@@ -14,10 +14,15 @@
 //!   [`OnlineLearner::resume`] replays a log so a resumed run equals an uninterrupted one,
 //!   and [`EpisodeLog::with_setup`] refuses to resume a log under other settings.
 
+//! * [`model_health`]: per process, the one-step error of the models' predictions of the
+//!   next observation, the share inside their ±2σ, and how their fits ended.
+
+mod health;
 mod learner;
 mod log;
 mod model;
 
+pub use health::{ProcessHealth, model_health};
 pub use learner::{LearnerConfig, OnlineLearner};
-pub use log::{EpisodeLog, EpisodeRecord, PredictionRecord, Timings};
+pub use log::{EpisodeLog, EpisodeRecord, PredictionRecord, StepCheck, Timings};
 pub use model::{ModelKind, OnlineModel};

@@ -22,10 +22,16 @@ pub enum ModelKind {
 }
 
 impl ModelKind {
-    /// The paper's network: 3 hidden layers of 200 ReLU units, dropout 0.01, AdaDelta;
-    /// normalised inputs/outputs (the crate's default) since the task's states mix scales.
-    pub fn paper_nn() -> Self {
+    /// The network model with the settings that learn on-line ([`NnParams::default`]).
+    pub fn nn() -> Self {
         ModelKind::Nn(Box::default())
+    }
+
+    /// The paper's network and training ([`NnParams::paper_training`]: 3 hidden layers of
+    /// 200 ReLU units, dropout 0.01, AdaDelta with the authors' early stop), on
+    /// standardised data since the task's states mix scales.
+    pub fn paper_nn() -> Self {
+        ModelKind::Nn(Box::new(NnParams::paper_training()))
     }
 
     /// The LWR baseline with its default settings.

@@ -31,7 +31,7 @@ pub fn nn_models(seed: u64) -> Vec<NnModel> {
             let mut r = rng(seed + k as u64);
             let mean = Mlp::random(&sizes, Init::MEAN_NET, &mut r).unwrap();
             let error = Mlp::random(&sizes, Init::ERROR_NET, &mut r).unwrap();
-            NnModel::from_networks(mean, error, NnParams::default()).unwrap()
+            NnModel::from_networks(mean, error, NnParams::paper_training()).unwrap()
         })
         .collect()
 }

@@ -8,7 +8,9 @@ use rand::RngExt;
 use crate::support::{finite_difference, rel_max_error, rng};
 
 fn small_params(seed: u64) -> NnParams {
-    let mut p = NnParams::default().with_hidden(&[24, 24]).with_seed(seed);
+    let mut p = NnParams::paper_training()
+        .with_hidden(&[24, 24])
+        .with_seed(seed);
     p.train.max_updates = 300;
     p
 }
@@ -308,7 +310,7 @@ fn point_prediction_covariance_is_the_error_model() {
 /// when nothing pushes it).
 #[test]
 fn low_variance_outputs_do_not_spoil_incremental_training() {
-    let mut p = NnParams::default();
+    let mut p = NnParams::paper_training();
     p.train.max_updates = 500;
     let mut m = NnModel::new(5, 5, p).unwrap();
     let mut r = rng(1);

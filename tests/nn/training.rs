@@ -17,12 +17,14 @@ fn noisy_linear_model(beta: f64, seed: u64) -> (NnModel, Vec<(f64, f64)>) {
     // updates, no early stop; the paper's AdaDelta with its early stop leaves ΔF smoother
     // than optimal at the jumps after one 5000-update call). F keeps the paper's training,
     // whose early stop limits its overfitting of the noise.
-    let mut params = NnParams::default().with_hidden(&[200, 200]).with_seed(seed);
+    let mut params = NnParams::paper_training()
+        .with_hidden(&[200, 200])
+        .with_seed(seed);
     params.error_beta = beta;
     let mut converge = params.train;
     converge.optimizer = nnddp::nn::Optimizer::ADAM;
     converge.max_updates = 10_000;
-    converge.stop_std = 0.0;
+    converge.stop = nnddp::nn::StopRule::None;
     params.error_train = Some(converge);
     let mut model = NnModel::new(1, 1, params).unwrap();
     let mut r = rng(seed + 1000);
@@ -112,7 +114,9 @@ fn error_network_optimum_moves_with_beta() {
 /// Fig. 3: a step function learned from 100 noisy samples.
 #[test]
 fn step_function_and_its_smoothed_expectation() {
-    let params = NnParams::default().with_hidden(&[200, 200]).with_seed(3);
+    let params = NnParams::paper_training()
+        .with_hidden(&[200, 200])
+        .with_seed(3);
     let mut model = NnModel::new(1, 1, params).unwrap();
     let mut r = rng(33);
     for _ in 0..100 {
@@ -196,7 +200,9 @@ fn step_function_and_its_smoothed_expectation() {
 #[test]
 fn same_seed_same_model_and_warm_start_continues() {
     let make = || {
-        let mut params = NnParams::default().with_hidden(&[32, 32]).with_seed(9);
+        let mut params = NnParams::paper_training()
+            .with_hidden(&[32, 32])
+            .with_seed(9);
         params.train.max_updates = 400;
         let mut m = NnModel::new(2, 1, params).unwrap();
         let mut r = rng(10);
@@ -230,7 +236,9 @@ fn same_seed_same_model_and_warm_start_continues() {
 
 #[test]
 fn adam_also_learns() {
-    let mut params = NnParams::default().with_hidden(&[32, 32]).with_seed(4);
+    let mut params = NnParams::paper_training()
+        .with_hidden(&[32, 32])
+        .with_seed(4);
     params.train.optimizer = Optimizer::ADAM;
     params.train.max_updates = 2000;
     let mut m = NnModel::new(1, 1, params).unwrap();
@@ -250,10 +258,10 @@ fn adam_also_learns() {
 #[test]
 fn weight_decay_shrinks_the_weights_and_is_validated() {
     let norm = |decay: f64| {
-        let mut params = NnParams::default().with_hidden(&[32]).with_seed(5);
+        let mut params = NnParams::paper_training().with_hidden(&[32]).with_seed(5);
         params.train.weight_decay = decay;
         params.train.max_updates = 1000;
-        params.train.stop_std = 0.0;
+        params.train.stop = nnddp::nn::StopRule::None;
         let mut m = NnModel::new(1, 1, params).unwrap();
         for i in 0..20 {
             let x = i as f64 / 10.0 - 1.0;
@@ -267,7 +275,7 @@ fn weight_decay_shrinks_the_weights_and_is_validated() {
             .sum::<f64>()
     };
     assert!(norm(0.05) < 0.8 * norm(0.0));
-    let mut params = NnParams::default();
+    let mut params = NnParams::paper_training();
     params.train.weight_decay = -1.0;
     assert!(matches!(
         NnModel::new(1, 1, params),

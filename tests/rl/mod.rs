@@ -81,7 +81,7 @@ impl DecomposedTask for ToyTask {
 }
 
 fn tiny_nn() -> ModelKind {
-    let mut p = NnParams::default().with_hidden(&[16, 16]);
+    let mut p = NnParams::paper_training().with_hidden(&[16, 16]);
     p.train.max_updates = 300;
     ModelKind::Nn(Box::new(p))
 }
@@ -277,7 +277,7 @@ fn the_loop_drives_the_pouring_simulation() {
     let mut config = PourConfig::default();
     config.material.particles = 30;
     let mut task = PourTask::new(config).unwrap();
-    let mut p = NnParams::default().with_hidden(&[16, 16]);
+    let mut p = NnParams::paper_training().with_hidden(&[16, 16]);
     p.train.max_updates = 200;
     let planner = DdpPlanner::new(DdpConfig::default()).unwrap();
     let mut learner =

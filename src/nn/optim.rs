@@ -1,0 +1,229 @@
+//! Optimisers for [`train`](crate::nn::train()): AdaDelta (the authors') and Adam, with a
+//! step-size multiplier for the plateau schedule of
+//! [`StopRule::Plateau`](crate::nn::StopRule::Plateau).
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result, check_positive};
+use crate::nn::backprop::Grads;
+use crate::nn::mlp::Mlp;
+
+/// The optimiser and its settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Optimizer {
+    /// AdaDelta (Zeiler 2012).
+    AdaDelta {
+        /// Decay of the running averages.
+        rho: f64,
+        /// Conditioning constant.
+        eps: f64,
+    },
+    /// Adam (Kingma & Ba 2015).
+    Adam {
+        /// Step size.
+        lr: f64,
+        /// Decay of the first moment.
+        beta1: f64,
+        /// Decay of the second moment.
+        beta2: f64,
+        /// Conditioning constant.
+        eps: f64,
+    },
+}
+
+impl Optimizer {
+    /// The authors' AdaDelta: `ρ = 0.9`, `ε = 1e-6`.
+    pub const PAPER: Optimizer = Optimizer::AdaDelta {
+        rho: 0.9,
+        eps: 1e-6,
+    };
+    /// Adam with its customary defaults.
+    pub const ADAM: Optimizer = Optimizer::Adam {
+        lr: 1e-3,
+        beta1: 0.9,
+        beta2: 0.999,
+        eps: 1e-8,
+    };
+
+    pub(crate) fn validate(&self) -> Result<()> {
+        let unit = |name: &str, v: f64| {
+            if v > 0.0 && v < 1.0 {
+                Ok(())
+            } else {
+                Err(Error::invalid(name, format!("{v} is not in (0, 1)")))
+            }
+        };
+        match *self {
+            Optimizer::AdaDelta { rho, eps } => unit("rho", rho).and(check_positive("eps", eps)),
+            Optimizer::Adam {
+                lr,
+                beta1,
+                beta2,
+                eps,
+            } => check_positive("lr", lr)
+                .and(unit("beta1", beta1))
+                .and(unit("beta2", beta2))
+                .and(check_positive("eps", eps)),
+        }
+    }
+}
+
+/// Per-parameter optimiser accumulators, kept across warm-started training calls.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct OptimizerState {
+    /// First accumulator per layer (AdaDelta: E[g²]; Adam: m), weights then bias.
+    first: Vec<(DMatrix<f64>, DVector<f64>)>,
+    /// Second accumulator per layer (AdaDelta: E[Δx²]; Adam: v).
+    second: Vec<(DMatrix<f64>, DVector<f64>)>,
+    /// Updates taken so far (Adam's bias correction).
+    steps: u64,
+}
+
+impl OptimizerState {
+    /// Resets the accumulators when they do not fit `net` (a new or resized network).
+    pub(crate) fn ensure_shape(&mut self, net: &Mlp) {
+        let fits = self.first.len() == net.layers.len()
+            && self.second.len() == net.layers.len()
+            && self
+                .first
+                .iter()
+                .chain(&self.second)
+                .zip(net.layers.iter().chain(&net.layers))
+                .all(|((w, b), l)| w.shape() == l.w.shape() && b.len() == l.b.len());
+        if !fits {
+            self.first = crate::nn::backprop::zeros_like(net);
+            self.second = crate::nn::backprop::zeros_like(net);
+            self.steps = 0;
+        }
+    }
+
+    /// One update of every parameter of `net` along `grads` plus the weight decay
+    /// `decay · W` (weights only), the step multiplied by `scale`.
+    pub(crate) fn step(
+        &mut self,
+        net: &mut Mlp,
+        grads: &Grads,
+        opt: &Optimizer,
+        (scale, decay): (f64, f64),
+    ) {
+        self.steps += 1;
+        let t = self.steps.min(i32::MAX as u64) as i32;
+        let opt = match *opt {
+            Optimizer::Adam {
+                lr,
+                beta1,
+                beta2,
+                eps,
+            } => Step::Adam {
+                lr: lr * scale,
+                betas: (beta1, beta2),
+                corrections: (1.0 - beta1.powi(t), 1.0 - beta2.powi(t)),
+                eps,
+            },
+            Optimizer::AdaDelta { rho, eps } => Step::AdaDelta { rho, eps, scale },
+        };
+        for (((layer, (gw, gb)), first), second) in net
+            .layers
+            .iter_mut()
+            .zip(grads)
+            .zip(self.first.iter_mut())
+            .zip(self.second.iter_mut())
+        {
+            opt.apply(
+                layer.w.as_mut_slice(),
+                gw.as_slice(),
+                (first.0.as_mut_slice(), second.0.as_mut_slice()),
+                decay,
+            );
+            opt.apply(
+                layer.b.as_mut_slice(),
+                gb.as_slice(),
+                (first.1.as_mut_slice(), second.1.as_mut_slice()),
+                0.0,
+            );
+        }
+    }
+}
+
+/// One update's constants.
+enum Step {
+    AdaDelta {
+        rho: f64,
+        eps: f64,
+        scale: f64,
+    },
+    Adam {
+        lr: f64,
+        betas: (f64, f64),
+        corrections: (f64, f64),
+        eps: f64,
+    },
+}
+
+impl Step {
+    fn apply(&self, x: &mut [f64], g: &[f64], (s1, s2): (&mut [f64], &mut [f64]), decay: f64) {
+        match *self {
+            Step::AdaDelta { rho, eps, scale } => {
+                adadelta_step(x, g, s1, s2, (rho, eps, scale), decay)
+            }
+            Step::Adam {
+                lr,
+                betas,
+                corrections,
+                eps,
+            } => adam_step(x, g, s1, s2, (lr, eps, decay), betas, corrections),
+        }
+    }
+}
+
+/// One AdaDelta update (Zeiler 2012, Algorithm 1), the applied step scaled by `scale`;
+/// vectorised per instruction set.
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512vl",
+    "x86_64+avx2+fma",
+    "x86_64+avx",
+    "aarch64+neon"
+))]
+fn adadelta_step(
+    x: &mut [f64],
+    g: &[f64],
+    eg2: &mut [f64],
+    edx2: &mut [f64],
+    (rho, eps, scale): (f64, f64, f64),
+    decay: f64,
+) {
+    for (((x, &g), eg2), edx2) in x.iter_mut().zip(g).zip(eg2.iter_mut()).zip(edx2.iter_mut()) {
+        let g = g + decay * *x;
+        *eg2 = rho * *eg2 + (1.0 - rho) * g * g;
+        let dx = -((*edx2 + eps) / (*eg2 + eps)).sqrt() * g * scale;
+        *edx2 = rho * *edx2 + (1.0 - rho) * dx * dx;
+        *x += dx;
+    }
+}
+
+/// One Adam update with bias corrections `(1 − β1^t, 1 − β2^t)`, the gradient plus
+/// `decay · x`.
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512vl",
+    "x86_64+avx2+fma",
+    "x86_64+avx",
+    "aarch64+neon"
+))]
+fn adam_step(
+    x: &mut [f64],
+    g: &[f64],
+    m: &mut [f64],
+    v: &mut [f64],
+    (lr, eps, decay): (f64, f64, f64),
+    (beta1, beta2): (f64, f64),
+    (c1, c2): (f64, f64),
+) {
+    let (step, inv_c2) = (lr / c1, 1.0 / c2);
+    for (((x, &g), m), v) in x.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        let g = g + decay * *x;
+        *m = beta1 * *m + (1.0 - beta1) * g;
+        *v = beta2 * *v + (1.0 - beta2) * g * g;
+        *x -= step * *m / ((*v * inv_c2).sqrt() + eps);
+    }
+}

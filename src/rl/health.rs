@@ -1,0 +1,72 @@
+//! Model health over an on-line run: how well each process's model predicted the next
+//! observation (one-step error, the share inside the predicted ±2σ) and how its fits ended.
+//!
+//! For a calibrated Gaussian prediction about 95 % of the observations fall inside ±2σ;
+//! much less means overconfident error bars (the planner then trusts wrong predictions),
+//! much more means uninformative ones.
+
+use serde::{Deserialize, Serialize};
+
+use crate::model::StopReason;
+use crate::rl::log::EpisodeRecord;
+
+/// One process's model over a range of episodes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProcessHealth {
+    /// The process.
+    pub process: usize,
+    /// Episodes in which the model predicted (and so were checked).
+    pub checked: usize,
+    /// Root-mean-square one-step error per output dimension.
+    pub rms: Vec<f64>,
+    /// Share of (episode, dimension) pairs inside the predicted ±2σ.
+    pub coverage_2sigma: f64,
+    /// Median `|error| / σ` over (episode, dimension) pairs.
+    pub median_z: f64,
+    /// Mean wall-clock seconds per fit.
+    pub fit_seconds: f64,
+    /// Mean parameter updates per fit.
+    pub fit_updates: f64,
+    /// Share of fits that ended converged (or in closed form).
+    pub fits_converged: f64,
+    /// Share of fits that hit the update limit.
+    pub fits_at_limit: f64,
+}
+
+/// The health of every process's model over `records` (e.g. the last 20 episodes).
+pub fn model_health(records: &[EpisodeRecord]) -> Vec<ProcessHealth> {
+    let processes = records.iter().map(|r| r.actions.len()).max().unwrap_or(0);
+    (0..processes).map(|n| process_health(records, n)).collect()
+}
+
+fn process_health(records: &[EpisodeRecord], n: usize) -> ProcessHealth {
+    let checks: Vec<_> = records.iter().filter_map(|r| r.step_check(n)).collect();
+    let dims = checks.first().map_or(0, |c| c.error.len());
+    let rms = (0..dims)
+        .map(|d| {
+            let ss: f64 = checks.iter().map(|c| c.error[d].powi(2)).sum();
+            (ss / checks.len() as f64).sqrt()
+        })
+        .collect();
+    let mut z: Vec<f64> = checks.iter().flat_map(|c| c.z.iter().copied()).collect();
+    z.sort_by(f64::total_cmp);
+    let inside = z.iter().filter(|&&v| v <= 2.0).count();
+    let fits: Vec<_> = records.iter().filter_map(|r| r.fits.get(n)).collect();
+    let share = |f: &dyn Fn(StopReason) -> bool| {
+        fits.iter().filter(|r| f(r.stop)).count() as f64 / fits.len().max(1) as f64
+    };
+    let mean = |f: &dyn Fn(&crate::model::FitReport) -> f64| {
+        fits.iter().map(|r| f(r)).sum::<f64>() / fits.len().max(1) as f64
+    };
+    ProcessHealth {
+        process: n,
+        checked: checks.len(),
+        rms,
+        coverage_2sigma: inside as f64 / z.len().max(1) as f64,
+        median_z: z.get(z.len() / 2).copied().unwrap_or(f64::NAN),
+        fit_seconds: mean(&|r| r.seconds),
+        fit_updates: mean(&|r| r.updates as f64),
+        fits_converged: share(&|s| matches!(s, StopReason::Converged | StopReason::ClosedForm)),
+        fits_at_limit: share(&|s| s == StopReason::UpdateLimit),
+    }
+}
