@@ -23,7 +23,8 @@ pub struct Args {
     /// Output folder.
     #[arg(long, default_value = "out/pour_online")]
     out: std::path::PathBuf,
-    /// Process models: dnn or lwr.
+    /// Process models: dnn (the settings that learn on-line), dnn-paper (the authors'
+    /// training) or lwr.
     #[arg(long, default_value = "dnn")]
     model: String,
     /// Planner: ddp or cem.
@@ -56,9 +57,10 @@ pub struct Args {
     /// Particles in the source cup.
     #[arg(long, default_value_t = 100)]
     particles: usize,
-    /// Network training updates per re-fit (the authors allow up to 5000).
-    #[arg(long, default_value_t = 500)]
-    updates: usize,
+    /// Cap on network training updates per re-fit (default: the preset's, 3000 for dnn,
+    /// the authors' 5000 for dnn-paper).
+    #[arg(long)]
+    updates: Option<usize>,
     /// Parallel workers (default: the available cores).
     #[arg(long)]
     jobs: Option<usize>,

@@ -38,9 +38,9 @@ struct Args {
     /// Particles in the simulated cup.
     #[arg(long, default_value_t = 100)]
     particles: usize,
-    /// Network training updates per re-fit.
-    #[arg(long, default_value_t = 500)]
-    updates: usize,
+    /// Cap on network training updates per re-fit (default: the preset's).
+    #[arg(long)]
+    updates: Option<usize>,
     /// Drive a robot bridge at HOST:PORT instead of the simulation (one run).
     #[arg(long)]
     remote: Option<String>,
@@ -59,7 +59,9 @@ fn run<R: Pr2>(
     let safety = SafetyBounds::default();
     let mut task = Pr2Task::new(robot, safety, 100.0)?;
     let mut params = NnParams::default();
-    params.train.max_updates = args.updates;
+    if let Some(cap) = args.updates {
+        params.train.max_updates = cap;
+    }
     let config = LearnerConfig {
         seed: args.seed + k as u64,
         ..LearnerConfig::default()

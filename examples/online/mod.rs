@@ -9,7 +9,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use nnddp::ddp::{CemConfig, CemPlanner, DdpConfig, DdpPlanner, Planner};
 use nnddp::nn::NnParams;
 use nnddp::pour::{PourConfig, PourTask, StateLayout};
-use nnddp::rl::{EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner};
+use nnddp::rl::{EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, model_health};
 use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
@@ -26,7 +26,7 @@ pub struct StudyArgs {
     pub seed: u64,
     pub redundant: bool,
     pub particles: usize,
-    pub updates: usize,
+    pub updates: Option<usize>,
     pub quiet: bool,
 }
 
@@ -51,13 +51,21 @@ fn pour_config(args: &StudyArgs) -> PourConfig {
 
 fn model_kind(args: &StudyArgs) -> AppResult<ModelKind> {
     Ok(match args.model.as_str() {
-        "dnn" => {
-            let mut p = NnParams::default();
-            p.train.max_updates = args.updates;
+        "dnn" | "dnn-paper" => {
+            let mut p = if args.model == "dnn" {
+                NnParams::default()
+            } else {
+                NnParams::paper_training()
+            };
+            if let Some(cap) = args.updates {
+                p.train.max_updates = cap;
+            }
             ModelKind::Nn(Box::new(p))
         }
         "lwr" => ModelKind::paper_lwr(),
-        other => return Err(format!("--model must be dnn or lwr, not {other}").into()),
+        other => {
+            return Err(format!("--model must be dnn, dnn-paper or lwr, not {other}").into());
+        }
     })
 }
 
@@ -368,13 +376,9 @@ pub fn merge(out: &Path, args: &StudyArgs) -> AppResult<Study> {
         args.model.to_uppercase(),
         if args.planner == "ddp" { "Grad" } else { "CEM" }
     );
-    draw_grid(
-        &out.join("learning_curves.png"),
-        900,
-        380,
-        1,
-        &curve_panels(&[(label.clone(), &t)]),
-    )?;
+    let mut panels = curve_panels(&[(label.clone(), &t)]);
+    panels.extend(health_panels(&t));
+    draw_grid(&out.join("learning_curves.png"), 900, 380, 1, &panels)?;
     let smooth_returns = mean_std(&t.returns.iter().map(|s| smooth(s)).collect::<Vec<_>>());
     let smooth_spill = mean_std(&t.spill.iter().map(|s| smooth(s)).collect::<Vec<_>>());
     let rows: Vec<Vec<f64>> = smooth_returns
@@ -406,9 +410,22 @@ pub fn merge(out: &Path, args: &StudyArgs) -> AppResult<Study> {
     let all: Vec<&EpisodeRecord> = t.records.iter().flatten().collect();
     let mean_of =
         |f: fn(&EpisodeRecord) -> f64| all.iter().map(|r| f(r)).sum::<f64>() / all.len() as f64;
+    let late: Vec<EpisodeRecord> = t
+        .records
+        .iter()
+        .flat_map(|r| r[r.len().saturating_sub(LAST)..].iter().cloned())
+        .collect();
+    let health = model_health(&late);
+    let spill_free = late
+        .iter()
+        .filter(|r| r.outcome("spilled").is_some_and(|s| s == 0.0))
+        .count() as f64
+        / late.len().max(1) as f64;
     let summary = serde_json::json!({
         "example": "pour_online",
         "method": label,
+        "last20_spill_free_share": spill_free,
+        "last20_model_health": health,
         "trials": t.records.len(),
         "episodes": t.records.iter().map(|r| r.len()).min(),
         "random_action_return": stats(&random).0,
@@ -484,4 +501,118 @@ pub fn compare(out: &Path, dirs: &[PathBuf], labels: &[String]) -> AppResult<ser
         serde_json::to_string_pretty(&summary)?,
     )?;
     Ok(summary)
+}
+
+/// Per process and episode, averaged over trials: the one-step error relative to the
+/// spread of the observed values (RMS over dimensions) and the share inside ±2σ, both
+/// smoothed over 10 episodes.
+fn health_panels(t: &Trials) -> Vec<Panel> {
+    let colors = [BLUE_, ORANGE_, GREEN_, RED_, BLUE_, ORANGE_];
+    let processes = t.records[0][0].actions.len();
+    let len = t.records.iter().map(|r| r.len()).min().unwrap_or(0);
+    let mut err_series = Vec::new();
+    let mut cov_series = Vec::new();
+    let (mut err_max, smooth10) = (0.0f64, |v: &[f64]| moving_average(v, 10));
+    for (n, color) in (0..processes).zip(colors) {
+        let spread = observed_spread(t, n);
+        let per_trial = |f: &dyn Fn(&nnddp::rl::StepCheck) -> f64| -> Vec<(f64, f64)> {
+            let series: Vec<Vec<f64>> = t
+                .records
+                .iter()
+                .map(|r| {
+                    let raw: Vec<f64> = r[..len]
+                        .iter()
+                        .map(|e| e.step_check(n).map_or(f64::NAN, |c| f(&c)))
+                        .collect();
+                    smooth10(&fill_nan(&raw))
+                })
+                .collect();
+            mean_std(&series)
+        };
+        let err = per_trial(&|c| {
+            let ss: f64 = c
+                .error
+                .iter()
+                .zip(&spread)
+                .map(|(e, s)| (e / s).powi(2))
+                .sum();
+            (ss / c.error.len() as f64).sqrt()
+        });
+        let cov = per_trial(&|c| c.inside_2sigma());
+        err_max = err.iter().map(|v| v.0).fold(err_max, f64::max);
+        let points = |c: &[(f64, f64)]| -> Vec<(f64, f64)> {
+            c.iter()
+                .enumerate()
+                .filter(|(_, v)| v.0.is_finite())
+                .map(|(i, v)| (i as f64, v.0))
+                .collect()
+        };
+        let label = format!("process {n}");
+        err_series.push(Series::Line {
+            points: points(&err),
+            color,
+            label: label.clone(),
+        });
+        cov_series.push(Series::Line {
+            points: points(&cov),
+            color,
+            label,
+        });
+    }
+    cov_series.push(Series::Dashed {
+        points: vec![(0.0, 0.95), (len as f64, 0.95)],
+        color: RED_,
+        label: "0.95 (calibrated)".into(),
+    });
+    vec![
+        Panel {
+            title: "model one-step error / spread of the observed values (10-episode average)"
+                .into(),
+            x_label: "episode".into(),
+            y_label: "relative RMS error".into(),
+            x_range: (0.0, len as f64),
+            y_range: (0.0, (err_max * 1.1).max(1e-3)),
+            series: err_series,
+        },
+        Panel {
+            title: "share of observations inside the predicted ±2σ (10-episode average)".into(),
+            x_label: "episode".into(),
+            y_label: "coverage".into(),
+            x_range: (0.0, len as f64),
+            y_range: (0.0, 1.05),
+            series: cov_series,
+        },
+    ]
+}
+
+/// Std-dev of each dimension of `x_{n+1}` over all trials' episodes (floored).
+fn observed_spread(t: &Trials, n: usize) -> Vec<f64> {
+    let rows: Vec<&Vec<f64>> = t
+        .records
+        .iter()
+        .flatten()
+        .map(|r| &r.states[n + 1])
+        .collect();
+    let dims = rows.first().map_or(0, |r| r.len());
+    (0..dims)
+        .map(|d| {
+            let v: Vec<f64> = rows.iter().map(|r| r[d]).collect();
+            stats(&v).1.max(1e-9)
+        })
+        .collect()
+}
+
+/// Episodes without a check (models not ready) carry the next checked value backwards, so
+/// the moving average starts where the checks start.
+fn fill_nan(v: &[f64]) -> Vec<f64> {
+    let first = v.iter().copied().find(|x| x.is_finite()).unwrap_or(0.0);
+    let mut last = first;
+    v.iter()
+        .map(|&x| {
+            if x.is_finite() {
+                last = x;
+            }
+            last
+        })
+        .collect()
 }

@@ -63,6 +63,7 @@
 
 pub mod affine;
 mod backprop;
+mod crossfit;
 pub mod mlp;
 pub mod model;
 mod optim;

@@ -11,6 +11,7 @@ use crate::error::{Error, Result, check_dim, check_finite, check_format, check_s
 use crate::gaussian::Gaussian;
 use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
 use crate::nn::affine::Affine;
+use crate::nn::crossfit::{FoldNet, fit_mean, fold_copies};
 use crate::nn::mlp::Mlp;
 use crate::nn::params::{NnParams, Normalization};
 use crate::nn::propagate::{MeanGradient, Propagation};
@@ -87,14 +88,6 @@ pub struct NnModel {
     output_scaling: Scaling,
     fits: u64,
     ready: bool,
-}
-
-/// A copy of the mean network trained without one fold of the samples, whose residuals on
-/// that fold are out-of-sample (see [`NnParams::error_folds`]).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct FoldNet {
-    net: Mlp,
-    opt: OptimizerState,
 }
 
 /// The JSON layout of a saved model (documented in [`crate::nn`]).
@@ -327,54 +320,6 @@ impl NnModel {
         Self::from_json(&std::fs::read_to_string(path)?)
     }
 
-    /// The targets `|y − F(x)|` of the error network (normalised units): out-of-sample
-    /// residuals of the fold copies when cross-fitting (each fold copy trained, warm, on
-    /// the other folds), the mean network's own residuals otherwise or while there are
-    /// fewer than two samples.
-    fn error_targets(
-        &mut self,
-        xn: &DMatrix<f64>,
-        yn: &DMatrix<f64>,
-        net_targets: &DMatrix<f64>,
-        rng: &mut Xoshiro256PlusPlus,
-        reports: &mut Vec<crate::nn::TrainReport>,
-    ) -> Result<DMatrix<f64>> {
-        let mut residual = (self.mean_net.forward_unchecked(xn) - net_targets).abs();
-        let k_folds = self.folds.len();
-        let n = xn.ncols();
-        if k_folds < 2 || n < 2 {
-            return Ok(residual);
-        }
-        let tp = self.params.train;
-        for (k, fold) in self.folds.iter_mut().enumerate() {
-            let (held, kept): (Vec<usize>, Vec<usize>) = (0..n).partition(|i| i % k_folds == k);
-            if held.is_empty() {
-                continue;
-            }
-            let (xk, yk) = (xn.select_columns(&kept), yn.select_columns(&kept));
-            let (xh, yh) = (xn.select_columns(&held), yn.select_columns(&held));
-            let affine = self.params.linear_ridge.map(|r| Affine::fit(&xk, &yk, r));
-            let (tk, th) = match &affine {
-                Some(a) => (&yk - a.apply(&xk), &yh - a.apply(&xh)),
-                None => (yk, yh),
-            };
-            reports.push(train(
-                &mut fold.net,
-                &mut fold.opt,
-                &xk,
-                &tk,
-                Loss::Squared,
-                &tp,
-                rng,
-            )?);
-            let r = (fold.net.forward_unchecked(&xh) - th).abs();
-            for (j, &i) in held.iter().enumerate() {
-                residual.set_column(i, &r.column(j));
-            }
-        }
-        Ok(residual)
-    }
-
     fn data_matrices(&self) -> (DMatrix<f64>, DMatrix<f64>) {
         let x = DMatrix::from_columns(&self.inputs);
         let y = DMatrix::from_columns(&self.outputs);
@@ -448,19 +393,6 @@ fn residual_start(mut net: Mlp, params: &NnParams) -> Mlp {
         layer.refresh();
     }
     net
-}
-
-/// `k` copies of the mean network for cross-fitting (none for `k < 2`).
-fn fold_copies(net: &Mlp, k: usize) -> Vec<FoldNet> {
-    if k < 2 {
-        return Vec::new();
-    }
-    (0..k)
-        .map(|_| FoldNet {
-            net: net.clone(),
-            opt: OptimizerState::default(),
-        })
-        .collect()
 }
 
 /// Makes the first layer accept the new scaling while computing the same function.
@@ -538,6 +470,7 @@ impl LearningModel for NnModel {
     }
 
     fn fit(&mut self) -> Result<FitReport> {
+        let start = std::time::Instant::now();
         if self.inputs.is_empty() {
             return Err(Error::NotEnoughSamples {
                 what: "fitting".into(),
@@ -555,27 +488,19 @@ impl LearningModel for NnModel {
         });
         let stream =
             self.params.seed ^ (self.fits.wrapping_add(1)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(stream);
-        let tp = self.params.train;
-        let targets = match self.params.linear_ridge {
-            Some(ridge) => {
-                let affine = Affine::fit(&xn, &yn, ridge);
-                let t = &yn - affine.apply(&xn);
-                self.affine = Some(affine);
-                t
-            }
-            None => yn.clone(),
-        };
-        let mut reports = vec![train(
-            &mut self.mean_net,
-            &mut self.mean_opt,
-            &xn,
-            &targets,
-            Loss::Squared,
-            &tp,
-            &mut rng,
-        )?];
-        let residual = self.error_targets(&xn, &yn, &targets, &mut rng, &mut reports)?;
+        let fit = fit_mean(
+            (&mut self.mean_net, &mut self.mean_opt),
+            &mut self.folds,
+            (&xn, &yn),
+            self.params.linear_ridge,
+            &self.params.train,
+            stream,
+        )?;
+        if fit.affine.is_some() {
+            self.affine = fit.affine;
+        }
+        let (mut reports, residual) = (fit.reports, fit.residuals);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(stream ^ 0xE770_E770);
         let loss = Loss::Asymmetric {
             beta: self.params.error_beta,
         };
@@ -600,7 +525,7 @@ impl LearningModel for NnModel {
             stop: reports
                 .iter()
                 .fold(reports[0].stop, |acc, r| acc.worst(r.stop)),
-            seconds: reports.iter().map(|r| r.seconds).sum(),
+            seconds: start.elapsed().as_secs_f64(),
             error_loss: Some(error_report.final_loss),
         })
     }

@@ -186,7 +186,14 @@ impl Default for NnParams {
         NnParams {
             normalization: Normalization::Standardize,
             train: TrainParams::default(),
+            // The envelope is smoother than the mean: ten times the weight decay keeps ΔF
+            // from interpolating the residual magnitudes of a few dozen samples.
+            error_train: Some(TrainParams {
+                weight_decay: 1e-2,
+                ..TrainParams::default()
+            }),
             error_folds: 4,
+            error_beta: 0.3,
             linear_ridge: Some(1e-3),
             ..NnParams::paper()
         }

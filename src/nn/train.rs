@@ -256,13 +256,13 @@ impl Default for TrainParams {
                 eps: 1e-8,
             },
             batch_size: 64,
-            max_updates: 3000,
+            max_updates: 2000,
             dropout: 0.0,
-            check_every: 25,
+            check_every: 10,
             stop: StopRule::Plateau {
-                rel_tol: 1e-3,
-                halvings: 4,
-                abs_tol: 1e-5,
+                rel_tol: 5e-3,
+                halvings: 2,
+                abs_tol: 1e-4,
             },
             weight_decay: 1e-3,
         }

@@ -1,4 +1,5 @@
 mod model;
+mod online;
 mod propagation;
 mod rectified;
 mod training;

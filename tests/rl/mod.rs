@@ -143,6 +143,9 @@ fn planned_episodes_beat_random_ones_and_predictions_improve() {
 
 fn without_timings(mut r: EpisodeRecord) -> EpisodeRecord {
     r.timings = Timings::default();
+    for f in &mut r.fits {
+        f.seconds = 0.0;
+    }
     r
 }
 
@@ -214,8 +217,51 @@ fn one_record() -> EpisodeRecord {
         total_reward: -0.5,
         outcome: vec![("poured".into(), 0.4)],
         plans: vec![None],
+        fits: vec![],
         timings: Timings::default(),
     }
+}
+
+#[test]
+fn model_health_compares_each_prediction_with_the_next_observation() {
+    use nnddp::rl::{PredictionRecord, model_health};
+    use nnddp::{FitReport, StopReason};
+    let with = |observed: f64, fit: StopReason| {
+        let mut r = one_record();
+        r.states[1] = vec![observed];
+        r.predictions = vec![Some(PredictionRecord {
+            mean: vec![0.2],
+            variance: vec![0.01],
+        })];
+        r.fits = vec![FitReport {
+            samples: 1,
+            updates: 10,
+            final_loss: 0.0,
+            stop: fit,
+            seconds: 0.5,
+            error_loss: None,
+        }];
+        r
+    };
+    // Errors 0.05 (z 0.5), 0.15 (z 1.5), −0.3 (z 3): two of three inside ±2σ.
+    let records = vec![
+        with(0.25, StopReason::Converged),
+        with(0.35, StopReason::Converged),
+        with(-0.1, StopReason::UpdateLimit),
+    ];
+    let check = records[2].step_check(0).unwrap();
+    assert!((check.error[0] + 0.3).abs() < 1e-12 && (check.z[0] - 3.0).abs() < 1e-9);
+    assert_eq!(check.inside_2sigma(), 0.0);
+    let h = &model_health(&records)[0];
+    assert_eq!(h.checked, 3);
+    assert!((h.coverage_2sigma - 2.0 / 3.0).abs() < 1e-12);
+    let rms = ((0.05f64.powi(2) + 0.15f64.powi(2) + 0.3f64.powi(2)) / 3.0).sqrt();
+    assert!((h.rms[0] - rms).abs() < 1e-12);
+    assert!((h.median_z - 1.5).abs() < 1e-9);
+    assert!((h.fits_at_limit - 1.0 / 3.0).abs() < 1e-12);
+    assert!((h.fit_seconds - 0.5).abs() < 1e-12);
+    // An episode whose model could not predict is not checked.
+    assert!(one_record().step_check(0).is_none());
 }
 
 /// Regression: re-running a study after the pouring time step changed silently resumed the
