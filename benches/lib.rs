@@ -82,25 +82,62 @@ fn propagation(c: &mut Criterion) {
     g.bench_function("diagonal_batch64_mean_cov", |b| {
         b.iter(|| net.propagate_batch(black_box(&means), &vars))
     });
+    g.finish();
+}
+
+/// One training update of the 16 → 200×3 → 4 network on a minibatch of 10 (the PyTorch
+/// peer times the same step), and one warm re-fit of the on-line model on 40 samples.
+fn training(c: &mut Criterion) {
+    use nnddp::nn::{NnModel, NnParams, Optimizer};
+    let (net, _) = network();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
     let xs = DMatrix::from_fn(16, 10, |_, _| rng.random_range(-1.0..1.0));
     let ys = DMatrix::from_fn(4, 10, |_, _| rng.random_range(-1.0..1.0));
+    let mut g = c.benchmark_group("training");
     // 50 updates per call, so the once-per-call costs (checks, refreshing W ∘ W) are
     // amortised as in real training; divide by 50 for the cost of one update.
-    let params = TrainParams::paper().fixed_updates(50);
-    let mut trained = net.clone();
-    let mut state = OptimizerState::default();
-    g.bench_function("train_50_updates_batch10", |b| {
-        b.iter(|| {
-            train(
-                &mut trained,
-                &mut state,
-                black_box(&xs),
-                &ys,
-                Loss::Squared,
-                &params,
-                &mut rng,
+    for (name, optimizer) in [
+        ("train_50_updates_batch10_adadelta", Optimizer::PAPER),
+        ("train_50_updates_batch10_adam", Optimizer::ADAM),
+    ] {
+        let mut params = TrainParams::paper().fixed_updates(50);
+        params.optimizer = optimizer;
+        // Each sample starts from the same network and fresh accumulators: trained on for
+        // thousands of updates against one minibatch, the gradients (and Adam's and
+        // AdaDelta's squared averages) would sink into subnormal numbers, whose arithmetic
+        // is many times slower and not what training looks like.
+        g.bench_function(name, |b| {
+            b.iter_batched(
+                || (net.clone(), OptimizerState::default()),
+                |(mut trained, mut state)| {
+                    train(
+                        &mut trained,
+                        &mut state,
+                        black_box(&xs),
+                        &ys,
+                        Loss::Squared,
+                        &params,
+                        &mut rng,
+                    )
+                },
+                criterion::BatchSize::LargeInput,
             )
-        })
+        });
+    }
+    let mut model = NnModel::new(16, 4, NnParams::default()).expect("valid params");
+    for _ in 0..40 {
+        let x: DVector<f64> = DVector::from_fn(16, |_, _| rng.random_range(-1.0..1.0));
+        let y = DVector::from_fn(4, |i, _| x[i] + 0.3 * (2.0 * x[i + 4]).sin());
+        model.add_sample(&x, &y).expect("valid sample");
+    }
+    model.fit().expect("fits");
+    g.sample_size(20);
+    g.bench_function("online_refit_40_samples", |b| {
+        b.iter_batched(
+            || model.clone(),
+            |mut m| m.fit().expect("fits"),
+            criterion::BatchSize::LargeInput,
+        )
     });
     g.finish();
 }
@@ -262,5 +299,14 @@ fn pour(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, propagation, rectified, lwr, planning, pour, peak);
+criterion_group!(
+    benches,
+    propagation,
+    training,
+    rectified,
+    lwr,
+    planning,
+    pour,
+    peak
+);
 criterion_main!(benches);

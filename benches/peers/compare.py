@@ -1,6 +1,6 @@
-"""Reads criterion's estimates for the propagation benches and the numpy peer's timings,
-prints a side-by-side table with ratios and the batch propagation's effective GFLOP/s,
-and writes benches/peers/last_run.json."""
+"""Reads criterion's estimates for the propagation and training benches and the numpy and
+PyTorch peers' timings, prints a side-by-side table with ratios and the batch
+propagation's effective GFLOP/s, and writes benches/peers/last_run.json."""
 import json
 import pathlib
 import subprocess
@@ -41,9 +41,19 @@ def main():
         r = rust_us("propagation", name)
         print(f"{name:38} {r:12.1f}")
         out["rows"].append({"benchmark": name, "nnddp_us": r})
-    update = rust_us("propagation", "train_50_updates_batch10") / 50.0
-    print(f"{'one training update (batch 10)':38} {update:12.1f}")
-    out["rows"].append({"benchmark": "one training update (batch 10)", "nnddp_us": update})
+    torch_peer = json.loads(subprocess.check_output([sys.executable, str(ROOT / "benches/peers/train_torch.py")]))
+    out["torch"] = torch_peer["torch"]
+    print(f"{'training update, batch 10':38} {'nnddp µs':>12} {'torch µs':>12} {'torch/nnddp':>12}")
+    for label, rust_name, peer_key in [
+        ("AdaDelta", "train_50_updates_batch10_adadelta", "adadelta_update_us"),
+        ("Adam", "train_50_updates_batch10_adam", "adam_update_us"),
+    ]:
+        r, p = rust_us("training", rust_name) / 50.0, torch_peer[peer_key]
+        print(f"{label:38} {r:12.1f} {p:12.1f} {p / r:12.2f}")
+        out["rows"].append({"benchmark": f"training update, batch 10, {label}", "nnddp_us": r, "torch_us": p, "ratio": p / r})
+    refit = rust_us("training", "online_refit_40_samples")
+    print(f"{'on-line re-fit, 40 samples (16 -> 4)':38} {refit:12.1f}")
+    out["rows"].append({"benchmark": "on-line re-fit, 40 samples", "nnddp_us": refit})
     peak_s = rust_us("peak", "dgemm_512") * 1e-6
     peak = 2.0 * 512**3 / peak_s / 1e9
     batch = batch_flops() / (rust_us("propagation", "diagonal_batch64_mean_cov") * 1e-6) / 1e9

@@ -503,9 +503,9 @@ pub fn compare(out: &Path, dirs: &[PathBuf], labels: &[String]) -> AppResult<ser
     Ok(summary)
 }
 
-/// Per process and episode, averaged over trials: the one-step error relative to the
-/// spread of the observed values (RMS over dimensions) and the share inside ±2σ, both
-/// smoothed over 10 episodes.
+/// Per process and episode, averaged over trials: the norm of the one-step error over the
+/// norm of the observed values' std-devs (so dimensions that barely vary do not dominate)
+/// and the share inside ±2σ, both smoothed over 10 episodes.
 fn health_panels(t: &Trials) -> Vec<Panel> {
     let colors = [BLUE_, ORANGE_, GREEN_, RED_, BLUE_, ORANGE_];
     let processes = t.records[0][0].actions.len();
@@ -529,15 +529,8 @@ fn health_panels(t: &Trials) -> Vec<Panel> {
                 .collect();
             mean_std(&series)
         };
-        let err = per_trial(&|c| {
-            let ss: f64 = c
-                .error
-                .iter()
-                .zip(&spread)
-                .map(|(e, s)| (e / s).powi(2))
-                .sum();
-            (ss / c.error.len() as f64).sqrt()
-        });
+        let spread_norm = spread.iter().map(|s| s * s).sum::<f64>().sqrt().max(1e-12);
+        let err = per_trial(&|c| c.error.iter().map(|e| e * e).sum::<f64>().sqrt() / spread_norm);
         let cov = per_trial(&|c| c.inside_2sigma());
         err_max = err.iter().map(|v| v.0).fold(err_max, f64::max);
         let points = |c: &[(f64, f64)]| -> Vec<(f64, f64)> {
@@ -566,7 +559,7 @@ fn health_panels(t: &Trials) -> Vec<Panel> {
     });
     vec![
         Panel {
-            title: "model one-step error / spread of the observed values (10-episode average)"
+            title: "model one-step error ‖e‖ / ‖std of the observed values‖ (10-episode average)"
                 .into(),
             x_label: "episode".into(),
             y_label: "relative RMS error".into(),
@@ -597,7 +590,7 @@ fn observed_spread(t: &Trials, n: usize) -> Vec<f64> {
     (0..dims)
         .map(|d| {
             let v: Vec<f64> = rows.iter().map(|r| r[d]).collect();
-            stats(&v).1.max(1e-9)
+            stats(&v).1
         })
         .collect()
 }

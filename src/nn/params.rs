@@ -138,13 +138,13 @@ impl NnParams {
                 format!("{} is not a positive number", self.min_std),
             ));
         }
-        if let Some(r) = self.linear_ridge {
-            if !(r >= 0.0 && r.is_finite()) {
-                return Err(Error::invalid(
-                    "linear_ridge",
-                    format!("{r} is not a non-negative number"),
-                ));
-            }
+        if let Some(r) = self.linear_ridge
+            && !(r >= 0.0 && r.is_finite())
+        {
+            return Err(Error::invalid(
+                "linear_ridge",
+                format!("{r} is not a non-negative number"),
+            ));
         }
         if self.error_folds > 20 {
             return Err(Error::invalid(

@@ -46,7 +46,7 @@ impl StepCheck {
             .iter()
             .zip(&prediction.variance)
             .map(|(e, v)| match (e.abs(), v.max(0.0).sqrt()) {
-                (a, _) if a == 0.0 => 0.0,
+                (0.0, _) => 0.0,
                 (a, s) => a / s,
             })
             .collect();
