@@ -10,6 +10,15 @@
 //! * [`NnModel`]: `F` and `ΔF` together, `y = F(x) + ξ`, `ξ ~ N(0, diag(ΔF(x))²)`, learning
 //!   on-line and implementing [`ProcessModel`](crate::ProcessModel).
 //!
+//! # Presets
+//! [`NnParams::paper`] is the authors' model and training; [`NnParams::default`] the
+//! settings that learn on-line from a few dozen samples, which depart from the paper in
+//! four documented ways (`docs/model-learning.md` has the measurements): an affine part
+//! under the networks ([`affine`], `F(x) = A x + c + MLP(x)`), `ΔF` trained on cross-fitted
+//! out-of-sample residuals (Eq. 23 stays its loss), `β = 0.3` so that `ΔF` estimates the
+//! error's std-dev rather than a far envelope, and training to convergence
+//! ([`StopRule::Plateau`]) instead of the authors' early stop ([`StopRule::PAPER`]).
+//!
 //! # Accuracy of the two propagation modes
 //! Measured against Monte Carlo (2·10⁵ samples) on seeded random 16 → 200×3 → 4 networks
 //! (weights `N(0, 1/fan_in)`, biases `U[-1, 1]`, input `N(μ, σ² I)`), worst output over the
@@ -36,7 +45,7 @@
 //! {
 //!   "format": "nnddp.nn-model.v1",
 //!   "params": { "hidden": [200, 200, 200], "train": {...}, "error_train": null | {...},
-//!               "error_beta": 0.1,
+//!               "error_beta": 0.1, "error_folds": 0, "linear_ridge": null | 0.001,
 //!               "min_samples": 3, "normalization": "Standardize" | "None",
 //!               "propagation": "Diagonal" | "Correlated", "gradient": "Exact" | "Paper",
 //!               "mean_init": {"bias_low": -1.0, "bias_high": 1.0}, "error_init": {...},
@@ -45,6 +54,8 @@
 //!   "error_net": { "layers": [ ... ] },
 //!   "mean_opt":  { "first": [...], "second": [...], "steps": 0 },   // optimiser state
 //!   "error_opt": { ... },
+//!   "folds": [ { "net": {...}, "opt": {...} }, ... ],   // cross-fitting copies of F (or [])
+//!   "affine": null | { "a": ..., "c": ... },            // the affine part, normalised units
 //!   "inputs":  [[x_0, x_1, ...], ...],   "outputs": [[y_0, ...], ...],
 //!   "input_scaling":  { "shift": [...], "scale": [...] },
 //!   "output_scaling": { "shift": [...], "scale": [...] },
