@@ -129,6 +129,8 @@ fn main() -> AppResult {
         "rewards": rewards,
         "return": rewards.iter().flatten().sum::<f64>(),
         "summary": summary,
+        "target_particles": (task.config().task.target * task.config().material.particles as f64).ceil(),
+        "max_in_flight": summary.max_flowing,
         "wall_seconds": wall,
         "frames": frames.len(),
         "out": out.display().to_string(),

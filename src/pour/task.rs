@@ -59,6 +59,10 @@ pub struct EpisodeSummary {
     pub final_displacement: [f64; 2],
     /// Why the flow stopped.
     pub flow_stop: Option<FlowStop>,
+    /// The most particles in flight (out of the source, in neither container nor spilled)
+    /// at any step.
+    #[serde(default)]
+    pub max_flowing: usize,
     /// Simulated seconds.
     pub sim_time: f64,
     /// Physics steps.
@@ -316,6 +320,7 @@ impl PourTask {
         };
         let s = &mut ep.summary;
         (s.poured, s.spilled, s.in_source, s.bounced) = (poured, spilled, in_source, bounced);
+        s.max_flowing = s.max_flowing.max(count as usize);
         s.steps += 1;
         s.sim_time += dt;
         s.flow_stop = machine.stop_reason();
