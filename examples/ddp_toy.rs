@@ -180,7 +180,7 @@ fn main() -> AppResult {
     panels.push(criterion_slice(&chain, &x0, &results)?);
     draw_grid(&out.join("ddp_toy.png"), 620, 400, 3, &panels)?;
     let summary = serde_json::json!({"example": "ddp_toy", "x0": args.x0, "seed": args.seed, "plans": results, "out": out.display().to_string()});
-    std::fs::write(out.join("summary.json"), summary.to_string())?;
+    nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
     println!("{summary}");
     Ok(())
 }

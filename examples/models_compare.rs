@@ -216,7 +216,7 @@ fn main() -> AppResult {
     }
     draw_grid(&out.join("models_compare.png"), 620, 380, 2, &panels)?;
     let summary = serde_json::json!({"example": "models_compare", "samples": args.samples, "results": results, "out": out.display().to_string()});
-    std::fs::write(out.join("summary.json"), summary.to_string())?;
+    nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
     println!("{summary}");
     Ok(())
 }

@@ -230,7 +230,7 @@ fn main() -> AppResult {
         "coverage": cover_rows.iter().map(|r| serde_json::json!({"beta": r[0], "measured": r[1], "optimum": r[2]})).collect::<Vec<_>>(),
         "out": out.display().to_string(),
     });
-    std::fs::write(out.join("summary.json"), summary.to_string())?;
+    nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
     println!("{summary}");
     Ok(())
 }

@@ -113,9 +113,9 @@ fn main() -> AppResult {
         .iter()
         .map(|f| serde_json::json!({"time": f.time, "particles": f.particles, "places": f.places}))
         .collect();
-    std::fs::write(
+    nnddp::fsio::write_atomic(
         out.join("trajectories.json"),
-        serde_json::to_string(&trajectories)?,
+        serde_json::to_string(&trajectories)?.as_bytes(),
     )?;
     let rewards: Vec<Option<f64>> = (0..states.len())
         .map(|k| task.reward(k).map(|r| r.value(&states[k])).transpose())
@@ -135,7 +135,7 @@ fn main() -> AppResult {
         "frames": frames.len(),
         "out": out.display().to_string(),
     });
-    std::fs::write(out.join("summary.json"), result.to_string())?;
+    nnddp::fsio::write_atomic(out.join("summary.json"), result.to_string().as_bytes())?;
     println!("{result}");
     Ok(())
 }

@@ -79,10 +79,17 @@ fn run<R: Pr2>(
         "learner": config,
     });
     let log = EpisodeLog::with_setup(dir.join("episodes.jsonl"), &setup)?;
+    if let Some(repair) = log.repaired() {
+        eprintln!(
+            "warning: run {k}: the log's last line was unterminated ({repair:?}); that episode runs again"
+        );
+    }
     let mut done = log.load()?;
     done.truncate(args.episodes);
     learner.resume(&done)?;
     while learner.history().len() < args.episodes {
+        // On a robot an episode cannot be undone: check the folder takes a write first.
+        nnddp::fsio::check_writable(dir, 1 << 16)?;
         let r = learner.run_episode(&mut task, &planner)?;
         log.append(&r)?;
     }
@@ -217,7 +224,7 @@ fn main() -> AppResult {
         "robot_hours": robot_hours,
         "out": out.display().to_string(),
     });
-    std::fs::write(out.join("summary.json"), summary.to_string())?;
+    nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
     println!("{summary}");
     Ok(())
 }

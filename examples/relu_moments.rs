@@ -124,7 +124,7 @@ fn main() -> AppResult {
         "worst_mean_error_in_standard_errors": worst_se,
         "out": out.display().to_string(),
     });
-    std::fs::write(out.join("summary.json"), summary.to_string())?;
+    nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
     println!("{summary}");
     Ok(())
 }

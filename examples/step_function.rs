@@ -229,7 +229,7 @@ fn main() -> AppResult {
         "gradient_peak_correlated": peak(9).1,
         "out": out.display().to_string(),
     });
-    std::fs::write(out.join("summary.json"), summary.to_string())?;
+    nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
     println!("{summary}");
     Ok(())
 }

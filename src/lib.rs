@@ -48,6 +48,7 @@
 pub mod analytic;
 pub mod ddp;
 pub mod error;
+pub mod fsio;
 pub mod gaussian;
 mod linalg;
 pub mod lwr;

@@ -323,8 +323,7 @@ impl Lwr {
     /// # Errors
     /// I/O failure.
     pub fn save(&self, path: impl AsRef<std::path::Path>) -> Result<()> {
-        std::fs::write(path, self.to_json()?)?;
-        Ok(())
+        crate::fsio::write_atomic(path, self.to_json()?.as_bytes())
     }
 
     /// Reads a model from a file written by [`Lwr::save`].
@@ -332,7 +331,10 @@ impl Lwr {
     /// # Errors
     /// I/O failure or an invalid file.
     pub fn load(path: impl AsRef<std::path::Path>) -> Result<Self> {
-        Self::from_json(&std::fs::read_to_string(path)?)
+        Self::from_json(&crate::fsio::read_bounded(
+            path,
+            crate::fsio::MAX_FILE_BYTES,
+        )?)
     }
 }
 

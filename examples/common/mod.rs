@@ -27,7 +27,7 @@ pub fn write_csv(path: &Path, header: &[&str], rows: &[Vec<f64>]) -> AppResult {
         let cells: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
         writeln!(text, "{}", cells.join(","))?;
     }
-    std::fs::write(path, text)?;
+    nnddp::fsio::write_atomic(path, text.as_bytes())?;
     Ok(())
 }
 

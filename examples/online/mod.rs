@@ -9,7 +9,10 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use nnddp::ddp::{CemConfig, CemPlanner, DdpConfig, DdpPlanner, Planner};
 use nnddp::nn::NnParams;
 use nnddp::pour::{PourConfig, PourTask, StateLayout};
-use nnddp::rl::{EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, model_health};
+use nnddp::rl::{
+    EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, check_episode_sequence,
+    model_health,
+};
 use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
@@ -153,11 +156,18 @@ fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppRe
         "learner": config,
     });
     let log = EpisodeLog::with_setup(dir.join("episodes.jsonl"), &setup)?;
+    if let Some(repair) = log.repaired() {
+        eprintln!(
+            "warning: trial {k}: the log's last line was unterminated ({repair:?}); that episode runs again"
+        );
+    }
     let mut done = log.load()?;
     done.truncate(args.episodes);
     learner.resume(&done)?;
     bar.set_position(done.len() as u64);
     while learner.history().len() < args.episodes {
+        // A read-only or full folder is found before the episode, not after it.
+        nnddp::fsio::check_writable(dir, 1 << 16)?;
         let r = learner.run_episode(&mut task, planner.as_ref())?;
         log.append(&r)?;
         let h = learner.history();
@@ -179,9 +189,9 @@ fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppRe
         .map(|r| episode_row(r, &task))
         .collect();
     write_csv(&dir.join("episodes.csv"), &COLUMNS, &rows)?;
-    std::fs::write(
+    nnddp::fsio::write_atomic(
         dir.join("trial.json"),
-        serde_json::to_string_pretty(&serde_json::json!({"args": args, "trial": k}))?,
+        serde_json::to_string_pretty(&serde_json::json!({"args": args, "trial": k}))?.as_bytes(),
     )?;
     Ok(())
 }
@@ -243,6 +253,7 @@ fn load_trials(dir: &Path) -> AppResult<Trials> {
     };
     for p in paths {
         let records = EpisodeLog::new(p.join("episodes.jsonl")).load()?;
+        check_episode_sequence(&records).map_err(|e| format!("{}: {e}", p.display()))?;
         if records.is_empty() {
             continue;
         }
@@ -437,9 +448,9 @@ pub fn merge(out: &Path, args: &StudyArgs) -> AppResult<Study> {
         "seconds_per_episode": {"task": mean_of(|r| r.timings.task), "train": mean_of(|r| r.timings.train), "plan": mean_of(|r| r.timings.plan)},
         "out": out.display().to_string(),
     });
-    std::fs::write(
+    nnddp::fsio::write_atomic(
         out.join("study.json"),
-        serde_json::to_string_pretty(&summary)?,
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
     Ok(Study { summary })
 }
@@ -496,9 +507,9 @@ pub fn compare(out: &Path, dirs: &[PathBuf], labels: &[String]) -> AppResult<ser
         serde_json::json!({"between": [names[0], names[1]], "return_t": tr, "return_p": pr, "spill_t": ts, "spill_p": ps})
     });
     let summary = serde_json::json!({"example": "pour_online", "compare": per_study, "welch_last20": test, "out": out.display().to_string()});
-    std::fs::write(
+    nnddp::fsio::write_atomic(
         out.join("compare.json"),
-        serde_json::to_string_pretty(&summary)?,
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
     Ok(summary)
 }

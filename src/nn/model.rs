@@ -308,8 +308,7 @@ impl NnModel {
     /// # Errors
     /// I/O failure.
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
-        std::fs::write(path, self.to_json()?)?;
-        Ok(())
+        crate::fsio::write_atomic(path, self.to_json()?.as_bytes())
     }
 
     /// Reads a model from a file written by [`NnModel::save`].
@@ -317,7 +316,10 @@ impl NnModel {
     /// # Errors
     /// I/O failure or an invalid file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
-        Self::from_json(&std::fs::read_to_string(path)?)
+        Self::from_json(&crate::fsio::read_bounded(
+            path,
+            crate::fsio::MAX_FILE_BYTES,
+        )?)
     }
 
     fn data_matrices(&self) -> (DMatrix<f64>, DMatrix<f64>) {

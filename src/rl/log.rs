@@ -1,18 +1,45 @@
 //! The episode log: one JSON object per line and episode, appended and flushed as each
 //! episode ends, so an interrupted run loses at most the episode in progress.
 //!
+//! What survives what: each record and its newline go to the file in one write, followed
+//! by an fsync, so a kill or a full disk can leave at most one unterminated last line. A
+//! log opened for writing ([`EpisodeLog::with_setup`]) repairs such a tail: a complete
+//! record gets its newline, a fragment is cut off (that episode runs again), and
+//! [`EpisodeLog::repaired`] says which; every other line stays strict. The writer holds an
+//! exclusive lock on the log's folder (a second run on the same trial is refused); the
+//! setup file is replaced atomically ([`crate::fsio::write_atomic`]); reads are bounded in
+//! size ([`MAX_LOG_BYTES`]).
+//!
 //! A run resumed from its log must be the same run: [`EpisodeLog::with_setup`] keeps a
 //! description of what produced the records (task and learner configuration, model kind,
 //! planner settings, crate version) beside the log and refuses to reopen it under another
 //! one, naming the first setting that differs.
 
-use std::io::{BufRead, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
 use crate::ddp::PlanReport;
 use crate::error::{Error, Result};
+use crate::fsio::{FolderLock, read_bounded, read_bounded_bytes, write_atomic};
+
+/// The largest episode log or setup file that is read (256 MiB; a 100-episode pouring log
+/// with its plan reports is a few MB).
+pub const MAX_LOG_BYTES: u64 = crate::fsio::MAX_FILE_BYTES;
+
+/// What opening a log for writing did to an unterminated last line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TailRepair {
+    /// The last line was a complete record without its newline; the newline was added.
+    Completed,
+    /// The last line was a fragment of this many bytes; it was cut off.
+    Cut {
+        /// Bytes removed.
+        bytes: usize,
+    },
+}
 use crate::model::FitReport;
 
 /// The model's prediction of a stage's outcome, made before it was executed.
@@ -124,27 +151,56 @@ impl EpisodeRecord {
 #[derive(Debug, Clone)]
 pub struct EpisodeLog {
     path: PathBuf,
+    /// The writer's lock on the log's folder ([`EpisodeLog::with_setup`]).
+    lock: Option<Arc<FolderLock>>,
+    repaired: Option<TailRepair>,
 }
 
 impl EpisodeLog {
     /// A log at `path` (created on the first append; existing content is kept). Nothing
     /// checks that existing records came from the same setup; see [`Self::with_setup`].
     pub fn new(path: impl Into<PathBuf>) -> Self {
-        EpisodeLog { path: path.into() }
+        EpisodeLog {
+            path: path.into(),
+            lock: None,
+            repaired: None,
+        }
     }
 
-    /// A log at `path` for a run described by `setup`, kept in [`Self::setup_path`]: written
-    /// when the log is new, compared when it exists.
+    /// What opening the log repaired, if anything (see the module docs).
+    pub fn repaired(&self) -> Option<TailRepair> {
+        self.repaired
+    }
+
+    /// Whether this value holds the writer's lock.
+    pub fn is_locked(&self) -> bool {
+        self.lock.is_some()
+    }
+
+    /// The log at `path` opened for writing by a run described by `setup`, kept in
+    /// [`Self::setup_path`]: written when the log is new, compared when it exists. Takes
+    /// the exclusive lock of the log's folder and repairs a torn last line first.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] if the log was started with another setup (the message
-    /// names the first differing setting) or holds records but no setup file;
-    /// [`Error::Serialization`] for an unreadable setup file; I/O errors.
+    /// [`Error::InvalidParameter`] if another writer holds the folder, or the log was
+    /// started with another setup (the message names the first differing setting) or holds
+    /// records but no setup file; [`Error::Serialization`] for an unreadable setup file;
+    /// I/O errors.
     pub fn with_setup(path: impl Into<PathBuf>, setup: &impl Serialize) -> Result<Self> {
-        let log = EpisodeLog::new(path);
+        let mut log = EpisodeLog::new(path);
+        let folder = match log.path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let lock_name = log.path.with_extension("lock").file_name().map_or_else(
+            || "episodes.lock".into(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        log.lock = Some(Arc::new(FolderLock::acquire(&folder, &lock_name)?));
+        log.repaired = log.repair_tail()?;
         let wanted = serde_json::to_value(setup)?;
         let setup_path = log.setup_path();
-        match std::fs::read_to_string(&setup_path) {
+        match read_bounded(&setup_path, MAX_LOG_BYTES) {
             Ok(text) => {
                 let stored: serde_json::Value = serde_json::from_str(&text)
                     .map_err(|e| Error::Serialization(format!("{}: {e}", setup_path.display())))?;
@@ -159,7 +215,7 @@ impl EpisodeLog {
                     ));
                 }
             }
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            Err(Error::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => {
                 if !log.load()?.is_empty() {
                     return Err(Error::invalid(
                         "episode log",
@@ -171,9 +227,12 @@ impl EpisodeLog {
                         ),
                     ));
                 }
-                std::fs::write(&setup_path, serde_json::to_string_pretty(&wanted)?)?;
+                write_atomic(
+                    &setup_path,
+                    serde_json::to_string_pretty(&wanted)?.as_bytes(),
+                )?;
             }
-            Err(e) => return Err(e.into()),
+            Err(e) => return Err(e),
         }
         Ok(log)
     }
@@ -189,44 +248,100 @@ impl EpisodeLog {
         &self.path
     }
 
-    /// Appends one record and flushes it to disk.
+    /// Appends one record and its newline in one write, then fsyncs.
     ///
     /// # Errors
-    /// I/O errors.
+    /// I/O errors (a partial write leaves an unterminated line that the next
+    /// [`Self::with_setup`] repairs).
     pub fn append(&self, record: &EpisodeRecord) -> Result<()> {
+        let mut line = serde_json::to_string(record)?;
+        line.push('\n');
         let mut f = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(&self.path)?;
-        let line = serde_json::to_string(record)?;
-        writeln!(f, "{line}")?;
+        f.write_all(line.as_bytes())?;
         f.sync_data()?;
         Ok(())
     }
 
-    /// Reads every record; an empty or missing file gives none.
+    /// Reads every record; an empty or missing file gives none. An unterminated last line
+    /// (a write cut short) is left out; every other line must parse.
     ///
     /// # Errors
-    /// [`Error::Serialization`] naming the first malformed line; I/O errors.
+    /// [`Error::Serialization`] naming the first malformed line; a log over
+    /// [`MAX_LOG_BYTES`]; I/O errors.
     pub fn load(&self) -> Result<Vec<EpisodeRecord>> {
-        let f = match std::fs::File::open(&self.path) {
-            Ok(f) => f,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-            Err(e) => return Err(e.into()),
+        let bytes = match read_bounded_bytes(&self.path, MAX_LOG_BYTES) {
+            Ok(b) => b,
+            Err(Error::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+            Err(e) => return Err(e),
         };
+        let complete = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let text = std::str::from_utf8(&bytes[..complete]).map_err(|e| {
+            Error::Serialization(format!("{}: not UTF-8 text ({e})", self.path.display()))
+        })?;
         let mut out = Vec::new();
-        for (i, line) in std::io::BufReader::new(f).lines().enumerate() {
-            let line = line?;
+        for (i, line) in text.lines().enumerate() {
             if line.trim().is_empty() {
                 continue;
             }
-            let r: EpisodeRecord = serde_json::from_str(&line).map_err(|e| {
+            let r: EpisodeRecord = serde_json::from_str(line).map_err(|e| {
                 Error::Serialization(format!("{}: line {}: {e}", self.path.display(), i + 1))
             })?;
             out.push(r);
         }
         Ok(out)
     }
+
+    /// Finishes or cuts an unterminated last line (module docs).
+    fn repair_tail(&self) -> Result<Option<TailRepair>> {
+        let bytes = match read_bounded_bytes(&self.path, MAX_LOG_BYTES) {
+            Ok(b) => b,
+            Err(Error::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(e),
+        };
+        if bytes.last().is_none_or(|&b| b == b'\n') {
+            return Ok(None);
+        }
+        let start = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let tail = &bytes[start..];
+        let complete = std::str::from_utf8(tail)
+            .ok()
+            .and_then(|t| serde_json::from_str::<EpisodeRecord>(t).ok())
+            .is_some();
+        let mut f = std::fs::OpenOptions::new().append(true).open(&self.path)?;
+        let repair = if complete {
+            f.write_all(b"\n")?;
+            TailRepair::Completed
+        } else {
+            f.set_len(start as u64)?;
+            TailRepair::Cut { bytes: tail.len() }
+        };
+        f.sync_data()?;
+        Ok(Some(repair))
+    }
+}
+
+/// Checks that `records` are episodes `0, 1, …, n − 1` in order, once each.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] naming the first duplicate, gap or reordering.
+pub fn check_episode_sequence(records: &[EpisodeRecord]) -> Result<()> {
+    for (i, r) in records.iter().enumerate() {
+        if r.episode != i {
+            let what = if i > 0 && r.episode < i {
+                "a duplicate or reordered episode"
+            } else {
+                "missing episodes"
+            };
+            return Err(Error::invalid(
+                "episode log",
+                format!("record {i} is episode {} ({what})", r.episode),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The first place where two JSON values differ, as `key.path: old → new`.

@@ -24,5 +24,8 @@ mod model;
 
 pub use health::{ProcessHealth, model_health};
 pub use learner::{LearnerConfig, OnlineLearner};
-pub use log::{EpisodeLog, EpisodeRecord, PredictionRecord, StepCheck, Timings};
+pub use log::{
+    EpisodeLog, EpisodeRecord, MAX_LOG_BYTES, PredictionRecord, StepCheck, TailRepair, Timings,
+    check_episode_sequence,
+};
 pub use model::{ModelKind, OnlineModel};

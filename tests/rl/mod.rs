@@ -279,10 +279,12 @@ fn a_log_is_never_resumed_under_another_setup() {
         serde_json::from_str(&std::fs::read_to_string(log.setup_path()).unwrap()).unwrap();
     assert_eq!(stored, setup, "a new log records its setup");
     log.append(&one_record()).unwrap();
+    drop(log);
 
     // The same setup reopens it with its records.
     let again = EpisodeLog::with_setup(&path, &setup).unwrap();
     assert_eq!(again.load().unwrap(), vec![one_record()]);
+    drop(again);
 
     // Another time step is refused, and the message names it.
     let mut pour = PourConfig::default();
@@ -305,12 +307,13 @@ fn a_log_is_never_resumed_under_another_setup() {
 
     // Records whose setup is unknown cannot be checked, and a broken setup file is a
     // serialization error.
-    std::fs::remove_file(log.setup_path()).unwrap();
+    let setup_path = dir.join("episodes.setup.json");
+    std::fs::remove_file(&setup_path).unwrap();
     assert!(matches!(
         EpisodeLog::with_setup(&path, &setup),
         Err(Error::InvalidParameter { .. })
     ));
-    std::fs::write(log.setup_path(), "{ not json").unwrap();
+    std::fs::write(&setup_path, "{ not json").unwrap();
     assert!(matches!(
         EpisodeLog::with_setup(&path, &setup),
         Err(Error::Serialization(_))
@@ -345,3 +348,4 @@ fn the_loop_drives_the_pouring_simulation() {
     }
     assert_eq!(learner.models()[1].input_dim(), 5);
 }
+mod reliability;
