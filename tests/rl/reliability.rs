@@ -3,7 +3,7 @@
 
 use nnddp::Error;
 use nnddp::fsio::{FolderLock, check_writable, read_bounded, write_atomic};
-use nnddp::rl::{EpisodeLog, EpisodeRecord, TailRepair, Timings, check_episode_sequence};
+use nnddp::rl::{EpisodeLog, EpisodeRecord, TailRepair, check_episode_sequence};
 
 /// The setup the torn-tail logs are written under.
 const SETUP: [u8; 3] = [1, 2, 3];
@@ -15,21 +15,12 @@ fn temp_dir(tag: &str) -> std::path::PathBuf {
     dir
 }
 
+/// The shared test record, as episode `episode`.
 fn record(episode: usize) -> EpisodeRecord {
-    EpisodeRecord {
-        episode,
-        seed: 11 + episode as u64,
-        random: true,
-        states: vec![vec![0.1], vec![0.2 * episode as f64]],
-        actions: vec![vec![0.3]],
-        predictions: vec![None],
-        rewards: vec![None, Some(-0.5)],
-        total_reward: -0.5,
-        outcome: vec![("poured".into(), 0.4)],
-        plans: vec![None],
-        fits: vec![],
-        timings: Timings::default(),
-    }
+    let mut r = super::one_record();
+    r.episode = episode;
+    r.states[1] = vec![0.2 * episode as f64];
+    r
 }
 
 /// Appends records 0 and 1 properly, then the first `k` bytes of record 2's line, as a
