@@ -40,7 +40,7 @@
 //! [`nn`] (networks, training, moment propagation, the combined model), [`lwr`] (the
 //! locally weighted regression baseline), [`analytic`] (linear and function models),
 //! [`ddp`] (chains, criteria, the multi-criteria gradient planner and CEM, Section III),
-//! [`task`] (the [`DecomposedTask`] trait), [`pour`] (the rapier3d pouring simulation,
+//! [`task`] (the [`DecomposedTask`] trait), `pour` (feature `sim`: the rapier3d pouring simulation,
 //! Section IV), [`pr2`] (the robot task of Section V, simulated or over TCP), [`rl`] (the
 //! on-line learning loop and its episode log), [`error`].
 //!
@@ -54,6 +54,7 @@ mod linalg;
 pub mod lwr;
 pub mod model;
 pub mod nn;
+#[cfg(feature = "sim")]
 pub mod pour;
 pub mod pr2;
 pub mod rectified;

@@ -2,7 +2,7 @@
 //! the same [`ProcessModel`] / [`LearningModel`] traits as the network model.
 //!
 //! With stored samples `(x_n, y_n)`, `n = 1..N`, `x_n ∈ R^D`, and a Gaussian query
-//! `x ~ N(μ, Σ)` with variances `σ²_d = Σ_dd` (METHOD.md 6):
+//! `x ~ N(μ, Σ)` with variances `σ²_d = Σ_dd` (docs/method.md §6):
 //!
 //! ```text
 //! w_n(μ) = exp(−½ Σ_d (μ_d − x_nd)² / (c_n² + σ²_d))      the input variance widens each kernel
@@ -48,7 +48,7 @@ pub enum LwrGradient {
     Exact,
 }
 
-/// Settings of an [`Lwr`] model; the defaults are the authors' (METHOD.md 6).
+/// Settings of an [`Lwr`] model; the defaults are the authors' (docs/method.md §6).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LwrParams {
     /// Kernel width as a multiple of the nearest-neighbour distance (0.7).

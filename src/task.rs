@@ -6,7 +6,7 @@
 //! vector for stages without action) and returns the observed `x_{n+1}`. The rewards
 //! `R_k(x_k)` are known functions of the states, shared with the planner.
 //!
-//! The pouring simulation ([`crate::pour::PourTask`]), the robot task of Section V
+//! The pouring simulation (`pour::PourTask`, feature `sim`), the robot task of Section V
 //! ([`crate::pr2`]) and the analytic tasks of the tests implement this trait, so the same
 //! loop and planners run them unchanged.
 

@@ -1,7 +1,7 @@
 //! The decomposed task as the planner sees it: a chain of process models with action bounds
 //! and rewards, its forward pass (moment propagation) and its backward pass (gradients).
 //!
-//! Forward (METHOD.md 7): from `x_n ~ N(μ_n, Σ_n)`, each process gets the input
+//! Forward (docs/method.md §7): from `x_n ~ N(μ_n, Σ_n)`, each process gets the input
 //! `N([μ_k; a_k], blockdiag(Σ_k, 0))` (actions are deterministic) and returns
 //! `N(μ_{k+1}, Σ_{k+1})` with the Jacobian `F_k = ∂μ_{k+1}/∂[μ_k; a_k] = [F_{k,x} F_{k,a}]`.
 //!

@@ -1,4 +1,4 @@
-//! Evaluation criteria over a rollout (METHOD.md 7, Eq. 24).
+//! Evaluation criteria over a rollout (docs/method.md §7, Eq. 24).
 //!
 //! Each criterion is a sum of stage terms `c_k` over the predicted states
 //! `x_k ~ N(μ_k, Σ_k)`, `k = n+1 … N`:

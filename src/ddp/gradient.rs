@@ -1,4 +1,4 @@
-//! The paper's planner: multi-criteria gradient ascent over the chain (METHOD.md 7).
+//! The paper's planner: multi-criteria gradient ascent over the chain (docs/method.md §7).
 //!
 //! 1. Initial guesses (the request's, clipped, plus uniform random ones up to
 //!    [`DdpConfig::initial_guesses`]) are evaluated; with the multi-criteria scheme on,

@@ -1,5 +1,5 @@
 //! Stochastic differential dynamic programming over temporally decomposed processes
-//! (the paper's Section III, METHOD.md 7).
+//! (the paper's Section III, docs/method.md §7).
 //!
 //! A task is a chain of processes `x_{n+1} = F_n(x_n, a_n)` with rewards `r_n = R_n(x_n)`
 //! on the states; at stage `n`, after observing `x_n`, the planner chooses `a_n, …, a_{N−1}`

@@ -1,4 +1,4 @@
-//! Reference states for the multi-criteria scheme (METHOD.md 7).
+//! Reference states for the multi-criteria scheme (docs/method.md §7).
 //!
 //! Each stage `k = n+1 … N` has a pool of candidate states: the observed states of past
 //! good episodes (the request's references) and the predicted means of the initial guesses'

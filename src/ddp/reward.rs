@@ -1,4 +1,4 @@
-//! Rewards on the states of a decomposed task (METHOD.md 7): `r_n = R_n(x_n)`.
+//! Rewards on the states of a decomposed task (docs/method.md §7): `r_n = R_n(x_n)`.
 //!
 //! The planner needs, for a Gaussian state `x ~ N(μ, Σ)`, the reward at the mean and its
 //! gradient (the paper's `Sum` criterion, `Σ R(μ_k)`), and the expected value and variance

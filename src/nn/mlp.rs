@@ -80,7 +80,7 @@ impl Layer {
     }
 }
 
-/// How to initialise a network (METHOD.md 1): `W ~ N(0, 1/fan_in)`, `b ~ U[low, high]`.
+/// How to initialise a network (docs/method.md §1): `W ~ N(0, 1/fan_in)`, `b ~ U[low, high]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Init {
     /// Lower end of the bias distribution.

@@ -5,7 +5,7 @@
 //! * [`train()`]: minibatch AdaDelta (or Adam), dropout, early stopping, the squared loss
 //!   and the asymmetric error loss of Eq. 23.
 //! * [`Mlp::propagate`]: moments of the output for a Gaussian input (Eq. 5-16) in the
-//!   paper's diagonal mode or the correlated mode of METHOD.md 4b, with the gradient of the
+//!   paper's diagonal mode or the correlated mode of docs/method.md §4b, with the gradient of the
 //!   output mean (Eq. 17-22): the paper's approximation or the exact total derivative.
 //! * [`NnModel`]: `F` and `ΔF` together, `y = F(x) + ξ`, `ξ ~ N(0, diag(ΔF(x))²)`, learning
 //!   on-line and implementing [`ProcessModel`](crate::ProcessModel).

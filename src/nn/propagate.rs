@@ -3,12 +3,12 @@
 //!
 //! Two modes ([`Propagation`]):
 //!
-//! * **Diagonal** (the paper's, METHOD.md 4): after the first linear layer the hidden units
+//! * **Diagonal** (the paper's, docs/method.md §4): after the first linear layer the hidden units
 //!   are treated as independent. With `s_1 = diag(W_1 Σ W_1ᵀ)` and, for `i ≥ 2`,
 //!   `s_i = (W_i ∘ W_i) v_{i−1}`: `μ_i = Erelu(p_i, s_i)`, `v_i = Vrelu(p_i, s_i)`,
 //!   `E[y] = W μ_n + b`, `cov[y] = W diag(v_n) Wᵀ` (Eq. 13-16). For a network without hidden
 //!   layers this is exactly `W Σ Wᵀ`.
-//! * **Correlated** (METHOD.md 4b): each layer carries its input sensitivity
+//! * **Correlated** (docs/method.md §4b): each layer carries its input sensitivity
 //!   `A_i = diag(Φ(p_i/√s_i)) W_i A_{i−1}` and a diagonal remainder `d_i ≥ 0`, so that
 //!   `cov(h_i) ≈ A_i Σ A_iᵀ + diag(d_i)`; then `cov[y] = (W A_n) Σ (W A_n)ᵀ + W diag(d_n) Wᵀ`.
 //!   Exact for affine networks and in the small-noise limit.
@@ -43,7 +43,7 @@ pub enum Propagation {
     /// Independent hidden units (the paper's Eq. 13-16).
     #[default]
     Diagonal,
-    /// Low-rank input sensitivity plus a diagonal remainder (METHOD.md 4b).
+    /// Low-rank input sensitivity plus a diagonal remainder (docs/method.md §4b).
     Correlated,
 }
 

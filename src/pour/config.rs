@@ -254,7 +254,7 @@ impl Default for TaskSettings {
 /// Which state vectors the task reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum StateLayout {
-    /// Dimensions (2, 3, 5, 4, 2), METHOD.md 8.
+    /// Dimensions (2, 3, 5, 4, 2), docs/method.md §8.
     #[default]
     Compact,
     /// Dimensions (12, 13, 16, 4, 2): the receiver pose replaced by its mouth's 4 corners,

@@ -1,5 +1,5 @@
 //! A rapier3d particle pouring simulator with the paper's state machine and decomposed
-//! states (Section IV, METHOD.md 8).
+//! states (Section IV, docs/method.md §8).
 //!
 //! A kinematic source cup with a lip on its `+x` wall, held by a simulated gripper, is
 //! filled with spherical particles (settled once, snapshot, restored per episode with a

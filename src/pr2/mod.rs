@@ -1,5 +1,5 @@
-//! The robot pouring experiment of Section V (METHOD.md 9) behind a trait, with a simulated
-//! stand-in ([`SimPr2`]) and a bridge to a real robot over TCP ([`RemotePr2`]).
+//! The robot pouring experiment of Section V (docs/method.md §9) behind a trait, with a simulated
+//! stand-in (`SimPr2`, feature `sim`) and a bridge to a real robot over TCP ([`RemotePr2`]).
 //!
 //! The [`Pr2`] trait is what the experiment needs from a robot: observe the receiver, move
 //! the source container to a pouring pose (or say why it cannot), shake with an amplitude,
@@ -23,9 +23,11 @@
 //! or is sent.
 
 mod remote;
+#[cfg(feature = "sim")]
 mod sim;
 
 pub use remote::{PROTOCOL_VERSION, RemotePr2};
+#[cfg(feature = "sim")]
 pub use sim::{SimPr2, SimPr2Config};
 
 use nalgebra::{DMatrix, DVector, dvector};

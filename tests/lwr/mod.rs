@@ -17,7 +17,7 @@ fn model_from(samples: &[(DVector<f64>, DVector<f64>)], params: LwrParams) -> Lw
     m
 }
 
-/// `n` samples of sin on [-3, 3], evenly spaced (the kernels of METHOD.md 6 are 0.7 times
+/// `n` samples of sin on [-3, 3], evenly spaced (the kernels of docs/method.md §6 are 0.7 times
 /// the neighbour distance, so random gaps several spacings wide are barely covered: there
 /// the ridge pulls the fit toward 0), with uniform noise of the given half-width.
 fn sine_data(n: usize, noise: f64, seed: u64) -> Vec<(DVector<f64>, DVector<f64>)> {

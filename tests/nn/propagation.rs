@@ -9,7 +9,7 @@ use crate::support::{finite_difference, monte_carlo, rel_max_error, rng, test_ne
 
 const BIG: [usize; 5] = [16, 200, 200, 200, 4];
 
-/// Textbook Erelu/Vrelu (METHOD.md 3, the erf form), fine for moderate |μ/σ|.
+/// Textbook Erelu/Vrelu (docs/method.md §3, the erf form), fine for moderate |μ/σ|.
 fn textbook(mu: f64, s: f64) -> (f64, f64) {
     let sigma = s.sqrt();
     let e = libm::erf(mu / (2f64.sqrt() * sigma));
