@@ -69,7 +69,7 @@ fn propagation(c: &mut Criterion) {
             net.propagate(
                 black_box(&x),
                 Propagation::Correlated,
-                Some(MeanGradient::Exact),
+                Some(MeanGradient::Paper),
             )
         })
     });

@@ -58,7 +58,7 @@ fn main() -> AppResult {
         let noisy = Gaussian::isotropic(DVector::from_element(1, x), args.input_std)?;
         let p0 = model.predict_with(&point, Propagation::Diagonal, Some(MeanGradient::Exact))?;
         let pd = model.predict_with(&noisy, Propagation::Diagonal, Some(MeanGradient::Exact))?;
-        let pc = model.predict_with(&noisy, Propagation::Correlated, Some(MeanGradient::Exact))?;
+        let pc = model.predict_with(&noisy, Propagation::Correlated, Some(MeanGradient::Paper))?;
         let j = |p: &nnddp::Prediction| p.jacobian.as_ref().map_or(f64::NAN, |j| j[(0, 0)]);
         rows.push(vec![
             x,

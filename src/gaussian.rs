@@ -64,7 +64,7 @@ impl Gaussian {
     /// block-diagonal model inputs): symmetrises and classifies, without the eigenvalue check.
     pub(crate) fn trusted(mean: DVector<f64>, cov: DMatrix<f64>) -> Self {
         debug_assert_eq!(mean.len(), cov.nrows());
-        let cov = (&cov + cov.transpose()) * 0.5;
+        let cov = &cov * 0.5 + cov.transpose() * 0.5;
         let structure = structure_of(&cov);
         Gaussian {
             mean,
@@ -147,7 +147,10 @@ fn symmetrised(cov: DMatrix<f64>, what: &str) -> Result<DMatrix<f64>> {
             }
         }
     }
-    Ok((&cov + cov.transpose()) * 0.5)
+    // Halves first: `(C + Cᵀ) / 2` overflows for entries near f64::MAX.
+    let sym = &cov * 0.5 + cov.transpose() * 0.5;
+    check_finite(what, sym.iter())?;
+    Ok(sym)
 }
 
 fn structure_of(cov: &DMatrix<f64>) -> CovStructure {
@@ -170,6 +173,12 @@ pub(crate) fn check_psd(cov: &DMatrix<f64>, structure: CovStructure, what: &str)
         CovStructure::Diagonal => cov.diagonal().min(),
         CovStructure::Full => cov.clone().symmetric_eigenvalues().min(),
     };
+    if !min_eigenvalue.is_finite() {
+        // The eigen-solver overflowed: entries too large to be a usable covariance.
+        return Err(Error::NonFinite {
+            what: format!("{what} (its eigenvalues overflow)"),
+        });
+    }
     let scale = cov.diagonal().amax();
     if min_eigenvalue < -COV_TOLERANCE * scale {
         return Err(Error::NotPsd {

@@ -48,6 +48,10 @@ pub enum LwrGradient {
     Exact,
 }
 
+/// The largest input or output dimension of an [`Lwr`] model (10⁴), checked before
+/// anything is allocated (also for dimensions read from a file).
+pub const MAX_DIM: usize = 10_000;
+
 /// Settings of an [`Lwr`] model; the defaults are the authors' (docs/method.md §6).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LwrParams {
@@ -149,6 +153,12 @@ impl Lwr {
     /// Invalid parameters or a zero dimension.
     pub fn new(input_dim: usize, output_dim: usize, params: LwrParams) -> Result<Self> {
         params.validate()?;
+        if input_dim > MAX_DIM || output_dim > MAX_DIM {
+            return Err(Error::invalid(
+                "LWR dimensions",
+                format!("{input_dim} → {output_dim}: at most {MAX_DIM} each"),
+            ));
+        }
         if input_dim == 0 || output_dim == 0 {
             return Err(Error::invalid(
                 "dimensions",

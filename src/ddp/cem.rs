@@ -144,7 +144,7 @@ impl Planner for CemPlanner {
         }
         if procs.iter().all(|p| p.bounds.dim() == 0) {
             report.stop = StopReason::NothingToOptimise;
-            return Ok(finish(n, best, report));
+            return finish(n, best, report).checked();
         }
         let ranges: Vec<DVector<f64>> = procs.iter().map(|p| p.bounds.range()).collect();
         let mut mean = best.1.clone();
@@ -188,7 +188,7 @@ impl Planner for CemPlanner {
             }
         }
         report.phases.push(phase);
-        Ok(finish(n, best, report))
+        finish(n, best, report).checked()
     }
 }
 

@@ -34,15 +34,30 @@ pub struct ActionBounds {
     upper: DVector<f64>,
 }
 
+/// The largest magnitude an action bound may have (1e100).
+pub const MAX_ACTION_MAGNITUDE: f64 = 1e100;
+
 impl ActionBounds {
     /// Bounds from their lower and upper corners.
     ///
     /// # Errors
-    /// Different lengths, non-finite values, or `lower_i > upper_i`.
+    /// Different lengths, non-finite values, `lower_i > upper_i`, or a bound beyond
+    /// [`MAX_ACTION_MAGNITUDE`] (rescale such actions: the planners' steps, jumps and
+    /// sampling variances are computed from the ranges and would overflow).
     pub fn new(lower: DVector<f64>, upper: DVector<f64>) -> Result<Self> {
         check_dim("upper action bound", lower.len(), upper.len())?;
         check_finite("lower action bound", lower.iter())?;
         check_finite("upper action bound", upper.iter())?;
+        if let Some(v) = lower
+            .iter()
+            .chain(upper.iter())
+            .find(|v| v.abs() > MAX_ACTION_MAGNITUDE)
+        {
+            return Err(Error::invalid(
+                "action bounds",
+                format!("{v:e} is beyond ±{MAX_ACTION_MAGNITUDE:e}; rescale the action"),
+            ));
+        }
         if let Some(i) = (0..lower.len()).find(|&i| lower[i] > upper[i]) {
             return Err(Error::invalid(
                 "action bounds",

@@ -290,7 +290,7 @@ impl<'c, 'a> Search<'c, 'a> {
         }
         if self.ranges.iter().all(|r| r.is_empty()) {
             self.report.stop = StopReason::NothingToOptimise;
-            return Ok(self.finish());
+            return self.finish().checked();
         }
         evaluated.sort_by(|a, b| b.0.total_cmp(&a.0));
         let references = match self.config.multi_criteria {
@@ -329,7 +329,7 @@ impl<'c, 'a> Search<'c, 'a> {
             };
             self.report.phases.push(report);
         }
-        Ok(self.finish())
+        self.finish().checked()
     }
 
     fn finish(self) -> Plan {

@@ -137,6 +137,18 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// The plan, or [`Error::NonFinite`](crate::Error::NonFinite) when its value or an
+    /// action is not finite (models or rewards that overflow for every candidate): a
+    /// planner never returns such a plan as `Ok`.
+    pub(crate) fn checked(self) -> crate::Result<Plan> {
+        let actions = self.actions.iter().flat_map(|a| a.iter());
+        crate::error::check_finite(
+            "plan (every candidate's value overflowed)",
+            actions.chain(self.value.iter()),
+        )?;
+        Ok(self)
+    }
+
     /// The action to execute now, `a_n`.
     pub fn first(&self) -> &DVector<f64> {
         &self.actions[0]

@@ -80,6 +80,11 @@ impl Layer {
     }
 }
 
+/// The most parameters a network built by [`Mlp::random`] may have (2·10⁷, 160 MB of
+/// weights; the paper's 16 → 200×3 → 4 has 84 k): a bound checked before anything is
+/// allocated, so a mistyped size is an error, not an allocation failure.
+pub const MAX_PARAMETERS: usize = 20_000_000;
+
 /// How to initialise a network (docs/method.md §1): `W ~ N(0, 1/fan_in)`, `b ~ U[low, high]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Init {
@@ -150,6 +155,16 @@ impl Mlp {
             return Err(Error::invalid(
                 "layer sizes",
                 format!("{sizes:?}: need an input and an output width, all positive"),
+            ));
+        }
+        let parameters = sizes
+            .windows(2)
+            .map(|p| p[0].saturating_mul(p[1]).saturating_add(p[1]))
+            .fold(0usize, usize::saturating_add);
+        if parameters > MAX_PARAMETERS {
+            return Err(Error::invalid(
+                "layer sizes",
+                format!("{sizes:?} make {parameters} parameters, more than {MAX_PARAMETERS}"),
             ));
         }
         let layers = sizes

@@ -85,5 +85,5 @@ pub mod train;
 pub use mlp::{Init, Layer, Mlp};
 pub use model::{MODEL_FORMAT, NnModel, Scaling};
 pub use params::{NnParams, Normalization};
-pub use propagate::{MeanGradient, Moments, Propagation};
+pub use propagate::{MAX_INPUT_VARIANCE, MeanGradient, Moments, Propagation};
 pub use train::{Loss, Optimizer, OptimizerState, StopRule, TrainParams, TrainReport, train};

@@ -257,6 +257,11 @@ impl NnModel {
                 j[(r, c)] * sy.scale[r] / sx.scale[c]
             })
         });
+        let jac = jacobian.iter().flat_map(|j| j.iter());
+        check_finite(
+            "prediction (the input is too large for this model)",
+            mean.iter().chain(cov.iter()).chain(jac),
+        )?;
         Ok(Prediction {
             mean,
             cov,
@@ -471,7 +476,25 @@ impl LearningModel for NnModel {
         Ok(())
     }
 
+    /// # Errors
+    /// As [`LearningModel::fit`]; a fit that diverges or data whose scale overflows give
+    /// [`Error::NonFinite`] and leave the model as it was before the call.
     fn fit(&mut self) -> Result<FitReport> {
+        let backup = self.clone();
+        let result = self.fit_once();
+        if result.is_err() {
+            *self = backup;
+        }
+        result
+    }
+
+    fn num_samples(&self) -> usize {
+        self.inputs.len()
+    }
+}
+
+impl NnModel {
+    fn fit_once(&mut self) -> Result<FitReport> {
         let start = std::time::Instant::now();
         if self.inputs.is_empty() {
             return Err(Error::NotEnoughSamples {
@@ -482,6 +505,15 @@ impl LearningModel for NnModel {
         }
         let (x, y) = self.data_matrices();
         self.refresh_scalings(&x, &y);
+        let (sx, sy) = (&self.input_scaling, &self.output_scaling);
+        check_finite(
+            "sample statistics (the data's scale overflows)",
+            sx.shift
+                .iter()
+                .chain(&sx.scale)
+                .chain(&sy.shift)
+                .chain(&sy.scale),
+        )?;
         let xn = DMatrix::from_fn(x.nrows(), x.ncols(), |r, c| {
             (x[(r, c)] - self.input_scaling.shift[r]) / self.input_scaling.scale[r]
         });
@@ -531,10 +563,6 @@ impl LearningModel for NnModel {
             error_loss: Some(error_report.final_loss),
         })
     }
-
-    fn num_samples(&self) -> usize {
-        self.inputs.len()
-    }
 }
 
 impl From<NnModel> for NnModelRepr {
@@ -576,6 +604,11 @@ impl TryFrom<NnModelRepr> for NnModel {
         check_dim("error network input width", dx, r.error_net.input_dim())?;
         check_dim("error network output width", dy, r.error_net.output_dim())?;
         check_dim("stored output count", r.inputs.len(), r.outputs.len())?;
+        r.mean_opt.validate_for(&r.mean_net, "mean_opt")?;
+        r.error_opt.validate_for(&r.error_net, "error_opt")?;
+        for (k, f) in r.folds.iter().enumerate() {
+            f.opt.validate_for(&f.net, &format!("folds[{k}].opt"))?;
+        }
         if let Some(a) = &r.affine {
             if a.a.shape() != (dy, dx) || a.c.len() != dy {
                 return Err(Error::Serialization(format!(

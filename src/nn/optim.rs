@@ -98,6 +98,41 @@ impl OptimizerState {
         }
     }
 
+    /// Checks a loaded state against its network: empty (fresh) or one accumulator pair of
+    /// the right shapes per layer, all finite.
+    pub(crate) fn validate_for(&self, net: &Mlp, what: &str) -> Result<()> {
+        if self.first.is_empty() && self.second.is_empty() {
+            return Ok(());
+        }
+        let layers = net.layers.len();
+        if self.first.len() != layers || self.second.len() != layers {
+            return Err(Error::Serialization(format!(
+                "{what}: optimiser state for {} / {} layers, the network has {layers}",
+                self.first.len(),
+                self.second.len()
+            )));
+        }
+        for (k, ((w, b), l)) in self
+            .first
+            .iter()
+            .chain(&self.second)
+            .zip(net.layers.iter().chain(&net.layers))
+            .enumerate()
+        {
+            if w.shape() != l.w.shape() || b.len() != l.b.len() {
+                return Err(Error::Serialization(format!(
+                    "{what}: optimiser accumulator {k} is {:?} + {}, its layer {:?} + {}",
+                    w.shape(),
+                    b.len(),
+                    l.w.shape(),
+                    l.b.len()
+                )));
+            }
+            crate::error::check_finite(what, w.iter().chain(b.iter()))?;
+        }
+        Ok(())
+    }
+
     /// One update of every parameter of `net` along `grads` plus the weight decay
     /// `decay · W` (weights only), the step multiplied by `scale`.
     pub(crate) fn step(

@@ -68,12 +68,30 @@ pub struct Moments {
     pub jacobian: Option<DMatrix<f64>>,
 }
 
+/// The largest input variance [`Mlp::propagate`] accepts (1e100): beyond it the
+/// pre-activation variances overflow and the moments would be meaningless.
+pub const MAX_INPUT_VARIANCE: f64 = 1e100;
+
+impl Moments {
+    /// Overflow guard: an input far outside the network's range (e.g. a variance near
+    /// `f64::MAX`) gives a typed error instead of infinite or NaN moments.
+    fn check_finite(&self) -> Result<()> {
+        let jac = self.jacobian.iter().flat_map(|j| j.iter());
+        crate::error::check_finite(
+            "propagated moments (the input is too large for this network)",
+            self.mean.iter().chain(self.cov.iter()).chain(jac),
+        )
+    }
+}
+
 impl Mlp {
     /// Propagates `x ~ N(μ, Σ)` through the network; see the module docs for the math.
     ///
     /// # Errors
     /// [`Error::DimensionMismatch`](crate::Error::DimensionMismatch) if `x.dim()` differs
-    /// from the input width.
+    /// from the input width; [`Error::InvalidParameter`](crate::Error::InvalidParameter)
+    /// for [`MeanGradient::Exact`] in the correlated mode with an uncertain input (that mode
+    /// has only the `W A_n` chain); [`Error::NonFinite`](crate::Error::NonFinite) when the moments overflow.
     pub fn propagate(
         &self,
         x: &Gaussian,
@@ -81,17 +99,37 @@ impl Mlp {
         gradient: Option<MeanGradient>,
     ) -> Result<Moments> {
         check_dim("network input", self.input_dim(), x.dim())?;
-        if x.structure() == CovStructure::Zero {
-            return self.propagate_point(x, gradient.is_some());
+        if let Some(v) = x.cov().diagonal().iter().find(|v| **v > MAX_INPUT_VARIANCE) {
+            return Err(crate::Error::NonFinite {
+                what: format!(
+                    "network input: a variance of {v:e} (above {MAX_INPUT_VARIANCE:e}) \
+                     overflows the propagated moments"
+                ),
+            });
         }
-        let (hidden, out) = self.split();
-        if hidden.is_empty() {
-            return Ok(affine_moments(out, x, gradient.is_some()));
-        }
-        match mode {
-            Propagation::Diagonal => Ok(self.propagate_diagonal(x, gradient)),
-            Propagation::Correlated => Ok(self.propagate_correlated(x, gradient.is_some())),
-        }
+        let moments = if x.structure() == CovStructure::Zero {
+            self.propagate_point(x, gradient.is_some())?
+        } else {
+            let (hidden, out) = self.split();
+            if hidden.is_empty() {
+                affine_moments(out, x, gradient.is_some())
+            } else {
+                match mode {
+                    Propagation::Diagonal => self.propagate_diagonal(x, gradient),
+                    Propagation::Correlated if gradient == Some(MeanGradient::Exact) => {
+                        return Err(crate::Error::invalid(
+                            "gradient",
+                            "the correlated mode has no exact gradient of its mean for an \
+                             uncertain input; ask for MeanGradient::Paper (its W A_n chain) \
+                             or use the diagonal mode",
+                        ));
+                    }
+                    Propagation::Correlated => self.propagate_correlated(x, gradient.is_some()),
+                }
+            }
+        };
+        moments.check_finite()?;
+        Ok(moments)
     }
 
     /// Diagonal-mode propagation of a batch: column `k` of `means` with the diagonal input

@@ -286,7 +286,9 @@ pub struct TrainReport {
 /// its current weights and `state`.
 ///
 /// # Errors
-/// Invalid parameters or loss, mismatched shapes, or no samples.
+/// Invalid parameters or loss, mismatched shapes, or no samples;
+/// [`Error::NonFinite`] when the weights diverged (the network is then left as the failed
+/// training made it: callers that need it back keep a copy, as [`crate::nn::NnModel`] does).
 pub fn train<R: rand::Rng + ?Sized>(
     net: &mut Mlp,
     state: &mut OptimizerState,
@@ -341,6 +343,8 @@ pub fn train<R: rand::Rng + ?Sized>(
     for layer in net.layers_mut() {
         layer.refresh();
     }
+    let weights = net.layers.iter().flat_map(|l| l.w.iter().chain(l.b.iter()));
+    crate::error::check_finite("network weights after training (the fit diverged)", weights)?;
     let final_loss = if last_mean.is_nan() && window.1 > 0 {
         window.0 / window.1 as f64
     } else {

@@ -274,6 +274,11 @@ impl StateLayout {
 
 use crate::error::check_positive as positive;
 
+/// The most particles a scene may hold (10 000; 1000 particles take about 7 s per episode).
+pub const MAX_PARTICLES: usize = 10_000;
+/// The most physics steps one timed phase (settling, the flow's timeout) may take.
+pub const MAX_STEPS_PER_PHASE: usize = 200_000;
+
 fn non_negative(name: &str, v: f64) -> Result<()> {
     if v >= 0.0 && v.is_finite() {
         Ok(())
@@ -314,10 +319,10 @@ impl PourConfig {
             ));
         }
         let m = &self.material;
-        if m.particles == 0 {
+        if m.particles == 0 || m.particles > MAX_PARTICLES {
             return Err(Error::invalid(
                 "material.particles",
-                "needs at least one particle",
+                format!("{} is not in 1..={MAX_PARTICLES}", m.particles),
             ));
         }
         positive("material.radius", m.radius)?;
@@ -351,8 +356,27 @@ impl PourConfig {
         positive("solver.gravity", s.gravity)?;
         non_negative("solver.soft_ccd", s.soft_ccd)?;
         non_negative("solver.settle_time", s.settle_time)?;
-        if s.iterations == 0 {
-            return Err(Error::invalid("solver.iterations", "must be at least 1"));
+        if s.iterations == 0 || s.iterations > 100 {
+            return Err(Error::invalid("solver.iterations", "must be in 1..=100"));
+        }
+        if !(1e-4..=0.1).contains(&s.dt) {
+            return Err(Error::invalid(
+                "solver.dt",
+                format!("{} s is not in [1e-4, 0.1] s", s.dt),
+            ));
+        }
+        let longest = s
+            .settle_time
+            .max(self.task.timeout)
+            .max(self.motion.settle_time);
+        if longest / s.dt > MAX_STEPS_PER_PHASE as f64 {
+            return Err(Error::invalid(
+                "solver.dt",
+                format!(
+                    "{longest} s of a phase at {} s per step is more than {MAX_STEPS_PER_PHASE} steps",
+                    s.dt
+                ),
+            ));
         }
         self.validate_motion()
     }

@@ -263,7 +263,7 @@ fn jacobians_in_raw_units_match_finite_differences() {
     for (mode, grad, tol) in [
         (Propagation::Diagonal, MeanGradient::Exact, 1e-5),
         (Propagation::Diagonal, MeanGradient::Paper, 0.1),
-        (Propagation::Correlated, MeanGradient::Exact, 0.1),
+        (Propagation::Correlated, MeanGradient::Paper, 0.1),
     ] {
         let x = Gaussian::new(mu.clone(), cov.clone()).unwrap();
         let j = m

@@ -329,7 +329,7 @@ fn correlated_mode_gradient_deviation_is_small() {
         let mu = DVector::from_fn(16, |_, _| r.random_range(-1.0..1.0));
         let cov = DMatrix::from_diagonal_element(16, 16, 0.09);
         let x = Gaussian::new(mu.clone(), cov.clone()).unwrap();
-        let g = jacobian_of(&net, &x, Propagation::Correlated, MeanGradient::Exact);
+        let g = jacobian_of(&net, &x, Propagation::Correlated, MeanGradient::Paper);
         let fd = finite_difference(
             expected_mean(&net, &cov, Propagation::Correlated),
             &mu,

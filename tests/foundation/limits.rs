@@ -1,0 +1,168 @@
+//! Finite or a typed error: overflowing inputs, diverging fits, oversized declarations and
+//! configurations, planners whose every candidate overflows (one test per case found).
+
+use nalgebra::{DMatrix, DVector, dvector};
+use nnddp::ddp::{ActionBounds, CemConfig, CemPlanner, Chain, PlanRequest, Planner, Process};
+use nnddp::ddp::{DdpConfig, DdpPlanner, QuadraticReward};
+use nnddp::lwr::{Lwr, LwrParams};
+use nnddp::nn::{MeanGradient, Mlp, NnModel, NnParams, Propagation};
+use nnddp::pour::PourConfig;
+use nnddp::{Error, Gaussian, LearningModel};
+
+use crate::support::test_network;
+
+#[test]
+fn a_covariance_near_f64_max_is_stored_finite_and_refused_by_propagation() {
+    let big = DMatrix::from_row_slice(2, 2, &[1e308, -1e308, -1e308, 1e308]);
+    let g = Gaussian::new(dvector![0.0, 0.0], big).unwrap();
+    assert!(g.cov().iter().all(|v| v.is_finite()), "{}", g.cov());
+    let net = test_network(2, &[2, 8, 1]);
+    assert!(matches!(
+        net.propagate(&g, Propagation::Diagonal, None),
+        Err(Error::NonFinite { .. })
+    ));
+}
+
+#[test]
+fn an_input_variance_that_overflows_the_network_is_a_typed_error() {
+    let net = test_network(3, &[16, 200, 200, 200, 4]);
+    let x = Gaussian::new(
+        DVector::zeros(16),
+        DMatrix::from_diagonal_element(16, 16, 1.7e308),
+    )
+    .unwrap();
+    for (mode, grad) in [
+        (Propagation::Diagonal, None),
+        (Propagation::Diagonal, Some(MeanGradient::Exact)),
+        (Propagation::Correlated, Some(MeanGradient::Paper)),
+    ] {
+        assert!(
+            matches!(net.propagate(&x, mode, grad), Err(Error::NonFinite { .. })),
+            "{mode:?} {grad:?}"
+        );
+    }
+}
+
+#[test]
+fn the_correlated_mode_refuses_an_exact_gradient_it_cannot_give() {
+    let net = test_network(4, &[3, 8, 2]);
+    let x = Gaussian::isotropic(dvector![0.1, 0.2, 0.3], 0.3).unwrap();
+    assert!(matches!(
+        net.propagate(&x, Propagation::Correlated, Some(MeanGradient::Exact)),
+        Err(Error::InvalidParameter { .. })
+    ));
+    assert!(
+        net.propagate(&x, Propagation::Correlated, Some(MeanGradient::Paper))
+            .is_ok()
+    );
+}
+
+#[test]
+fn data_whose_scale_overflows_leaves_the_model_as_it_was() {
+    let mut m = NnModel::new(1, 1, NnParams::default().with_hidden(&[8])).unwrap();
+    for i in 0..5 {
+        let v = 1e300 * (i as f64 - 2.0);
+        m.add_sample(&dvector![v], &dvector![v]).unwrap();
+    }
+    let before = m.to_json().unwrap();
+    assert!(matches!(m.fit(), Err(Error::NonFinite { .. })));
+    assert_eq!(m.to_json().unwrap(), before, "rolled back");
+}
+
+#[test]
+fn a_fit_that_diverges_is_an_error_and_is_rolled_back() {
+    // A network imported with a weight of 1e300 overflows on its first update.
+    let mut rng = crate::support::rng(5);
+    let mut mean = Mlp::random(&[1, 4, 1], nnddp::nn::Init::MEAN_NET, &mut rng).unwrap();
+    let error = Mlp::random(&[1, 4, 1], nnddp::nn::Init::ERROR_NET, &mut rng).unwrap();
+    let mut json: serde_json::Value = serde_json::to_value(&mean).unwrap();
+    json["layers"][0]["weights"][0][0] = serde_json::json!(1e300);
+    mean = serde_json::from_value(json).unwrap();
+    let mut m = NnModel::from_networks(mean, error, NnParams::paper()).unwrap();
+    for i in 0..4 {
+        m.add_sample(&dvector![i as f64], &dvector![1.0]).unwrap();
+    }
+    let before = m.to_json().unwrap();
+    assert!(matches!(m.fit(), Err(Error::NonFinite { .. })));
+    assert_eq!(m.to_json().unwrap(), before);
+}
+
+#[test]
+fn a_model_file_with_a_short_optimiser_state_is_refused() {
+    let mut m = NnModel::new(2, 1, NnParams::paper_training().with_hidden(&[6, 6])).unwrap();
+    for i in 0..4 {
+        m.add_sample(&dvector![i as f64, 1.0], &dvector![0.5 * i as f64])
+            .unwrap();
+    }
+    m.fit().unwrap();
+    let mut json: serde_json::Value = serde_json::from_str(&m.to_json().unwrap()).unwrap();
+    json["mean_opt"]["first"].as_array_mut().unwrap().pop();
+    json["mean_opt"]["second"].as_array_mut().unwrap().pop();
+    assert!(matches!(
+        NnModel::from_json(&json.to_string()),
+        Err(Error::Serialization(_))
+    ));
+}
+
+#[test]
+fn oversized_models_are_refused_before_anything_is_allocated() {
+    assert!(matches!(
+        NnModel::new(100_000_000, 1, NnParams::default()),
+        Err(Error::InvalidParameter { .. })
+    ));
+    let json = serde_json::json!({
+        "format": "nnddp.lwr.v1", "params": LwrParams::default(),
+        "input_dim": 100_000_000usize, "output_dim": 1, "inputs": [], "outputs": []
+    });
+    assert!(Lwr::from_json(&json.to_string()).is_err());
+    assert!(Lwr::new(100_000_000, 1, LwrParams::default()).is_err());
+}
+
+#[test]
+fn pour_configs_that_would_hang_or_exhaust_memory_are_refused() {
+    let mut c = PourConfig::default();
+    c.solver.dt = 1e-9;
+    assert!(c.validate().is_err());
+    let mut c = PourConfig::default();
+    c.solver.iterations = 1_000_000_000;
+    assert!(c.validate().is_err());
+    let mut c = PourConfig::default();
+    c.material.radius = 1e-6;
+    c.material.particles = 1_000_000;
+    assert!(c.validate().is_err());
+    PourConfig::default().validate().unwrap();
+}
+
+#[test]
+fn huge_bounds_are_refused_and_an_overflowing_plan_is_never_ok() {
+    assert!(ActionBounds::from_pairs(&[(-f64::MAX, f64::MAX)]).is_err());
+    assert!(ActionBounds::from_pairs(&[(-1e200, 1e200)]).is_err());
+    // A reward that overflows for every action: no planner returns its plan as Ok.
+    let model = nnddp::analytic::LinearModel::new(
+        DMatrix::from_row_slice(1, 2, &[1.0, 1e300]),
+        dvector![1e300],
+    )
+    .unwrap();
+    let bounds = ActionBounds::from_pairs(&[(-1e10, 1e10)]).unwrap();
+    let reward = QuadraticReward::target(dvector![0.0], &dvector![1e300]).unwrap();
+    let chain = Chain::new(
+        &[1, 1],
+        vec![Process {
+            model: &model,
+            bounds: &bounds,
+        }],
+        vec![None, Some(&reward as &dyn nnddp::ddp::Reward)],
+    )
+    .unwrap();
+    let request = PlanRequest::new(0, Gaussian::point(dvector![0.0]).unwrap(), 1);
+    let planners: Vec<Box<dyn Planner>> = vec![
+        Box::new(DdpPlanner::new(DdpConfig::default()).unwrap()),
+        Box::new(CemPlanner::new(CemConfig::default()).unwrap()),
+    ];
+    for p in planners {
+        match p.plan(&chain, &request) {
+            Err(Error::NonFinite { .. }) => {}
+            other => panic!("{other:?}"),
+        }
+    }
+}
