@@ -236,7 +236,7 @@ fn planning(c: &mut Criterion) {
     let outcome =
         QuadraticReward::linear(0.0, DVector::from_row_slice(&[1.0, -10.0])).expect("reward");
     let x0 = Gaussian::point(DVector::from_row_slice(&[0.2, -0.1])).expect("state");
-    let ddp = DdpPlanner::new(DdpConfig::default()).expect("config");
+    let ddp = DdpPlanner::new(DdpConfig::paper()).expect("config");
     let cem = CemPlanner::new(CemConfig::default()).expect("config");
     let mut group = c.benchmark_group("planning");
     group.sample_size(20);

@@ -68,7 +68,7 @@ fn run<R: Pr2>(
     };
     let kind = ModelKind::Nn(Box::new(params));
     let mut learner = OnlineLearner::new(&task, &kind, config)?;
-    let planner_config = DdpConfig::default();
+    let planner_config = DdpConfig::paper();
     let planner = DdpPlanner::new(planner_config)?;
     let setup = serde_json::json!({
         "nnddp": env!("CARGO_PKG_VERSION"),

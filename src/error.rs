@@ -4,8 +4,10 @@
 //! with a typed variant that names what was wrong; nothing in the public API panics on bad
 //! input or silently returns NaN.
 
-/// Errors returned by nnddp.
+/// Errors returned by nnddp. New variants may be added (`#[non_exhaustive]`): match with a
+/// wildcard arm.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum Error {
     /// A vector or matrix had the wrong size.
     #[error("dimension mismatch in {what}: expected {expected}, got {got}")]
@@ -92,6 +94,29 @@ pub enum Error {
         /// The operation that was running.
         what: String,
     },
+    /// A user's own model, reward or task failed ([`Error::user`]); the source is kept.
+    #[error("{context}: {source}")]
+    User {
+        /// Where it failed (e.g. "my pouring robot, stage 2").
+        context: String,
+        /// The user's error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync + 'static>,
+    },
+}
+
+impl Error {
+    /// Wraps a user's error so that their [`crate::ProcessModel`], reward or
+    /// [`crate::DecomposedTask`] implementation can fail honestly through nnddp's `Result`.
+    pub fn user(
+        context: impl Into<String>,
+        source: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
+    ) -> Self {
+        Error::User {
+            context: context.into(),
+            source: source.into(),
+        }
+    }
 }
 
 impl From<serde_json::Error> for Error {

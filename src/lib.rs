@@ -61,6 +61,12 @@ pub mod rectified;
 pub mod rl;
 pub mod task;
 
+/// The linear algebra crate of the API (vectors, matrices), re-exported so users need not
+/// pin the same version.
+pub use nalgebra;
+/// The random number crate the API's seeds and `Rng` bounds refer to.
+pub use rand;
+
 pub use error::{Error, Result};
 pub use gaussian::{CovStructure, Gaussian};
 pub use model::{FitReport, LearningModel, Prediction, ProcessModel, StopReason};

@@ -76,7 +76,7 @@ fn model_kind(args: &StudyArgs) -> AppResult<ModelKind> {
 fn planner(args: &StudyArgs) -> AppResult<(Box<dyn Planner + Send + Sync>, serde_json::Value)> {
     Ok(match args.planner.as_str() {
         "ddp" => {
-            let c = DdpConfig::default();
+            let c = DdpConfig::paper();
             (
                 Box::new(DdpPlanner::new(c)?),
                 serde_json::json!({ "ddp": c }),

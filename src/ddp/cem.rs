@@ -95,6 +95,15 @@ pub struct CemPlanner {
     config: CemConfig,
 }
 
+impl Default for CemPlanner {
+    /// The planner on [`CemConfig::default`].
+    fn default() -> Self {
+        CemPlanner {
+            config: CemConfig::default(),
+        }
+    }
+}
+
 impl CemPlanner {
     /// A planner with a validated configuration.
     ///

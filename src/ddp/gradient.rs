@@ -121,7 +121,24 @@ pub struct DdpConfig {
 }
 
 impl Default for DdpConfig {
+    /// The authors' planner ([`DdpConfig::paper`]) with the backtracking line search
+    /// ([`StepRule::LINE_SEARCH`]) instead of their fixed normalised step: a fixed step in
+    /// range units is right for ranges near 1 only (for `x1 = x0 + 0.5 a`, reward
+    /// `−(x1 − 0.3)²`, bounds ±100 it stops at a = 0.377 instead of 0.4, ±1e3 at 0.019),
+    /// while the line search finds 0.4 at every width.
     fn default() -> Self {
+        DdpConfig {
+            step: StepRule::LINE_SEARCH,
+            ..DdpConfig::paper()
+        }
+    }
+}
+
+impl DdpConfig {
+    /// The authors' settings: `Sum`, normalised steps of 0.03 (range units), 40
+    /// iterations per phase, gain tolerance 1e-4, 3 phases, 10 initial guesses, jumps of
+    /// 0.2 range, the multi-criteria scheme (docs/method.md §7).
+    pub fn paper() -> Self {
         DdpConfig {
             criterion: Criterion::Sum,
             step: StepRule::PAPER,
@@ -134,9 +151,7 @@ impl Default for DdpConfig {
             multi_criteria: Some(MultiCriteria::default()),
         }
     }
-}
 
-impl DdpConfig {
     /// Plain gradient ascent from one random start: one phase, no jumps, no references.
     pub fn plain() -> Self {
         DdpConfig {
@@ -204,6 +219,15 @@ impl DdpConfig {
 #[derive(Debug, Clone, PartialEq)]
 pub struct DdpPlanner {
     config: DdpConfig,
+}
+
+impl Default for DdpPlanner {
+    /// The planner on [`DdpConfig::default`].
+    fn default() -> Self {
+        DdpPlanner {
+            config: DdpConfig::default(),
+        }
+    }
 }
 
 impl DdpPlanner {

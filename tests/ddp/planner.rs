@@ -515,3 +515,48 @@ fn guesses_are_used_and_cem_gets_close_on_the_linear_chain() {
         plan.actions
     );
 }
+
+/// The default planner's steps do not depend on the scale of the action bounds (issue 17):
+/// `x1 = x0 + 0.5 a`, `R = −(x1 − 0.3)²`, `x0 = 0.1`, optimum `a = 0.4`, bounds `±w`.
+#[test]
+fn the_default_planner_finds_the_optimum_at_every_bound_width() {
+    let model = nnddp::analytic::LinearModel::new(
+        DMatrix::from_row_slice(1, 2, &[1.0, 0.5]),
+        DVector::zeros(1),
+    )
+    .unwrap();
+    let reward = nnddp::ddp::QuadraticReward::target(dvector![0.3], &dvector![1.0]).unwrap();
+    let plan_at = |config: DdpConfig, width: f64| {
+        let bounds = ActionBounds::from_pairs(&[(-width, width)]).unwrap();
+        let chain = Chain::new(
+            &[1, 1],
+            vec![Process {
+                model: &model,
+                bounds: &bounds,
+            }],
+            vec![None, Some(&reward as &dyn nnddp::ddp::Reward)],
+        )
+        .unwrap();
+        let request = PlanRequest::new(0, Gaussian::point(dvector![0.1]).unwrap(), 3);
+        DdpPlanner::new(config)
+            .unwrap()
+            .plan(&chain, &request)
+            .unwrap()
+            .actions[0][0]
+    };
+    // The planner stops when a step gains less than its tolerance 1e-4; missing the
+    // optimum by δ costs 0.25 δ², so its resolution in `a` is δ = 0.02, whatever the width.
+    for width in [1.0, 10.0, 100.0, 1e3, 1e4] {
+        let a = plan_at(DdpConfig::default(), width);
+        println!("bounds ±{width}: a = {a}");
+        assert!((a - 0.4).abs() < 0.02, "bounds ±{width}: a = {a}");
+    }
+    // The authors' fixed step in range units is why the default differs from it: at wide
+    // bounds it misses by more than the resolution.
+    let misses: Vec<f64> = [1e3, 1e4]
+        .iter()
+        .map(|&w| (plan_at(DdpConfig::paper(), w) - 0.4).abs())
+        .collect();
+    println!("the paper's step rule misses by {misses:?} at ±1e3, ±1e4");
+    assert!(misses.iter().all(|&m| m > 0.02), "{misses:?}");
+}
