@@ -44,6 +44,9 @@ struct Args {
     /// Drive a robot bridge at HOST:PORT instead of the simulation (one run).
     #[arg(long)]
     remote: Option<String>,
+    /// The bridge's shared secret (default: the NNDDP_ROBOT_TOKEN environment variable).
+    #[arg(long, env = "NNDDP_ROBOT_TOKEN", hide_env_values = true)]
+    token: Option<String>,
 }
 
 /// One run on `robot` (described by `robot_setup` for the episode log) in `dir`, resumed
@@ -118,9 +121,14 @@ fn main() -> AppResult {
     let out = prepare(&args.out)?;
     let mut robot_hours = 0.0;
     let runs: Vec<Vec<EpisodeRecord>> = if let Some(addr) = &args.remote {
+        let token = args
+            .token
+            .as_deref()
+            .ok_or("--remote needs the bridge's token (--token or NNDDP_ROBOT_TOKEN)")?;
         let robot = RemotePr2::connect(
             addr.as_str(),
             SafetyBounds::default(),
+            token,
             Duration::from_secs(10),
             Duration::from_secs(120),
         )?;

@@ -1,23 +1,29 @@
 //! [`RemotePr2`]: the [`Pr2`] trait over a line-delimited JSON protocol on TCP, so a real
-//! robot's bridge (e.g. a ROS node) can serve it. The protocol is in `docs/pr2-protocol.md`:
+//! robot's bridge (e.g. a ROS node) can serve it. The protocol (version 2) is in
+//! `docs/pr2-protocol.md`:
 //!
-//! * one JSON object per line, UTF-8, `\n`-terminated, one reply per request;
-//! * requests `{"op": ..., ...}`: `hello` (`version`), `wait_for_operator` (`seed`),
-//!   `observe_receiver`, `move_to` (`height`, `distance`), `shake` (`amplitude`),
-//!   `read_amounts`, `return_home`;
-//! * replies `{"ok": true, ...}` with `version`, `receiver: [x, y]`,
+//! * one JSON object per line, UTF-8, `\n`-terminated, one reply per request, every
+//!   request carrying an `id` that its reply must echo;
+//! * requests `{"op": ..., "id": n, ...}`: `hello` (`version`, `token`),
+//!   `wait_for_operator` (`seed`), `observe_receiver`, `move_to` (`height`, `distance`),
+//!   `shake` (`amplitude`), `read_amounts`, `return_home`;
+//! * replies `{"ok": true, "id": n, ...}` with `version`, `receiver: [x, y]`,
 //!   `reached: {height, distance}`, `cameras: [[4 numbers], [4 numbers]]`,
-//!   `poured`/`spilled`; or `{"ok": false, "error": "unreachable" | ..., "reason": ...}`.
+//!   `poured`/`spilled`; or `{"ok": false, "id": n, "error": ..., "reason": ...}`.
 //!
-//! The client sends `hello` on connect and refuses a different version. Connecting and every
-//! reply have timeouts ([`Error::Timeout`]); a closed connection is [`Error::Disconnected`];
-//! garbage, missing or non-finite fields and out-of-range values are [`Error::Protocol`].
-//! Actions outside the safety bounds are refused ([`Error::InvalidParameter`]) before
-//! anything is sent.
+//! Hard limits: a reply must arrive *whole* within the reply timeout (a total deadline, not
+//! one per byte) and be at most [`MAX_REPLY_BYTES`] long; error messages quote at most
+//! [`QUOTE_CHARS`] characters of what the peer sent. After a timeout or a protocol error
+//! the connection is marked dead (a late reply can never be taken for the next request's);
+//! every later call is [`Error::Disconnected`] until the caller connects again. The
+//! schema is strict: exact array lengths and types, amounts in `[0, 1]`, the reached pose
+//! within [`REACH_TOLERANCE`] of the request and inside the safety bounds. The handshake
+//! carries a shared-secret token (no token, no robot). Actions outside the safety bounds
+//! are refused ([`Error::InvalidParameter`]) before anything is sent.
 
-use std::io::{BufRead, BufReader, Write};
+use std::io::{Read, Write};
 use std::net::{TcpStream, ToSocketAddrs};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
 
@@ -25,12 +31,23 @@ use crate::error::{Error, Result};
 use crate::pr2::{Amounts, CameraReading, PourPose, Pr2, SafetyBounds};
 
 /// The protocol version this client speaks.
-pub const PROTOCOL_VERSION: u64 = 1;
+pub const PROTOCOL_VERSION: u64 = 2;
+/// The longest reply line accepted (64 KiB).
+pub const MAX_REPLY_BYTES: usize = 64 << 10;
+/// How much of the peer's data an error message quotes.
+pub const QUOTE_CHARS: usize = 120;
+/// How far the reached pose may be from the requested one (metres, per coordinate).
+pub const REACH_TOLERANCE: f64 = 0.01;
 
 /// A robot served over TCP (module docs).
 pub struct RemotePr2 {
-    reader: BufReader<TcpStream>,
-    writer: TcpStream,
+    stream: TcpStream,
+    /// Bytes received after the last complete line.
+    pending: Vec<u8>,
+    reply_timeout: Duration,
+    next_id: u64,
+    /// Why the connection may no longer be used, once it may not.
+    dead: Option<String>,
     safety: SafetyBounds,
 }
 
@@ -40,10 +57,22 @@ fn protocol(reason: impl Into<String>) -> Error {
     }
 }
 
+/// At most [`QUOTE_CHARS`] characters of the peer's data.
+fn quote(text: &str) -> String {
+    let mut q: String = text.chars().take(QUOTE_CHARS).collect();
+    if text.chars().nth(QUOTE_CHARS).is_some() {
+        q.push('…');
+    }
+    q
+}
+
 fn number(v: &Value, key: &str) -> Result<f64> {
     match v.get(key).and_then(Value::as_f64) {
         Some(x) if x.is_finite() => Ok(x),
-        _ => Err(protocol(format!("reply has no finite number `{key}`: {v}"))),
+        _ => Err(protocol(format!(
+            "reply has no finite number `{key}`: {}",
+            quote(&v.to_string())
+        ))),
     }
 }
 
@@ -55,15 +84,28 @@ fn in_range(what: &str, v: f64, lo: f64, hi: f64) -> Result<f64> {
     }
 }
 
+/// Exactly `n` finite numbers within `limit` in magnitude.
+fn numbers(v: Option<&Value>, n: usize, limit: f64) -> Option<Vec<f64>> {
+    let a = v?.as_array()?;
+    if a.len() != n {
+        return None;
+    }
+    a.iter()
+        .map(|x| x.as_f64().filter(|x| x.is_finite() && x.abs() < limit))
+        .collect()
+}
+
 impl RemotePr2 {
-    /// Connects, sets the timeouts and checks the protocol version.
+    /// Connects, sets the timeouts and does the handshake (protocol version and token).
     ///
     /// # Errors
     /// [`Error::Timeout`] when connecting or the handshake takes longer than the timeouts,
-    /// [`Error::Protocol`] for a wrong version or a malformed reply, I/O errors.
+    /// [`Error::Protocol`] for a wrong version, a refused token or a malformed reply, I/O
+    /// errors.
     pub fn connect(
         address: impl ToSocketAddrs,
         safety: SafetyBounds,
+        token: &str,
         connect_timeout: Duration,
         reply_timeout: Duration,
     ) -> Result<Self> {
@@ -78,15 +120,20 @@ impl RemotePr2 {
                 },
                 _ => Error::Io(e),
             })?;
-        stream.set_read_timeout(Some(reply_timeout))?;
         stream.set_write_timeout(Some(reply_timeout))?;
         stream.set_nodelay(true)?;
         let mut robot = RemotePr2 {
-            reader: BufReader::new(stream.try_clone()?),
-            writer: stream,
+            stream,
+            pending: Vec::new(),
+            reply_timeout,
+            next_id: 1,
+            dead: None,
             safety,
         };
-        let reply = robot.request("hello", json!({"op": "hello", "version": PROTOCOL_VERSION}))?;
+        let reply = robot.request(
+            "hello",
+            json!({"op": "hello", "version": PROTOCOL_VERSION, "token": token}),
+        )?;
         let version = reply.get("version").and_then(Value::as_u64);
         if version != Some(PROTOCOL_VERSION) {
             return Err(protocol(format!(
@@ -96,62 +143,144 @@ impl RemotePr2 {
         Ok(robot)
     }
 
-    /// Sends one request and reads its reply; an `ok: false` reply becomes an error.
-    fn request(&mut self, op: &str, message: Value) -> Result<Value> {
-        let line = format!("{message}\n");
-        self.writer
-            .write_all(line.as_bytes())
-            .map_err(|e| self.io_error(op, e))?;
-        let mut reply = String::new();
-        let n = self
-            .reader
-            .read_line(&mut reply)
-            .map_err(|e| self.io_error(op, e))?;
-        if n == 0 {
+    /// Whether the connection can still be used (no timeout or protocol error so far).
+    pub fn is_alive(&self) -> bool {
+        self.dead.is_none()
+    }
+
+    /// Sends one request and reads its reply; an `ok: false` reply becomes an error. A
+    /// timeout, a disconnection or a protocol error marks the connection dead.
+    fn request(&mut self, op: &str, mut message: Value) -> Result<Value> {
+        if let Some(why) = &self.dead {
             return Err(Error::Disconnected {
-                what: op.to_string(),
+                what: format!("`{op}`: the connection was given up after {why}; reconnect"),
             });
         }
+        let id = self.next_id;
+        self.next_id += 1;
+        message["id"] = json!(id);
+        let result = self.exchange(op, id, &message);
+        if let Err(e) = &result
+            && matches!(
+                e,
+                Error::Timeout { .. } | Error::Protocol { .. } | Error::Disconnected { .. }
+            )
+        {
+            self.dead = Some(format!("`{op}` failed ({e})"));
+        }
+        result
+    }
+
+    fn exchange(&mut self, op: &str, id: u64, message: &Value) -> Result<Value> {
+        let line = format!("{message}\n");
+        self.stream
+            .write_all(line.as_bytes())
+            .map_err(|e| io_error(op, e))?;
+        let reply = self.read_line(op)?;
         let v: Value = serde_json::from_str(reply.trim()).map_err(|e| {
             protocol(format!(
-                "reply to `{op}` is not JSON ({e}): {:?}",
-                reply.trim()
+                "reply to `{op}` is not JSON ({e}): {}",
+                quote(reply.trim())
             ))
         })?;
+        if v.get("id").and_then(Value::as_u64) != Some(id) {
+            return Err(protocol(format!(
+                "reply to `{op}` (request {id}) carries id {}",
+                quote(&v.get("id").map_or("none".into(), Value::to_string))
+            )));
+        }
         match v.get("ok").and_then(Value::as_bool) {
             Some(true) => Ok(v),
             Some(false) => {
                 let kind = v.get("error").and_then(Value::as_str).unwrap_or("error");
-                let reason = v
-                    .get("reason")
-                    .and_then(Value::as_str)
-                    .unwrap_or("no reason given")
-                    .to_string();
+                let reason = quote(
+                    v.get("reason")
+                        .and_then(Value::as_str)
+                        .unwrap_or("no reason given"),
+                );
                 Err(if kind == "unreachable" {
                     Error::Unreachable { reason }
                 } else {
-                    protocol(format!("`{op}` failed: {kind}: {reason}"))
+                    protocol(format!("`{op}` failed: {}: {reason}", quote(kind)))
                 })
             }
             None => Err(protocol(format!(
-                "reply to `{op}` has no boolean `ok`: {v}"
+                "reply to `{op}` has no boolean `ok`: {}",
+                quote(&v.to_string())
             ))),
         }
     }
 
-    fn io_error(&self, op: &str, e: std::io::Error) -> Error {
-        match e.kind() {
-            std::io::ErrorKind::TimedOut | std::io::ErrorKind::WouldBlock => Error::Timeout {
-                what: format!("the reply to `{op}`"),
-            },
-            std::io::ErrorKind::BrokenPipe
-            | std::io::ErrorKind::ConnectionReset
-            | std::io::ErrorKind::ConnectionAborted
-            | std::io::ErrorKind::UnexpectedEof => Error::Disconnected {
-                what: op.to_string(),
-            },
-            _ => Error::Io(e),
+    /// One reply line, whole within the reply timeout and at most [`MAX_REPLY_BYTES`].
+    fn read_line(&mut self, op: &str) -> Result<String> {
+        let deadline = Instant::now() + self.reply_timeout;
+        loop {
+            if let Some(end) = self.pending.iter().position(|&b| b == b'\n') {
+                let line: Vec<u8> = self.pending.drain(..=end).collect();
+                return String::from_utf8(line)
+                    .map_err(|_| protocol(format!("reply to `{op}` is not UTF-8")));
+            }
+            if self.pending.len() > MAX_REPLY_BYTES {
+                return Err(protocol(format!(
+                    "reply to `{op}` is longer than {MAX_REPLY_BYTES} bytes: {}",
+                    quote(&String::from_utf8_lossy(&self.pending[..QUOTE_CHARS]))
+                )));
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(Error::Timeout {
+                    what: format!("the reply to `{op}`"),
+                });
+            }
+            self.stream.set_read_timeout(Some(left))?;
+            let mut chunk = [0u8; 4096];
+            match self.stream.read(&mut chunk) {
+                Ok(0) => {
+                    return Err(Error::Disconnected {
+                        what: op.to_string(),
+                    });
+                }
+                Ok(n) => self.pending.extend_from_slice(&chunk[..n]),
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(io_error(op, e)),
+            }
         }
+    }
+
+    /// The reached pose, checked against the request and the safety bounds.
+    fn check_reached(&self, asked: PourPose, reached: &Value) -> Result<PourPose> {
+        let got = PourPose {
+            height: number(reached, "height")?,
+            distance: number(reached, "distance")?,
+        };
+        let s = self.safety;
+        for (what, a, g, [lo, hi]) in [
+            ("height", asked.height, got.height, s.height),
+            ("distance", asked.distance, got.distance, s.distance),
+        ] {
+            if (g - a).abs() > REACH_TOLERANCE || !(lo..=hi).contains(&g) {
+                return Err(protocol(format!(
+                    "reached {what} {g} for a request of {a} (tolerance {REACH_TOLERANCE}, \
+                     safety bounds [{lo}, {hi}])"
+                )));
+            }
+        }
+        Ok(got)
+    }
+}
+
+fn io_error(op: &str, e: std::io::Error) -> Error {
+    match e.kind() {
+        std::io::ErrorKind::TimedOut | std::io::ErrorKind::WouldBlock => Error::Timeout {
+            what: format!("the reply to `{op}`"),
+        },
+        std::io::ErrorKind::BrokenPipe
+        | std::io::ErrorKind::ConnectionReset
+        | std::io::ErrorKind::ConnectionAborted
+        | std::io::ErrorKind::UnexpectedEof => Error::Disconnected {
+            what: op.to_string(),
+        },
+        _ => Error::Io(e),
     }
 }
 
@@ -166,16 +295,11 @@ impl Pr2 for RemotePr2 {
 
     fn observe_receiver(&mut self) -> Result<[f64; 2]> {
         let v = self.request("observe_receiver", json!({"op": "observe_receiver"}))?;
-        match v
-            .get("receiver")
-            .and_then(Value::as_array)
-            .map(|a| a.iter().map(Value::as_f64).collect::<Option<Vec<f64>>>())
-        {
-            Some(Some(p)) if p.len() == 2 && p.iter().all(|x| x.is_finite() && x.abs() < 10.0) => {
-                Ok([p[0], p[1]])
-            }
-            _ => Err(protocol(format!(
-                "`receiver` must be two finite numbers within 10 m: {v}"
+        match numbers(v.get("receiver"), 2, 10.0) {
+            Some(p) => Ok([p[0], p[1]]),
+            None => Err(protocol(format!(
+                "`receiver` must be two finite numbers within 10 m: {}",
+                quote(&v.to_string())
             ))),
         }
     }
@@ -197,13 +321,13 @@ impl Pr2 for RemotePr2 {
             "move_to",
             json!({"op": "move_to", "height": pose.height, "distance": pose.distance}),
         )?;
-        let reached = v
-            .get("reached")
-            .ok_or_else(|| protocol(format!("`move_to` reply has no `reached`: {v}")))?;
-        Ok(PourPose {
-            height: in_range("reached height", number(reached, "height")?, -1.0, 2.0)?,
-            distance: in_range("reached distance", number(reached, "distance")?, -1.0, 2.0)?,
-        })
+        let reached = v.get("reached").ok_or_else(|| {
+            protocol(format!(
+                "`move_to` reply has no `reached`: {}",
+                quote(&v.to_string())
+            ))
+        })?;
+        self.check_reached(pose, reached)
     }
 
     fn shake(&mut self, amplitude: f64) -> Result<CameraReading> {
@@ -215,30 +339,25 @@ impl Pr2 for RemotePr2 {
             ));
         }
         let v = self.request("shake", json!({"op": "shake", "amplitude": amplitude}))?;
-        let rows: Option<Vec<Vec<f64>>> = v.get("cameras").and_then(Value::as_array).map(|cams| {
-            cams.iter()
-                .filter_map(|c| {
-                    c.as_array()
-                        .map(|r| r.iter().filter_map(Value::as_f64).collect())
-                })
-                .collect()
-        });
+        let rows = v
+            .get("cameras")
+            .and_then(Value::as_array)
+            .filter(|cams| cams.len() == 2)
+            .and_then(|cams| {
+                cams.iter()
+                    .map(|c| numbers(Some(c), 4, 10.0))
+                    .collect::<Option<Vec<_>>>()
+            });
         match rows {
-            Some(r)
-                if r.len() == 2
-                    && r.iter().all(|c| {
-                        c.len() == 4 && c.iter().all(|x| x.is_finite() && x.abs() < 10.0)
-                    }) =>
-            {
-                Ok(CameraReading {
-                    cameras: [
-                        [r[0][0], r[0][1], r[0][2], r[0][3]],
-                        [r[1][0], r[1][1], r[1][2], r[1][3]],
-                    ],
-                })
-            }
-            _ => Err(protocol(format!(
-                "`cameras` must be two rows of four finite numbers: {v}"
+            Some(r) => Ok(CameraReading {
+                cameras: [
+                    [r[0][0], r[0][1], r[0][2], r[0][3]],
+                    [r[1][0], r[1][1], r[1][2], r[1][3]],
+                ],
+            }),
+            None => Err(protocol(format!(
+                "`cameras` must be two rows of exactly four finite numbers: {}",
+                quote(&v.to_string())
             ))),
         }
     }

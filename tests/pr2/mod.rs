@@ -89,7 +89,22 @@ enum Fault {
     Drop(&'static str),
     /// Answers `read_amounts` with an impossible amount.
     OutOfRange,
+    /// Answers this op one byte every 50 ms.
+    Drip(&'static str),
+    /// Answers this op with 1 MiB and no newline.
+    Flood(&'static str),
+    /// Answers this op after 600 ms (past the client's timeout), then serves on.
+    Late(&'static str),
+    /// Answers this op with another request's id.
+    WrongId(&'static str),
+    /// Sends a camera row with a string in it.
+    JunkCameras,
+    /// Reports a reached pose far from the request.
+    FarPose,
 }
+
+/// The token the fake robot accepts.
+const TOKEN: &str = "s3cret";
 
 /// A fake robot on an ephemeral port; returns its address and the ops it received.
 fn fake_robot(fault: Fault, connections: usize) -> (String, Arc<Mutex<Vec<String>>>) {
@@ -105,27 +120,61 @@ fn fake_robot(fault: Fault, connections: usize) -> (String, Arc<Mutex<Vec<String
                 let Ok(line) = line else { break };
                 let req: Value = serde_json::from_str(&line).unwrap();
                 let op = req["op"].as_str().unwrap().to_string();
+                let id = req["id"].clone();
                 log.lock().unwrap().push(op.clone());
-                let reply = match (fault, op.as_str()) {
+                let mut reply = match (fault, op.as_str()) {
                     (Fault::Silent(o), _) if o == op => {
                         std::thread::sleep(Duration::from_millis(600));
                         continue;
                     }
-                    (Fault::Garbage(o), _) if o == op => "this is not json".to_string(),
+                    (Fault::Garbage(o), _) if o == op => {
+                        let _ = writeln!(writer, "this is not json");
+                        continue;
+                    }
                     (Fault::Drop(o), _) if o == op => break,
-                    (Fault::Version(v), "hello") => json!({"ok": true, "version": v}).to_string(),
-                    (_, "hello") => json!({"ok": true, "version": 1}).to_string(),
-                    (_, "observe_receiver") => json!({"ok": true, "receiver": [0.03, 0.01]}).to_string(),
-                    (_, "move_to") => json!({"ok": true, "reached": {"height": req["height"], "distance": req["distance"]}}).to_string(),
+                    (_, "hello") if req["token"] != TOKEN => {
+                        json!({"ok": false, "error": "unauthorized", "reason": "bad token"})
+                    }
+                    (Fault::Version(v), "hello") => json!({"ok": true, "version": v}),
+                    (_, "hello") => json!({"ok": true, "version": 2}),
+                    (_, "observe_receiver") => json!({"ok": true, "receiver": [0.03, 0.01]}),
+                    (Fault::FarPose, "move_to") => {
+                        json!({"ok": true, "reached": {"height": 1.9, "distance": -0.9}})
+                    }
+                    (_, "move_to") => {
+                        json!({"ok": true, "reached": {"height": req["height"], "distance": req["distance"]}})
+                    }
+                    (Fault::JunkCameras, "shake") => {
+                        json!({"ok": true, "cameras": [[0.0, -0.01, 1e-4, "x"], [0.0, 0.0, 1e-4, 0.1]]})
+                    }
                     (_, "shake") => {
                         let a = req["amplitude"].as_f64().unwrap();
-                        json!({"ok": true, "cameras": [[0.0, -0.01, 1e-4, 10.0 * a], [0.0, 0.0, 1e-4, 10.0 * a]]}).to_string()
+                        json!({"ok": true, "cameras": [[0.0, -0.01, 1e-4, 10.0 * a], [0.0, 0.0, 1e-4, 10.0 * a]]})
                     }
-                    (Fault::OutOfRange, "read_amounts") => json!({"ok": true, "poured": 1.7, "spilled": 0.0}).to_string(),
-                    (_, "read_amounts") => json!({"ok": true, "poured": 0.09, "spilled": 0.0}).to_string(),
-                    _ => json!({"ok": true}).to_string(),
+                    (Fault::OutOfRange, "read_amounts") => {
+                        json!({"ok": true, "poured": 1.7, "spilled": 0.0})
+                    }
+                    (_, "read_amounts") => json!({"ok": true, "poured": 0.09, "spilled": 0.0}),
+                    _ => json!({"ok": true}),
                 };
-                if writeln!(writer, "{reply}").is_err() {
+                reply["id"] = match fault {
+                    Fault::WrongId(o) if o == op => json!(999),
+                    _ => id,
+                };
+                let text = reply.to_string();
+                let sent = match fault {
+                    Fault::Drip(o) if o == op => text.bytes().chain(*b"\n").try_for_each(|b| {
+                        std::thread::sleep(Duration::from_millis(50));
+                        writer.write_all(&[b])
+                    }),
+                    Fault::Flood(o) if o == op => writer.write_all(&vec![b'x'; 1 << 20]),
+                    Fault::Late(o) if o == op => {
+                        std::thread::sleep(Duration::from_millis(600));
+                        writeln!(writer, "{text}")
+                    }
+                    _ => writeln!(writer, "{text}"),
+                };
+                if sent.is_err() {
                     break;
                 }
             }
@@ -134,13 +183,18 @@ fn fake_robot(fault: Fault, connections: usize) -> (String, Arc<Mutex<Vec<String
     (addr, seen)
 }
 
-fn connect(addr: &str) -> nnddp::Result<RemotePr2> {
+fn connect_with(addr: &str, token: &str) -> nnddp::Result<RemotePr2> {
     RemotePr2::connect(
         addr,
         SafetyBounds::default(),
+        token,
         Duration::from_secs(2),
         Duration::from_millis(300),
     )
+}
+
+fn connect(addr: &str) -> nnddp::Result<RemotePr2> {
+    connect_with(addr, TOKEN)
 }
 
 fn episode(task: &mut Pr2Task<RemotePr2>) -> nnddp::Result<Vec<DVector<f64>>> {
@@ -179,7 +233,7 @@ fn remote_robot_runs_a_full_episode() {
 
 #[test]
 fn remote_faults_give_typed_errors() {
-    let (addr, _) = fake_robot(Fault::Version(2), 1);
+    let (addr, _) = fake_robot(Fault::Version(1), 1);
     assert!(
         matches!(connect(&addr), Err(Error::Protocol { .. })),
         "wrong version"
@@ -258,4 +312,66 @@ fn completed_episodes_survive_a_dropped_connection() {
         "nor learned from"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_hostile_robot_server_cannot_hold_flood_or_fool_the_client() {
+    let pose = PourPose {
+        height: 0.05,
+        distance: 0.06,
+    };
+    // No token, no robot.
+    let (addr, _) = fake_robot(Fault::None, 1);
+    assert!(matches!(
+        connect_with(&addr, "guess"),
+        Err(Error::Protocol { .. })
+    ));
+    // One byte every 50 ms: the 300 ms deadline is for the whole reply.
+    let (addr, _) = fake_robot(Fault::Drip("move_to"), 1);
+    let mut robot = connect(&addr).unwrap();
+    let start = std::time::Instant::now();
+    assert!(matches!(robot.move_to(pose), Err(Error::Timeout { .. })));
+    assert!(
+        start.elapsed() < Duration::from_millis(900),
+        "{:?}",
+        start.elapsed()
+    );
+    // 1 MiB without a newline: refused at the line limit, quoted briefly.
+    let (addr, _) = fake_robot(Fault::Flood("move_to"), 1);
+    let mut robot = connect(&addr).unwrap();
+    match robot.move_to(pose) {
+        Err(e @ Error::Protocol { .. }) => assert!(e.to_string().len() < 400, "{e}"),
+        other => panic!("{:?}", other.map(|_| ())),
+    }
+    assert!(!robot.is_alive());
+    // A late reply is never taken for the next request's: the connection is dead.
+    let (addr, seen) = fake_robot(Fault::Late("move_to"), 1);
+    let mut robot = connect(&addr).unwrap();
+    assert!(matches!(robot.move_to(pose), Err(Error::Timeout { .. })));
+    std::thread::sleep(Duration::from_millis(400));
+    assert!(matches!(
+        robot.return_home(),
+        Err(Error::Disconnected { .. })
+    ));
+    assert_eq!(
+        seen.lock().unwrap().clone(),
+        ["hello", "move_to"],
+        "nothing sent after"
+    );
+    // A reply to another request, junk in a camera row, a pose the robot did not reach.
+    let (addr, _) = fake_robot(Fault::WrongId("observe_receiver"), 1);
+    assert!(matches!(
+        connect(&addr).unwrap().observe_receiver(),
+        Err(Error::Protocol { .. })
+    ));
+    let (addr, _) = fake_robot(Fault::JunkCameras, 1);
+    assert!(matches!(
+        connect(&addr).unwrap().shake(0.005),
+        Err(Error::Protocol { .. })
+    ));
+    let (addr, _) = fake_robot(Fault::FarPose, 1);
+    assert!(matches!(
+        connect(&addr).unwrap().move_to(pose),
+        Err(Error::Protocol { .. })
+    ));
 }
