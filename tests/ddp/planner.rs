@@ -528,15 +528,7 @@ fn the_default_planner_finds_the_optimum_at_every_bound_width() {
     let reward = nnddp::ddp::QuadraticReward::target(dvector![0.3], &dvector![1.0]).unwrap();
     let plan_at = |config: DdpConfig, width: f64| {
         let bounds = ActionBounds::from_pairs(&[(-width, width)]).unwrap();
-        let chain = Chain::new(
-            &[1, 1],
-            vec![Process {
-                model: &model,
-                bounds: &bounds,
-            }],
-            vec![None, Some(&reward as &dyn nnddp::ddp::Reward)],
-        )
-        .unwrap();
+        let chain = crate::support::one_stage_chain(&model, &bounds, &reward);
         let request = PlanRequest::new(0, Gaussian::point(dvector![0.1]).unwrap(), 3);
         DdpPlanner::new(config)
             .unwrap()

@@ -2,7 +2,7 @@
 //! configurations, planners whose every candidate overflows (one test per case found).
 
 use nalgebra::{DMatrix, DVector, dvector};
-use nnddp::ddp::{ActionBounds, CemConfig, CemPlanner, Chain, PlanRequest, Planner, Process};
+use nnddp::ddp::{ActionBounds, CemConfig, CemPlanner, PlanRequest, Planner};
 use nnddp::ddp::{DdpConfig, DdpPlanner, QuadraticReward};
 use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::nn::{MeanGradient, Mlp, NnModel, NnParams, Propagation};
@@ -145,15 +145,7 @@ fn huge_bounds_are_refused_and_an_overflowing_plan_is_never_ok() {
     .unwrap();
     let bounds = ActionBounds::from_pairs(&[(-1e10, 1e10)]).unwrap();
     let reward = QuadraticReward::target(dvector![0.0], &dvector![1e300]).unwrap();
-    let chain = Chain::new(
-        &[1, 1],
-        vec![Process {
-            model: &model,
-            bounds: &bounds,
-        }],
-        vec![None, Some(&reward as &dyn nnddp::ddp::Reward)],
-    )
-    .unwrap();
+    let chain = crate::support::one_stage_chain(&model, &bounds, &reward);
     let request = PlanRequest::new(0, Gaussian::point(dvector![0.0]).unwrap(), 1);
     let planners: Vec<Box<dyn Planner>> = vec![
         Box::new(DdpPlanner::new(DdpConfig::default()).unwrap()),

@@ -124,3 +124,17 @@ pub fn finite_difference(
 pub fn rel_max_error(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
     (a - b).amax() / b.amax()
 }
+
+/// A one-process chain of 1-D states with a reward on `x_1` only.
+pub fn one_stage_chain<'a>(
+    model: &'a dyn nnddp::ProcessModel,
+    bounds: &'a nnddp::ddp::ActionBounds,
+    reward: &'a dyn nnddp::ddp::Reward,
+) -> nnddp::ddp::Chain<'a> {
+    nnddp::ddp::Chain::new(
+        &[1, 1],
+        vec![nnddp::ddp::Process { model, bounds }],
+        vec![None, Some(reward)],
+    )
+    .unwrap()
+}
