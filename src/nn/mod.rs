@@ -80,6 +80,7 @@ pub mod model;
 mod optim;
 pub mod params;
 pub mod propagate;
+mod scaling;
 pub mod train;
 
 pub use mlp::{Init, Layer, Mlp};

@@ -7,7 +7,7 @@ use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result, check_dim, check_finite, check_format, check_sample};
+use crate::error::{Error, Result, check_dim, check_finite, check_sample};
 use crate::gaussian::Gaussian;
 use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
 use crate::nn::affine::Affine;
@@ -15,54 +15,12 @@ use crate::nn::crossfit::{FoldNet, fit_mean, fold_copies};
 use crate::nn::mlp::Mlp;
 use crate::nn::params::{NnParams, Normalization};
 use crate::nn::propagate::{MeanGradient, Propagation};
+pub use crate::nn::scaling::Scaling;
+use repr::NnModelRepr;
+
+mod repr;
+use crate::nn::scaling::{fold_input_change, fold_output_change, scale_gaussian, scale_vector};
 use crate::nn::train::{Loss, OptimizerState, train};
-
-/// Per-dimension affine scaling `ṽ = (v − shift) / scale`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Scaling {
-    /// Subtracted first.
-    pub shift: Vec<f64>,
-    /// Divided by next (positive).
-    pub scale: Vec<f64>,
-}
-
-impl Scaling {
-    fn identity(n: usize) -> Self {
-        Scaling {
-            shift: vec![0.0; n],
-            scale: vec![1.0; n],
-        }
-    }
-
-    /// Mean and std-dev of each row of `data` (`D × N`), std floored at `min_std`.
-    fn of_rows(data: &DMatrix<f64>, min_std: f64) -> Self {
-        let n = data.ncols() as f64;
-        let (shift, scale) = data
-            .row_iter()
-            .map(|row| {
-                let mean = row.sum() / n;
-                let var = row.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
-                let std = var.sqrt();
-                (mean, std.max(min_std))
-            })
-            .unzip();
-        Scaling { shift, scale }
-    }
-
-    fn is_identity(&self) -> bool {
-        self.shift.iter().all(|&v| v == 0.0) && self.scale.iter().all(|&v| v == 1.0)
-    }
-
-    fn validate(&self, what: &str, n: usize) -> Result<()> {
-        check_dim(&format!("{what} shift"), n, self.shift.len())?;
-        check_dim(&format!("{what} scale"), n, self.scale.len())?;
-        check_finite(what, self.shift.iter().chain(&self.scale))?;
-        if self.scale.iter().any(|&s| s <= 0.0) {
-            return Err(Error::invalid(what, "scales must be positive"));
-        }
-        Ok(())
-    }
-}
 
 /// A learned process model `y = F(x) + ξ`, `ξ ~ N(0, diag(ΔF(x))²)` (Section II).
 ///
@@ -84,27 +42,6 @@ pub struct NnModel {
     affine: Option<Affine>,
     inputs: Vec<DVector<f64>>,
     outputs: Vec<DVector<f64>>,
-    input_scaling: Scaling,
-    output_scaling: Scaling,
-    fits: u64,
-    ready: bool,
-}
-
-/// The JSON layout of a saved model (documented in [`crate::nn`]).
-#[derive(Serialize, Deserialize)]
-struct NnModelRepr {
-    format: String,
-    params: NnParams,
-    mean_net: Mlp,
-    error_net: Mlp,
-    mean_opt: OptimizerState,
-    error_opt: OptimizerState,
-    #[serde(default)]
-    folds: Vec<FoldNet>,
-    #[serde(default)]
-    affine: Option<Affine>,
-    inputs: Vec<Vec<f64>>,
-    outputs: Vec<Vec<f64>>,
     input_scaling: Scaling,
     output_scaling: Scaling,
     fits: u64,
@@ -402,50 +339,6 @@ fn residual_start(mut net: Mlp, params: &NnParams) -> Mlp {
     net
 }
 
-/// Makes the first layer accept the new scaling while computing the same function.
-fn fold_input_change(net: &mut Mlp, old: &Scaling, new: &Scaling) {
-    let layer = &mut net.layers_mut()[0];
-    let offset = DVector::from_fn(old.shift.len(), |c, _| {
-        (new.shift[c] - old.shift[c]) / old.scale[c]
-    });
-    layer.b += &layer.w * offset;
-    for (c, mut col) in layer.w.column_iter_mut().enumerate() {
-        col *= new.scale[c] / old.scale[c];
-    }
-    layer.refresh();
-}
-
-/// Makes the last layer emit in the new scaling; `shifted` is false for the error network,
-/// whose output is a magnitude (scaled, never shifted).
-fn fold_output_change(net: &mut Mlp, old: &Scaling, new: &Scaling, shifted: bool) {
-    let last = net.layers_mut().len() - 1;
-    let layer = &mut net.layers_mut()[last];
-    for r in 0..layer.w.nrows() {
-        let ratio = old.scale[r] / new.scale[r];
-        layer.w.row_mut(r).scale_mut(ratio);
-        let shift = if shifted {
-            (old.shift[r] - new.shift[r]) / new.scale[r]
-        } else {
-            0.0
-        };
-        layer.b[r] = layer.b[r] * ratio + shift;
-    }
-    layer.refresh();
-}
-
-fn scale_vector(x: &DVector<f64>, s: &Scaling) -> DVector<f64> {
-    DVector::from_fn(x.len(), |i, _| (x[i] - s.shift[i]) / s.scale[i])
-}
-
-fn scale_gaussian(x: &Gaussian, s: &Scaling) -> Result<Gaussian> {
-    if s.shift.iter().all(|&v| v == 0.0) && s.scale.iter().all(|&v| v == 1.0) {
-        return Ok(x.clone());
-    }
-    let n = x.dim();
-    let cov = DMatrix::from_fn(n, n, |i, j| x.cov()[(i, j)] / (s.scale[i] * s.scale[j]));
-    Gaussian::new(scale_vector(x.mean(), s), cov)
-}
-
 impl ProcessModel for NnModel {
     fn input_dim(&self) -> usize {
         self.mean_net.input_dim()
@@ -561,112 +454,6 @@ impl NnModel {
                 .fold(reports[0].stop, |acc, r| acc.worst(r.stop)),
             seconds: start.elapsed().as_secs_f64(),
             error_loss: Some(error_report.final_loss),
-        })
-    }
-}
-
-impl From<NnModel> for NnModelRepr {
-    fn from(m: NnModel) -> Self {
-        let rows =
-            |v: Vec<DVector<f64>>| v.into_iter().map(|x| x.iter().copied().collect()).collect();
-        NnModelRepr {
-            format: MODEL_FORMAT.to_string(),
-            params: m.params,
-            mean_net: m.mean_net,
-            error_net: m.error_net,
-            mean_opt: m.mean_opt,
-            error_opt: m.error_opt,
-            folds: m.folds,
-            affine: m.affine,
-            inputs: rows(m.inputs),
-            outputs: rows(m.outputs),
-            input_scaling: m.input_scaling,
-            output_scaling: m.output_scaling,
-            fits: m.fits,
-            ready: m.ready,
-        }
-    }
-}
-
-impl TryFrom<NnModelRepr> for NnModel {
-    type Error = Error;
-    fn try_from(r: NnModelRepr) -> Result<Self> {
-        check_format(&r.format, MODEL_FORMAT)?;
-        r.params.validate()?;
-        if r.params.hidden != r.mean_net.hidden_sizes() {
-            return Err(Error::Serialization(format!(
-                "params.hidden {:?} does not match the mean network's hidden widths {:?}",
-                r.params.hidden,
-                r.mean_net.hidden_sizes()
-            )));
-        }
-        let (dx, dy) = (r.mean_net.input_dim(), r.mean_net.output_dim());
-        check_dim("error network input width", dx, r.error_net.input_dim())?;
-        check_dim("error network output width", dy, r.error_net.output_dim())?;
-        check_dim("stored output count", r.inputs.len(), r.outputs.len())?;
-        r.mean_opt.validate_for(&r.mean_net, "mean_opt")?;
-        r.error_opt.validate_for(&r.error_net, "error_opt")?;
-        for (k, f) in r.folds.iter().enumerate() {
-            f.opt.validate_for(&f.net, &format!("folds[{k}].opt"))?;
-        }
-        if let Some(a) = &r.affine {
-            if a.a.shape() != (dy, dx) || a.c.len() != dy {
-                return Err(Error::Serialization(format!(
-                    "the affine part is {:?} with {} offsets for a {dx} → {dy} model",
-                    a.a.shape(),
-                    a.c.len()
-                )));
-            }
-            check_finite("affine part", a.a.iter().chain(a.c.iter()))?;
-        }
-        if !r.folds.is_empty() {
-            check_dim(
-                "cross-fitting copies",
-                r.params.cross_fit_folds(),
-                r.folds.len(),
-            )?;
-        }
-        for f in &r.folds {
-            if f.net.hidden_sizes() != r.params.hidden
-                || f.net.input_dim() != dx
-                || f.net.output_dim() != dy
-            {
-                return Err(Error::Serialization(
-                    "a cross-fitting copy does not have the mean network's shape".into(),
-                ));
-            }
-        }
-        r.input_scaling.validate("input scaling", dx)?;
-        r.output_scaling.validate("output scaling", dy)?;
-        let column = |v: Vec<f64>, n: usize, what: &str| -> Result<DVector<f64>> {
-            check_dim(what, n, v.len())?;
-            check_finite(what, v.iter())?;
-            Ok(DVector::from_vec(v))
-        };
-        let inputs = r
-            .inputs
-            .into_iter()
-            .map(|v| column(v, dx, "stored input"))
-            .collect::<Result<_>>()?;
-        let outputs = r
-            .outputs
-            .into_iter()
-            .map(|v| column(v, dy, "stored output"))
-            .collect::<Result<_>>()?;
-        Ok(NnModel {
-            params: r.params,
-            mean_net: r.mean_net,
-            error_net: r.error_net,
-            mean_opt: r.mean_opt,
-            error_opt: r.error_opt,
-            folds: r.folds,
-            affine: r.affine,
-            inputs,
-            outputs,
-            input_scaling: r.input_scaling,
-            output_scaling: r.output_scaling,
-            fits: r.fits,
-            ready: r.ready,
         })
     }
 }
