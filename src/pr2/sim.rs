@@ -36,7 +36,9 @@ pub struct SimPr2Config {
     pub reach: [f64; 2],
     /// Highest lip position above the ground.
     pub max_lip_height: f64,
-    /// Tilt held while shaking.
+    /// Tilt held while shaking (1.5 rad: below the angle at which the pile slides out
+    /// as one avalanche, so the amplitude meters the flow; at 1.9 rad the simulated cup
+    /// poured about half its particles whatever the amplitude, against a target of 0.1).
     pub shake_angle: f64,
     /// Shaking frequency (Hz).
     pub shake_frequency: f64,
@@ -59,7 +61,7 @@ impl Default for SimPr2Config {
             shoulder: [-0.45, 0.0],
             reach: [0.2, 0.6],
             max_lip_height: 0.3,
-            shake_angle: 1.9,
+            shake_angle: 1.5,
             shake_frequency: 4.0,
             arm_noise: 0.002,
             camera_noise: 0.002,
