@@ -181,7 +181,7 @@ fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppRe
         bar.inc(1);
     }
     for (i, m) in learner.models().iter().enumerate() {
-        m.save(dir.join("models").join(format!("process_{i}.json")))?;
+        m.save_predictor(dir.join("models").join(format!("process_{i}.json")))?;
     }
     let rows: Vec<Vec<f64>> = learner
         .history()

@@ -91,6 +91,19 @@ impl OnlineModel {
         }
     }
 
+    /// Saves the model as JSON without its training state
+    /// ([`NnModel::without_training_state`]; LWR models have none): what predicts, at a
+    /// tenth of the size of [`OnlineModel::save`] for the network models.
+    ///
+    /// # Errors
+    /// I/O errors; [`Error::InvalidParameter`] for a custom model.
+    pub fn save_predictor(&self, path: impl AsRef<Path>) -> Result<()> {
+        match self {
+            OnlineModel::Nn(m) => m.without_training_state().save(path),
+            other => other.save(path),
+        }
+    }
+
     /// Saves the model as JSON.
     ///
     /// # Errors

@@ -101,3 +101,29 @@ fn the_parallel_cross_fitting_is_deterministic_and_survives_a_round_trip() {
     }
     assert_eq!(c.to_json().unwrap(), d.to_json().unwrap());
 }
+
+#[test]
+fn a_model_saved_without_its_training_state_predicts_the_same_and_keeps_cross_fitting() {
+    let (m, _, mut r) = fitted(0, 0.05, 21);
+    let full = m.to_json().unwrap();
+    let lean = m.without_training_state().to_json().unwrap();
+    assert!(
+        lean.len() * 4 < full.len(),
+        "{} vs {} bytes",
+        lean.len(),
+        full.len()
+    );
+    let mut loaded = NnModel::from_json(&lean).unwrap();
+    let (x, y) = sample(&mut r, 0, 0.05);
+    let point = Gaussian::point(x.clone()).unwrap();
+    assert_eq!(
+        loaded.predict(&point, true).unwrap(),
+        m.predict(&point, true).unwrap()
+    );
+    // Training on: the error network still learns from four (fresh) fold copies.
+    loaded.add_sample(&x, &y).unwrap();
+    let report = loaded.fit().unwrap();
+    assert_eq!(report.stop, StopReason::Converged);
+    let saved: serde_json::Value = serde_json::from_str(&loaded.to_json().unwrap()).unwrap();
+    assert_eq!(saved["folds"].as_array().map(Vec::len), Some(4));
+}

@@ -229,6 +229,18 @@ impl NnModel {
         }))
     }
 
+    /// The model without its training state: the cross-fitting copies and the optimiser
+    /// accumulators dropped (about a tenth of the saved size for the on-line preset). It
+    /// predicts exactly as `self`; training it further starts from fresh accumulators and
+    /// fresh copies of the mean network, so it is not the same run as training `self`.
+    pub fn without_training_state(&self) -> NnModel {
+        let mut m = self.clone();
+        m.folds.clear();
+        m.mean_opt = OptimizerState::default();
+        m.error_opt = OptimizerState::default();
+        m
+    }
+
     /// Serialises the whole model (settings, both networks, optimiser state, data) as JSON.
     ///
     /// # Errors

@@ -120,13 +120,19 @@ impl TryFrom<NnModelRepr> for NnModel {
             .into_iter()
             .map(|v| column(v, dy, "stored output"))
             .collect::<Result<_>>()?;
+        // A model saved without its training state gets fresh cross-fitting copies.
+        let folds = if r.folds.is_empty() {
+            crate::nn::crossfit::fold_copies(&r.mean_net, r.params.cross_fit_folds())
+        } else {
+            r.folds
+        };
         Ok(NnModel {
             params: r.params,
             mean_net: r.mean_net,
             error_net: r.error_net,
             mean_opt: r.mean_opt,
             error_opt: r.error_opt,
-            folds: r.folds,
+            folds,
             affine: r.affine,
             inputs,
             outputs,
