@@ -65,23 +65,28 @@ impl NnModel {
         let mean_net = Mlp::random(&sizes, params.mean_init, &mut rng)?;
         let error_net = Mlp::random(&sizes, params.error_init, &mut rng)?;
         let mean_net = residual_start(mean_net, &params);
-        Ok(NnModel {
+        Ok(Self::assemble(params, mean_net, error_net, false))
+    }
+
+    /// A model with no samples around the given networks (fresh optimiser states, identity
+    /// scalings, cross-fitting copies of `mean_net`).
+    fn assemble(params: NnParams, mean_net: Mlp, error_net: Mlp, ready: bool) -> Self {
+        let (dx, dy) = (mean_net.input_dim(), mean_net.output_dim());
+        NnModel {
             folds: fold_copies(&mean_net, params.cross_fit_folds()),
-            affine: params
-                .linear_ridge
-                .map(|_| Affine::zero(input_dim, output_dim)),
+            affine: params.linear_ridge.map(|_| Affine::zero(dx, dy)),
             mean_net,
             error_net,
             mean_opt: OptimizerState::default(),
             error_opt: OptimizerState::default(),
             inputs: Vec::new(),
             outputs: Vec::new(),
-            input_scaling: Scaling::identity(input_dim),
-            output_scaling: Scaling::identity(output_dim),
+            input_scaling: Scaling::identity(dx),
+            output_scaling: Scaling::identity(dy),
             fits: 0,
-            ready: false,
+            ready,
             params,
-        })
+        }
     }
 
     /// A model from networks trained elsewhere (raw units, no normalisation); it predicts
@@ -101,26 +106,12 @@ impl NnModel {
             mean_net.output_dim(),
             error_net.output_dim(),
         )?;
-        let (dx, dy) = (mean_net.input_dim(), mean_net.output_dim());
-        Ok(NnModel {
-            folds: fold_copies(&mean_net, params.cross_fit_folds()),
-            affine: params.linear_ridge.map(|_| Affine::zero(dx, dy)),
-            params: NnParams {
-                hidden: mean_net.hidden_sizes(),
-                normalization: Normalization::None,
-                ..params
-            },
-            mean_net,
-            error_net,
-            mean_opt: OptimizerState::default(),
-            error_opt: OptimizerState::default(),
-            inputs: Vec::new(),
-            outputs: Vec::new(),
-            input_scaling: Scaling::identity(dx),
-            output_scaling: Scaling::identity(dy),
-            fits: 0,
-            ready: true,
-        })
+        let params = NnParams {
+            hidden: mean_net.hidden_sizes(),
+            normalization: Normalization::None,
+            ..params
+        };
+        Ok(Self::assemble(params, mean_net, error_net, true))
     }
 
     /// The settings.
