@@ -23,7 +23,7 @@ struct Args {
     #[arg(long, default_value_t = 0.5)]
     grasp: f64,
     /// a1[0]: lip x relative to the receiver centre (m).
-    #[arg(long, default_value_t = -0.05, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = -0.03, allow_hyphen_values = true)]
     x: f64,
     /// a1[1]: lip y relative to the receiver centre (m).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
@@ -129,7 +129,7 @@ fn main() -> AppResult {
         "rewards": rewards,
         "return": rewards.iter().flatten().sum::<f64>(),
         "summary": summary,
-        "target_particles": (task.config().task.target * task.config().material.particles as f64).ceil(),
+        "target_particles": task.config().task.target_particles(),
         "max_in_flight": summary.max_flowing,
         "wall_seconds": wall,
         "frames": frames.len(),

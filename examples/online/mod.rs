@@ -183,11 +183,7 @@ fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppRe
     for (i, m) in learner.models().iter().enumerate() {
         m.save_predictor(dir.join("models").join(format!("process_{i}.json")))?;
     }
-    let rows: Vec<Vec<f64>> = learner
-        .history()
-        .iter()
-        .map(|r| episode_row(r, &task))
-        .collect();
+    let rows: Vec<Vec<f64>> = learner.history().iter().map(episode_row).collect();
     write_csv(&dir.join("episodes.csv"), &COLUMNS, &rows)?;
     nnddp::fsio::write_atomic(
         dir.join("trial.json"),
@@ -209,16 +205,17 @@ const COLUMNS: [&str; 10] = [
     "plan_s",
 ];
 
-fn spill_penalty(r: &EpisodeRecord, config: &PourConfig) -> f64 {
-    -config.task.spill_weight * r.outcome("spilled").unwrap_or(0.0) / config.task.target
+/// The spill term of the outcome reward, as the task reported it.
+fn spill_penalty(r: &EpisodeRecord) -> f64 {
+    r.outcome("spill_penalty").unwrap_or(f64::NAN)
 }
 
-fn episode_row(r: &EpisodeRecord, task: &PourTask) -> Vec<f64> {
+fn episode_row(r: &EpisodeRecord) -> Vec<f64> {
     vec![
         r.episode as f64,
         if r.random { 1.0 } else { 0.0 },
         r.total_reward,
-        spill_penalty(r, task.config()),
+        spill_penalty(r),
         r.outcome("poured").unwrap_or(f64::NAN),
         r.outcome("spilled").unwrap_or(f64::NAN),
         r.outcome("receiver_movement").unwrap_or(f64::NAN),
@@ -245,7 +242,6 @@ fn load_trials(dir: &Path) -> AppResult<Trials> {
         })
         .collect();
     paths.sort();
-    let config = PourConfig::default();
     let mut t = Trials {
         returns: Vec::new(),
         spill: Vec::new(),
@@ -259,8 +255,7 @@ fn load_trials(dir: &Path) -> AppResult<Trials> {
         }
         t.returns
             .push(records.iter().map(|r| r.total_reward).collect());
-        t.spill
-            .push(records.iter().map(|r| spill_penalty(r, &config)).collect());
+        t.spill.push(records.iter().map(spill_penalty).collect());
         t.records.push(records);
     }
     if t.records.is_empty() {

@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+pub use crate::pour::outcome::{OutcomeReward, TaskSettings};
 
 /// Everything that defines a pouring episode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -63,10 +64,10 @@ pub struct Geometry {
 impl Default for Geometry {
     fn default() -> Self {
         Geometry {
-            source_inner: [0.06, 0.06, 0.10],
+            source_inner: [0.05, 0.05, 0.06],
             receiver_inner: [0.08, 0.08, 0.05],
             wall: 0.004,
-            lip_length: 0.015,
+            lip_length: 0.0,
             lip_angle: 0.5,
             source_start: [-0.25, 0.0],
             receiver_region: [0.0, 0.08, -0.08, 0.08],
@@ -80,8 +81,13 @@ impl Default for Geometry {
 pub struct Material {
     /// Number of particles.
     pub particles: usize,
-    /// Particle radius.
+    /// Mean particle radius.
     pub radius: f64,
+    /// Relative spread of the radii: particle `i` has radius `radius · (1 + spread · u_i)`
+    /// with `u_i` evenly spread over `[−1, 1]` (a fixed low-discrepancy sequence, no RNG).
+    /// Equal spheres in a box a whole number of diameters wide stack as a crystal that
+    /// slides out as one block; a spread of 0.2 gives a random packing that flows.
+    pub radius_spread: f64,
     /// Particle density (kg/m³).
     pub density: f64,
     /// Friction of particles.
@@ -106,6 +112,7 @@ impl Default for Material {
         Material {
             particles: 100,
             radius: 0.005,
+            radius_spread: 0.2,
             density: 1000.0,
             friction: 0.3,
             restitution: 0.5,
@@ -159,8 +166,15 @@ pub struct Motion {
     pub travel_height: f64,
     /// Height of the grip point at the pouring location.
     pub pour_height: f64,
-    /// Linear speed of the gripper.
+    /// Length of the final approach: the cup comes down this far short (in `x`) of the
+    /// pouring location and moves in horizontally at the pouring height, so a cup whose
+    /// bottom is below the receiver's rim runs into the receiver's near wall and pushes it.
+    pub approach: f64,
+    /// Largest linear speed of the gripper.
     pub speed: f64,
+    /// Linear acceleration and deceleration of the gripper: each move starts and ends at
+    /// rest (an abrupt stop at full speed throws the top layer over the rim).
+    pub acceleration: f64,
     /// Angular speed of returning the cup upright after the flow.
     pub return_speed: f64,
     /// Time everything settles after the cup is upright again.
@@ -172,11 +186,13 @@ pub struct Motion {
 impl Default for Motion {
     fn default() -> Self {
         Motion {
-            travel_height: 0.25,
-            pour_height: 0.13,
+            travel_height: 0.18,
+            pour_height: 0.10,
+            approach: 0.1,
             speed: 0.5,
+            acceleration: 4.0,
             return_speed: 3.0,
-            settle_time: 0.4,
+            settle_time: 0.25,
             grasp_slip: 0.01,
         }
     }
@@ -186,12 +202,26 @@ impl Default for Motion {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum FlowControl {
     /// Tip the cup about the grip point (the paper's simulation), a simple flow feedback:
-    /// forward at `speed` while fewer than `hold_fraction` of the particles are in the air,
-    /// back at `speed` while at least twice as many are, holding the angle in between, so
-    /// the flow is metered instead of dumped.
+    /// forward at `speed` until the first particle leaves the cup, then at `pour_speed`
+    /// while fewer than `hold_fraction` of the particles are in the air, back at `speed`
+    /// while at least twice as many are, holding the angle in between, so the flow is
+    /// metered instead of dumped.
     Tipping {
-        /// Angular speed.
+        /// Angular speed before the flow starts and when backing off.
         speed: f64,
+        /// Angular speed of tipping on once the tilt has reached `slow_from` or the flow
+        /// has started.
+        pour_speed: f64,
+        /// The tilt from which the cup tips at `pour_speed`.
+        slow_from: f64,
+        /// Angular speed of tipping back while the flow is too strong.
+        back_speed: f64,
+        /// Amplitude of a vibration along the cup's axis while tipping (0: none).
+        #[serde(default)]
+        vibration_amplitude: f64,
+        /// Frequency of that vibration (Hz).
+        #[serde(default)]
+        vibration_frequency: f64,
         /// Largest tilt.
         max_angle: f64,
         /// Fraction of the particles in flight at which the tilt is held (0: never hold).
@@ -213,40 +243,14 @@ pub enum FlowControl {
 impl Default for FlowControl {
     fn default() -> Self {
         FlowControl::Tipping {
-            speed: 0.8,
+            speed: 1.5,
+            pour_speed: 0.3,
+            slow_from: 1.3,
+            back_speed: 2.5,
+            vibration_amplitude: 0.002,
+            vibration_frequency: 8.0,
             max_angle: 2.4,
-            hold_fraction: 0.01,
-        }
-    }
-}
-
-/// Stop rules and rewards.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct TaskSettings {
-    /// Target amount, as a fraction of the particles.
-    pub target: f64,
-    /// Stop the flow when this many particles have spilled (paper: 5).
-    pub spill_limit: usize,
-    /// Stop the flow after this long.
-    pub timeout: f64,
-    /// Reward at `x4`: `1 − ((a_rcv − target) / target)² − spill_weight · a_spill / target`.
-    pub spill_weight: f64,
-    /// Reward at `x2`: `−displacement_weight · (dx² + dy²)` (m²) …
-    pub displacement_weight: f64,
-    /// … `− speed_weight · speed²` ((m/s)²).
-    pub speed_weight: f64,
-}
-
-impl Default for TaskSettings {
-    fn default() -> Self {
-        TaskSettings {
-            target: 0.4,
-            spill_limit: 5,
-            timeout: 4.0,
-            spill_weight: 8.0,
-            displacement_weight: 1000.0,
-            speed_weight: 10.0,
+            hold_fraction: 0.04,
         }
     }
 }
@@ -326,6 +330,12 @@ impl PourConfig {
             ));
         }
         positive("material.radius", m.radius)?;
+        if !(0.0..0.5).contains(&m.radius_spread) {
+            return Err(Error::invalid(
+                "material.radius_spread",
+                format!("{} is not in [0, 0.5)", m.radius_spread),
+            ));
+        }
         positive("material.density", m.density)?;
         positive("material.receiver_density", m.receiver_density)?;
         for (name, v) in [
@@ -384,10 +394,12 @@ impl PourConfig {
     fn validate_motion(&self) -> Result<()> {
         let mo = &self.motion;
         positive("motion.speed", mo.speed)?;
+        positive("motion.acceleration", mo.acceleration)?;
         positive("motion.return_speed", mo.return_speed)?;
         non_negative("motion.settle_time", mo.settle_time)?;
         non_negative("motion.grasp_slip", mo.grasp_slip)?;
         positive("motion.pour_height", mo.pour_height)?;
+        non_negative("motion.approach", mo.approach)?;
         if mo.travel_height < mo.pour_height {
             return Err(Error::invalid(
                 "motion.travel_height",
@@ -400,15 +412,24 @@ impl PourConfig {
         let angular = match self.flow {
             FlowControl::Tipping {
                 speed,
+                pour_speed,
+                back_speed,
                 max_angle,
                 hold_fraction,
+                slow_from,
+                vibration_amplitude,
+                vibration_frequency,
             } => {
                 positive("flow.speed", speed)?;
+                positive("flow.pour_speed", pour_speed)?;
+                positive("flow.back_speed", back_speed)?;
                 positive("flow.max_angle", max_angle)?;
+                non_negative("flow.slow_from", slow_from)?;
                 if !(0.0..=1.0).contains(&hold_fraction) {
                     return Err(Error::invalid("flow.hold_fraction", "must be in [0, 1]"));
                 }
-                speed
+                self.check_shake(vibration_amplitude, vibration_frequency)?;
+                speed.max(pour_speed).max(back_speed)
             }
             FlowControl::Shaking {
                 angle,
@@ -417,16 +438,8 @@ impl PourConfig {
                 tilt_speed,
             } => {
                 positive("flow.angle", angle)?;
-                non_negative("flow.amplitude", amplitude)?;
-                non_negative("flow.frequency", frequency)?;
                 positive("flow.tilt_speed", tilt_speed)?;
-                let shake = amplitude * 2.0 * std::f64::consts::PI * frequency * self.solver.dt;
-                if shake >= self.geometry.wall {
-                    return Err(Error::invalid(
-                        "flow",
-                        "the shaking moves the cup more than a wall thickness per step",
-                    ));
-                }
+                self.check_shake(amplitude, frequency)?;
                 tilt_speed
             }
         };
@@ -443,27 +456,39 @@ impl PourConfig {
                 ));
             }
         }
-        let t = &self.task;
-        if !(t.target > 0.0 && t.target <= 1.0) {
-            return Err(Error::invalid("task.target", "must be in (0, 1]"));
-        }
-        positive("task.timeout", t.timeout)?;
-        for (name, v) in [
-            ("task.spill_weight", t.spill_weight),
-            ("task.displacement_weight", t.displacement_weight),
-            ("task.speed_weight", t.speed_weight),
-        ] {
-            non_negative(name, v)?;
+        self.task.validate(self.material.particles)
+    }
+
+    /// A shake (or vibration) of `amplitude` at `frequency` must move the cup less than a
+    /// wall thickness per step.
+    fn check_shake(&self, amplitude: f64, frequency: f64) -> Result<()> {
+        non_negative("flow amplitude", amplitude)?;
+        non_negative("flow frequency", frequency)?;
+        let shake = amplitude * 2.0 * std::f64::consts::PI * frequency * self.solver.dt;
+        if shake >= self.geometry.wall {
+            return Err(Error::invalid(
+                "flow",
+                "the shaking moves the cup more than a wall thickness per step",
+            ));
         }
         Ok(())
     }
 
-    /// How many particles fit the source cup: a simple-cubic packing of the inner volume.
+    /// How many particles fit the source cup: a simple-cubic packing of the inner volume
+    /// at the mean diameter (a random packing of the spread radii settles at about the
+    /// same density; [`crate::pour::PourTask::new`] checks that they all settle inside).
     pub fn source_capacity(&self) -> usize {
         let d = 2.0 * self.material.radius;
         let n = |len: f64| (len / d).floor().max(0.0) as usize;
         let [x, y, z] = self.geometry.source_inner;
         n(x) * n(y) * n(z)
+    }
+
+    /// The radius of particle `i` (see [`Material::radius_spread`]).
+    pub fn particle_radius(&self, i: usize) -> f64 {
+        // The fractional parts of i·φ (φ the golden ratio) spread evenly over [0, 1).
+        let u = (i as f64 * 0.618_033_988_749_894_9).fract();
+        self.material.radius * (1.0 + self.material.radius_spread * (2.0 * u - 1.0))
     }
 
     /// Reads a configuration from JSON (missing fields take their defaults) and validates it.

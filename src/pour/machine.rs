@@ -1,5 +1,5 @@
-//! The pouring state machine: grasp → lift → travel → descend → flow control → return →
-//! settle, as a plain type that turns time and particle counts into gripper poses. It does
+//! The pouring state machine: grasp → lift → travel → descend → approach → flow control →
+//! return → settle, as a plain type that turns time and particle counts into gripper poses. It does
 //! not touch the physics, so it can be tested on its own.
 //!
 //! The gripper pose is the grip point (the cup's pivot) and the cup's tilt about the `+y`
@@ -28,8 +28,10 @@ pub enum Phase {
     Lift,
     /// Travelling above the pouring location.
     Travel,
-    /// Descending to the pouring height.
+    /// Descending to the pouring height, short of the pouring location.
     Descend,
+    /// Moving horizontally at the pouring height into the pouring location.
+    Approach,
     /// Tipping or shaking until a stop rule fires.
     Flow,
     /// Turning the cup upright again.
@@ -60,6 +62,8 @@ pub struct FlowStatus {
     pub spilled: usize,
     /// Particles in the air.
     pub flowing: usize,
+    /// Of those in the air, how many will miss the receiver (ballistic prediction).
+    pub missing: usize,
 }
 
 /// The pouring state machine (module docs).
@@ -76,10 +80,12 @@ pub struct StateMachine {
     pose: GripperPose,
     pour_position: [f64; 3],
     stop: Option<FlowStop>,
+    flow_started: bool,
+    linear_speed: f64,
 }
 
 impl StateMachine {
-    /// A machine holding the cup at `start`; `particles` sets the target count.
+    /// A machine holding the cup at `start`; `particles` sets the flow-hold count.
     pub fn new(
         motion: Motion,
         flow: FlowControl,
@@ -90,7 +96,7 @@ impl StateMachine {
         StateMachine {
             motion,
             flow,
-            target_count: ((task.target * particles as f64).ceil() as usize).max(1),
+            target_count: task.target_particles(),
             hold_count: match flow {
                 FlowControl::Tipping { hold_fraction, .. } => {
                     (hold_fraction * particles as f64).ceil() as usize
@@ -104,6 +110,8 @@ impl StateMachine {
             pose: start,
             pour_position: start.position,
             stop: None,
+            flow_started: false,
+            linear_speed: 0.0,
         }
     }
 
@@ -147,32 +155,36 @@ impl StateMachine {
     /// Advances by `dt` with the current counts and returns the pose for the next step.
     pub fn advance(&mut self, dt: f64, status: FlowStatus) -> GripperPose {
         self.time_in_phase += dt;
-        let step = self.motion.speed * dt;
         match self.phase {
             Phase::Grasped | Phase::Done => {}
             Phase::Lift => {
-                if move_axis(&mut self.pose.position[2], self.motion.travel_height, step) {
+                let mut target = self.pose.position;
+                target[2] = self.motion.travel_height;
+                if self.glide(target, dt) {
                     self.enter(Phase::Travel);
                 }
             }
             Phase::Travel => {
-                let target = [
-                    self.pour_position[0],
-                    self.pour_position[1],
-                    self.motion.travel_height,
-                ];
-                if move_towards(&mut self.pose.position, target, step) {
+                let mut target = self.approach_start();
+                target[2] = self.motion.travel_height;
+                if self.glide(target, dt) {
                     self.enter(Phase::Descend);
                 }
             }
             Phase::Descend => {
-                if move_towards(&mut self.pose.position, self.pour_position, step) {
+                if self.glide(self.approach_start(), dt) {
+                    self.enter(Phase::Approach);
+                }
+            }
+            Phase::Approach => {
+                if self.glide(self.pour_position, dt) {
                     self.enter(Phase::Flow);
                 }
             }
             Phase::Flow => self.flow_step(dt, status),
             Phase::Return => {
                 let upright = move_axis(&mut self.pose.tilt, 0.0, self.motion.return_speed * dt);
+                let step = self.motion.speed * dt;
                 let home = move_towards(&mut self.pose.position, self.pour_position, step);
                 if upright && home {
                     self.enter(Phase::Settle);
@@ -187,17 +199,58 @@ impl StateMachine {
         self.pose
     }
 
+    /// Moves the grip point in a straight line toward `target`, starting and ending at rest:
+    /// the speed grows by at most `motion.acceleration · dt` per step, is at most
+    /// `motion.speed`, and is low enough to stop at the target; `true` once there.
+    fn glide(&mut self, target: [f64; 3], dt: f64) -> bool {
+        let p = self.pose.position;
+        let left = (0..3)
+            .map(|i| (target[i] - p[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let a = self.motion.acceleration;
+        let speed = (self.linear_speed + a * dt)
+            .min(self.motion.speed)
+            .min((2.0 * a * left).sqrt());
+        self.linear_speed = speed;
+        // At least a sliver per step, so the stop at the target cannot stall.
+        let arrived = move_towards(&mut self.pose.position, target, (speed * dt).max(1e-9));
+        if arrived {
+            self.linear_speed = 0.0;
+        }
+        arrived
+    }
+
     fn flow_step(&mut self, dt: f64, status: FlowStatus) {
         match self.flow {
             FlowControl::Tipping {
-                speed, max_angle, ..
+                speed,
+                pour_speed,
+                slow_from,
+                back_speed,
+                max_angle,
+                vibration_amplitude,
+                vibration_frequency,
+                ..
             } => {
-                let hold_flowing = self.hold_count;
-                if hold_flowing == 0 || status.flowing < hold_flowing {
-                    move_axis(&mut self.pose.tilt, max_angle, speed * dt);
-                } else if status.flowing >= 2 * hold_flowing {
-                    move_axis(&mut self.pose.tilt, 0.0, speed * dt);
+                // Something landed, or the tilt is near where the flow starts.
+                self.flow_started |=
+                    status.poured + status.spilled > 0 || self.pose.tilt >= slow_from;
+                let forward = if self.flow_started { pour_speed } else { speed };
+                // Finer metering for the last few particles.
+                let counted = status.poured + status.flowing.saturating_sub(status.missing);
+                let remaining = self.target_count.saturating_sub(counted);
+                let hold_flowing = if remaining <= 3 * self.hold_count {
+                    self.hold_count.min(1)
+                } else {
+                    self.hold_count
+                };
+                if status.missing == 0 && (hold_flowing == 0 || status.flowing < hold_flowing) {
+                    move_axis(&mut self.pose.tilt, max_angle, forward * dt);
+                } else if status.missing > 0 || status.flowing >= 2 * hold_flowing {
+                    move_axis(&mut self.pose.tilt, 0.0, back_speed * dt);
                 }
+                self.shake(vibration_amplitude, vibration_frequency);
             }
             FlowControl::Shaking {
                 angle,
@@ -206,23 +259,18 @@ impl StateMachine {
                 tilt_speed,
             } => {
                 if move_axis(&mut self.pose.tilt, angle, tilt_speed * dt) {
-                    // Shake along the cup's axis, (sin θ, 0, cos θ).
-                    let phase = 2.0 * std::f64::consts::PI * frequency * self.time_in_phase;
-                    let offset = amplitude * phase.sin();
-                    let (s, c) = self.pose.tilt.sin_cos();
-                    self.pose.position = [
-                        self.pour_position[0] + offset * s,
-                        self.pour_position[1],
-                        self.pour_position[2] + offset * c,
-                    ];
+                    self.shake(amplitude, frequency);
                 }
             }
         }
-        // Particles in the air will mostly land in the receiver: count them in, or the cup
-        // keeps pouring while they fall.
-        self.stop = if status.poured + status.flowing >= self.target_count {
+        // Particles in the air count where they will land (ballistic prediction): into the
+        // receiver towards the target, outside it towards the spill limit. Counting only
+        // what has landed stops the flow too late: by the time the limit's particles are on
+        // the ground, the ones behind them are already in the air.
+        let landing_in = status.flowing.saturating_sub(status.missing);
+        self.stop = if status.poured + landing_in >= self.target_count {
             Some(FlowStop::TargetReached)
-        } else if status.spilled >= self.spill_limit {
+        } else if status.spilled + status.missing >= self.spill_limit {
             Some(FlowStop::SpillLimit)
         } else if self.time_in_phase >= self.timeout {
             Some(FlowStop::Timeout)
@@ -232,6 +280,28 @@ impl StateMachine {
         if self.stop.is_some() {
             self.enter(Phase::Return);
         }
+    }
+}
+
+impl StateMachine {
+    /// Where the final approach starts: `motion.approach` short of the pouring position in
+    /// `x`, at the pouring height.
+    fn approach_start(&self) -> [f64; 3] {
+        let p = self.pour_position;
+        [p[0] - self.motion.approach, p[1], p[2]]
+    }
+
+    /// Offsets the grip point from the pouring position along the cup's axis,
+    /// `(sin θ, 0, cos θ)`, by `amplitude · sin(2π · frequency · t)`.
+    fn shake(&mut self, amplitude: f64, frequency: f64) {
+        let phase = 2.0 * std::f64::consts::PI * frequency * self.time_in_phase;
+        let offset = amplitude * phase.sin();
+        let (s, c) = self.pose.tilt.sin_cos();
+        self.pose.position = [
+            self.pour_position[0] + offset * s,
+            self.pour_position[1],
+            self.pour_position[2] + offset * c,
+        ];
     }
 }
 

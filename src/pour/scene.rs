@@ -10,6 +10,7 @@ use rand::{Rng, RngExt};
 use rapier3d::prelude::*;
 
 use crate::pour::config::PourConfig;
+use crate::pour::cup::{self, open_box, v3};
 use crate::pour::machine::GripperPose;
 
 /// Where a particle is.
@@ -42,44 +43,14 @@ pub(crate) struct Scene {
     grasp: f64,
 }
 
-fn v3(p: [f64; 3]) -> Vector {
-    Vector::new(p[0] as f32, p[1] as f32, p[2] as f32)
-}
-
 fn to_f64(v: Vector) -> [f64; 3] {
     [v.x as f64, v.y as f64, v.z as f64]
-}
-
-/// An open box (base and four walls) as a compound, base's underside at `z = bottom`.
-fn open_box(inner: [f64; 3], wall: f64, bottom: f64) -> Vec<(Pose, SharedShape)> {
-    let [ix, iy, _] = inner.map(|v| v * 0.5);
-    let (t, h) = (wall * 0.5, (inner[2] + wall) * 0.5);
-    let cuboid = |c: [f64; 3], half: [f64; 3]| {
-        (
-            Pose::from_translation(v3(c)),
-            SharedShape::cuboid(half[0] as f32, half[1] as f32, half[2] as f32),
-        )
-    };
-    let zc = bottom + h;
-    vec![
-        cuboid([0.0, 0.0, bottom + t], [ix + wall, iy + wall, t]),
-        cuboid([ix + t, 0.0, zc], [t, iy + wall, h]),
-        cuboid([-ix - t, 0.0, zc], [t, iy + wall, h]),
-        cuboid([0.0, iy + t, zc], [ix, t, h]),
-        cuboid([0.0, -iy - t, zc], [ix, t, h]),
-    ]
 }
 
 impl Scene {
     /// The lip tip in the source cup's frame for a grip `grasp` above the outer bottom.
     pub fn lip_tip(config: &PourConfig, grasp: f64) -> [f64; 3] {
-        let g = &config.geometry;
-        let top = -grasp + g.wall + g.source_inner[2];
-        [
-            0.5 * g.source_inner[0] + 0.5 * g.wall + g.lip_length * g.lip_angle.sin(),
-            0.0,
-            top + g.lip_length * g.lip_angle.cos(),
-        ]
+        cup::lip_tip(&config.geometry, grasp)
     }
 
     /// Builds the scene: the cup gripped `grasp` above its bottom at its start place, the
@@ -104,25 +75,7 @@ impl Scene {
             RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -0.05)),
             ColliderBuilder::cuboid(2.0, 2.0, 0.05).friction(m.ground_friction as f32),
         );
-        let mut cup_shapes = open_box(g.source_inner, g.wall, -grasp);
-        let top = -grasp + g.wall + g.source_inner[2];
-        let base = [0.5 * g.source_inner[0] + 0.5 * g.wall, 0.0, top];
-        if g.lip_length > 0.0 {
-            let (sa, ca) = g.lip_angle.sin_cos();
-            let centre = [
-                base[0] + 0.5 * g.lip_length * sa,
-                0.0,
-                base[2] + 0.5 * g.lip_length * ca,
-            ];
-            cup_shapes.push((
-                Pose::from_parts(v3(centre), Rotation::from_rotation_y(g.lip_angle as f32)),
-                SharedShape::cuboid(
-                    (0.5 * g.wall) as f32,
-                    (0.5 * g.source_inner[1] + g.wall) as f32,
-                    (0.5 * g.lip_length) as f32,
-                ),
-            ));
-        }
+        let cup_shapes = cup::source_shapes(g, grasp);
         let start = [g.source_start[0], g.source_start[1], grasp];
         let (source, _) = world.insert(
             RigidBodyBuilder::kinematic_position_based().translation(v3(start)),
@@ -139,7 +92,7 @@ impl Scene {
             None => grid_positions(config),
         };
         let mut particles = Vec::with_capacity(positions.len());
-        for p in positions {
+        for (i, p) in positions.into_iter().enumerate() {
             let at = [p[0] + start[0], p[1] + start[1], p[2]];
             let vel = [0, 1, 2].map(|_| {
                 if m.jitter > 0.0 {
@@ -155,7 +108,7 @@ impl Scene {
                     .angular_damping(m.angular_damping as f32)
                     .linear_damping(m.linear_damping as f32)
                     .soft_ccd_prediction(s.soft_ccd as f32),
-                ColliderBuilder::ball(m.radius as f32)
+                ColliderBuilder::ball(config.particle_radius(i) as f32)
                     .density(m.density as f32)
                     .friction(m.friction as f32)
                     .restitution(m.restitution as f32),
@@ -172,22 +125,34 @@ impl Scene {
         }
     }
 
-    /// Fills the cup on a grid, lets it settle for the configured time, and records the
-    /// particles in the cup's bottom frame.
-    pub fn settle(config: &PourConfig, rng: &mut impl Rng) -> Snapshot {
-        let mut scene = Scene::new(config, 0.0, [1.0, 1.0], None, rng);
+    /// Fills the cup on a grid (in a cup made tall enough for the grid), lets it settle for
+    /// the configured time, and records the particles in the cup's bottom frame; `None` if
+    /// any particle settled above the real cup's rim or outside it.
+    pub fn settle(config: &PourConfig, rng: &mut impl Rng) -> Option<Snapshot> {
+        let mut tall = config.clone();
+        let grid = grid_positions(config);
+        let top = grid.iter().map(|p| p[2]).fold(0.0, f64::max);
+        let inner = &mut tall.geometry.source_inner[2];
+        *inner = inner.max(top + 2.0 * config.material.radius);
+        let mut scene = Scene::new(&tall, 0.0, [1.0, 1.0], None, rng);
         let steps = (config.solver.settle_time / config.solver.dt).ceil() as usize;
         for _ in 0..steps {
             scene.step();
         }
         let [sx, sy] = config.geometry.source_start;
-        Snapshot {
-            positions: scene
-                .particle_positions()
-                .into_iter()
-                .map(|p| [p[0] - sx, p[1] - sy, p[2]])
-                .collect(),
-        }
+        let g = &config.geometry;
+        let rim = g.wall + g.source_inner[2];
+        let positions: Vec<[f64; 3]> = scene
+            .particle_positions()
+            .into_iter()
+            .map(|p| [p[0] - sx, p[1] - sy, p[2]])
+            .collect();
+        let inside = positions.iter().all(|p| {
+            p[0].abs() <= 0.5 * g.source_inner[0]
+                && p[1].abs() <= 0.5 * g.source_inner[1]
+                && p[2] <= rim
+        });
+        inside.then_some(Snapshot { positions })
     }
 
     /// Sets the cup's pose for the next step.
@@ -254,7 +219,7 @@ impl Scene {
         let src = *self.world.bodies[self.source].position();
         let rcv = *self.world.bodies[self.receiver].position();
         let s_bottom = -self.grasp + g.wall - r;
-        let s_top = -self.grasp + g.wall + g.source_inner[2] + g.lip_length + r;
+        let s_top = cup::edge_height(g, self.grasp) + g.lip_length + r;
         let s_front = 0.5 * g.source_inner[0] + g.wall + g.lip_length + r;
         let s_back = -0.5 * g.source_inner[0] - r;
         let s_side = 0.5 * g.source_inner[1] + r;
@@ -291,15 +256,49 @@ impl Scene {
     }
 }
 
-/// A simple-cubic grid filling the cup from the bottom (bottom frame), slightly jittered.
+impl Scene {
+    /// How many of the particles in flight (`places[i] == Flowing`) will miss the
+    /// receiver: on a ballistic path (gravity only) from their position and velocity, where
+    /// they come down through the height of the receiver's rim, measured in its frame, lies
+    /// outside its mouth (or they are below the rim already and outside its walls).
+    pub fn predicted_misses(&self, places: &[Place]) -> usize {
+        let g = &self.config.geometry;
+        let gravity = self.config.solver.gravity;
+        let rcv = *self.world.bodies[self.receiver].position();
+        let (m_x, m_y) = (0.5 * g.receiver_inner[0], 0.5 * g.receiver_inner[1]);
+        let (f_x, f_y) = (m_x + g.wall, m_y + g.wall);
+        let rim = g.wall + g.receiver_inner[2];
+        self.particles
+            .iter()
+            .zip(places)
+            .filter(|(_, place)| **place == Place::Flowing)
+            .filter(|(h, _)| {
+                let body = &self.world.bodies[**h];
+                let p = to_f64(rcv.inverse_transform_point(body.translation()));
+                let v = to_f64(rcv.inverse_transform_vector(body.linvel()));
+                if p[2] <= rim {
+                    return p[0].abs() > f_x || p[1].abs() > f_y;
+                }
+                // z(t) = p_z + v_z t − g t²/2 = rim, the later root.
+                let t = (v[2] + (v[2] * v[2] + 2.0 * gravity * (p[2] - rim)).sqrt()) / gravity;
+                let (x, y) = (p[0] + v[0] * t, p[1] + v[1] * t);
+                x.abs() > m_x || y.abs() > m_y
+            })
+            .count()
+    }
+}
+
+/// A simple-cubic grid at the largest diameter filling the cup from the bottom (bottom
+/// frame; it may rise above the rim), slightly jittered.
 fn grid_positions(config: &PourConfig) -> Vec<[f64; 3]> {
     let g = &config.geometry;
     let r = config.material.radius;
-    let d = 2.0 * r;
+    let d = 2.0 * r * (1.0 + config.material.radius_spread);
     let count = |len: f64| ((len / d).floor() as usize).max(1);
     let (nx, ny) = (count(g.source_inner[0]), count(g.source_inner[1]));
-    let off =
-        |n: usize, len: f64, i: usize| -0.5 * len + r + (len - n as f64 * d) * 0.5 + i as f64 * d;
+    let off = |n: usize, len: f64, i: usize| {
+        -0.5 * len + 0.5 * d + (len - n as f64 * d) * 0.5 + i as f64 * d
+    };
     (0..config.material.particles)
         .map(|k| {
             let (i, j, l) = (k % nx, (k / nx) % ny, k / (nx * ny));
@@ -307,7 +306,7 @@ fn grid_positions(config: &PourConfig) -> Vec<[f64; 3]> {
             [
                 off(nx, g.source_inner[0], i) + wobble,
                 off(ny, g.source_inner[1], j) - wobble,
-                g.wall + r + l as f64 * d * 1.05,
+                g.wall + 0.5 * d + l as f64 * d * 1.05,
             ]
         })
         .collect()

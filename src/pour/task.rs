@@ -1,6 +1,6 @@
 //! [`PourTask`]: the pouring scene as a [`DecomposedTask`] of five processes.
 
-use nalgebra::{DMatrix, DVector, dvector};
+use nalgebra::DVector;
 use rand::RngExt;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
@@ -83,6 +83,7 @@ struct Episode {
     flow_sum: [f64; 3],
     flow_weight: f64,
     lip_at_flow: [f64; 3],
+    corners_after_move: [[f64; 3]; 4],
     pour_height: Option<f64>,
     summary: EpisodeSummary,
 }
@@ -107,28 +108,17 @@ impl PourTask {
     pub fn new(config: PourConfig) -> Result<Self> {
         config.validate()?;
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(0x5e771e);
-        let snapshot = Scene::settle(&config, &mut rng);
-        let t = &config.task;
-        let dims = config.states.dims();
-        let movement_weights = match config.states {
-            StateLayout::Compact => vec![
-                t.displacement_weight,
-                t.displacement_weight,
-                t.speed_weight,
-                0.0,
-                0.0,
-            ],
-            StateLayout::Redundant => {
-                let mut w = vec![0.0; dims[2]];
-                w[12] = t.speed_weight;
-                w
-            }
-        };
-        let movement_reward = QuadraticReward::target(
-            DVector::zeros(dims[2]),
-            &DVector::from_vec(movement_weights),
-        )?;
-        let outcome_reward = outcome_reward(t.target, t.spill_weight)?;
+        let snapshot = Scene::settle(&config, &mut rng).ok_or_else(|| {
+            Error::invalid(
+                "material.particles",
+                format!(
+                    "{} particles do not settle inside the source cup",
+                    config.material.particles
+                ),
+            )
+        })?;
+        let movement_reward = config.task.movement_reward(config.states)?;
+        let outcome_reward = config.task.outcome_reward()?;
         let bounds = vec![
             ActionBounds::from_pairs(&[GRASP_RANGE])?,
             ActionBounds::from_pairs(&[(-0.12, 0.08), (-0.08, 0.08)])?,
@@ -281,6 +271,7 @@ impl PourTask {
         scene.set_gripper(pose);
         scene.step();
         let places = scene.classify(&mut ep.entered);
+        let missing = scene.predicted_misses(&places);
         let (mut poured, mut spilled, mut in_source, mut bounced) = (0, 0, 0, 0);
         let positions = scene.particle_positions();
         let origin = scene.receiver_position();
@@ -317,6 +308,7 @@ impl PourTask {
             poured,
             spilled,
             flowing: count as usize,
+            missing,
         };
         let s = &mut ep.summary;
         (s.poured, s.spilled, s.in_source, s.bounced) = (poured, spilled, in_source, bounced);
@@ -400,7 +392,15 @@ impl PourTask {
                         vec![d[0], d[1], ep.peak_speed, rel[0], rel[1]]
                     }
                     StateLayout::Redundant => {
-                        [receiver, vec![ep.peak_speed, rel[0], rel[1], lip[1]]].concat()
+                        let start = self.mouth_corners(None, ep.receiver_start);
+                        let moved: Vec<f64> = ep
+                            .corners_after_move
+                            .iter()
+                            .flatten()
+                            .zip(start.iter().flatten())
+                            .map(|(now, was)| now - was)
+                            .collect();
+                        [moved, vec![ep.peak_speed, rel[0], rel[1], lip[1]]].concat()
                     }
                 }
             }
@@ -420,8 +420,11 @@ impl PourTask {
                 }
             }
             _ => {
-                let n = self.config.material.particles as f64;
-                vec![ep.summary.poured as f64 / n, ep.summary.spilled as f64 / n]
+                let t = &self.config.task;
+                vec![
+                    ep.summary.poured as f64 * t.amount_per_particle,
+                    ep.summary.spilled as f64 * t.spill_per_particle,
+                ]
             }
         };
         DVector::from_vec(values)
@@ -538,6 +541,7 @@ impl DecomposedTask for PourTask {
             flow_sum: [0.0; 3],
             flow_weight: 0.0,
             lip_at_flow: [0.0; 3],
+            corners_after_move: [[0.0; 3]; 4],
             pour_height: None,
             summary: EpisodeSummary::default(),
         });
@@ -559,7 +563,13 @@ impl DecomposedTask for PourTask {
             1 => {
                 self.start_move([action[0], action[1]])?;
                 self.run_until(|p| p == Phase::Flow, 1)?;
+                let corners = self
+                    .episode
+                    .as_ref()
+                    .map(|ep| self.mouth_corners(ep.scene.as_ref(), ep.receiver_start))
+                    .expect("inside an episode");
                 let ep = self.episode()?;
+                ep.corners_after_move = corners;
                 let scene = ep.scene.as_ref().expect("grasped");
                 let p = scene.receiver_position();
                 ep.summary.receiver_displacement =
@@ -584,12 +594,16 @@ impl DecomposedTask for PourTask {
         let Some(s) = self.summary() else {
             return Vec::new();
         };
-        let n = self.config.material.particles as f64;
+        let t = &self.config.task;
         let d = s.receiver_displacement;
+        let spilled = s.spilled as f64 * t.spill_per_particle;
         vec![
-            ("poured".into(), s.poured as f64 / n),
-            ("spilled".into(), s.spilled as f64 / n),
-            ("bounced".into(), s.bounced as f64 / n),
+            ("poured".into(), s.poured as f64 * t.amount_per_particle),
+            ("spilled".into(), spilled),
+            ("spill_penalty".into(), t.spill_penalty(spilled)),
+            ("poured_particles".into(), s.poured as f64),
+            ("spilled_particles".into(), s.spilled as f64),
+            ("bounced_particles".into(), s.bounced as f64),
             (
                 "receiver_movement".into(),
                 (d[0] * d[0] + d[1] * d[1]).sqrt(),
@@ -597,27 +611,4 @@ impl DecomposedTask for PourTask {
             ("sim_time".into(), s.sim_time),
         ]
     }
-}
-
-/// `R(x4) = 1 − ((c(a_rcv) − target)/target)² − w_spill · c(a_spill)/target` with the
-/// amounts clipped to `[0, 1]` (`c`): a model that predicts a negative spill or more than all
-/// the material must not earn a bonus the planner could chase; outside `[0, 1]` the gradient
-/// is zero. Its Hessian is exact (piecewise constant).
-fn outcome_reward(target: f64, spill_weight: f64) -> Result<ClosureReward> {
-    use crate::ddp::reward::{clip_unit as clip, unit_slope as inside};
-    Ok(ClosureReward::new(
-        2,
-        move |x| {
-            1.0 - ((clip(x[0]) - target) / target).powi(2) - spill_weight * clip(x[1]) / target
-        },
-        move |x| {
-            dvector![
-                -2.0 * (clip(x[0]) - target) / (target * target) * inside(x[0]),
-                -spill_weight / target * inside(x[1])
-            ]
-        },
-    )?
-    .with_hessian(move |x| {
-        DMatrix::from_diagonal(&dvector![-2.0 / (target * target) * inside(x[0]), 0.0])
-    }))
 }

@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use nalgebra::DVector;
 
 use crate::error::{Error, Result};
-use crate::pour::{FlowControl, PourConfig, PourTask};
+use crate::pour::{FlowControl, PourConfig, PourTask, TaskSettings};
 use crate::pr2::{Amounts, CameraReading, PourPose, Pr2};
 use crate::task::DecomposedTask;
 
@@ -52,12 +52,33 @@ pub struct SimPr2Config {
     pub overhead: f64,
 }
 
+impl SimPr2Config {
+    /// The robot's cup and material: a 6 × 6 × 10 cm cup with a 1.5 cm lip holding 100
+    /// equal 5 mm spheres, moved in from above (no horizontal approach), and the amounts as
+    /// fractions of the material as in Section V (target 0.1, a tenth of it).
+    pub fn robot_scene() -> PourConfig {
+        let mut scene = PourConfig::default();
+        scene.geometry.source_inner = [0.06, 0.06, 0.10];
+        scene.geometry.lip_length = 0.015;
+        scene.material.radius_spread = 0.0;
+        scene.motion.travel_height = 0.25;
+        scene.motion.approach = 0.0;
+        scene.motion.settle_time = 0.4;
+        scene.task = TaskSettings {
+            target: 0.1,
+            amount_per_particle: 0.01,
+            spill_per_particle: 0.01,
+            timeout: 4.0,
+            ..TaskSettings::normalised()
+        };
+        scene
+    }
+}
+
 impl Default for SimPr2Config {
     fn default() -> Self {
-        let mut scene = PourConfig::default();
-        scene.task.target = 0.1;
         SimPr2Config {
-            scene,
+            scene: SimPr2Config::robot_scene(),
             shoulder: [-0.45, 0.0],
             reach: [0.2, 0.6],
             max_lip_height: 0.3,

@@ -44,21 +44,21 @@ fn run(
 #[test]
 fn phases_follow_in_order_and_the_target_stops_the_flow() {
     let mut m = machine(FlowControl::default());
-    assert_eq!(m.target_count(), 40);
+    // The authors' target, a_rcv = 0.3 at 0.0055 per particle.
+    assert_eq!(m.target_count(), 55);
     m.start_move([0.0, 0.02, 0.13]);
     // Material arrives once the cup has tilted past 1 rad.
     let (phases, poses) = run(&mut m, 20_000, |_, m| {
-        let poured = if m.pose().tilt > 1.0 { 45 } else { 0 };
+        let poured = if m.pose().tilt > 1.0 { 60 } else { 0 };
         FlowStatus {
             poured,
-            spilled: 0,
-            flowing: 0,
+            ..FlowStatus::default()
         }
     });
     use Phase::*;
     assert_eq!(
         phases,
-        vec![Lift, Travel, Descend, Flow, Return, Settle, Done]
+        vec![Lift, Travel, Descend, Approach, Flow, Return, Settle, Done]
     );
     assert_eq!(m.stop_reason(), Some(FlowStop::TargetReached));
     let last = poses.last().unwrap();
@@ -90,9 +90,8 @@ fn spill_limit_and_timeout_stop_the_flow() {
     let mut m = machine(FlowControl::default());
     m.start_move([0.0, 0.0, 0.13]);
     run(&mut m, 20_000, |_, m| FlowStatus {
-        poured: 0,
         spilled: if m.pose().tilt > 0.5 { 5 } else { 0 },
-        flowing: 0,
+        ..FlowStatus::default()
     });
     assert_eq!(m.stop_reason(), Some(FlowStop::SpillLimit));
     let mut m = machine(FlowControl::default());
@@ -110,6 +109,11 @@ fn spill_limit_and_timeout_stop_the_flow() {
 fn tipping_holds_and_backs_off_with_the_flow() {
     let mut m = machine(FlowControl::Tipping {
         speed: 0.8,
+        pour_speed: 0.8,
+        slow_from: 0.0,
+        back_speed: 0.8,
+        vibration_amplitude: 0.0,
+        vibration_frequency: 0.0,
         max_angle: 2.4,
         hold_fraction: 0.04,
     });
@@ -180,4 +184,118 @@ fn shaking_moves_along_the_cup_axis_within_the_amplitude() {
     }
     assert!(extreme > 0.009, "reaches the amplitude: {extreme}");
     assert_eq!(m.pose().tilt, 1.2);
+}
+
+/// The machine at the start of its flow phase, with the default flow control.
+fn flowing_machine() -> StateMachine {
+    let mut m = machine(FlowControl::default());
+    m.start_move([0.0, 0.0, 0.10]);
+    while m.phase() != Phase::Flow {
+        m.advance(DT, FlowStatus::default());
+    }
+    m
+}
+
+#[test]
+fn tipping_slows_down_near_the_flow_and_backs_off_from_predicted_misses() {
+    let FlowControl::Tipping {
+        speed,
+        pour_speed,
+        slow_from,
+        back_speed,
+        ..
+    } = FlowControl::default()
+    else {
+        panic!("tipping is the default")
+    };
+    let mut m = flowing_machine();
+    let mut last = m.pose().tilt;
+    while m.pose().tilt < slow_from - 0.01 {
+        m.advance(DT, FlowStatus::default());
+        let step = m.pose().tilt - last;
+        assert!((step - speed * DT).abs() < 1e-12, "fast approach: {step}");
+        last = m.pose().tilt;
+    }
+    m.advance(DT, FlowStatus::default());
+    last = m.pose().tilt;
+    m.advance(DT, FlowStatus::default());
+    assert!(
+        (m.pose().tilt - last - pour_speed * DT).abs() < 1e-12,
+        "slow beyond {slow_from}"
+    );
+    // One particle in the air that will miss the receiver: tip back at once.
+    last = m.pose().tilt;
+    m.advance(
+        DT,
+        FlowStatus {
+            flowing: 1,
+            missing: 1,
+            ..FlowStatus::default()
+        },
+    );
+    assert!((last - m.pose().tilt - back_speed * DT).abs() < 1e-12);
+    assert_eq!(m.stop_reason(), None);
+}
+
+#[test]
+fn stops_count_particles_where_they_will_land() {
+    // 50 in the receiver and 5 in the air headed into it: the target (55) is reached.
+    let mut m = flowing_machine();
+    m.advance(
+        DT,
+        FlowStatus {
+            poured: 50,
+            flowing: 5,
+            ..FlowStatus::default()
+        },
+    );
+    assert_eq!(m.stop_reason(), Some(FlowStop::TargetReached));
+    // 50 in the receiver and 5 in the air that will miss: not the target, but the spill
+    // limit (5) counts them.
+    let mut m = flowing_machine();
+    m.advance(
+        DT,
+        FlowStatus {
+            poured: 50,
+            flowing: 5,
+            missing: 5,
+            ..FlowStatus::default()
+        },
+    );
+    assert_eq!(m.stop_reason(), Some(FlowStop::SpillLimit));
+    let mut m = flowing_machine();
+    m.advance(
+        DT,
+        FlowStatus {
+            poured: 50,
+            flowing: 5,
+            missing: 4,
+            ..FlowStatus::default()
+        },
+    );
+    assert_eq!(m.stop_reason(), None, "51 counted in, 4 on their way out");
+}
+
+#[test]
+fn tipping_vibrates_along_the_cup_axis() {
+    let FlowControl::Tipping {
+        vibration_amplitude,
+        ..
+    } = FlowControl::default()
+    else {
+        panic!("tipping is the default")
+    };
+    let mut m = flowing_machine();
+    let centre = [0.0, 0.0, 0.10];
+    let mut extreme: f64 = 0.0;
+    for _ in 0..240 {
+        let p = m.advance(DT, FlowStatus::default());
+        let d = [p.position[0] - centre[0], p.position[2] - centre[2]];
+        let along = d[0] * p.tilt.sin() + d[1] * p.tilt.cos();
+        let across = d[0] * p.tilt.cos() - d[1] * p.tilt.sin();
+        assert!(across.abs() < 1e-12 && p.position[1] == centre[1]);
+        assert!(along.abs() <= vibration_amplitude + 1e-12);
+        extreme = extreme.max(along.abs());
+    }
+    assert!(extreme > 0.9 * vibration_amplitude, "{extreme}");
 }

@@ -39,74 +39,102 @@ fn same_seed_gives_bit_identical_episodes() {
     assert_ne!(s1[0], s4[0], "another seed places the receiver elsewhere");
 }
 
-#[test]
-fn a_good_pour_reaches_the_target_without_spilling() {
-    let mut t = task();
-    // The lip 5 cm short of the receiver's centre: the middle of the spill-free band
-    // (-8 to -5 cm at the default time step, for seeds 0-5).
-    for seed in 0..6 {
-        let s = episode(&mut t, seed, 0.5, -0.05, 0.0);
-        let (poured, spilled) = (s[4][0], s[4][1]);
-        assert!(poured >= 0.4, "seed {seed}: poured {poured}");
-        assert!(spilled <= 0.02, "seed {seed}: spilled {spilled}");
-        let r4 = t.reward(4).unwrap().value(&s[4]).unwrap();
-        assert!(r4 > 0.5, "seed {seed}: reward {r4}");
-    }
+/// The largest number of particles in flight at once, over the episode.
+fn most_in_flight(t: &PourTask) -> usize {
+    t.summary().unwrap().max_flowing
 }
 
 #[test]
-fn pouring_far_beyond_the_centre_spills_most() {
+fn a_good_pour_meters_the_target_without_spilling() {
     let mut t = task();
-    for seed in 0..3 {
-        let s = episode(&mut t, seed, 0.5, 0.08, 0.0);
-        let (poured, spilled) = (s[4][0], s[4][1]);
-        // Nearly all that leaves the cup misses the receiver, and far more than the spill
-        // limit (5 particles = 0.05): the stream already in the air cannot be called back.
+    let target = t.config().task.target_particles() as f64;
+    assert_eq!(target, 55.0, "the authors' 0.3 at 0.0055 per particle");
+    // The lip 3 cm short of the receiver's centre: the middle of the spill-free band
+    // (-5 to -1 cm at a middle grasp, 12 seeds each; docs/pouring.md).
+    for seed in 0..12 {
+        let s = episode(&mut t, seed, 0.5, -0.03, 0.0);
+        let sum = t.summary().unwrap().clone();
+        let poured = sum.poured as f64;
         assert!(
-            spilled >= 0.9 * (poured + spilled),
-            "seed {seed}: {:?}",
-            s[4]
+            (poured - target).abs() <= 0.1 * target,
+            "seed {seed}: poured {poured} for a target of {target}"
         );
-        assert!(spilled > 0.3, "seed {seed}: {:?}", s[4]);
-        assert_eq!(
-            t.summary().unwrap().flow_stop,
-            Some(nnddp::pour::FlowStop::SpillLimit)
-        );
-        assert!(t.reward(4).unwrap().value(&s[4]).unwrap() < -5.0);
+        assert!(sum.spilled <= 1, "seed {seed}: {sum:?}");
+        // Metered, not dumped: at most a tenth of the particles in the air at once.
+        assert!(most_in_flight(&t) <= 10, "seed {seed}: {sum:?}");
+        let r4 = t.reward(4).unwrap().value(&s[4]).unwrap();
+        assert!(r4 > -0.03, "seed {seed}: reward {r4}");
     }
 }
 
 #[test]
-fn a_cup_lowered_below_the_rim_pushes_the_receiver() {
-    // A high grasp puts the cup's bottom below the receiver's rim; over the receiver's wall
-    // it hits and pushes it. A middle grasp at the same place clears the rim.
+fn a_wrong_place_pour_stops_near_the_spill_limit() {
     let mut t = task();
-    let pushed = episode(&mut t, 2, 0.9, 0.06, 0.0);
-    let clear = episode(&mut t, 2, 0.5, 0.06, 0.0);
-    let disp = |s: &[DVector<f64>]| s[2][0].hypot(s[2][1]);
-    assert!(
-        disp(&pushed) > 2e-3 && pushed[2][2] > 0.02,
-        "pushed: {:?}",
-        pushed[2]
-    );
-    assert!(
-        disp(&clear) < 2e-4 && clear[2][2] < 0.005,
-        "clear: {:?}",
-        clear[2]
-    );
-    let r2 = t.reward(2).unwrap();
-    assert!(r2.value(&pushed[2]).unwrap() < r2.value(&clear[2]).unwrap());
+    let limit = t.config().task.spill_limit;
+    for x in [0.03, 0.08] {
+        let mut spills = Vec::new();
+        for seed in 0..12 {
+            let s = episode(&mut t, seed, 0.5, x, 0.0);
+            let sum = t.summary().unwrap().clone();
+            assert_eq!(sum.poured, 0, "x {x}, seed {seed}: {sum:?}");
+            assert_eq!(sum.flow_stop, Some(nnddp::pour::FlowStop::SpillLimit));
+            assert!(sum.spilled <= 2 * limit, "x {x}, seed {seed}: {sum:?}");
+            // The flow feedback backs off from the first predicted miss.
+            assert!(most_in_flight(&t) <= limit, "x {x}, seed {seed}: {sum:?}");
+            // Nothing poured (−9) and the spill on top.
+            assert!(t.reward(4).unwrap().value(&s[4]).unwrap() < -9.0);
+            spills.push(sum.spilled as f64);
+        }
+        let mean = spills.iter().sum::<f64>() / spills.len() as f64;
+        assert!(
+            mean <= 1.5 * limit as f64,
+            "x {x}: mean spill {mean}: {spills:?}"
+        );
+    }
+}
+
+#[test]
+fn a_cup_lowered_below_the_rim_pushes_the_receiver_at_a_cost() {
+    // A high grasp puts the cup's bottom below the receiver's rim; coming down over the
+    // receiver's wall it hits and pushes it. A middle grasp at the same place clears the rim.
+    for layout in [StateLayout::Compact, StateLayout::Redundant] {
+        let mut t = PourTask::new(PourConfig {
+            states: layout,
+            ..PourConfig::default()
+        })
+        .unwrap();
+        let pushed = episode(&mut t, 2, 0.9, -0.03, 0.0);
+        let moved = t.summary().unwrap().receiver_displacement;
+        let clear = episode(&mut t, 2, 0.5, -0.03, 0.0);
+        let still = t.summary().unwrap().receiver_displacement;
+        let speed =
+            |s: &[DVector<f64>]| s[2][s[2].len() - 4 + usize::from(layout == StateLayout::Compact)];
+        assert!(
+            moved[0].hypot(moved[1]) > 5e-3 && speed(&pushed) > 0.02,
+            "{layout:?} pushed: {moved:?}, {:?}",
+            pushed[2]
+        );
+        assert!(
+            still[0].hypot(still[1]) < 2e-4 && speed(&clear) < 0.005,
+            "{layout:?} clear: {still:?}, {:?}",
+            clear[2]
+        );
+        let r2 = t.reward(2).unwrap();
+        let cost = r2.value(&clear[2]).unwrap() - r2.value(&pushed[2]).unwrap();
+        assert!(cost >= 0.1, "{layout:?}: the push costs only {cost}");
+    }
 }
 
 #[test]
 fn a_high_pour_bounces_material_out() {
-    // A low grasp raises the lip: the material falls farther and bounces out of the receiver.
+    // A low grasp raises the lip: the material falls farther and bounces out of the
+    // receiver. At a high grasp (a low lip) the same place pours cleanly.
     let mut t = task();
     let (mut high, mut low) = (0, 0);
-    for (seed, x) in [(0, -0.06), (0, -0.04), (1, -0.06), (1, -0.04)] {
-        episode(&mut t, seed, 0.2, x, 0.0);
+    for seed in 0..4 {
+        episode(&mut t, seed, 0.2, -0.01, 0.0);
         high += t.summary().unwrap().bounced;
-        episode(&mut t, seed, 0.8, x, 0.0);
+        episode(&mut t, seed, 0.8, -0.01, 0.0);
         low += t.summary().unwrap().bounced;
     }
     assert!(
@@ -125,8 +153,9 @@ fn outcome_responds_smoothly_to_the_pour_location() {
     let share: Vec<f64> = xs
         .iter()
         .map(|&x| {
-            let s = episode(&mut t, 3, 0.5, x, 0.0);
-            s[4][0] / (s[4][0] + s[4][1]).max(1e-9)
+            episode(&mut t, 3, 0.5, x, 0.0);
+            let sum = t.summary().unwrap();
+            sum.poured as f64 / ((sum.poured + sum.spilled) as f64).max(1.0)
         })
         .collect();
     println!("share of the outflow in the receiver over x: {share:.2?}");
@@ -150,9 +179,14 @@ fn outcome_responds_smoothly_to_the_pour_location() {
         share[best] > 0.95 && share[xs.len() - 1] < 0.05,
         "{share:?}"
     );
+    let band: Vec<f64> = (0..xs.len())
+        .filter(|&i| share[i] > 0.95)
+        .map(|i| xs[i])
+        .collect();
+    let centre = band.iter().sum::<f64>() / band.len() as f64;
     assert!(
-        xs[best] < -0.02,
-        "the best lip position is short of the receiver centre: {share:?}"
+        centre < -0.01,
+        "the clean band is centred short of the receiver centre: {band:?}"
     );
 }
 
@@ -170,6 +204,8 @@ fn no_particle_tunnels_out_of_a_shaken_cup() {
         ..PourConfig::default()
     };
     config.task.timeout = 3.0;
+    // A cup 10 cm deep, so a particle thrown up by the shaking cannot leave over the rim.
+    config.geometry.source_inner[2] = 0.10;
     let mut t = PourTask::new(config).unwrap();
     t.record(Some(4));
     episode(&mut t, 5, 0.5, 0.0, 0.0);
@@ -198,7 +234,7 @@ fn states_have_the_papers_dimensions_in_both_layouts() {
             states: layout,
             ..PourConfig::default()
         };
-        config.material.particles = 30;
+        config.material.particles = 60;
         let mut t = PourTask::new(config).unwrap();
         assert_eq!(t.state_dims(), dims.to_vec());
         let s = episode(&mut t, 0, 0.5, -0.05, 0.0);
@@ -222,6 +258,9 @@ fn a_thousand_particles_work() {
     let mut config = PourConfig::default();
     config.material.particles = 1000;
     config.material.radius = 0.0025;
+    // The same amounts for the whole cup as with 100 particles.
+    config.task.amount_per_particle = 0.00055;
+    config.task.spill_per_particle = 0.01;
     let mut t = PourTask::new(config).unwrap();
     let s = episode(&mut t, 0, 0.5, -0.05, 0.0);
     assert!(s[4][0] > 0.1, "{:?}", s[4]);
@@ -258,8 +297,8 @@ fn bad_configs_and_calls_give_typed_errors() {
         PourConfig::from_json("{\"material\": 3"),
         Err(Error::Serialization(_))
     ));
-    let c = PourConfig::from_json("{\"material\": {\"particles\": 50}}").unwrap();
-    assert_eq!(c.material.particles, 50);
+    let c = PourConfig::from_json("{\"material\": {\"particles\": 80}}").unwrap();
+    assert_eq!(c.material.particles, 80);
     assert_eq!(c.geometry, PourConfig::default().geometry);
     let mut t = task();
     assert!(

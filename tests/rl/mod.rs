@@ -325,6 +325,7 @@ fn a_log_is_never_resumed_under_another_setup() {
 fn the_loop_drives_the_pouring_simulation() {
     let mut config = PourConfig::default();
     config.material.particles = 30;
+    config.task.target = 0.1;
     let mut task = PourTask::new(config).unwrap();
     let mut p = NnParams::paper_training().with_hidden(&[16, 16]);
     p.train.max_updates = 200;
