@@ -10,9 +10,10 @@
 //! * `planning`: one full plan from stage 0 over the pouring task's chain (states 2, 3, 5,
 //!   4, 2; actions 1, 2, 0, 0) with 3×200 NN models (random weights) and with LWR models of
 //!   100 samples each: the paper's multi-criteria DDP (defaults) and CEM (defaults).
-//! * `pour`: one full pouring episode (grasp, move, tipping flow control, settle) with 100,
-//!   200 and 300 particles, and with 1000 particles of half the radius, at the default time
-//!   step; and 300 particles at the scene's first step of 1/240 s, for the ratio.
+//! * `pour`: one full pouring episode (grasp, move, approach, tipping flow control, return,
+//!   settle) of a good pour with 100 particles, and with 300 and 1000 smaller ones filling
+//!   the cup as much; and the scene before issue 14 (taller cup, equal spheres, no
+//!   vibration) with 100 particles as the peer.
 //! * `peak`: a 512³ f64 matrix product through matrixmultiply (nalgebra's kernel), the
 //!   practical peak the batch propagation is compared with.
 //!
@@ -27,7 +28,7 @@ use nnddp::ddp::{
 use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::nn::{Init, Loss, MeanGradient, Mlp, OptimizerState, Propagation, TrainParams, train};
 use nnddp::nn::{NnModel, NnParams};
-use nnddp::pour::{PourConfig, PourTask};
+use nnddp::pour::{FlowControl, PourConfig, PourTask, TaskSettings};
 use nnddp::{DecomposedTask, Gaussian, LearningModel, ProcessModel};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
@@ -264,33 +265,62 @@ fn planning(c: &mut Criterion) {
     group.finish();
 }
 
+/// The scene before the authors' task (issue 14): a 6 × 6 × 10 cm cup with a 1.5 cm lip,
+/// equal spheres, no approach or vibration, tipping at 0.8 rad/s with the old stops'
+/// settings; the peer of the `pour` group.
+fn previous_scene() -> PourConfig {
+    let mut c = PourConfig::default();
+    c.geometry.source_inner = [0.06, 0.06, 0.10];
+    c.geometry.lip_length = 0.015;
+    c.material.radius_spread = 0.0;
+    c.motion.travel_height = 0.25;
+    c.motion.pour_height = 0.13;
+    c.motion.approach = 0.0;
+    c.motion.acceleration = 1e6;
+    c.motion.settle_time = 0.4;
+    c.flow = FlowControl::Tipping {
+        speed: 0.8,
+        pour_speed: 0.8,
+        slow_from: 0.0,
+        back_speed: 0.8,
+        vibration_amplitude: 0.0,
+        vibration_frequency: 0.0,
+        max_angle: 2.4,
+        hold_fraction: 0.01,
+    };
+    c.task = TaskSettings {
+        timeout: 4.0,
+        ..TaskSettings::normalised()
+    };
+    c
+}
+
 fn pour(c: &mut Criterion) {
     let mut group = c.benchmark_group("pour");
     group.sample_size(10);
-    // The default time step for each size, and the scene's first one (1/240 s) side by side
-    // for 300 particles.
+    // The default scene with 100 particles, and with 300 and 1000 smaller ones filling the
+    // cup as much (the same amounts per cup); the previous scene as the peer.
+    let scaled = |particles: usize, radius: f64| {
+        let mut c = PourConfig::default();
+        c.material.particles = particles;
+        c.material.radius = radius;
+        c.task.amount_per_particle *= 100.0 / particles as f64;
+        c
+    };
+    let good = [vec![0.5], vec![-0.03, 0.0], vec![], vec![]].map(DVector::from_vec);
+    let old_good = [vec![0.5], vec![-0.06, 0.0], vec![], vec![]].map(DVector::from_vec);
     let cases = [
-        (100, 0.005, None),
-        (200, 0.005, None),
-        (300, 0.005, None),
-        (300, 0.005, Some(240.0)),
-        (1000, 0.0025, None),
+        ("episode_100", scaled(100, 0.005), &good),
+        ("episode_300", scaled(300, 0.0035), &good),
+        ("episode_1000", scaled(1000, 0.00235), &good),
+        ("previous_scene_episode_100", previous_scene(), &old_good),
     ];
-    for (particles, radius, steps_per_second) in cases {
-        let mut config = PourConfig::default();
-        config.material.particles = particles;
-        config.material.radius = radius;
-        let mut name = format!("episode_{particles}");
-        if let Some(rate) = steps_per_second {
-            config.solver.dt = 1.0 / rate;
-            name += &format!("_dt1_{rate}");
-        }
+    for (name, config, actions) in cases {
         let mut task = PourTask::new(config).expect("valid config");
-        let actions = [vec![0.5], vec![-0.06, 0.0], vec![], vec![]].map(DVector::from_vec);
         group.bench_function(name, |b| {
             b.iter(|| {
                 task.reset(3).expect("reset");
-                for a in &actions {
+                for a in actions.iter() {
                     black_box(task.execute(a).expect("stage"));
                 }
             })

@@ -66,6 +66,10 @@ pub struct FlowStatus {
     pub missing: usize,
 }
 
+/// How far short of the tilt at which particles last left the cup the tipping slows down
+/// again after backing off (rad).
+const FLOW_TILT_MARGIN: f64 = 0.1;
+
 /// The pouring state machine (module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct StateMachine {
@@ -80,7 +84,8 @@ pub struct StateMachine {
     pose: GripperPose,
     pour_position: [f64; 3],
     stop: Option<FlowStop>,
-    flow_started: bool,
+    flow_tilt: Option<f64>,
+    last_flowing: usize,
     linear_speed: f64,
 }
 
@@ -110,7 +115,8 @@ impl StateMachine {
             pose: start,
             pour_position: start.position,
             stop: None,
-            flow_started: false,
+            flow_tilt: None,
+            last_flowing: 0,
             linear_speed: 0.0,
         }
     }
@@ -233,15 +239,23 @@ impl StateMachine {
                 vibration_frequency,
                 ..
             } => {
-                // Something landed, or the tilt is near where the flow starts.
-                self.flow_started |=
-                    status.poured + status.spilled > 0 || self.pose.tilt >= slow_from;
-                let forward = if self.flow_started { pour_speed } else { speed };
+                // Fast up to just short of the tilt at which the last flow started (before
+                // any did, up to `slow_from`), slowly beyond.
+                if status.flowing > 0 && self.last_flowing == 0 {
+                    self.flow_tilt = Some(self.pose.tilt);
+                }
+                self.last_flowing = status.flowing;
+                let slow_beyond = self.flow_tilt.map_or(slow_from, |t| t - FLOW_TILT_MARGIN);
+                let forward = if self.pose.tilt < slow_beyond {
+                    speed
+                } else {
+                    pour_speed
+                };
                 // Finer metering for the last few particles.
                 let counted = status.poured + status.flowing.saturating_sub(status.missing);
                 let remaining = self.target_count.saturating_sub(counted);
                 let hold_flowing = if remaining <= 3 * self.hold_count {
-                    self.hold_count.min(1)
+                    (self.hold_count / 4).max(1).min(self.hold_count)
                 } else {
                     self.hold_count
                 };

@@ -55,6 +55,7 @@ mod cup;
 pub mod machine;
 mod outcome;
 mod scene;
+pub mod sweep;
 mod task;
 
 pub use config::{

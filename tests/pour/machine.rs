@@ -299,3 +299,43 @@ fn tipping_vibrates_along_the_cup_axis() {
     }
     assert!(extreme > 0.9 * vibration_amplitude, "{extreme}");
 }
+
+#[test]
+fn after_backing_off_the_tipping_returns_fast_to_where_the_flow_started() {
+    let FlowControl::Tipping {
+        speed, pour_speed, ..
+    } = FlowControl::default()
+    else {
+        panic!("tipping is the default")
+    };
+    let mut m = flowing_machine();
+    while m.pose().tilt < 1.4 {
+        m.advance(DT, FlowStatus::default());
+    }
+    // A flow starts at 1.4 rad and is too strong: the cup tips back.
+    let strong = FlowStatus {
+        flowing: 20,
+        ..FlowStatus::default()
+    };
+    let flow_tilt = m.pose().tilt;
+    for _ in 0..60 {
+        m.advance(DT, strong);
+    }
+    assert!(m.pose().tilt < flow_tilt - 0.3, "{}", m.pose().tilt);
+    // Quiet again: fast up to 0.1 rad short of where the flow started, slowly beyond.
+    let mut last = m.pose().tilt;
+    let mut steps = Vec::new();
+    while m.pose().tilt < flow_tilt {
+        m.advance(DT, FlowStatus::default());
+        steps.push((last, m.pose().tilt - last));
+        last = m.pose().tilt;
+    }
+    for (at, step) in steps {
+        let expected = if at < flow_tilt - 0.1 {
+            speed
+        } else {
+            pour_speed
+        };
+        assert!((step - expected * DT).abs() < 1e-12, "at {at}: {step}");
+    }
+}
