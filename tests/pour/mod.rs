@@ -2,6 +2,7 @@
 //! no tunnelling, typed errors, and the state machine on its own.
 
 mod machine;
+mod outcome;
 
 use nalgebra::DVector;
 use nnddp::pour::{FlowControl, PourConfig, PourTask, StateLayout};
