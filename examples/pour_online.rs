@@ -54,6 +54,10 @@ pub struct Args {
     /// The redundant 47-D states (12, 13, 16, 4, 2).
     #[arg(long)]
     redundant: bool,
+    /// Propagate the networks' moments in the correlated mode (with the paper's mean
+    /// gradient, the one it has) instead of the diagonal one.
+    #[arg(long)]
+    correlated: bool,
     /// Particles in the source cup.
     #[arg(long, default_value_t = 100)]
     particles: usize,
@@ -83,6 +87,7 @@ fn main() -> AppResult {
         episodes: args.episodes,
         seed: args.seed,
         redundant: args.redundant,
+        correlated: args.correlated,
         particles: args.particles,
         updates: args.updates,
         quiet: args.quiet,

@@ -7,18 +7,19 @@
 //! (protocol: docs/pr2-protocol.md).
 
 mod common;
-#[allow(dead_code)]
-mod online;
 
 use std::time::Duration;
 
 use clap::Parser;
-use common::{AppResult, BLUE_, GREEN_, Panel, RED_, draw_grid, padded_range, prepare, write_csv};
+use common::{
+    AppResult, BLUE_, GREEN_, Panel, RED_, band, draw_grid, mean_std, padded_range, prepare,
+    write_csv,
+};
 use nnddp::ddp::{DdpConfig, DdpPlanner};
 use nnddp::nn::NnParams;
 use nnddp::pr2::{Pr2, Pr2Task, RemotePr2, SafetyBounds, SimPr2, SimPr2Config};
+use nnddp::rl::study::moving_average;
 use nnddp::rl::{EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner};
-use online::{band, mean_std, moving_average};
 
 #[derive(Parser)]
 #[command(about = "On-line learning of the PR2 pouring task (Section V)")]

@@ -109,6 +109,8 @@ fn draw_panel(
         .configure_mesh()
         .x_desc(&p.x_label)
         .y_desc(&p.y_label)
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| tick(*v))
         .label_style(("sans-serif", 14))
         .draw()?;
     for s in &p.series {
@@ -183,6 +185,16 @@ fn draw_panel(
     Ok(())
 }
 
+/// A tick label: whole numbers without decimals, others with up to 3 significant decimals.
+fn tick(v: f64) -> String {
+    if (v - v.round()).abs() < 1e-9 * v.abs().max(1.0) && v.abs() < 1e9 {
+        format!("{}", v.round() as i64)
+    } else {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
 /// `(min, max)` of the values, widened by 5 % on each side.
 pub fn padded_range(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
@@ -200,3 +212,46 @@ pub const ORANGE_: RGBColor = RGBColor(255, 127, 14);
 pub const GREEN_: RGBColor = RGBColor(44, 160, 44);
 pub const RED_: RGBColor = RGBColor(214, 39, 40);
 pub const GREY_: RGBColor = RGBColor(110, 110, 110);
+
+/// Mean and std over trials per episode (up to the shortest trial).
+pub fn mean_std(series: &[Vec<f64>]) -> Vec<(f64, f64)> {
+    let len = series.iter().map(|s| s.len()).min().unwrap_or(0);
+    (0..len)
+        .map(|i| {
+            let vals: Vec<f64> = series.iter().map(|s| s[i]).collect();
+            let m = vals.iter().sum::<f64>() / vals.len() as f64;
+            let var =
+                vals.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (vals.len().max(2) - 1) as f64;
+            (m, if vals.len() > 1 { var.sqrt() } else { 0.0 })
+        })
+        .collect()
+}
+
+/// A mean ± std band and its mean line.
+pub fn band(curve: &[(f64, f64)], color: plotters::style::RGBColor, label: &str) -> Vec<Series> {
+    vec![
+        Series::Band {
+            lower: curve
+                .iter()
+                .enumerate()
+                .map(|(i, (m, s))| (i as f64, m - s))
+                .collect(),
+            upper: curve
+                .iter()
+                .enumerate()
+                .map(|(i, (m, s))| (i as f64, m + s))
+                .collect(),
+            color,
+            label: format!("{label} ± std"),
+        },
+        Series::Line {
+            points: curve
+                .iter()
+                .enumerate()
+                .map(|(i, (m, _))| (i as f64, *m))
+                .collect(),
+            color,
+            label: label.to_string(),
+        },
+    ]
+}

@@ -1,23 +1,27 @@
 //! The study machinery of `pour_online`: trials (in parallel, resumable), merging trials
 //! into learning curves, and comparing studies.
 
+mod curves;
+
+pub use curves::compare;
+
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use nnddp::ddp::{CemConfig, CemPlanner, DdpConfig, DdpPlanner, Planner};
-use nnddp::nn::NnParams;
+use nnddp::nn::{MeanGradient, NnParams, Propagation};
 use nnddp::pour::{PourConfig, PourTask, StateLayout};
+use nnddp::rl::study::{moving_average, spilled_particles};
 use nnddp::rl::{
     EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, check_episode_sequence,
     model_health,
 };
 use serde::{Deserialize, Serialize};
-use statrs::distribution::{ContinuousCDF, StudentsT};
 
 use crate::common::{
-    AppResult, BLUE_, GREEN_, ORANGE_, Panel, RED_, Series, draw_grid, padded_range, write_csv,
+    AppResult, BLUE_, GREEN_, ORANGE_, Panel, RED_, Series, draw_grid, mean_std, write_csv,
 };
 
 /// What a study runs.
@@ -28,6 +32,7 @@ pub struct StudyArgs {
     pub episodes: usize,
     pub seed: u64,
     pub redundant: bool,
+    pub correlated: bool,
     pub particles: usize,
     pub updates: Option<usize>,
     pub quiet: bool,
@@ -63,7 +68,14 @@ fn model_kind(args: &StudyArgs) -> AppResult<ModelKind> {
             if let Some(cap) = args.updates {
                 p.train.max_updates = cap;
             }
+            if args.correlated {
+                p.propagation = Propagation::Correlated;
+                p.gradient = MeanGradient::Paper;
+            }
             ModelKind::Nn(Box::new(p))
+        }
+        "lwr" if args.correlated => {
+            return Err("--correlated applies to the network models only".into());
         }
         "lwr" => ModelKind::paper_lwr(),
         other => {
@@ -228,7 +240,10 @@ fn episode_row(r: &EpisodeRecord) -> Vec<f64> {
 /// Per-trial series of one quantity.
 struct Trials {
     returns: Vec<Vec<f64>>,
+    /// Spilled particles per episode.
     spill: Vec<Vec<f64>>,
+    /// The spill term of the reward per episode.
+    penalty: Vec<Vec<f64>>,
     records: Vec<Vec<EpisodeRecord>>,
 }
 
@@ -245,6 +260,7 @@ fn load_trials(dir: &Path) -> AppResult<Trials> {
     let mut t = Trials {
         returns: Vec::new(),
         spill: Vec::new(),
+        penalty: Vec::new(),
         records: Vec::new(),
     };
     for p in paths {
@@ -255,42 +271,19 @@ fn load_trials(dir: &Path) -> AppResult<Trials> {
         }
         t.returns
             .push(records.iter().map(|r| r.total_reward).collect());
-        t.spill.push(records.iter().map(spill_penalty).collect());
+        t.penalty.push(records.iter().map(spill_penalty).collect());
+        t.spill.push(
+            records
+                .iter()
+                .map(|r| spilled_particles(r).unwrap_or(f64::NAN))
+                .collect(),
+        );
         t.records.push(records);
     }
     if t.records.is_empty() {
         return Err(format!("no trials with episodes in {}", dir.display()).into());
     }
     Ok(t)
-}
-
-/// Trailing moving average over `WINDOW` episodes (shorter at the start).
-fn smooth(v: &[f64]) -> Vec<f64> {
-    moving_average(v, WINDOW)
-}
-
-/// Trailing moving average over `window` episodes (shorter at the start).
-pub fn moving_average(v: &[f64], window: usize) -> Vec<f64> {
-    (0..v.len())
-        .map(|i| {
-            let w = &v[i.saturating_sub(window.max(1) - 1)..=i];
-            w.iter().sum::<f64>() / w.len() as f64
-        })
-        .collect()
-}
-
-/// Mean and std over trials per episode (up to the shortest trial).
-pub fn mean_std(series: &[Vec<f64>]) -> Vec<(f64, f64)> {
-    let len = series.iter().map(|s| s.len()).min().unwrap_or(0);
-    (0..len)
-        .map(|i| {
-            let vals: Vec<f64> = series.iter().map(|s| s[i]).collect();
-            let m = vals.iter().sum::<f64>() / vals.len() as f64;
-            let var =
-                vals.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (vals.len().max(2) - 1) as f64;
-            (m, if vals.len() > 1 { var.sqrt() } else { 0.0 })
-        })
-        .collect()
 }
 
 fn last_means(series: &[Vec<f64>]) -> Vec<f64> {
@@ -313,67 +306,6 @@ fn stats(v: &[f64]) -> (f64, f64) {
     (m, s)
 }
 
-pub fn band(curve: &[(f64, f64)], color: plotters::style::RGBColor, label: &str) -> Vec<Series> {
-    vec![
-        Series::Band {
-            lower: curve
-                .iter()
-                .enumerate()
-                .map(|(i, (m, s))| (i as f64, m - s))
-                .collect(),
-            upper: curve
-                .iter()
-                .enumerate()
-                .map(|(i, (m, s))| (i as f64, m + s))
-                .collect(),
-            color,
-            label: format!("{label} ± std"),
-        },
-        Series::Line {
-            points: curve
-                .iter()
-                .enumerate()
-                .map(|(i, (m, _))| (i as f64, *m))
-                .collect(),
-            color,
-            label: label.to_string(),
-        },
-    ]
-}
-
-fn curve_panels(studies: &[(String, &Trials)]) -> Vec<Panel> {
-    let colors = [BLUE_, ORANGE_, GREEN_, RED_];
-    let mut panels = Vec::new();
-    for (title, pick) in [
-        ("sum of rewards per episode", 0),
-        ("spill penalty per episode", 1),
-    ] {
-        let mut series = Vec::new();
-        let mut values = Vec::new();
-        let mut len = 1;
-        for ((label, t), color) in studies.iter().zip(colors) {
-            let raw = if pick == 0 { &t.returns } else { &t.spill };
-            let curve = mean_std(&raw.iter().map(|s| smooth(s)).collect::<Vec<_>>());
-            values.extend(curve.iter().flat_map(|(m, s)| [m - s, m + s]));
-            len = len.max(curve.len());
-            series.extend(band(&curve, color, label));
-        }
-        panels.push(Panel {
-            title: format!("{title} ({WINDOW}-episode moving average, mean ± std over trials)"),
-            x_label: "episode".into(),
-            y_label: if pick == 0 {
-                "return".into()
-            } else {
-                "spill penalty".into()
-            },
-            x_range: (0.0, len as f64),
-            y_range: padded_range(values),
-            series,
-        });
-    }
-    panels
-}
-
 /// Merges the trials in `out` into curves, a plot and the study's key figures.
 pub fn merge(out: &Path, args: &StudyArgs) -> AppResult<Study> {
     let t = load_trials(out)?;
@@ -382,25 +314,27 @@ pub fn merge(out: &Path, args: &StudyArgs) -> AppResult<Study> {
         args.model.to_uppercase(),
         if args.planner == "ddp" { "Grad" } else { "CEM" }
     );
-    let mut panels = curve_panels(&[(label.clone(), &t)]);
+    let mut panels = curves::curve_panels(&[(label.clone(), &t)])?;
     panels.extend(health_panels(&t));
     draw_grid(&out.join("learning_curves.png"), 900, 380, 1, &panels)?;
-    let smooth_returns = mean_std(&t.returns.iter().map(|s| smooth(s)).collect::<Vec<_>>());
-    let smooth_spill = mean_std(&t.spill.iter().map(|s| smooth(s)).collect::<Vec<_>>());
+    let smooth_returns = curves::curve(&t.returns)?;
+    let smooth_spill = curves::curve(&t.spill)?;
     let rows: Vec<Vec<f64>> = smooth_returns
         .iter()
         .zip(&smooth_spill)
         .enumerate()
-        .map(|(i, (r, s))| vec![i as f64, r.0, r.1, s.0, s.1])
+        .map(|(i, (r, s))| vec![i as f64, r.mean, r.lower, r.upper, s.mean, s.lower, s.upper])
         .collect();
     write_csv(
         &out.join("curves.csv"),
         &[
             "episode",
             "return_mean",
-            "return_std",
-            "spill_mean",
-            "spill_std",
+            "return_ci_lower",
+            "return_ci_upper",
+            "spilled_mean",
+            "spilled_ci_lower",
+            "spilled_ci_upper",
         ],
         &rows,
     )?;
@@ -412,7 +346,8 @@ pub fn merge(out: &Path, args: &StudyArgs) -> AppResult<Study> {
         .map(|r| r.total_reward)
         .collect();
     let (ret_m, ret_s) = stats(&last_means(&t.returns));
-    let (sp_m, sp_s) = stats(&last_means(&t.spill));
+    let (sp_m, sp_s) = stats(&last_means(&t.penalty));
+    let (spilled_m, _) = stats(&last_means(&t.spill));
     let all: Vec<&EpisodeRecord> = t.records.iter().flatten().collect();
     let mean_of =
         |f: fn(&EpisodeRecord) -> f64| all.iter().map(|r| f(r)).sum::<f64>() / all.len() as f64;
@@ -439,7 +374,8 @@ pub fn merge(out: &Path, args: &StudyArgs) -> AppResult<Study> {
         "last20_return_std": ret_s,
         "last20_spill_penalty_mean": sp_m,
         "last20_spill_penalty_std": sp_s,
-        "final_smoothed_return": smooth_returns.last().map(|v| v.0),
+        "last20_spilled_particles_mean": spilled_m,
+        "final_smoothed_return": smooth_returns.last().map(|v| v.mean),
         "seconds_per_episode": {"task": mean_of(|r| r.timings.task), "train": mean_of(|r| r.timings.train), "plan": mean_of(|r| r.timings.plan)},
         "out": out.display().to_string(),
     });
@@ -448,65 +384,6 @@ pub fn merge(out: &Path, args: &StudyArgs) -> AppResult<Study> {
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
     Ok(Study { summary })
-}
-
-/// Welch's t-test: `(t, two-sided p)`.
-fn welch(a: &[f64], b: &[f64]) -> (f64, f64) {
-    let ((ma, sa), (mb, sb)) = (stats(a), stats(b));
-    let (va, vb) = (sa * sa / a.len() as f64, sb * sb / b.len() as f64);
-    let t = (ma - mb) / (va + vb).sqrt();
-    let df =
-        (va + vb).powi(2) / (va * va / (a.len() as f64 - 1.0) + vb * vb / (b.len() as f64 - 1.0));
-    let p = match StudentsT::new(0.0, 1.0, df) {
-        Ok(dist) if t.is_finite() => 2.0 * (1.0 - dist.cdf(t.abs())),
-        _ => f64::NAN,
-    };
-    (t, p)
-}
-
-/// Draws merged studies together; tests the first two against each other.
-pub fn compare(out: &Path, dirs: &[PathBuf], labels: &[String]) -> AppResult<serde_json::Value> {
-    let loaded: Vec<Trials> = dirs
-        .iter()
-        .map(|d| load_trials(d))
-        .collect::<AppResult<_>>()?;
-    let names: Vec<String> = dirs
-        .iter()
-        .enumerate()
-        .map(|(i, d)| {
-            labels
-                .get(i)
-                .cloned()
-                .unwrap_or_else(|| d.display().to_string())
-        })
-        .collect();
-    let studies: Vec<(String, &Trials)> = names.iter().cloned().zip(loaded.iter()).collect();
-    draw_grid(
-        &out.join("compare.png"),
-        900,
-        380,
-        1,
-        &curve_panels(&studies),
-    )?;
-    let per_study: Vec<serde_json::Value> = studies
-        .iter()
-        .map(|(n, t)| {
-            let (rm, rs) = stats(&last_means(&t.returns));
-            let (sm, ss) = stats(&last_means(&t.spill));
-            serde_json::json!({"label": n, "trials": t.records.len(), "last20_return_mean": rm, "last20_return_std": rs, "last20_spill_penalty_mean": sm, "last20_spill_penalty_std": ss})
-        })
-        .collect();
-    let test = (loaded.len() >= 2).then(|| {
-        let (tr, pr) = welch(&last_means(&loaded[0].returns), &last_means(&loaded[1].returns));
-        let (ts, ps) = welch(&last_means(&loaded[0].spill), &last_means(&loaded[1].spill));
-        serde_json::json!({"between": [names[0], names[1]], "return_t": tr, "return_p": pr, "spill_t": ts, "spill_p": ps})
-    });
-    let summary = serde_json::json!({"example": "pour_online", "compare": per_study, "welch_last20": test, "out": out.display().to_string()});
-    nnddp::fsio::write_atomic(
-        out.join("compare.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
-    Ok(summary)
 }
 
 /// Per process and episode, averaged over trials: the norm of the one-step error over the

@@ -22,6 +22,9 @@ mod learner;
 mod log;
 mod model;
 
+pub mod stats;
+pub mod study;
+
 pub use health::{ProcessHealth, model_health};
 pub use learner::{LearnerConfig, OnlineLearner};
 pub use log::{

@@ -350,3 +350,4 @@ fn the_loop_drives_the_pouring_simulation() {
     assert_eq!(learner.models()[1].input_dim(), 5);
 }
 mod reliability;
+mod stats;

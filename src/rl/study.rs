@@ -1,0 +1,155 @@
+//! Summaries of on-line learning studies (issue 15; RESULTS.md): per arm, the trials'
+//! late-episode return and spill with bootstrap confidence intervals and the share of
+//! spill-free episodes; between arms whose trial `k` ran on the same seed, paired tests
+//! ([`crate::rl::stats`]); and the learning curves of the paper's Figs. 7 and 8 (a trailing
+//! moving average per trial, then the mean over trials with its interval).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::rl::EpisodeRecord;
+use crate::rl::stats::{MeanCi, PairedComparison, bootstrap_mean_ci, paired_comparison};
+
+/// Bootstrap resamples of every interval.
+pub const RESAMPLES: usize = 4000;
+
+/// One arm's late-episode figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArmSummary {
+    /// The arm's label.
+    pub label: String,
+    /// Trials.
+    pub trials: usize,
+    /// Episodes of the shortest trial.
+    pub episodes: usize,
+    /// Per trial, the mean return over its last `last` episodes.
+    pub last_returns: Vec<f64>,
+    /// Per trial, the mean number of spilled particles over its last `last` episodes.
+    pub last_spills: Vec<f64>,
+    /// Mean over trials of `last_returns`, with its 95 % bootstrap interval.
+    pub last_return: MeanCi,
+    /// Mean over trials of `last_spills`, with its 95 % bootstrap interval.
+    pub last_spill: MeanCi,
+    /// Share of the last `last` episodes (all trials) without spill.
+    pub spill_free_share: f64,
+    /// Mean return of the random-action episodes.
+    pub random_return: f64,
+}
+
+/// Spilled particles of an episode (the task's `spilled_particles` outcome).
+pub fn spilled_particles(r: &EpisodeRecord) -> Option<f64> {
+    r.outcome("spilled_particles")
+}
+
+fn tail_mean(values: &[f64], last: usize) -> f64 {
+    let tail = &values[values.len().saturating_sub(last)..];
+    tail.iter().sum::<f64>() / tail.len().max(1) as f64
+}
+
+/// Summarises an arm's trials over their last `last` episodes.
+///
+/// # Errors
+/// Fewer than 2 trials, an empty trial, or episodes without the `spilled_particles`
+/// outcome.
+pub fn summarise_arm(
+    label: &str,
+    trials: &[Vec<EpisodeRecord>],
+    last: usize,
+) -> Result<ArmSummary> {
+    if trials.len() < 2 || trials.iter().any(|t| t.is_empty()) {
+        return Err(Error::invalid(
+            "trials",
+            format!("{label}: needs at least 2 trials with episodes"),
+        ));
+    }
+    let spills = |t: &[EpisodeRecord]| -> Result<Vec<f64>> {
+        t.iter()
+            .map(|r| {
+                spilled_particles(r).ok_or_else(|| {
+                    Error::invalid("episode log", "an episode has no spilled_particles outcome")
+                })
+            })
+            .collect()
+    };
+    let mut last_returns = Vec::new();
+    let mut last_spills = Vec::new();
+    let (mut free, mut late) = (0usize, 0usize);
+    for t in trials {
+        let returns: Vec<f64> = t.iter().map(|r| r.total_reward).collect();
+        let spilled = spills(t)?;
+        last_returns.push(tail_mean(&returns, last));
+        last_spills.push(tail_mean(&spilled, last));
+        let tail = &spilled[spilled.len().saturating_sub(last)..];
+        free += tail.iter().filter(|s| **s == 0.0).count();
+        late += tail.len();
+    }
+    let random: Vec<f64> = trials
+        .iter()
+        .flatten()
+        .filter(|r| r.random)
+        .map(|r| r.total_reward)
+        .collect();
+    Ok(ArmSummary {
+        label: label.to_string(),
+        trials: trials.len(),
+        episodes: trials.iter().map(|t| t.len()).min().unwrap_or(0),
+        last_return: bootstrap_mean_ci(&last_returns, 0.95, RESAMPLES, 1)?,
+        last_spill: bootstrap_mean_ci(&last_spills, 0.95, RESAMPLES, 2)?,
+        last_returns,
+        last_spills,
+        spill_free_share: free as f64 / late.max(1) as f64,
+        random_return: random.iter().sum::<f64>() / random.len().max(1) as f64,
+    })
+}
+
+/// Paired tests of arm `a` against arm `b` on the same seeds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArmComparison {
+    /// `a`'s label.
+    pub a: String,
+    /// `b`'s label.
+    pub b: String,
+    /// Late-episode return, `a − b`.
+    pub last_return: PairedComparison,
+    /// Late-episode spilled particles, `a − b`.
+    pub last_spill: PairedComparison,
+}
+
+/// Compares two arms trial by trial (trial `k` of each ran on the same seed).
+///
+/// # Errors
+/// Different numbers of trials.
+pub fn compare_arms(a: &ArmSummary, b: &ArmSummary) -> Result<ArmComparison> {
+    Ok(ArmComparison {
+        a: a.label.clone(),
+        b: b.label.clone(),
+        last_return: paired_comparison(&a.last_returns, &b.last_returns)?,
+        last_spill: paired_comparison(&a.last_spills, &b.last_spills)?,
+    })
+}
+
+/// Trailing moving average over `window` episodes (shorter at the start).
+pub fn moving_average(values: &[f64], window: usize) -> Vec<f64> {
+    (0..values.len())
+        .map(|i| {
+            let w = &values[i.saturating_sub(window.max(1) - 1)..=i];
+            w.iter().sum::<f64>() / w.len() as f64
+        })
+        .collect()
+}
+
+/// Per episode (up to the shortest series), the mean over trials of the `window`-episode
+/// moving average of each trial, with its 95 % bootstrap interval.
+///
+/// # Errors
+/// Fewer than 2 series, or non-finite values.
+pub fn smoothed_curve(series: &[Vec<f64>], window: usize) -> Result<Vec<MeanCi>> {
+    let smoothed: Vec<Vec<f64>> = series.iter().map(|s| moving_average(s, window)).collect();
+    let len = smoothed.iter().map(|s| s.len()).min().unwrap_or(0);
+    (0..len)
+        .map(|i| {
+            let at: Vec<f64> = smoothed.iter().map(|s| s[i]).collect();
+            bootstrap_mean_ci(&at, 0.95, RESAMPLES, i as u64)
+        })
+        .collect()
+}
