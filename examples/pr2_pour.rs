@@ -2,19 +2,22 @@
 //! one over TCP): sum of rewards, poured and spilled amounts per episode, mean ± std over
 //! runs with a 5-episode moving average (the paper's Fig. 10).
 //!
-//! `cargo run --release --example pr2_pour -- --runs 3 --episodes 40 --out out/pr2_pour`
+//! `cargo run --release --example pr2_pour -- --episodes 38,39,69 --out out/pr2_pour`
 //! `cargo run --release --example pr2_pour -- --remote 192.168.1.5:7070` drives a robot bridge
 //! (protocol: docs/pr2-protocol.md).
 
 mod common;
+#[path = "pr2/fig11.rs"]
+mod fig11;
 
 use std::time::Duration;
 
 use clap::Parser;
 use common::{
-    AppResult, BLUE_, GREEN_, Panel, RED_, band, draw_grid, mean_std, padded_range, prepare,
-    write_csv,
+    AppResult, BLUE_, GREEN_, Panel, RED_, Series, band, draw_grid, mean_std, padded_range,
+    prepare, write_csv,
 };
+use nnddp::DecomposedTask;
 use nnddp::ddp::{DdpConfig, DdpPlanner};
 use nnddp::nn::NnParams;
 use nnddp::pr2::{Pr2, Pr2Task, RemotePr2, SafetyBounds, SimPr2, SimPr2Config};
@@ -27,12 +30,10 @@ struct Args {
     /// Output folder.
     #[arg(long, default_value = "out/pr2_pour")]
     out: std::path::PathBuf,
-    /// Runs (in parallel on the simulated robot).
-    #[arg(long, default_value_t = 3)]
-    runs: usize,
-    /// Episodes per run.
-    #[arg(long, default_value_t = 40)]
-    episodes: usize,
+    /// Episodes of each run, comma-separated (the paper's three runs: 38, 39 and 69; the
+    /// runs go in parallel on the simulated robot).
+    #[arg(long, value_delimiter = ',', default_value = "38,39,69")]
+    episodes: Vec<usize>,
     /// Base seed; run K uses seed + K.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -89,9 +90,10 @@ fn run<R: Pr2>(
         );
     }
     let mut done = log.load()?;
-    done.truncate(args.episodes);
+    let episodes = args.episodes[k.min(args.episodes.len() - 1)];
+    done.truncate(episodes);
     learner.resume(&done)?;
-    while learner.history().len() < args.episodes {
+    while learner.history().len() < episodes {
         // On a robot an episode cannot be undone: check the folder takes a write first.
         nnddp::fsio::check_writable(dir, 1 << 16)?;
         let r = learner.run_episode(&mut task, &planner)?;
@@ -114,11 +116,22 @@ fn run<R: Pr2>(
         &["episode", "return", "poured", "spilled"],
         &rows,
     )?;
+    let reward = task.reward(3).ok_or("the robot task has a reward at x3")?;
+    let fig11 = fig11::draw(
+        &learner.models()[2],
+        reward,
+        learner.history(),
+        &dir.join("fig11.png"),
+    )?;
+    nnddp::fsio::write_atomic(dir.join("fig11.json"), fig11.to_string().as_bytes())?;
     Ok((learner.history().to_vec(), task))
 }
 
 fn main() -> AppResult {
     let args = Args::parse();
+    if args.episodes.is_empty() || args.episodes.contains(&0) {
+        return Err("--episodes needs one or more positive counts".into());
+    }
     let out = prepare(&args.out)?;
     let mut robot_hours = 0.0;
     let runs: Vec<Vec<EpisodeRecord>> = if let Some(addr) = &args.remote {
@@ -137,7 +150,7 @@ fn main() -> AppResult {
         vec![run(robot, setup, &args, 0, &out.join("run_0"))?.0]
     } else {
         let results: Vec<Result<(Vec<EpisodeRecord>, f64), String>> = std::thread::scope(|s| {
-            let handles: Vec<_> = (0..args.runs)
+            let handles: Vec<_> = (0..args.episodes.len())
                 .map(|k| {
                     let args = &args;
                     let out = &out;
@@ -204,7 +217,18 @@ fn main() -> AppResult {
         y_label: y.into(),
         x_range: (0.0, curve.len().max(1) as f64),
         y_range: padded_range(curve.iter().flat_map(|(m, s)| [m - s, m + s])),
-        series: band(&curve, color, y),
+        series: {
+            let mut s = band(&curve, color, y);
+            if y == "a_rcv" {
+                let t = SimPr2Config::default().scene.task.target;
+                s.push(Series::Dashed {
+                    points: vec![(0.0, t), (curve.len().max(1) as f64, t)],
+                    color: plotters::style::BLACK,
+                    label: format!("target {t}"),
+                });
+            }
+            s
+        },
     })
     .collect();
     draw_grid(&out.join("learning_curves.png"), 900, 330, 1, &panels)?;
@@ -225,7 +249,7 @@ fn main() -> AppResult {
     let summary = serde_json::json!({
         "example": "pr2_pour",
         "runs": runs.len(),
-        "episodes": args.episodes,
+        "episodes": runs.iter().map(|r| r.len()).collect::<Vec<_>>(),
         "first10_return": first(&|r| r.total_reward),
         "last10_return": last(&|r| r.total_reward),
         "last10_poured": last(&|r| r.outcome("poured").unwrap_or(0.0)),

@@ -213,12 +213,13 @@ pub const GREEN_: RGBColor = RGBColor(44, 160, 44);
 pub const RED_: RGBColor = RGBColor(214, 39, 40);
 pub const GREY_: RGBColor = RGBColor(110, 110, 110);
 
-/// Mean and std over trials per episode (up to the shortest trial).
+/// Per episode, the mean and std over the series that reach it (series may differ in
+/// length; a single value has std 0).
 pub fn mean_std(series: &[Vec<f64>]) -> Vec<(f64, f64)> {
-    let len = series.iter().map(|s| s.len()).min().unwrap_or(0);
+    let len = series.iter().map(|s| s.len()).max().unwrap_or(0);
     (0..len)
         .map(|i| {
-            let vals: Vec<f64> = series.iter().map(|s| s[i]).collect();
+            let vals: Vec<f64> = series.iter().filter_map(|s| s.get(i).copied()).collect();
             let m = vals.iter().sum::<f64>() / vals.len() as f64;
             let var =
                 vals.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (vals.len().max(2) - 1) as f64;

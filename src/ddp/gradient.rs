@@ -413,6 +413,7 @@ impl<'c, 'a> Search<'c, 'a> {
         self.report.evaluations += refs.evaluations;
         let (value, _) = self.rollout(&refs.actions, false)?;
         self.report.reference_value = Some(value);
+        self.report.reference_states = refs.states.iter().map(|x| x.as_slice().to_vec()).collect();
         Ok(refs.states)
     }
 

@@ -216,6 +216,10 @@ pub struct PlanReport {
     pub initial_values: Vec<f64>,
     /// The best value of the relaxed (reference-state) problem, when it was solved.
     pub reference_value: Option<f64>,
+    /// The reference states' means it selected, for states `n+1 … N` (empty without the
+    /// multi-criteria phases).
+    #[serde(default)]
+    pub reference_states: Vec<Vec<f64>>,
     /// The phases in order.
     pub phases: Vec<PhaseReport>,
 }
@@ -229,6 +233,7 @@ impl PlanReport {
             evaluations: 0,
             initial_values: Vec::new(),
             reference_value: None,
+            reference_states: Vec::new(),
             phases: Vec::new(),
         }
     }
