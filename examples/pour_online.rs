@@ -15,7 +15,7 @@ mod online;
 
 use clap::Parser;
 use common::{AppResult, prepare};
-use online::{Study, StudyArgs, compare, merge, run_trials};
+use online::{ModelChoice, PlannerChoice, Study, StudyArgs, compare, merge, run_trials};
 
 #[derive(Parser, Clone)]
 #[command(about = "On-line learning of the pouring task with NN or LWR models and DDP or CEM")]
@@ -25,11 +25,11 @@ pub struct Args {
     out: std::path::PathBuf,
     /// Process models: dnn (the settings that learn on-line), dnn-paper (the authors'
     /// training) or lwr.
-    #[arg(long, default_value = "dnn")]
-    model: String,
-    /// Planner: ddp or cem.
-    #[arg(long, default_value = "ddp")]
-    planner: String,
+    #[arg(long, value_enum, default_value_t = ModelChoice::Dnn)]
+    model: ModelChoice,
+    /// Planner: ddp (the paper's) or cem.
+    #[arg(long, value_enum, default_value_t = PlannerChoice::Ddp)]
+    planner: PlannerChoice,
     /// Episodes per trial.
     #[arg(long, default_value_t = 40)]
     episodes: usize,
@@ -82,8 +82,8 @@ fn main() -> AppResult {
         return Ok(());
     }
     let study_args = StudyArgs {
-        model: args.model.clone(),
-        planner: args.planner.clone(),
+        model: args.model,
+        planner: args.planner,
         episodes: args.episodes,
         seed: args.seed,
         redundant: args.redundant,

@@ -27,8 +27,8 @@ use crate::common::{
 /// What a study runs.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct StudyArgs {
-    pub model: String,
-    pub planner: String,
+    pub model: ModelChoice,
+    pub planner: PlannerChoice,
     pub episodes: usize,
     pub seed: u64,
     pub redundant: bool,
@@ -57,10 +57,32 @@ fn pour_config(args: &StudyArgs) -> PourConfig {
     c
 }
 
+/// The process models of a study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelChoice {
+    /// The networks' on-line settings (`NnParams::default`).
+    Dnn,
+    /// The authors' network training (`NnParams::paper_training`).
+    DnnPaper,
+    /// Locally weighted regression.
+    Lwr,
+}
+
+/// The planner of a study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlannerChoice {
+    /// The paper's multi-criteria gradient ascent.
+    Ddp,
+    /// The cross-entropy method.
+    Cem,
+}
+
 fn model_kind(args: &StudyArgs) -> AppResult<ModelKind> {
-    Ok(match args.model.as_str() {
-        "dnn" | "dnn-paper" => {
-            let mut p = if args.model == "dnn" {
+    Ok(match args.model {
+        ModelChoice::Dnn | ModelChoice::DnnPaper => {
+            let mut p = if args.model == ModelChoice::Dnn {
                 NnParams::default()
             } else {
                 NnParams::paper_training()
@@ -74,34 +96,30 @@ fn model_kind(args: &StudyArgs) -> AppResult<ModelKind> {
             }
             ModelKind::Nn(Box::new(p))
         }
-        "lwr" if args.correlated => {
+        ModelChoice::Lwr if args.correlated => {
             return Err("--correlated applies to the network models only".into());
         }
-        "lwr" => ModelKind::paper_lwr(),
-        other => {
-            return Err(format!("--model must be dnn, dnn-paper or lwr, not {other}").into());
-        }
+        ModelChoice::Lwr => ModelKind::paper_lwr(),
     })
 }
 
 /// The planner and its settings (for the episode log's setup).
 fn planner(args: &StudyArgs) -> AppResult<(Box<dyn Planner + Send + Sync>, serde_json::Value)> {
-    Ok(match args.planner.as_str() {
-        "ddp" => {
+    Ok(match args.planner {
+        PlannerChoice::Ddp => {
             let c = DdpConfig::paper();
             (
                 Box::new(DdpPlanner::new(c)?),
                 serde_json::json!({ "ddp": c }),
             )
         }
-        "cem" => {
+        PlannerChoice::Cem => {
             let c = CemConfig::default();
             (
                 Box::new(CemPlanner::new(c)?),
                 serde_json::json!({ "cem": c }),
             )
         }
-        other => return Err(format!("--planner must be ddp or cem, not {other}").into()),
     })
 }
 
@@ -311,8 +329,14 @@ pub fn merge(out: &Path, args: &StudyArgs) -> AppResult<Study> {
     let t = load_trials(out)?;
     let label = format!(
         "{}-Sum/{}",
-        args.model.to_uppercase(),
-        if args.planner == "ddp" { "Grad" } else { "CEM" }
+        match args.model {
+            ModelChoice::Lwr => "LWR",
+            _ => "DNN",
+        },
+        match args.planner {
+            PlannerChoice::Ddp => "Grad",
+            PlannerChoice::Cem => "CEM",
+        }
     );
     let mut panels = curves::curve_panels(&[(label.clone(), &t)])?;
     panels.extend(health_panels(&t));
