@@ -266,18 +266,13 @@ fn planning(c: &mut Criterion) {
 }
 
 /// The scene before the authors' task (issue 14): a 6 × 6 × 10 cm cup with a 1.5 cm lip,
-/// equal spheres, no approach or vibration, tipping at 0.8 rad/s with the old stops'
-/// settings; the peer of the `pour` group.
+/// equal spheres, no approach or vibration, moves without acceleration limits, tipping at
+/// 0.8 rad/s with the old stops' settings; the peer of the `pour` group.
 fn previous_scene() -> PourConfig {
-    let mut c = PourConfig::default();
-    c.geometry.source_inner = [0.06, 0.06, 0.10];
-    c.geometry.lip_length = 0.015;
-    c.material.radius_spread = 0.0;
-    c.motion.travel_height = 0.25;
+    // The simulated robot's cup is the previous scene's.
+    let mut c = nnddp::pr2::SimPr2Config::robot_scene();
     c.motion.pour_height = 0.13;
-    c.motion.approach = 0.0;
     c.motion.acceleration = 1e6;
-    c.motion.settle_time = 0.4;
     c.flow = FlowControl::Tipping {
         speed: 0.8,
         pour_speed: 0.8,
