@@ -1,4 +1,6 @@
 #![warn(missing_docs)]
+// Unsafe code lives in `linalg` only (SIMD kernels behind detected instruction sets).
+#![deny(unsafe_code)]
 //! # nnddp
 //!
 //! Model-based reinforcement learning with probabilistic neural networks and stochastic
@@ -50,6 +52,7 @@ pub mod ddp;
 pub mod error;
 pub mod fsio;
 pub mod gaussian;
+#[allow(unsafe_code)]
 mod linalg;
 pub mod lwr;
 pub mod model;

@@ -16,6 +16,7 @@
 use nalgebra::DMatrix;
 
 mod gemm;
+mod isa;
 #[cfg(target_arch = "x86_64")]
 mod x86;
 
@@ -103,56 +104,9 @@ impl Packed {
     }
 }
 
-/// The instruction set the kernels run with on this CPU.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Isa {
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    Portable,
-}
-
-impl Isa {
-    /// The vector instruction sets, best first.
-    #[cfg(target_arch = "x86_64")]
-    const VECTOR: [Isa; 2] = [Isa::Avx512, Isa::Avx2];
-    #[cfg(not(target_arch = "x86_64"))]
-    const VECTOR: [Isa; 0] = [];
-
-    /// Whether this CPU can run the kernels of `self`.
-    fn supported(self) -> bool {
-        match self {
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => {
-                std::arch::is_x86_feature_detected!("avx2")
-                    && std::arch::is_x86_feature_detected!("fma")
-            }
-            Isa::Portable => true,
-        }
-    }
-}
-
-/// The best instruction set of this CPU (feature detection is cached by `std`).
-fn isa() -> Isa {
-    Isa::VECTOR
-        .into_iter()
-        .find(|i| i.supported())
-        .unwrap_or(Isa::Portable)
-}
-
-/// Every instruction set the kernels can use on this CPU, best first (for the tests, which
-/// check each one).
 #[cfg(test)]
-fn available() -> Vec<Isa> {
-    Isa::VECTOR
-        .into_iter()
-        .filter(|i| i.supported())
-        .chain([Isa::Portable])
-        .collect()
-}
+use isa::available;
+pub(crate) use isa::{Isa, Kind};
 
 /// `y = W x`; `y` has length `W.nrows()`.
 pub(crate) fn gemv(w: &Packed, x: &[f64], y: &mut [f64]) {
@@ -160,7 +114,7 @@ pub(crate) fn gemv(w: &Packed, x: &[f64], y: &mut [f64]) {
         w.ncols() == x.len() && w.nrows() == y.len(),
         "gemv: shapes differ"
     );
-    forward(isa(), w, Some((x, y)), None);
+    forward(Isa::detect(), w, Some((x, y)), None);
 }
 
 /// `y = W x` and `s = (W ∘ W) v` in one pass over `W`, squaring on the fly: the mean and
@@ -174,7 +128,7 @@ pub(crate) fn gemv_mean_var(w: &Packed, x: &[f64], v: &[f64], y: &mut [f64], s: 
         w.nrows() == y.len() && y.len() == s.len(),
         "gemv_mean_var: output lengths differ"
     );
-    forward(isa(), w, Some((x, y)), Some((v, s)));
+    forward(Isa::detect(), w, Some((x, y)), Some((v, s)));
 }
 
 /// `s = (W ∘ W) v`.
@@ -183,7 +137,7 @@ pub(crate) fn gemv_squared(w: &Packed, v: &[f64], s: &mut [f64]) {
         w.ncols() == v.len() && w.nrows() == s.len(),
         "gemv_squared: shapes differ"
     );
-    forward(isa(), w, None, Some((v, s)));
+    forward(Isa::detect(), w, None, Some((v, s)));
 }
 
 /// Dispatches `y = W x` (for `mean = Some((x, y))`) and `s = (W ∘ W) v` (for
@@ -195,16 +149,16 @@ fn forward(
     var: Option<(&[f64], &mut [f64])>,
 ) {
     let (ws, ld, cols) = (w.as_slice(), w.ld(), w.ncols());
-    match isa {
-        // SAFETY: the CPU has the instruction set (`isa` comes from `isa()` or
-        // `available()`); `ws` is `ld × cols` with `ld` a multiple of 8 and 64-byte aligned
+    match isa.kind() {
+        // SAFETY: the CPU has the instruction set (an `Isa` exists only after detection:
+        // `Isa::detect` or `available`); `ws` is `ld × cols` with `ld` a multiple of 8 and 64-byte aligned
         // columns; `x`, `v` have `cols` values and `y`, `s` have `w.nrows() ≤ ld` (checked
         // by the callers).
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { x86::avx512::forward(ws, ld, cols, mean, var) },
+        Kind::Avx512 => unsafe { x86::avx512::forward(ws, ld, cols, mean, var) },
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { x86::avx2::forward(ws, ld, cols, mean, var) },
-        Isa::Portable => forward_portable(ws, ld, mean, var),
+        Kind::Avx2 => unsafe { x86::avx2::forward(ws, ld, cols, mean, var) },
+        Kind::Portable => forward_portable(ws, ld, mean, var),
     }
 }
 
@@ -238,7 +192,7 @@ fn forward_portable(
 pub(crate) fn gemv_t(w: &Packed, l: &Packed) -> Packed {
     assert_eq!(w.nrows(), l.nrows(), "gemv_t: inner dimensions differ");
     let mut out = Packed::zeros(w.ncols(), l.ncols());
-    transpose(isa(), w, l, None, &mut out, None);
+    transpose(Isa::detect(), w, l, None, &mut out, None);
     out
 }
 
@@ -256,7 +210,7 @@ pub(crate) fn gemv_t_mean_var(w: &Packed, l1: &Packed, l2: &Packed) -> (Packed, 
     );
     let mut o1 = Packed::zeros(w.ncols(), l1.ncols());
     let mut o2 = Packed::zeros(w.ncols(), l1.ncols());
-    transpose(isa(), w, l1, Some(l2), &mut o1, Some(&mut o2));
+    transpose(Isa::detect(), w, l1, Some(l2), &mut o1, Some(&mut o2));
     (o1, o2)
 }
 
@@ -275,16 +229,16 @@ fn transpose(
     }
     let (ws, l1s, l2s) = (w.as_slice(), l1.as_slice(), l2.map(Packed::as_slice));
     let (o1s, o2s) = (o1.as_mut_slice(), o2.map(Packed::as_mut_slice));
-    match isa {
-        // SAFETY: the CPU has the instruction set (`isa` comes from `isa()` or
-        // `available()`); `ws` is `k × m`, `l1s` (and `l2s`) `k × r`, `o1s` (and `o2s`)
+    match isa.kind() {
+        // SAFETY: the CPU has the instruction set (an `Isa` exists only after detection:
+        // `Isa::detect` or `available`); `ws` is `k × m`, `l1s` (and `l2s`) `k × r`, `o1s` (and `o2s`)
         // `ld_out × r` with `ld_out ≥ m`, every column 64-byte aligned and `k` a multiple
         // of 8 (all `Packed`, shapes checked by the callers).
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { x86::avx512::transpose(ws, k, m, r, l1s, l2s, o1s, o2s, ld_out) },
+        Kind::Avx512 => unsafe { x86::avx512::transpose(ws, k, m, r, l1s, l2s, o1s, o2s, ld_out) },
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { x86::avx2::transpose(ws, k, m, r, l1s, l2s, o1s, o2s, ld_out) },
-        Isa::Portable => transpose_portable(ws, k, r, l1s, l2s, o1s, o2s, ld_out),
+        Kind::Avx2 => unsafe { x86::avx2::transpose(ws, k, m, r, l1s, l2s, o1s, o2s, ld_out) },
+        Kind::Portable => transpose_portable(ws, k, r, l1s, l2s, o1s, o2s, ld_out),
     }
 }
 
