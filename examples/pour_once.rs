@@ -59,9 +59,10 @@ fn main() -> AppResult {
     };
     config.material.particles = args.particles;
     if args.shake {
+        // Held at 1.35 rad, an 8 mm shake pours the target (55-57 particles, seeds 0-2).
         config.flow = nnddp::pour::FlowControl::Shaking {
-            angle: 1.9,
-            amplitude: 0.01,
+            angle: 1.35,
+            amplitude: 0.008,
             frequency: 4.0,
             tilt_speed: 0.8,
         };
