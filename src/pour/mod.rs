@@ -54,17 +54,20 @@ pub mod config;
 mod cup;
 pub mod machine;
 mod outcome;
+mod record;
 mod scene;
 pub mod sweep;
 mod task;
+mod validate;
 
 pub use config::{
     FlowControl, Geometry, Material, Motion, OutcomeReward, PourConfig, Solver, StateLayout,
     TaskSettings,
 };
 pub use machine::{FlowStatus, FlowStop, GripperPose, Phase, StateMachine};
+pub use record::{EpisodeSummary, Frame};
 pub use scene::Place;
-pub use task::{EpisodeSummary, Frame, PourTask};
+pub use task::PourTask;
 
 /// The lip tip in the source cup's frame (origin at the grip point) for a grip `grasp`
 /// metres above the cup's outer bottom.

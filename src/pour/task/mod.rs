@@ -1,16 +1,18 @@
 //! [`PourTask`]: the pouring scene as a [`DecomposedTask`] of five processes.
 
+mod observe;
+
 use nalgebra::DVector;
 use rand::RngExt;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::{Distribution, Normal};
-use serde::{Deserialize, Serialize};
 
 use crate::ddp::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use crate::error::{Error, Result};
-use crate::pour::config::{PourConfig, StateLayout};
-use crate::pour::machine::{FlowStatus, FlowStop, GripperPose, Phase, StateMachine};
+use crate::pour::config::PourConfig;
+use crate::pour::machine::{FlowStatus, GripperPose, Phase, StateMachine};
+use crate::pour::record::{EpisodeSummary, Frame, FrameContent};
 use crate::pour::scene::{Place, Scene, Snapshot};
 use crate::task::{DecomposedTask, check_action};
 
@@ -18,56 +20,6 @@ use crate::task::{DecomposedTask, check_action};
 const GRASP_RANGE: (f64, f64) = (0.2, 0.9);
 /// A stage that has not reached its phase after this long is a bug, not a slow pour.
 const STAGE_TIME_LIMIT: f64 = 60.0;
-
-/// One recorded instant of an episode (for pictures).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Frame {
-    /// Simulated time.
-    pub time: f64,
-    /// The gripper pose.
-    pub gripper: GripperPose,
-    /// The source cup's outline in its symmetry plane: top-left, bottom-left, bottom-right,
-    /// top-right, lip tip (world frame).
-    pub cup_outline: Vec<[f64; 3]>,
-    /// The source cup's outer half width in `y`.
-    pub cup_half_width: f64,
-    /// The receiver's 4 mouth corners.
-    pub receiver_mouth: [[f64; 3]; 4],
-    /// The receiver's 4 bottom corners.
-    pub receiver_bottom: [[f64; 3]; 4],
-    /// Particle centres.
-    pub particles: Vec<[f64; 3]>,
-    /// Where each particle is.
-    pub places: Vec<Place>,
-}
-
-/// What happened in the last episode.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct EpisodeSummary {
-    /// Particles in the receiver at the end.
-    pub poured: usize,
-    /// Particles spilled at the end.
-    pub spilled: usize,
-    /// Particles still in the source cup.
-    pub in_source: usize,
-    /// Spilled particles that had reached the receiver (landed in it or hit its rim) and
-    /// bounced out.
-    pub bounced: usize,
-    /// Receiver displacement at the end of the move `(dx, dy)`.
-    pub receiver_displacement: [f64; 2],
-    /// Receiver displacement at the end of the episode.
-    pub final_displacement: [f64; 2],
-    /// Why the flow stopped.
-    pub flow_stop: Option<FlowStop>,
-    /// The most particles in flight (out of the source, in neither container nor spilled)
-    /// at any step.
-    #[serde(default)]
-    pub max_flowing: usize,
-    /// Simulated seconds.
-    pub sim_time: f64,
-    /// Physics steps.
-    pub steps: usize,
-}
 
 /// The running state of one episode.
 struct Episode {
@@ -206,39 +158,6 @@ impl PourTask {
             .ok_or_else(|| Error::invalid("stage", "call reset before execute"))
     }
 
-    fn mouth_corners(&self, scene: Option<&Scene>, start: [f64; 2]) -> [[f64; 3]; 4] {
-        let g = &self.config.geometry;
-        let (hx, hy, z) = (
-            0.5 * g.receiver_inner[0],
-            0.5 * g.receiver_inner[1],
-            g.wall + g.receiver_inner[2],
-        );
-        let local = [[hx, hy, z], [-hx, hy, z], [-hx, -hy, z], [hx, -hy, z]];
-        local.map(|l| match scene {
-            Some(s) => s.receiver_point(l),
-            None => [start[0] + l[0], start[1] + l[1], l[2]],
-        })
-    }
-
-    /// The receiver reference point (`x, y`): its position, or its mouth's centre.
-    fn receiver_reference(
-        &self,
-        corners: &[[f64; 3]; 4],
-        scene: Option<&Scene>,
-        start: [f64; 2],
-    ) -> [f64; 2] {
-        match (self.config.states, scene) {
-            (StateLayout::Redundant, _) => corners
-                .iter()
-                .fold([0.0; 2], |a, p| [a[0] + 0.25 * p[0], a[1] + 0.25 * p[1]]),
-            (StateLayout::Compact, Some(s)) => {
-                let p = s.receiver_position();
-                [p[0], p[1]]
-            }
-            (StateLayout::Compact, None) => start,
-        }
-    }
-
     /// Steps the physics until `done(phase)`; returns an error if it never happens.
     fn run_until(&mut self, done: impl Fn(Phase) -> bool, stage: usize) -> Result<()> {
         let dt = self.config.solver.dt;
@@ -326,120 +245,19 @@ impl PourTask {
     fn push_frame(&mut self, gripper: GripperPose, places: Vec<Place>, particles: Vec<[f64; 3]>) {
         let ep = self.episode.as_ref().expect("recording inside an episode");
         let scene = ep.scene.as_ref().expect("recording after the grasp");
-        let g = &self.config.geometry;
-        let (hx, hy) = (
-            0.5 * g.receiver_inner[0] + g.wall,
-            0.5 * g.receiver_inner[1] + g.wall,
+        let frame = Frame::new(
+            &self.config,
+            scene,
+            ep.grasp_ratio,
+            ep.summary.sim_time,
+            FrameContent {
+                gripper,
+                receiver_mouth: self.mouth_corners(Some(scene), ep.receiver_start),
+                places,
+                particles,
+            },
         );
-        let bottom = [
-            [hx, hy, 0.0],
-            [-hx, hy, 0.0],
-            [-hx, -hy, 0.0],
-            [hx, -hy, 0.0],
-        ]
-        .map(|l| scene.receiver_point(l));
-        let grasp = ep.grasp_ratio * (g.source_inner[2] + g.wall);
-        let (ox, top) = (
-            0.5 * g.source_inner[0] + g.wall,
-            -grasp + g.wall + g.source_inner[2],
-        );
-        let lip = Scene::lip_tip(&self.config, grasp);
-        let (sn, cs) = gripper.tilt.sin_cos();
-        let p = gripper.position;
-        let cup_outline = [
-            [-ox, top],
-            [-ox, -grasp],
-            [ox, -grasp],
-            [ox, top],
-            [lip[0], lip[2]],
-        ]
-        .iter()
-        .map(|&[x, z]| [p[0] + x * cs + z * sn, p[1], p[2] - x * sn + z * cs])
-        .collect();
-        let frame = Frame {
-            time: ep.summary.sim_time,
-            gripper,
-            cup_outline,
-            cup_half_width: 0.5 * g.source_inner[1] + g.wall,
-            receiver_mouth: self.mouth_corners(Some(scene), ep.receiver_start),
-            receiver_bottom: bottom,
-            particles,
-            places,
-        };
         self.frames.push(frame);
-    }
-
-    fn observe(&self, stage: usize) -> DVector<f64> {
-        let ep = self.episode.as_ref().expect("observing inside an episode");
-        let scene = ep.scene.as_ref();
-        let corners = self.mouth_corners(scene, ep.receiver_start);
-        let reference = self.receiver_reference(&corners, scene, ep.receiver_start);
-        let flat: Vec<f64> = corners.iter().flatten().copied().collect();
-        let receiver: Vec<f64> = match self.config.states {
-            StateLayout::Compact => reference.to_vec(),
-            StateLayout::Redundant => flat,
-        };
-        let values: Vec<f64> = match stage {
-            0 => receiver,
-            1 => [receiver, vec![ep.grasp_ratio]].concat(),
-            2 => {
-                let scene = scene.expect("the scene exists after stage 0");
-                let lip = scene.lip_position();
-                let rel = [lip[0] - reference[0], lip[1] - reference[1]];
-                match self.config.states {
-                    StateLayout::Compact => {
-                        let d = ep.summary.receiver_displacement;
-                        vec![d[0], d[1], ep.peak_speed, rel[0], rel[1]]
-                    }
-                    StateLayout::Redundant => {
-                        let start = self.mouth_corners(None, ep.receiver_start);
-                        let moved: Vec<f64> = ep
-                            .corners_after_move
-                            .iter()
-                            .flatten()
-                            .zip(start.iter().flatten())
-                            .map(|(now, was)| now - was)
-                            .collect();
-                        [moved, vec![ep.peak_speed, rel[0], rel[1], lip[1]]].concat()
-                    }
-                }
-            }
-            3 => {
-                let lip = ep.lip_at_flow;
-                if ep.flow_weight > 0.0 {
-                    let w = ep.flow_weight;
-                    let offset = self.reference_offset(scene, &reference);
-                    vec![
-                        ep.flow_sum[0] / w - offset[0],
-                        ep.flow_sum[1] / w - offset[1],
-                        ep.flow_sum[2] / w,
-                        lip[2],
-                    ]
-                } else {
-                    vec![lip[0] - reference[0], lip[1] - reference[1], 0.0, lip[2]]
-                }
-            }
-            _ => {
-                let t = &self.config.task;
-                vec![
-                    ep.summary.poured as f64 * t.amount_per_particle,
-                    ep.summary.spilled as f64 * t.spill_per_particle,
-                ]
-            }
-        };
-        DVector::from_vec(values)
-    }
-
-    /// Flow statistics are accumulated relative to the receiver's origin; this is the
-    /// state's reference point relative to that origin (zero in the compact layout).
-    fn reference_offset(&self, scene: Option<&Scene>, reference: &[f64; 2]) -> [f64; 2] {
-        match scene {
-            Some(s) => {
-                let o = s.receiver_position();
-                [reference[0] - o[0], reference[1] - o[1]]
-            }
-            None => [0.0, 0.0],
-        }
     }
 
     fn grasp(&mut self, ratio: f64) -> Result<()> {
