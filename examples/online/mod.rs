@@ -13,7 +13,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use nnddp::ddp::{CemConfig, CemPlanner, DdpConfig, DdpPlanner, Planner};
 use nnddp::nn::{MeanGradient, NnParams, Propagation};
 use nnddp::pour::{PourConfig, PourTask, StateLayout};
-use nnddp::rl::study::{moving_average, spilled_particles};
+use nnddp::rl::study::{moving_average, spilled_particles, tail_mean};
 use nnddp::rl::{
     EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, check_episode_sequence,
     model_health,
@@ -305,23 +305,12 @@ fn load_trials(dir: &Path) -> AppResult<Trials> {
 }
 
 fn last_means(series: &[Vec<f64>]) -> Vec<f64> {
-    series
-        .iter()
-        .map(|s| {
-            let tail = &s[s.len().saturating_sub(LAST)..];
-            tail.iter().sum::<f64>() / tail.len() as f64
-        })
-        .collect()
+    series.iter().map(|s| tail_mean(s, LAST)).collect()
 }
 
+/// Mean and std over the values (NaN for none or non-finite ones).
 fn stats(v: &[f64]) -> (f64, f64) {
-    let m = v.iter().sum::<f64>() / v.len() as f64;
-    let s = if v.len() > 1 {
-        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
-    } else {
-        0.0
-    };
-    (m, s)
+    nnddp::rl::stats::mean_std(v).unwrap_or((f64::NAN, f64::NAN))
 }
 
 /// Merges the trials in `out` into curves, a plot and the study's key figures.

@@ -228,6 +228,11 @@ impl StateMachine {
     }
 
     fn flow_step(&mut self, dt: f64, status: FlowStatus) {
+        // Particles in the air count where they will land (ballistic prediction): into the
+        // receiver towards the target, outside it towards the spill limit. Counting only
+        // what has landed stops the flow too late: by the time the limit's particles are on
+        // the ground, the ones behind them are already in the air.
+        let landing_in = status.flowing.saturating_sub(status.missing);
         match self.flow {
             FlowControl::Tipping {
                 speed,
@@ -252,8 +257,7 @@ impl StateMachine {
                     pour_speed
                 };
                 // Finer metering for the last few particles.
-                let counted = status.poured + status.flowing.saturating_sub(status.missing);
-                let remaining = self.target_count.saturating_sub(counted);
+                let remaining = self.target_count.saturating_sub(status.poured + landing_in);
                 let hold_flowing = if remaining <= 3 * self.hold_count {
                     (self.hold_count / 4).max(1).min(self.hold_count)
                 } else {
@@ -277,11 +281,6 @@ impl StateMachine {
                 }
             }
         }
-        // Particles in the air count where they will land (ballistic prediction): into the
-        // receiver towards the target, outside it towards the spill limit. Counting only
-        // what has landed stops the flow too late: by the time the limit's particles are on
-        // the ground, the ones behind them are already in the air.
-        let landing_in = status.flowing.saturating_sub(status.missing);
         self.stop = if status.poured + landing_in >= self.target_count {
             Some(FlowStop::TargetReached)
         } else if status.spilled + status.missing >= self.spill_limit {

@@ -41,7 +41,8 @@ pub fn spilled_particles(r: &EpisodeRecord) -> Option<f64> {
     r.outcome("spilled_particles")
 }
 
-fn tail_mean(values: &[f64], last: usize) -> f64 {
+/// The mean of the last `last` values (of all of them when there are fewer; 0 for none).
+pub fn tail_mean(values: &[f64], last: usize) -> f64 {
     let tail = &values[values.len().saturating_sub(last)..];
     tail.iter().sum::<f64>() / tail.len().max(1) as f64
 }
