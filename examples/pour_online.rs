@@ -3,10 +3,12 @@
 //! `cargo run --release --example pour_online` runs one trial of DNN-Sum/Grad and draws its
 //! learning curve. A study runs several trials in parallel (`--trials`), or one trial per
 //! job (`--trial K`, e.g. a Slurm array) followed by `--merge`; `--compare A,B` draws merged
-//! studies side by side with a Welch t-test on the last 20 episodes.
+//! studies side by side with paired tests (t and Wilcoxon) on the last 20 episodes.
 //!
-//! Each trial writes `trial_K/episodes.jsonl` (appended per episode; a re-run resumes from
-//! it, but only under the settings recorded in `trial_K/episodes.setup.json`),
+//! Each trial (`nnddp::rl::Trial`) writes `trial_K/episodes.jsonl` (appended per episode;
+//! a re-run resumes from it and from `trial_K/checkpoint.msgpack`, re-fitting only the
+//! episodes after the checkpoint, but only under the settings recorded in
+//! `trial_K/episodes.setup.json`),
 //! `trial_K/episodes.csv` and `trial_K/models/`. The study writes `curves.csv`,
 //! `study.json` and `learning_curves.png`.
 
@@ -71,6 +73,11 @@ pub struct Args {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Checkpoint each trial's models every this many episodes and at its end, so a
+    /// resumed trial re-fits only the episodes after its checkpoint (0: no checkpoints;
+    /// resuming then re-fits every logged episode).
+    #[arg(long, default_value_t = 10)]
+    checkpoint_every: usize,
 }
 
 fn main() -> AppResult {
@@ -91,6 +98,7 @@ fn main() -> AppResult {
         particles: args.particles,
         updates: args.updates,
         quiet: args.quiet,
+        checkpoint_every: args.checkpoint_every,
     };
     if !args.merge {
         let trials: Vec<usize> = match args.trial {

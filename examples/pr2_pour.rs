@@ -22,7 +22,9 @@ use nnddp::ddp::{DdpConfig, DdpPlanner};
 use nnddp::nn::NnParams;
 use nnddp::pr2::{Pr2, Pr2Task, RemotePr2, SafetyBounds, SimPr2, SimPr2Config};
 use nnddp::rl::study::moving_average;
-use nnddp::rl::{EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner};
+use nnddp::rl::{
+    EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Trial, TrialEvent, TrialOptions,
+};
 
 #[derive(Parser)]
 #[command(about = "On-line learning of the PR2 pouring task (Section V)")]
@@ -60,7 +62,6 @@ fn run<R: Pr2>(
     k: usize,
     dir: &std::path::Path,
 ) -> AppResult<(Vec<EpisodeRecord>, Pr2Task<R>)> {
-    std::fs::create_dir_all(dir)?;
     let safety = SafetyBounds::default();
     let mut task = Pr2Task::new(robot, safety, 100.0)?;
     let mut params = NnParams::default();
@@ -83,22 +84,23 @@ fn run<R: Pr2>(
         "planner": { "ddp": planner_config },
         "learner": config,
     });
-    let log = EpisodeLog::with_setup(dir.join("episodes.jsonl"), &setup)?;
-    if let Some(repair) = log.repaired() {
-        eprintln!(
-            "warning: run {k}: the log's last line was unterminated ({repair:?}); that episode runs again"
-        );
-    }
-    let mut done = log.load()?;
+    let trial = Trial::open(dir, &setup)?;
     let episodes = args.episodes[k.min(args.episodes.len() - 1)];
-    done.truncate(episodes);
-    learner.resume(&done)?;
-    while learner.history().len() < episodes {
-        // On a robot an episode cannot be undone: check the folder takes a write first.
-        nnddp::fsio::check_writable(dir, 1 << 16)?;
-        let r = learner.run_episode(&mut task, &planner)?;
-        log.append(&r)?;
-    }
+    trial.run(
+        &mut learner,
+        &mut task,
+        &planner,
+        TrialOptions::new(episodes),
+        &mut |event| match event {
+            TrialEvent::Repaired(repair) => eprintln!(
+                "warning: run {k}: the log's last line was unterminated ({repair:?}); that episode runs again"
+            ),
+            TrialEvent::CheckpointIgnored(e) => {
+                eprintln!("warning: run {k}: checkpoint not used ({e}); replaying the log")
+            }
+            _ => {}
+        },
+    )?;
     let rows: Vec<Vec<f64>> = learner
         .history()
         .iter()

@@ -15,8 +15,8 @@ use nnddp::nn::{MeanGradient, NnParams, Propagation};
 use nnddp::pour::{PourConfig, PourTask, StateLayout};
 use nnddp::rl::study::{moving_average, spilled_particles, tail_mean};
 use nnddp::rl::{
-    EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, check_episode_sequence,
-    model_health,
+    EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Trial, TrialEvent,
+    TrialOptions, check_episode_sequence, model_health,
 };
 use serde::{Deserialize, Serialize};
 
@@ -36,6 +36,9 @@ pub struct StudyArgs {
     pub particles: usize,
     pub updates: Option<usize>,
     pub quiet: bool,
+    /// Checkpoint the models every this many episodes (0: never).
+    #[serde(default)]
+    pub checkpoint_every: usize,
 }
 
 /// A merged study's key figures.
@@ -167,7 +170,6 @@ pub fn run_trials(out: &Path, args: &StudyArgs, trials: &[usize], jobs: usize) -
 
 /// One trial: resumes from its log when there is one.
 fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppResult {
-    std::fs::create_dir_all(dir.join("models"))?;
     let mut task = PourTask::new(pour_config(args))?;
     let (planner, planner_setup) = planner(args)?;
     let config = LearnerConfig {
@@ -185,31 +187,41 @@ fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppRe
         "planner": planner_setup,
         "learner": config,
     });
-    let log = EpisodeLog::with_setup(dir.join("episodes.jsonl"), &setup)?;
-    if let Some(repair) = log.repaired() {
-        eprintln!(
-            "warning: trial {k}: the log's last line was unterminated ({repair:?}); that episode runs again"
-        );
-    }
-    let mut done = log.load()?;
-    done.truncate(args.episodes);
-    learner.resume(&done)?;
-    bar.set_position(done.len() as u64);
-    while learner.history().len() < args.episodes {
-        // A read-only or full folder is found before the episode, not after it.
-        nnddp::fsio::check_writable(dir, 1 << 16)?;
-        let r = learner.run_episode(&mut task, planner.as_ref())?;
-        log.append(&r)?;
-        let h = learner.history();
-        let recent = &h[h.len().saturating_sub(WINDOW)..];
-        let avg = recent.iter().map(|r| r.total_reward).sum::<f64>() / recent.len() as f64;
-        bar.set_message(format!(
-            "return {:+.2} (avg of last {} {avg:+.2})",
-            r.total_reward,
-            recent.len()
-        ));
-        bar.inc(1);
-    }
+    let trial = Trial::open(dir, &setup)?;
+    let options = TrialOptions {
+        episodes: args.episodes,
+        checkpoint_every: args.checkpoint_every,
+    };
+    trial.run(
+        &mut learner,
+        &mut task,
+        planner.as_ref(),
+        options,
+        &mut |event| match event {
+            TrialEvent::Repaired(repair) => eprintln!(
+                "warning: trial {k}: the log's last line was unterminated ({repair:?}); that episode runs again"
+            ),
+            TrialEvent::CheckpointIgnored(e) => {
+                eprintln!("warning: trial {k}: checkpoint not used ({e}); replaying the log")
+            }
+            TrialEvent::Resumed { from_checkpoint, replayed } => {
+                bar.set_position((from_checkpoint + replayed) as u64)
+            }
+            TrialEvent::Episode { record, history } => {
+                let recent = &history[history.len().saturating_sub(WINDOW)..];
+                let avg =
+                    recent.iter().map(|r| r.total_reward).sum::<f64>() / recent.len() as f64;
+                bar.set_message(format!(
+                    "return {:+.2} (avg of last {} {avg:+.2})",
+                    record.total_reward,
+                    recent.len()
+                ));
+                bar.inc(1);
+            }
+            _ => {}
+        },
+    )?;
+    std::fs::create_dir_all(dir.join("models"))?;
     for (i, m) in learner.models().iter().enumerate() {
         m.save_predictor(dir.join("models").join(format!("process_{i}.json")))?;
     }

@@ -1,5 +1,6 @@
 //! [`OnlineLearner`]: the on-line model-based loop of the paper's Section IV.
 
+use std::path::Path;
 use std::time::Instant;
 
 use nalgebra::DVector;
@@ -11,6 +12,7 @@ use crate::ddp::{ActionBounds, Chain, PlanRequest, Planner, Process};
 use crate::error::{Error, Result};
 use crate::gaussian::Gaussian;
 use crate::model::{FitReport, LearningModel, ProcessModel};
+use crate::rl::checkpoint;
 use crate::rl::log::{EpisodeRecord, PredictionRecord, Timings};
 use crate::rl::model::{ModelKind, OnlineModel};
 use crate::task::DecomposedTask;
@@ -118,24 +120,16 @@ impl OnlineLearner {
     }
 
     /// Replays logged episodes: adds their samples and re-trains exactly as the loop did, so
-    /// that continuing gives the same run as one that was never interrupted.
+    /// that continuing gives the same run as one that was never interrupted. Costs one
+    /// re-fit per episode; [`Self::resume_from_checkpoint`] skips the episodes a checkpoint
+    /// covers.
     ///
     /// # Errors
-    /// Records that do not fit the task's dimensions; model errors.
+    /// Records that do not fit the task's dimensions or do not continue the history; model
+    /// errors (the learner then holds the episodes replayed before the failing one).
     pub fn resume(&mut self, records: &[EpisodeRecord]) -> Result<()> {
-        for (i, r) in records.iter().enumerate() {
-            if r.episode != self.history.len() {
-                return Err(Error::invalid(
-                    "log",
-                    format!(
-                        "record {i} is episode {}, expected {}",
-                        r.episode,
-                        self.history.len()
-                    ),
-                ));
-            }
-            crate::error::check_dim("logged states", self.state_dims.len(), r.states.len())?;
-            crate::error::check_dim("logged actions", self.bounds.len(), r.actions.len())?;
+        for r in records {
+            self.check_record(self.history.len(), r)?;
             for k in 0..self.bounds.len() {
                 let x = DVector::from_row_slice(&r.states[k]);
                 let a = DVector::from_row_slice(&r.actions[k]);
@@ -145,6 +139,69 @@ impl OnlineLearner {
             self.history.push(r.clone());
         }
         Ok(())
+    }
+
+    /// Whether every model can be checkpointed (custom models cannot).
+    pub fn can_checkpoint(&self) -> bool {
+        !self
+            .models
+            .iter()
+            .any(|m| matches!(m, OnlineModel::Custom(_)))
+    }
+
+    /// Saves every model with its whole training state, and the keys of the episodes it
+    /// has learnt from, to `path` (atomically; see [`crate::rl::checkpoint`]).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for custom models; serialisation and I/O errors.
+    pub fn save_checkpoint(&self, path: impl AsRef<Path>) -> Result<()> {
+        checkpoint::save(path.as_ref(), &self.config, &self.history, &self.models)
+    }
+
+    /// Resumes a fresh learner from the checkpoint at `path` and the run's log `records`:
+    /// takes the checkpoint's models for the episodes it covers and replays only the rest
+    /// ([`Self::resume`]), so the result equals [`Self::resume`] of all records, and a run
+    /// that was never interrupted, in a time that does not grow with the covered episodes.
+    /// Returns the number of episodes taken from the checkpoint.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] if the learner has already run episodes, or the
+    /// checkpoint was taken with another configuration, other model settings or episodes
+    /// other than the log's first ones (the learner is then unchanged, and a caller may fall
+    /// back to [`Self::resume`]); [`Error::Serialization`] for an invalid file; I/O errors;
+    /// errors of [`Self::resume`] for the remaining records.
+    pub fn resume_from_checkpoint(
+        &mut self,
+        path: impl AsRef<Path>,
+        records: &[EpisodeRecord],
+    ) -> Result<usize> {
+        if !self.history.is_empty() {
+            return Err(Error::invalid(
+                "learner",
+                "resume_from_checkpoint needs a learner that has not run or replayed episodes",
+            ));
+        }
+        let loaded = checkpoint::load(path.as_ref(), &self.config, &self.models, records)?;
+        let covered = &records[..loaded.covered];
+        for (i, r) in covered.iter().enumerate() {
+            self.check_record(i, r)?;
+        }
+        self.models = loaded.models;
+        self.history = covered.to_vec();
+        self.resume(&records[loaded.covered..])?;
+        Ok(loaded.covered)
+    }
+
+    /// Checks that `r` is episode `expected` and has the task's numbers of stages.
+    fn check_record(&self, expected: usize, r: &EpisodeRecord) -> Result<()> {
+        if r.episode != expected {
+            return Err(Error::invalid(
+                "log",
+                format!("a record is episode {}, expected {expected}", r.episode),
+            ));
+        }
+        crate::error::check_dim("logged states", self.state_dims.len(), r.states.len())?;
+        crate::error::check_dim("logged actions", self.bounds.len(), r.actions.len())
     }
 
     fn learn(

@@ -12,7 +12,10 @@
 //!   any [`Planner`](crate::ddp::Planner) and the models of [`ModelKind`] (or custom ones);
 //! * [`EpisodeLog`]: JSON lines, one [`EpisodeRecord`] per episode, flushed as it ends;
 //!   [`OnlineLearner::resume`] replays a log so a resumed run equals an uninterrupted one,
-//!   and [`EpisodeLog::with_setup`] refuses to resume a log under other settings.
+//!   and [`EpisodeLog::with_setup`] refuses to resume a log under other settings;
+//! * [`Trial`]: a resumable run in its own folder — log, lock, setup and model
+//!   checkpoints ([`checkpoint`]), so resuming re-fits only the episodes the checkpoint
+//!   lacks;
 
 //! * [`model_health`]: per process, the one-step error of the models' predictions of the
 //!   next observation, the share inside their ±2σ, and how their fits ended.
@@ -21,7 +24,9 @@ mod health;
 mod learner;
 mod log;
 mod model;
+mod trial;
 
+pub mod checkpoint;
 pub mod stats;
 pub mod study;
 
@@ -32,3 +37,4 @@ pub use log::{
     check_episode_sequence,
 };
 pub use model::{ModelKind, OnlineModel};
+pub use trial::{Trial, TrialEvent, TrialOptions, TrialReport};

@@ -351,3 +351,4 @@ fn the_loop_drives_the_pouring_simulation() {
 }
 mod reliability;
 mod stats;
+mod trial;

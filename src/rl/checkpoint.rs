@@ -1,0 +1,221 @@
+//! Checkpoints of the on-line learner: every process model with its whole training state
+//! (networks, optimiser moments, cross-fitting copies, data, fit counters), so that a
+//! resumed run continues bit for bit where the checkpoint was taken instead of re-fitting
+//! every past episode ([`OnlineLearner::resume`] costs one re-fit per episode, about a
+//! second each on the pouring task).
+//!
+//! The file is MessagePack (`rmp-serde`, named fields): a network model is about 1.5 M
+//! numbers with its training state, 12 MB as 8-byte floats against 30 MB as JSON, and
+//! every float is stored exactly. It carries a format tag, the learner's configuration and
+//! a key (episode, seed, return) of every episode it covers; a checkpoint is taken only
+//! when those keys match the log it is resumed with, and every model passes the same
+//! validation as a model file loaded on its own. It is written atomically
+//! ([`crate::fsio::write_atomic`]) and read bounded ([`MAX_CHECKPOINT_BYTES`]).
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result, check_dim, check_format};
+use crate::lwr::Lwr;
+use crate::model::{LearningModel, ProcessModel};
+use crate::nn::NnModel;
+use crate::rl::learner::LearnerConfig;
+use crate::rl::log::EpisodeRecord;
+use crate::rl::model::OnlineModel;
+
+/// The format tag of a checkpoint file.
+pub const CHECKPOINT_FORMAT: &str = "nnddp-checkpoint-1";
+
+/// The largest checkpoint that is read (1 GiB; the pouring task's four network models
+/// take about 50 MB).
+pub const MAX_CHECKPOINT_BYTES: u64 = 1 << 30;
+
+/// What identifies a covered episode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub(crate) struct EpisodeKey {
+    episode: usize,
+    seed: u64,
+    total_reward: f64,
+}
+
+impl EpisodeKey {
+    pub(crate) fn of(r: &EpisodeRecord) -> Self {
+        EpisodeKey {
+            episode: r.episode,
+            seed: r.seed,
+            total_reward: r.total_reward,
+        }
+    }
+
+    fn same(&self, other: &EpisodeKey) -> bool {
+        self.episode == other.episode
+            && self.seed == other.seed
+            && self.total_reward.to_bits() == other.total_reward.to_bits()
+    }
+}
+
+#[derive(Serialize)]
+enum ModelRef<'a> {
+    Nn(&'a NnModel),
+    Lwr(&'a Lwr),
+}
+
+#[derive(Deserialize)]
+enum SavedModel {
+    Nn(Box<NnModel>),
+    Lwr(Lwr),
+}
+
+#[derive(Serialize)]
+struct CheckpointOut<'a> {
+    format: &'a str,
+    config: &'a LearnerConfig,
+    covered: Vec<EpisodeKey>,
+    models: Vec<ModelRef<'a>>,
+}
+
+#[derive(Deserialize)]
+struct CheckpointIn {
+    format: String,
+    config: LearnerConfig,
+    covered: Vec<EpisodeKey>,
+    models: Vec<SavedModel>,
+}
+
+/// Writes the models and the keys of the episodes they learnt from to `path`.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] for a custom model (its owner saves it); serialisation and
+/// I/O errors.
+pub(crate) fn save(
+    path: &Path,
+    config: &LearnerConfig,
+    history: &[EpisodeRecord],
+    models: &[OnlineModel],
+) -> Result<()> {
+    let models = models
+        .iter()
+        .enumerate()
+        .map(|(k, m)| match m {
+            OnlineModel::Nn(m) => Ok(ModelRef::Nn(m)),
+            OnlineModel::Lwr(m) => Ok(ModelRef::Lwr(m)),
+            OnlineModel::Custom(_) => Err(Error::invalid(
+                "checkpoint",
+                format!("model {k} is a custom model, which its owner saves"),
+            )),
+        })
+        .collect::<Result<_>>()?;
+    let out = CheckpointOut {
+        format: CHECKPOINT_FORMAT,
+        config,
+        covered: history.iter().map(EpisodeKey::of).collect(),
+        models,
+    };
+    let bytes = rmp_serde::to_vec_named(&out)
+        .map_err(|e| Error::Serialization(format!("checkpoint: {e}")))?;
+    crate::fsio::write_atomic(path, &bytes)
+}
+
+/// A checkpoint read back and checked against the learner and the log.
+pub(crate) struct Loaded {
+    /// How many of the log's first episodes it covers.
+    pub covered: usize,
+    pub models: Vec<OnlineModel>,
+}
+
+/// Reads the checkpoint at `path` for a learner with `config` and `current` models (fresh
+/// ones, whose kinds and settings the checkpoint's must match), resumed with `records`.
+///
+/// # Errors
+/// [`Error::Serialization`] for an unreadable or invalid file; [`Error::InvalidParameter`]
+/// for a checkpoint of another configuration, model kind or setting, or one that covers
+/// episodes the log does not hold; I/O errors.
+pub(crate) fn load(
+    path: &Path,
+    config: &LearnerConfig,
+    current: &[OnlineModel],
+    records: &[EpisodeRecord],
+) -> Result<Loaded> {
+    let bytes = crate::fsio::read_bounded_bytes(path, MAX_CHECKPOINT_BYTES)?;
+    let c: CheckpointIn = rmp_serde::from_slice(&bytes)
+        .map_err(|e| Error::Serialization(format!("{}: {e}", path.display())))?;
+    check_format(&c.format, CHECKPOINT_FORMAT)?;
+    let mismatch =
+        |what: String| Error::invalid("checkpoint", format!("{}: {what}", path.display()));
+    if c.config != *config {
+        return Err(mismatch(format!(
+            "taken with learner settings {:?}, not {config:?}",
+            c.config
+        )));
+    }
+    if c.covered.len() > records.len() {
+        return Err(mismatch(format!(
+            "covers {} episodes, the log holds {}",
+            c.covered.len(),
+            records.len()
+        )));
+    }
+    if let Some(i) =
+        (0..c.covered.len()).find(|&i| !c.covered[i].same(&EpisodeKey::of(&records[i])))
+    {
+        return Err(mismatch(format!(
+            "episode {i} differs from the log's ({:?} vs {:?})",
+            c.covered[i],
+            EpisodeKey::of(&records[i])
+        )));
+    }
+    check_dim("checkpoint models", current.len(), c.models.len())?;
+    let models = c
+        .models
+        .into_iter()
+        .zip(current)
+        .enumerate()
+        .map(|(k, (saved, fresh))| match (saved, fresh) {
+            (SavedModel::Nn(m), OnlineModel::Nn(f)) if m.params() == f.params() => {
+                check_dim(
+                    &format!("checkpoint model {k} input"),
+                    f.input_dim(),
+                    m.input_dim(),
+                )?;
+                check_dim(
+                    &format!("checkpoint model {k} output"),
+                    f.output_dim(),
+                    m.output_dim(),
+                )?;
+                Ok(OnlineModel::Nn(m))
+            }
+            (SavedModel::Lwr(m), OnlineModel::Lwr(f)) if m.params() == f.params() => {
+                check_dim(
+                    &format!("checkpoint model {k} input"),
+                    f.input_dim(),
+                    m.input_dim(),
+                )?;
+                check_dim(
+                    &format!("checkpoint model {k} output"),
+                    f.output_dim(),
+                    m.output_dim(),
+                )?;
+                Ok(OnlineModel::Lwr(m))
+            }
+            _ => Err(mismatch(format!(
+                "model {k} is of another kind or has other settings than the learner's"
+            ))),
+        })
+        .collect::<Result<Vec<OnlineModel>>>()?;
+    // Each covered episode gave every process one sample.
+    if let Some(k) = models
+        .iter()
+        .position(|m| m.num_samples() != c.covered.len())
+    {
+        return Err(mismatch(format!(
+            "model {k} holds {} samples for {} covered episodes",
+            models[k].num_samples(),
+            c.covered.len()
+        )));
+    }
+    Ok(Loaded {
+        covered: c.covered.len(),
+        models,
+    })
+}
