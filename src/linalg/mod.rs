@@ -1,4 +1,5 @@
-//! Small dense kernels for the matrix-vector shapes of moment propagation.
+//! Small dense kernels for the matrix-vector shapes of moment propagation, and for a
+//! training update's thin products ([`thin`]) and optimiser steps ([`optim`]).
 //!
 //! nalgebra hands large matrix-matrix products to `matrixmultiply`, which picks AVX/FMA
 //! kernels at run time. Matrix-vector products (`W x`, `(W ∘ W) v`, Eq. 13-15 for one
@@ -17,10 +18,14 @@ use nalgebra::DMatrix;
 
 mod gemm;
 mod isa;
+mod optim;
+mod thin;
 #[cfg(target_arch = "x86_64")]
 mod x86;
 
 pub(crate) use gemm::{Op, gemm};
+pub(crate) use optim::{AdaDeltaStep, AdamStep, adadelta_update, adam_update};
+pub(crate) use thin::{add_w_x, set_wt_e};
 
 /// Rows of every column of a [`Packed`] matrix are padded to a multiple of this.
 pub(crate) const PAD: usize = 8;

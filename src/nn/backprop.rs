@@ -10,7 +10,7 @@
 use nalgebra::{DMatrix, DVector};
 use rand::RngExt;
 
-use crate::linalg::{Op, gemm};
+use crate::linalg::{Isa, Op, add_w_x, gemm, set_wt_e};
 use crate::nn::mlp::Mlp;
 use crate::nn::train::Loss;
 
@@ -87,30 +87,43 @@ impl Workspace {
     ) -> f64 {
         let (hidden, last) = net.split();
         let keep_scale = 1.0 / (1.0 - dropout);
+        let isa = Isa::detect();
         for (i, layer) in hidden.iter().enumerate() {
             let (before, after) = self.acts.split_at_mut(i + 1);
             let (input, p) = (&before[i], &mut after[0]);
-            affine_into(layer.weights(), layer.bias(), input, p);
-            for (g, v) in self.gates[i].iter_mut().zip(p.iter_mut()) {
-                let kept = dropout == 0.0 || rng.random::<f64>() >= dropout;
-                *g = if *v > 0.0 && kept { keep_scale } else { 0.0 };
-                *v *= *g;
+            affine_into(isa, layer.weights(), layer.bias(), input, p);
+            let gates = self.gates[i].as_mut_slice().iter_mut();
+            if dropout == 0.0 {
+                for (g, v) in gates.zip(p.as_mut_slice()) {
+                    *g = if *v > 0.0 { keep_scale } else { 0.0 };
+                    *v *= *g;
+                }
+            } else {
+                for (g, v) in gates.zip(p.as_mut_slice()) {
+                    let kept = rng.random::<f64>() >= dropout;
+                    *g = if *v > 0.0 && kept { keep_scale } else { 0.0 };
+                    *v *= *g;
+                }
             }
         }
         let top = self.acts.last().expect("the input is always there");
-        affine_into(last.weights(), last.bias(), top, &mut self.out);
+        affine_into(isa, last.weights(), last.bias(), top, &mut self.out);
         let n_layers = net.layers.len();
         let l = loss.value_and_grad_into(&self.out, &self.targets, &mut self.deltas[n_layers - 1]);
         for i in (0..n_layers).rev() {
             let (gw, gb) = &mut self.grads[i];
             gemm(1.0, &self.deltas[i], Op::N, &self.acts[i], Op::T, 0.0, gw);
-            for (g, row) in gb.iter_mut().zip(self.deltas[i].row_iter()) {
-                *g = row.sum();
+            // Row sums, column by column (contiguous; the same order of additions).
+            gb.fill(0.0);
+            for col in self.deltas[i].column_iter() {
+                for (g, d) in gb.iter_mut().zip(col.iter()) {
+                    *g += d;
+                }
             }
             if i > 0 {
                 let (lower, upper) = self.deltas.split_at_mut(i);
                 let prev = &mut lower[i - 1];
-                gemm(1.0, &net.layers[i].w, Op::T, &upper[0], Op::N, 0.0, prev);
+                set_wt_e(isa, &net.layers[i].w, &upper[0], prev);
                 prev.component_mul_assign(&self.gates[i - 1]);
             }
         }
@@ -119,9 +132,15 @@ impl Workspace {
 }
 
 /// `p ← W x + b 1ᵀ`.
-fn affine_into(w: &DMatrix<f64>, b: &DVector<f64>, x: &DMatrix<f64>, p: &mut DMatrix<f64>) {
+fn affine_into(
+    isa: Isa,
+    w: &DMatrix<f64>,
+    b: &DVector<f64>,
+    x: &DMatrix<f64>,
+    p: &mut DMatrix<f64>,
+) {
     for mut col in p.column_iter_mut() {
         col.copy_from(b);
     }
-    gemm(1.0, w, Op::N, x, Op::N, 1.0, p);
+    add_w_x(isa, w, x, p);
 }

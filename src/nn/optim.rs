@@ -212,14 +212,8 @@ impl Step {
     }
 }
 
-/// One AdaDelta update (Zeiler 2012, Algorithm 1), the applied step scaled by `scale`;
-/// vectorised per instruction set.
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512vl",
-    "x86_64+avx2+fma",
-    "x86_64+avx",
-    "aarch64+neon"
-))]
+/// One AdaDelta update (Zeiler 2012, Algorithm 1), the applied step scaled by `scale`
+/// ([`crate::linalg::adadelta_update`]).
 fn adadelta_step(
     x: &mut [f64],
     g: &[f64],
@@ -228,37 +222,33 @@ fn adadelta_step(
     (rho, eps, scale): (f64, f64, f64),
     decay: f64,
 ) {
-    for (((x, &g), eg2), edx2) in x.iter_mut().zip(g).zip(eg2.iter_mut()).zip(edx2.iter_mut()) {
-        let g = g + decay * *x;
-        *eg2 = rho * *eg2 + (1.0 - rho) * g * g;
-        let dx = -((*edx2 + eps) / (*eg2 + eps)).sqrt() * g * scale;
-        *edx2 = rho * *edx2 + (1.0 - rho) * dx * dx;
-        *x += dx;
-    }
+    let step = crate::linalg::AdaDeltaStep {
+        rho,
+        eps,
+        scale,
+        decay,
+    };
+    crate::linalg::adadelta_update(crate::linalg::Isa::detect(), x, g, eg2, edx2, &step);
 }
 
 /// One Adam update with bias corrections `(1 − β1^t, 1 − β2^t)`, the gradient plus
-/// `decay · x`.
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512vl",
-    "x86_64+avx2+fma",
-    "x86_64+avx",
-    "aarch64+neon"
-))]
+/// `decay · x` ([`crate::linalg::adam_update`]: on AVX-512 the square root and division
+/// by Newton steps on the FMA units, agreeing with the exact ones to a few ulp).
 fn adam_step(
     x: &mut [f64],
     g: &[f64],
     m: &mut [f64],
     v: &mut [f64],
     (lr, eps, decay): (f64, f64, f64),
-    (beta1, beta2): (f64, f64),
+    betas: (f64, f64),
     (c1, c2): (f64, f64),
 ) {
-    let (step, inv_c2) = (lr / c1, 1.0 / c2);
-    for (((x, &g), m), v) in x.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-        let g = g + decay * *x;
-        *m = beta1 * *m + (1.0 - beta1) * g;
-        *v = beta2 * *v + (1.0 - beta2) * g * g;
-        *x -= step * *m / ((*v * inv_c2).sqrt() + eps);
-    }
+    let step = crate::linalg::AdamStep {
+        step: lr / c1,
+        inv_c2: 1.0 / c2,
+        betas,
+        eps,
+        decay,
+    };
+    crate::linalg::adam_update(crate::linalg::Isa::detect(), x, g, m, v, &step);
 }
