@@ -22,13 +22,13 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{DMatrix, DVector};
 use nnddp::ddp::{
-    ActionBounds, CemConfig, CemPlanner, Chain, DdpConfig, DdpPlanner, PlanRequest, Planner,
-    Process, QuadraticReward, Reward,
+    CemConfig, CemPlanner, Chain, DdpConfig, DdpPlanner, PlanRequest, Planner, Process,
 };
 use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::nn::{Init, Loss, MeanGradient, Mlp, OptimizerState, Propagation, TrainParams, train};
 use nnddp::nn::{NnModel, NnParams};
 use nnddp::pour::{FlowControl, PourConfig, PourTask, TaskSettings};
+use nnddp::task::{ActionBounds, QuadraticReward, Reward};
 use nnddp::{DecomposedTask, Gaussian, LearningModel, ProcessModel};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
@@ -254,7 +254,7 @@ fn planning(c: &mut Criterion) {
         let rewards: Vec<Option<&dyn Reward>> =
             vec![None, None, Some(&movement), None, Some(&outcome)];
         let chain = Chain::new(&[2, 3, 5, 4, 2], procs, rewards).expect("chain");
-        let request = PlanRequest::new(0, x0.clone(), 7);
+        let request = PlanRequest::new(0, x0.clone()).with_seed(7);
         group.bench_function(format!("ddp_pour_chain_{kind}"), |b| {
             b.iter(|| black_box(ddp.plan(&chain, &request).expect("plan")))
         });

@@ -21,9 +21,10 @@ use common::{
 use nalgebra::{DMatrix, DVector, dmatrix, dvector};
 use nnddp::analytic::FnModel;
 use nnddp::ddp::{
-    ActionBounds, Actions, CemConfig, CemPlanner, Chain, ClosureReward, Criterion, DdpConfig,
-    DdpPlanner, Plan, PlanRequest, Planner, Process, QuadraticReward, Reward,
+    Actions, CemConfig, CemPlanner, Chain, Criterion, DdpConfig, DdpPlanner, Plan, PlanRequest,
+    Planner, Process,
 };
+use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use nnddp::{Gaussian, ProcessModel};
 
 #[derive(Parser)]
@@ -93,7 +94,7 @@ fn main() -> AppResult {
     let rewards: Vec<Option<&dyn Reward>> = vec![None, Some(&r1), None, Some(&r3)];
     let chain = Chain::new(&[1, 2, 2, 1], procs, rewards)?;
     let x0 = Gaussian::point(dvector![args.x0])?;
-    let request = PlanRequest::new(0, x0.clone(), args.seed);
+    let request = PlanRequest::new(0, x0.clone()).with_seed(args.seed);
     let planners: Vec<Box<dyn Planner>> = vec![
         Box::new(DdpPlanner::new(DdpConfig::default())?),
         Box::new(CemPlanner::new(CemConfig::default())?),

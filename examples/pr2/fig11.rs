@@ -6,8 +6,8 @@
 use std::path::Path;
 
 use nalgebra::DVector;
-use nnddp::ddp::Reward;
 use nnddp::rl::EpisodeRecord;
+use nnddp::task::Reward;
 use nnddp::{Gaussian, ProcessModel};
 use plotters::prelude::*;
 

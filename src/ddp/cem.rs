@@ -173,7 +173,7 @@ impl Planner for CemPlanner {
                             let z: f64 = StandardNormal.sample(&mut rng);
                             mean[k][i] + std[k][i] * z
                         });
-                        procs[k].bounds.clip(&mut a);
+                        procs[k].bounds.clip_fitted(&mut a);
                         a
                     })
                     .collect();

@@ -18,124 +18,13 @@
 //! uses the same mean-path gradient.
 
 use nalgebra::{DMatrix, DVector};
-use rand::{Rng, RngExt};
-use serde::{Deserialize, Serialize};
+use rand::Rng;
 
 use crate::ddp::criterion::Criterion;
-use crate::ddp::reward::{Reward, RewardMoments};
 use crate::error::{Error, Result, check_dim, check_finite};
 use crate::gaussian::Gaussian;
 use crate::model::ProcessModel;
-
-/// Box bounds `lower ≤ a ≤ upper` on one process's action.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ActionBounds {
-    lower: DVector<f64>,
-    upper: DVector<f64>,
-}
-
-/// The largest magnitude an action bound may have (1e100).
-pub const MAX_ACTION_MAGNITUDE: f64 = 1e100;
-
-impl ActionBounds {
-    /// Bounds from their lower and upper corners.
-    ///
-    /// # Errors
-    /// Different lengths, non-finite values, `lower_i > upper_i`, or a bound beyond
-    /// [`MAX_ACTION_MAGNITUDE`] (rescale such actions: the planners' steps, jumps and
-    /// sampling variances are computed from the ranges and would overflow).
-    pub fn new(lower: DVector<f64>, upper: DVector<f64>) -> Result<Self> {
-        check_dim("upper action bound", lower.len(), upper.len())?;
-        check_finite("lower action bound", lower.iter())?;
-        check_finite("upper action bound", upper.iter())?;
-        if let Some(v) = lower
-            .iter()
-            .chain(upper.iter())
-            .find(|v| v.abs() > MAX_ACTION_MAGNITUDE)
-        {
-            return Err(Error::invalid(
-                "action bounds",
-                format!("{v:e} is beyond ±{MAX_ACTION_MAGNITUDE:e}; rescale the action"),
-            ));
-        }
-        if let Some(i) = (0..lower.len()).find(|&i| lower[i] > upper[i]) {
-            return Err(Error::invalid(
-                "action bounds",
-                format!("lower {} > upper {} at index {i}", lower[i], upper[i]),
-            ));
-        }
-        Ok(ActionBounds { lower, upper })
-    }
-
-    /// Bounds from `(lower, upper)` pairs, one per action dimension.
-    ///
-    /// # Errors
-    /// As [`ActionBounds::new`].
-    pub fn from_pairs(pairs: &[(f64, f64)]) -> Result<Self> {
-        Self::new(
-            DVector::from_iterator(pairs.len(), pairs.iter().map(|p| p.0)),
-            DVector::from_iterator(pairs.len(), pairs.iter().map(|p| p.1)),
-        )
-    }
-
-    /// No action (a zero-dimensional stage).
-    pub fn none() -> Self {
-        ActionBounds {
-            lower: DVector::zeros(0),
-            upper: DVector::zeros(0),
-        }
-    }
-
-    /// The action dimension.
-    pub fn dim(&self) -> usize {
-        self.lower.len()
-    }
-
-    /// The lower corner.
-    pub fn lower(&self) -> &DVector<f64> {
-        &self.lower
-    }
-
-    /// The upper corner.
-    pub fn upper(&self) -> &DVector<f64> {
-        &self.upper
-    }
-
-    /// `upper − lower`.
-    pub fn range(&self) -> DVector<f64> {
-        &self.upper - &self.lower
-    }
-
-    /// The centre of the box.
-    pub fn centre(&self) -> DVector<f64> {
-        (&self.upper + &self.lower) * 0.5
-    }
-
-    /// Clips `a` into the box in place.
-    pub fn clip(&self, a: &mut DVector<f64>) {
-        for i in 0..a.len() {
-            a[i] = a[i].clamp(self.lower[i], self.upper[i]);
-        }
-    }
-
-    /// Whether `a` has the right dimension and lies in the box.
-    pub fn contains(&self, a: &DVector<f64>) -> bool {
-        a.len() == self.dim()
-            && (0..a.len()).all(|i| a[i] >= self.lower[i] && a[i] <= self.upper[i])
-    }
-
-    /// A uniform draw from the box.
-    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> DVector<f64> {
-        DVector::from_fn(self.dim(), |i, _| {
-            let (lo, hi) = (self.lower[i], self.upper[i]);
-            if hi > lo {
-                rng.random_range(lo..=hi)
-            } else {
-                lo
-            }
-        })
-    }
-}
+use crate::task::{ActionBounds, Reward, RewardMoments};
 
 /// One process of the chain: its model and the bounds of its action.
 #[derive(Clone, Copy)]
@@ -217,6 +106,54 @@ impl<'a> Chain<'a> {
         })
     }
 
+    /// A chain of `processes` without rewards, its state sizes taken from the models:
+    /// `dim x_{k+1}` is process `k`'s output and `dim x_0` process 0's input less its
+    /// action's dimension. Attach rewards with [`Self::with_reward`].
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for no processes; [`Error::DimensionMismatch`] where a
+    /// process's input is not the previous output plus its action, or the first input is
+    /// smaller than its action.
+    pub fn from_processes(processes: Vec<Process<'a>>) -> Result<Self> {
+        let first = processes
+            .first()
+            .ok_or_else(|| Error::invalid("processes", "a chain needs at least one process"))?;
+        let (input, action) = (first.model.input_dim(), first.bounds.dim());
+        if input < action {
+            return Err(Error::DimensionMismatch {
+                what: "input of process 0 (at least its action's dimension)".into(),
+                expected: action,
+                got: input,
+            });
+        }
+        let mut dims = vec![input - action];
+        dims.extend(processes.iter().map(|p| p.model.output_dim()));
+        let rewards = vec![None; processes.len() + 1];
+        Self::new(&dims, processes, rewards)
+    }
+
+    /// Attaches `reward` to state `k` (replacing any earlier one).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for `k > N`; [`Error::DimensionMismatch`] when the
+    /// reward's dimension is not state `k`'s.
+    pub fn with_reward(mut self, k: usize, reward: &'a dyn Reward) -> Result<Self> {
+        let n = self.processes.len();
+        if k > n {
+            return Err(Error::invalid(
+                "reward stage",
+                format!("state {k} does not exist in a chain of {n} processes"),
+            ));
+        }
+        check_dim(
+            &format!("reward on state {k}"),
+            self.state_dims[k],
+            reward.dim(),
+        )?;
+        self.rewards[k] = Some(reward);
+        Ok(self)
+    }
+
     /// The number of processes `N`.
     pub fn len(&self) -> usize {
         self.processes.len()
@@ -227,9 +164,14 @@ impl<'a> Chain<'a> {
         false
     }
 
-    /// The dimension of state `k`.
-    pub fn state_dim(&self, k: usize) -> usize {
-        self.state_dims[k]
+    /// The dimension of state `k` (`None` beyond `x_N`).
+    pub fn state_dim(&self, k: usize) -> Option<usize> {
+        self.state_dims.get(k).copied()
+    }
+
+    /// `[dim x_0, …, dim x_N]`.
+    pub fn state_dims(&self) -> &[usize] {
+        &self.state_dims
     }
 
     /// The processes.
@@ -237,19 +179,23 @@ impl<'a> Chain<'a> {
         &self.processes
     }
 
-    /// The reward on state `k`, if any.
+    /// The reward on state `k`, if any (`None` beyond `x_N` too).
     pub fn reward(&self, k: usize) -> Option<&'a dyn Reward> {
-        self.rewards[k]
+        self.rewards.get(k).copied().flatten()
     }
 
-    /// Whether every model from stage `n` on can predict.
+    /// Whether every model from stage `n` on can predict (`false` for `n > N`).
     pub fn can_predict_from(&self, n: usize) -> bool {
-        self.processes[n..].iter().all(|p| p.model.can_predict())
+        self.processes
+            .get(n..)
+            .is_some_and(|p| p.iter().all(|p| p.model.can_predict()))
     }
 
-    /// Uniformly random actions for stages `n … N−1`.
+    /// Uniformly random actions for stages `n … N−1` (none for `n ≥ N`).
     pub fn random_actions<R: Rng + ?Sized>(&self, n: usize, rng: &mut R) -> Actions {
-        self.processes[n..]
+        self.processes
+            .get(n..)
+            .unwrap_or(&[])
             .iter()
             .map(|p| p.bounds.sample(rng))
             .collect()

@@ -17,9 +17,9 @@
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
-use crate::ddp::reward::{Reward, RewardMoments};
 use crate::error::{Error, Result};
 use crate::gaussian::Gaussian;
+use crate::task::{Reward, RewardMoments};
 
 /// What the planner maximises.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]

@@ -332,7 +332,7 @@ impl<'c, 'a> Search<'c, 'a> {
                             .sample(rng);
                     }
                 }
-                p.bounds.clip(ak);
+                p.bounds.clip_fitted(ak);
             }
         };
         for phase in 0..self.config.phases {
@@ -593,7 +593,7 @@ impl<'c, 'a> Search<'c, 'a> {
         (0..a.len())
             .map(|k| {
                 let mut next = &a[k] + u[k].component_mul(&self.ranges[k]) * t;
-                procs[k].bounds.clip(&mut next);
+                procs[k].bounds.clip_fitted(&mut next);
                 next
             })
             .collect()

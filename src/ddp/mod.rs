@@ -9,53 +9,49 @@
 //! J_n = Σ_{n'=n+1..N} E[R_{n'}(x_{n'})]
 //! ```
 //!
-//! * [`reward`]: the [`Reward`] trait (value, gradient, expected value and variance for a
-//!   Gaussian state) with quadratic/target and closure rewards;
-//! * [`chain`]: the [`Chain`] of process models with [`ActionBounds`], its forward pass
-//!   (moment propagation with deterministic actions) and backward pass
+//! The planners' vocabulary lives in [`crate::task`]: the [`Reward`](crate::task::Reward)s
+//! on the states and the [`ActionBounds`](crate::task::ActionBounds) of each action.
+//!
+//! * [`Chain`]: the process models with their action bounds and the rewards, its forward
+//!   pass (moment propagation with deterministic actions) and backward pass
 //!   (`λ_k = ∂c_k/∂μ_k + F_{k,x}ᵀ λ_{k+1}`, `∂J/∂a_k = F_{k,a}ᵀ λ_{k+1}`);
-//! * [`criterion`]: `Sum` (the paper's), `ESum`, `Ucb`, `Lcb`;
-//! * [`plan`]: the [`Planner`] trait, requests, plans and their reports (receding horizon);
-//! * [`gradient`]: [`DdpPlanner`], the paper's multi-criteria gradient ascent, with the
-//!   reference states (private module `reference`);
-//! * [`cem`]: [`CemPlanner`], the cross-entropy method behind the same trait.
+//! * [`Criterion`]: `Sum` (the paper's), `ESum`, `Ucb`, `Lcb`;
+//! * [`Planner`]: the trait of a planner, with its [`PlanRequest`]s, [`Plan`]s and their
+//!   [`PlanReport`]s (receding horizon);
+//! * [`DdpPlanner`]: the paper's multi-criteria gradient ascent, with reference states;
+//! * [`CemPlanner`]: the cross-entropy method behind the same trait.
 //!
 //! ```
 //! use nalgebra::{DMatrix, DVector, dmatrix, dvector};
 //! use nnddp::Gaussian;
 //! use nnddp::analytic::LinearModel;
-//! use nnddp::ddp::{ActionBounds, Chain, DdpConfig, DdpPlanner, PlanRequest, Planner, Process,
-//!                  QuadraticReward, Reward};
+//! use nnddp::ddp::{Chain, DdpConfig, DdpPlanner, PlanRequest, Planner, Process};
+//! use nnddp::task::{ActionBounds, QuadraticReward};
 //!
 //! # fn main() -> nnddp::Result<()> {
 //! // x1 = x0 + a0; reward −(x1 − 0.5)²; the best action from x0 = 0 is 0.5.
 //! let model = LinearModel::new(dmatrix![1.0, 1.0], dvector![0.0])?;
 //! let bounds = ActionBounds::from_pairs(&[(-1.0, 1.0)])?;
 //! let reward = QuadraticReward::target(dvector![0.5], &dvector![1.0])?;
-//! let chain = Chain::new(
-//!     &[1, 1],
-//!     vec![Process { model: &model, bounds: &bounds }],
-//!     vec![None, Some(&reward as &dyn Reward)],
-//! )?;
+//! let chain = Chain::from_processes(vec![Process { model: &model, bounds: &bounds }])?
+//!     .with_reward(1, &reward)?;
 //! let planner = DdpPlanner::new(DdpConfig::default())?;
-//! let plan = planner.plan(&chain, &PlanRequest::new(0, Gaussian::point(dvector![0.0])?, 1))?;
+//! let plan = planner.plan(&chain, &PlanRequest::new(0, Gaussian::point(dvector![0.0])?).with_seed(1))?;
 //! assert!((plan.first()[0] - 0.5).abs() < 0.02);
 //! # let _ = DMatrix::<f64>::zeros(1, 1);
 //! # Ok(())
 //! # }
 //! ```
 
-pub mod cem;
-pub mod chain;
-pub mod criterion;
-pub mod gradient;
-pub mod plan;
+mod cem;
+mod chain;
+mod criterion;
+mod gradient;
+mod plan;
 mod reference;
-pub mod reward;
 
 pub use cem::{CemConfig, CemPlanner};
-pub use chain::{ActionBounds, Actions, Chain, Process, Rollout};
+pub use chain::{Actions, Chain, Process, Rollout};
 pub use criterion::Criterion;
 pub use gradient::{DdpConfig, DdpPlanner, GradientMode, MultiCriteria, StepRule};
 pub use plan::{PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason};
-pub use reward::{ClosureReward, ModelReward, QuadraticReward, Reward, RewardMoments};

@@ -50,15 +50,23 @@ pub struct PlanRequest {
 }
 
 impl PlanRequest {
-    /// A request without guesses or references.
-    pub fn new(stage: usize, state: Gaussian, seed: u64) -> Self {
+    /// A request to plan from stage `stage` in `state`, without guesses or references,
+    /// with seed 0 ([`Self::with_seed`]).
+    pub fn new(stage: usize, state: Gaussian) -> Self {
         PlanRequest {
             stage,
             state,
             guesses: Vec::new(),
             references: Vec::new(),
-            seed,
+            seed: 0,
         }
+    }
+
+    /// Sets the seed of every random choice of the call (the same seed gives the same
+    /// plan).
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
     }
 
     /// Adds initial guesses.
@@ -108,14 +116,14 @@ impl PlanRequest {
             for (a, p) in g.iter_mut().zip(&chain.processes()[n..]) {
                 check_dim("guessed action", p.bounds.dim(), a.len())?;
                 check_finite("guessed action", a.iter())?;
-                p.bounds.clip(a);
+                p.bounds.clip_fitted(a);
             }
             out.push(g);
         }
         for r in &self.references {
             check_dim("states in a reference", chain.len() - n, r.len())?;
             for (i, x) in r.iter().enumerate() {
-                check_dim("reference state", chain.state_dim(n + 1 + i), x.len())?;
+                check_dim("reference state", chain.state_dims()[n + 1 + i], x.len())?;
                 check_finite("reference state", x.iter())?;
             }
         }

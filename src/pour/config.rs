@@ -268,10 +268,10 @@ pub enum StateLayout {
 
 impl StateLayout {
     /// `[dim x_0, …, dim x_4]`.
-    pub fn dims(self) -> [usize; 5] {
+    pub fn dims(self) -> &'static [usize; 5] {
         match self {
-            StateLayout::Compact => [2, 3, 5, 4, 2],
-            StateLayout::Redundant => [12, 13, 16, 4, 2],
+            StateLayout::Compact => &[2, 3, 5, 4, 2],
+            StateLayout::Redundant => &[12, 13, 16, 4, 2],
         }
     }
 }

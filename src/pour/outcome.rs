@@ -20,9 +20,9 @@
 use nalgebra::{DMatrix, DVector, dvector};
 use serde::{Deserialize, Serialize};
 
-use crate::ddp::{ClosureReward, QuadraticReward};
 use crate::error::{Error, Result, check_positive};
 use crate::pour::config::StateLayout;
+use crate::task::{ClosureReward, QuadraticReward};
 
 /// The reward on the outcome `x4 = (a_rcv, a_spill)`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
@@ -199,7 +199,7 @@ fn authors_reward(target: f64) -> Result<ClosureReward> {
 /// [`OutcomeReward::Normalised`]: amounts clipped to `[0, 1]` so that a model's impossible
 /// predictions earn nothing; outside `[0, 1]` the gradient is zero.
 fn normalised_reward(target: f64, spill_weight: f64) -> Result<ClosureReward> {
-    use crate::ddp::reward::{clip_unit as clip, unit_slope as inside};
+    use crate::task::{clip_unit as clip, unit_slope as inside};
     Ok(ClosureReward::new(
         2,
         move |x| {

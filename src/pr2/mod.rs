@@ -33,8 +33,8 @@ pub use sim::{SimPr2, SimPr2Config};
 use nalgebra::{DMatrix, DVector, dvector};
 use serde::{Deserialize, Serialize};
 
-use crate::ddp::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use crate::error::{Error, Result};
+use crate::task::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use crate::task::{DecomposedTask, check_action};
 
 /// A pouring pose: the lip's height above the receiver's rim and its horizontal distance
@@ -191,7 +191,7 @@ impl<R: Pr2> Pr2Task<R> {
 
 /// `(1 − 5 (0.1 − c(a_rcv))) − 100 c(a_spill)`, `c` clipping to `[0, 1]`.
 fn paper_reward() -> Result<ClosureReward> {
-    use crate::ddp::reward::{clip_unit as clip, unit_slope as inside};
+    use crate::task::{clip_unit as clip, unit_slope as inside};
     Ok(ClosureReward::new(
         2,
         move |x| 1.0 - 5.0 * (0.1 - clip(x[0])) - 100.0 * clip(x[1]),
@@ -201,12 +201,12 @@ fn paper_reward() -> Result<ClosureReward> {
 }
 
 impl<R: Pr2> DecomposedTask for Pr2Task<R> {
-    fn state_dims(&self) -> Vec<usize> {
-        vec![2, 4, 8, 2]
+    fn state_dims(&self) -> &[usize] {
+        &[2, 4, 8, 2]
     }
 
-    fn action_bounds(&self) -> Vec<ActionBounds> {
-        self.bounds.clone()
+    fn action_bounds(&self) -> &[ActionBounds] {
+        &self.bounds
     }
 
     fn reward(&self, k: usize) -> Option<&dyn Reward> {
@@ -224,10 +224,6 @@ impl<R: Pr2> DecomposedTask for Pr2Task<R> {
         self.receiver = self.robot.observe_receiver()?;
         self.stage = Some(0);
         Ok(DVector::from_row_slice(&self.receiver))
-    }
-
-    fn stage(&self) -> usize {
-        self.stage.unwrap_or(0)
     }
 
     fn execute(&mut self, action: &DVector<f64>) -> Result<DVector<f64>> {

@@ -1,7 +1,7 @@
 //! Checkpoints of the on-line learner: every process model with its whole training state
 //! (networks, optimiser moments, cross-fitting copies, data, fit counters), so that a
 //! resumed run continues bit for bit where the checkpoint was taken instead of re-fitting
-//! every past episode ([`OnlineLearner::resume`] costs one re-fit per episode, about a
+//! every past episode ([`OnlineLearner::resume`](crate::rl::OnlineLearner::resume) costs one re-fit per episode, about a
 //! second each on the pouring task).
 //!
 //! The file is MessagePack (`rmp-serde`, named fields): a network model is about 1.5 M

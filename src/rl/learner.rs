@@ -8,13 +8,14 @@ use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
-use crate::ddp::{ActionBounds, Chain, PlanRequest, Planner, Process};
+use crate::ddp::{Chain, PlanRequest, Planner, Process};
 use crate::error::{Error, Result};
 use crate::gaussian::Gaussian;
 use crate::model::{FitReport, LearningModel, ProcessModel};
 use crate::rl::checkpoint;
 use crate::rl::log::{EpisodeRecord, PredictionRecord, Timings};
 use crate::rl::model::{ModelKind, OnlineModel};
+use crate::task::ActionBounds;
 use crate::task::DecomposedTask;
 
 /// Settings of the loop.
@@ -102,8 +103,8 @@ impl OnlineLearner {
         }
         Ok(OnlineLearner {
             config,
-            state_dims,
-            bounds,
+            state_dims: state_dims.to_vec(),
+            bounds: bounds.to_vec(),
             models,
             history: Vec::new(),
         })
@@ -271,7 +272,8 @@ impl OnlineLearner {
         let rewards = (0..self.state_dims.len()).map(|k| task.reward(k)).collect();
         let chain = Chain::new(&self.state_dims, processes, rewards)?;
         let (guesses, references) = self.seeds_from_history(n);
-        let request = PlanRequest::new(n, Gaussian::point(x.clone())?, seed)
+        let request = PlanRequest::new(n, Gaussian::point(x.clone())?)
+            .with_seed(seed)
             .with_guesses(guesses)
             .with_references(references);
         let plan = planner.plan(&chain, &request)?;

@@ -2,11 +2,10 @@
 //! finite differences on chains of NN and LWR models, dimension checks.
 
 use nalgebra::{DMatrix, DVector, dmatrix, dvector};
-use nnddp::ddp::{
-    ActionBounds, Actions, Chain, ClosureReward, Criterion, Process, QuadraticReward, Reward,
-};
+use nnddp::ddp::{Actions, Chain, Criterion, Process};
 use nnddp::lwr::{Lwr, LwrGradient, LwrParams};
 use nnddp::nn::{Init, Mlp, NnModel, NnParams};
+use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use nnddp::{Error, Gaussian, LearningModel, ProcessModel};
 use rand::RngExt;
 

@@ -5,11 +5,11 @@
 use nalgebra::{DMatrix, DVector, dmatrix, dvector};
 use nnddp::analytic::{FnModel, LinearModel};
 use nnddp::ddp::{
-    ActionBounds, CemConfig, CemPlanner, Chain, ClosureReward, Criterion, DdpConfig, DdpPlanner,
-    GradientMode, MultiCriteria, PlanRequest, Planner, Process, QuadraticReward, Reward, StepRule,
-    StopReason,
+    CemConfig, CemPlanner, Chain, Criterion, DdpConfig, DdpPlanner, GradientMode, MultiCriteria,
+    PlanRequest, Planner, Process, StepRule, StopReason,
 };
 use nnddp::lwr::{Lwr, LwrParams};
+use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use nnddp::{Error, Gaussian, ProcessModel};
 
 use super::chain::{bounds, chain, nn_models, rewards};
@@ -123,7 +123,7 @@ fn linear_quadratic_chain_reaches_the_closed_form_optimum() {
         let planner = DdpPlanner::new(config).unwrap();
         for seed in 0..5 {
             let plan = planner
-                .plan(&chain, &PlanRequest::new(0, x0.clone(), seed))
+                .plan(&chain, &PlanRequest::new(0, x0.clone()).with_seed(seed))
                 .unwrap();
             let err = (flatten(&plan.actions) - &best).amax();
             let gap = best_value - plan.value.unwrap();
@@ -138,7 +138,7 @@ fn linear_quadratic_chain_reaches_the_closed_form_optimum() {
     // a gain below 1e-4) get close.
     let plan = DdpPlanner::new(DdpConfig::default())
         .unwrap()
-        .plan(&chain, &PlanRequest::new(0, x0, 3))
+        .plan(&chain, &PlanRequest::new(0, x0).with_seed(3))
         .unwrap();
     let gap = best_value - plan.value.unwrap();
     assert!(
@@ -165,7 +165,7 @@ fn expected_criteria_on_a_noisy_linear_chain() {
             };
             let plan = DdpPlanner::new(config)
                 .unwrap()
-                .plan(&chain, &PlanRequest::new(0, x0.clone(), 1))
+                .plan(&chain, &PlanRequest::new(0, x0.clone()).with_seed(1))
                 .unwrap();
             let err = (flatten(&plan.actions) - &best).amax();
             let tol = if matches!(criterion, Criterion::ESum) {
@@ -216,7 +216,7 @@ fn success_rate(planner: &dyn Planner, chain: &Chain<'_>, global: f64) -> f64 {
     let found = (0..50)
         .filter(|&seed| {
             let plan = planner
-                .plan(chain, &PlanRequest::new(0, x0.clone(), seed))
+                .plan(chain, &PlanRequest::new(0, x0.clone()).with_seed(seed))
                 .unwrap();
             plan.value.unwrap() > global - 1e-3
         })
@@ -292,10 +292,11 @@ fn plans_stay_in_bounds_and_are_reproducible() {
     let x0 = Gaussian::diagonal(dvector![0.5, -0.5], &dvector![0.01, 0.01]).unwrap();
     for planner in &planners {
         for stage in 0..3 {
-            let x = Gaussian::point(DVector::from_element(chain.state_dim(stage), 0.3)).unwrap();
+            let x = Gaussian::point(DVector::from_element(chain.state_dim(stage).unwrap(), 0.3))
+                .unwrap();
             let x = if stage == 0 { x0.clone() } else { x };
             for seed in 0..4 {
-                let request = PlanRequest::new(stage, x.clone(), seed);
+                let request = PlanRequest::new(stage, x.clone()).with_seed(seed);
                 let plan = planner.plan(&chain, &request).unwrap();
                 assert_eq!(plan.actions.len(), 3 - stage);
                 for (a, p) in plan.actions.iter().zip(&chain.processes()[stage..]) {
@@ -347,7 +348,7 @@ fn stages_without_actions_and_unready_models() {
     let plan = planner
         .plan(
             &chain,
-            &PlanRequest::new(0, Gaussian::point(dvector![0.0]).unwrap(), 1),
+            &PlanRequest::new(0, Gaussian::point(dvector![0.0]).unwrap()).with_seed(1),
         )
         .unwrap();
     assert!((plan.first()[0] - 0.5).abs() < 1e-4, "{:?}", plan.actions);
@@ -355,7 +356,7 @@ fn stages_without_actions_and_unready_models() {
     let plan = planner
         .plan(
             &chain,
-            &PlanRequest::new(1, Gaussian::point(dvector![0.2]).unwrap(), 1),
+            &PlanRequest::new(1, Gaussian::point(dvector![0.2]).unwrap()).with_seed(1),
         )
         .unwrap();
     assert_eq!(plan.report.stop, StopReason::NothingToOptimise);
@@ -387,7 +388,8 @@ fn stages_without_actions_and_unready_models() {
                 let plan = planner
                     .plan(
                         &chain,
-                        &PlanRequest::new(0, Gaussian::point(dvector![0.0]).unwrap(), seed),
+                        &PlanRequest::new(0, Gaussian::point(dvector![0.0]).unwrap())
+                            .with_seed(seed),
                     )
                     .unwrap();
                 assert_eq!(plan.report.stop, StopReason::ModelsNotReady);
@@ -465,24 +467,27 @@ fn bad_configs_and_requests_give_typed_errors() {
     let chain = task.chain();
     let planner = DdpPlanner::new(DdpConfig::default()).unwrap();
     let x0 = Gaussian::point(task.x0.clone()).unwrap();
-    let wrong_guess =
-        PlanRequest::new(0, x0.clone(), 1).with_guesses(vec![vec![dvector![0.0], dvector![0.0]]]);
+    let wrong_guess = PlanRequest::new(0, x0.clone())
+        .with_seed(1)
+        .with_guesses(vec![vec![dvector![0.0], dvector![0.0]]]);
     assert!(matches!(
         planner.plan(&chain, &wrong_guess),
         Err(Error::DimensionMismatch { .. })
     ));
-    let wrong_ref = PlanRequest::new(0, x0.clone(), 1).with_references(vec![vec![dvector![0.0]]]);
+    let wrong_ref = PlanRequest::new(0, x0.clone())
+        .with_seed(1)
+        .with_references(vec![vec![dvector![0.0]]]);
     assert!(matches!(
         planner.plan(&chain, &wrong_ref),
         Err(Error::DimensionMismatch { .. })
     ));
-    let wrong_state = PlanRequest::new(0, Gaussian::point(dvector![0.0]).unwrap(), 1);
+    let wrong_state = PlanRequest::new(0, Gaussian::point(dvector![0.0]).unwrap()).with_seed(1);
     assert!(matches!(
         planner.plan(&chain, &wrong_state),
         Err(Error::DimensionMismatch { .. })
     ));
     assert!(matches!(
-        planner.plan(&chain, &PlanRequest::new(2, x0, 1)),
+        planner.plan(&chain, &PlanRequest::new(2, x0).with_seed(1)),
         Err(Error::InvalidParameter { .. })
     ));
 }
@@ -494,7 +499,9 @@ fn guesses_are_used_and_cem_gets_close_on_the_linear_chain() {
     let best = task.optimum();
     let x0 = Gaussian::point(task.x0.clone()).unwrap();
     let guess = vec![best.rows(0, 2).into_owned(), best.rows(2, 1).into_owned()];
-    let request = PlanRequest::new(0, x0.clone(), 4).with_guesses(vec![guess]);
+    let request = PlanRequest::new(0, x0.clone())
+        .with_seed(4)
+        .with_guesses(vec![guess]);
     let plan = DdpPlanner::new(DdpConfig::default())
         .unwrap()
         .plan(&chain, &request)
@@ -508,7 +515,9 @@ fn guesses_are_used_and_cem_gets_close_on_the_linear_chain() {
         ..CemConfig::default()
     })
     .unwrap();
-    let plan = cem.plan(&chain, &PlanRequest::new(0, x0, 4)).unwrap();
+    let plan = cem
+        .plan(&chain, &PlanRequest::new(0, x0).with_seed(4))
+        .unwrap();
     assert!(
         (flatten(&plan.actions) - &best).amax() < 0.05,
         "{:?}",
@@ -525,11 +534,11 @@ fn the_default_planner_finds_the_optimum_at_every_bound_width() {
         DVector::zeros(1),
     )
     .unwrap();
-    let reward = nnddp::ddp::QuadraticReward::target(dvector![0.3], &dvector![1.0]).unwrap();
+    let reward = nnddp::task::QuadraticReward::target(dvector![0.3], &dvector![1.0]).unwrap();
     let plan_at = |config: DdpConfig, width: f64| {
         let bounds = ActionBounds::from_pairs(&[(-width, width)]).unwrap();
         let chain = crate::support::one_stage_chain(&model, &bounds, &reward);
-        let request = PlanRequest::new(0, Gaussian::point(dvector![0.1]).unwrap(), 3);
+        let request = PlanRequest::new(0, Gaussian::point(dvector![0.1]).unwrap()).with_seed(3);
         DdpPlanner::new(config)
             .unwrap()
             .plan(&chain, &request)

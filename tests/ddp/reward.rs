@@ -2,7 +2,7 @@
 //! Monte Carlo, typed errors.
 
 use nalgebra::{DMatrix, DVector, dmatrix, dvector};
-use nnddp::ddp::{ClosureReward, QuadraticReward, Reward};
+use nnddp::task::{ClosureReward, QuadraticReward, Reward};
 use nnddp::{Error, Gaussian};
 use rand_distr::{Distribution, StandardNormal};
 
@@ -190,7 +190,7 @@ fn bad_rewards_and_states_give_typed_errors() {
 #[test]
 fn a_learned_model_serves_as_a_reward() {
     use nnddp::analytic::FnModel;
-    use nnddp::ddp::ModelReward;
+    use nnddp::task::ModelReward;
     // R(x) = sin(x0) x1 + 0.1 noise variance, through the model interface.
     let model = FnModel::new(
         2,

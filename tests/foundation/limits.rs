@@ -2,11 +2,13 @@
 //! configurations, planners whose every candidate overflows (one test per case found).
 
 use nalgebra::{DMatrix, DVector, dvector};
-use nnddp::ddp::{ActionBounds, CemConfig, CemPlanner, PlanRequest, Planner};
-use nnddp::ddp::{DdpConfig, DdpPlanner, QuadraticReward};
+use nnddp::ddp::{CemConfig, CemPlanner, PlanRequest, Planner};
+use nnddp::ddp::{DdpConfig, DdpPlanner};
 use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::nn::{MeanGradient, Mlp, NnModel, NnParams, Propagation};
 use nnddp::pour::PourConfig;
+use nnddp::task::ActionBounds;
+use nnddp::task::QuadraticReward;
 use nnddp::{Error, Gaussian, LearningModel};
 
 use crate::support::test_network;
@@ -146,7 +148,7 @@ fn huge_bounds_are_refused_and_an_overflowing_plan_is_never_ok() {
     let bounds = ActionBounds::from_pairs(&[(-1e10, 1e10)]).unwrap();
     let reward = QuadraticReward::target(dvector![0.0], &dvector![1e300]).unwrap();
     let chain = crate::support::one_stage_chain(&model, &bounds, &reward);
-    let request = PlanRequest::new(0, Gaussian::point(dvector![0.0]).unwrap(), 1);
+    let request = PlanRequest::new(0, Gaussian::point(dvector![0.0]).unwrap()).with_seed(1);
     let planners: Vec<Box<dyn Planner>> = vec![
         Box::new(DdpPlanner::new(DdpConfig::default()).unwrap()),
         Box::new(CemPlanner::new(CemConfig::default()).unwrap()),

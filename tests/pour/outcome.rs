@@ -3,8 +3,8 @@
 //! earlier reward as an option.
 
 use nalgebra::{DMatrix, DVector, dvector};
-use nnddp::ddp::Reward;
 use nnddp::pour::{OutcomeReward, PourConfig, StateLayout, TaskSettings};
+use nnddp::task::Reward;
 
 use crate::support::{finite_difference, rel_max_error};
 

@@ -3,12 +3,11 @@
 //! a log is never resumed under another setup, and the loop drives the pouring simulation.
 
 use nalgebra::DVector;
-use nnddp::ddp::{
-    ActionBounds, CemConfig, CemPlanner, DdpConfig, DdpPlanner, Planner, QuadraticReward, Reward,
-};
+use nnddp::ddp::{CemConfig, CemPlanner, DdpConfig, DdpPlanner, Planner};
 use nnddp::nn::NnParams;
 use nnddp::pour::{PourConfig, PourTask};
 use nnddp::rl::{EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Timings};
+use nnddp::task::{ActionBounds, QuadraticReward, Reward};
 use nnddp::{DecomposedTask, Error, ProcessModel};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
@@ -49,11 +48,11 @@ impl ToyTask {
 }
 
 impl DecomposedTask for ToyTask {
-    fn state_dims(&self) -> Vec<usize> {
-        vec![1, 1, 1]
+    fn state_dims(&self) -> &[usize] {
+        &[1, 1, 1]
     }
-    fn action_bounds(&self) -> Vec<ActionBounds> {
-        self.bounds.clone()
+    fn action_bounds(&self) -> &[ActionBounds] {
+        &self.bounds
     }
     fn reward(&self, k: usize) -> Option<&dyn Reward> {
         match k {
@@ -67,9 +66,6 @@ impl DecomposedTask for ToyTask {
         self.x = self.rng.random_range(-1.0..1.0);
         self.stage = 0;
         Ok(DVector::from_element(1, self.x))
-    }
-    fn stage(&self) -> usize {
-        self.stage
     }
     fn execute(&mut self, a: &DVector<f64>) -> nnddp::Result<DVector<f64>> {
         nnddp::task::check_action(self.stage, &self.bounds[self.stage.min(1)], a)?;

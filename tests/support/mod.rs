@@ -128,8 +128,8 @@ pub fn rel_max_error(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
 /// A one-process chain of 1-D states with a reward on `x_1` only.
 pub fn one_stage_chain<'a>(
     model: &'a dyn nnddp::ProcessModel,
-    bounds: &'a nnddp::ddp::ActionBounds,
-    reward: &'a dyn nnddp::ddp::Reward,
+    bounds: &'a nnddp::task::ActionBounds,
+    reward: &'a dyn nnddp::task::Reward,
 ) -> nnddp::ddp::Chain<'a> {
     nnddp::ddp::Chain::new(
         &[1, 1],

@@ -8,12 +8,12 @@ use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::{Distribution, Normal};
 
-use crate::ddp::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use crate::error::{Error, Result};
 use crate::pour::config::PourConfig;
 use crate::pour::machine::{FlowStatus, GripperPose, Phase, StateMachine};
 use crate::pour::record::{EpisodeSummary, Frame, FrameContent};
 use crate::pour::scene::{Place, Scene, Snapshot};
+use crate::task::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use crate::task::{DecomposedTask, check_action};
 
 /// Grasp-height ratios the gripper can reach.
@@ -318,12 +318,12 @@ impl PourTask {
 }
 
 impl DecomposedTask for PourTask {
-    fn state_dims(&self) -> Vec<usize> {
-        self.config.states.dims().to_vec()
+    fn state_dims(&self) -> &[usize] {
+        self.config.states.dims()
     }
 
-    fn action_bounds(&self) -> Vec<ActionBounds> {
-        self.bounds.clone()
+    fn action_bounds(&self) -> &[ActionBounds] {
+        &self.bounds
     }
 
     fn reward(&self, k: usize) -> Option<&dyn Reward> {
@@ -364,10 +364,6 @@ impl DecomposedTask for PourTask {
             summary: EpisodeSummary::default(),
         });
         Ok(self.observe(0))
-    }
-
-    fn stage(&self) -> usize {
-        self.episode.as_ref().map_or(0, |e| e.stage)
     }
 
     fn execute(&mut self, action: &DVector<f64>) -> Result<DVector<f64>> {

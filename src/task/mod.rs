@@ -1,4 +1,6 @@
-//! The interface between a temporally decomposed task and the on-line learning loop.
+//! The vocabulary of a temporally decomposed task, below the planners ([`crate::ddp`]) and
+//! the on-line loop ([`crate::rl`]) that both use it: the [`DecomposedTask`] trait, the
+//! [`ActionBounds`] of each process and the [`Reward`]s on the states.
 //!
 //! A task has `N` processes over states `x_0 … x_N` (the paper's Fig. 5): each episode
 //! starts with [`DecomposedTask::reset`], which returns `x_0`; then
@@ -12,16 +14,22 @@
 
 use nalgebra::DVector;
 
-use crate::ddp::{ActionBounds, Reward};
 use crate::error::Result;
+
+mod bounds;
+mod reward;
+
+pub use bounds::{ActionBounds, MAX_ACTION_MAGNITUDE};
+pub use reward::{ClosureReward, ModelReward, QuadraticReward, Reward, RewardMoments};
+pub(crate) use reward::{clip_unit, unit_slope};
 
 /// A task decomposed into processes with observable intermediate states.
 pub trait DecomposedTask {
     /// `[dim x_0, …, dim x_N]`.
-    fn state_dims(&self) -> Vec<usize>;
+    fn state_dims(&self) -> &[usize];
 
     /// The bounds of `a_0 … a_{N−1}` (dimension 0 for stages without action).
-    fn action_bounds(&self) -> Vec<ActionBounds>;
+    fn action_bounds(&self) -> &[ActionBounds];
 
     /// The reward on state `k` (`k = 0 … N`), if any.
     fn reward(&self, k: usize) -> Option<&dyn Reward>;
@@ -32,10 +40,8 @@ pub trait DecomposedTask {
     /// Task-specific failures (e.g. a robot that cannot be reached).
     fn reset(&mut self, seed: u64) -> Result<DVector<f64>>;
 
-    /// The stage `n` that [`DecomposedTask::execute`] runs next.
-    fn stage(&self) -> usize;
-
-    /// Runs the current stage with `action` and returns the observed next state.
+    /// Runs the current stage (`n = 0` after [`DecomposedTask::reset`], then one more per
+    /// call) with `action` and returns the observed next state.
     ///
     /// # Errors
     /// An action of the wrong dimension, non-finite or outside the bounds; a call after
