@@ -9,8 +9,8 @@ mod common;
 use clap::Parser;
 use common::{AppResult, prepare};
 use nalgebra::DVector;
-use nnddp::DecomposedTask;
 use nnddp::pour::{Frame, Place, PourConfig, PourTask, StateLayout};
+use nnddp::task::DecomposedTask;
 use plotters::prelude::*;
 
 #[derive(Parser)]

@@ -17,7 +17,6 @@ use common::{
     AppResult, BLUE_, GREEN_, Panel, RED_, Series, band, draw_grid, mean_std, padded_range,
     prepare, write_csv,
 };
-use nnddp::DecomposedTask;
 use nnddp::ddp::{DdpConfig, DdpPlanner};
 use nnddp::nn::NnParams;
 use nnddp::pr2::{Pr2, Pr2Task, RemotePr2, SafetyBounds, SimPr2, SimPr2Config};
@@ -25,6 +24,7 @@ use nnddp::rl::study::moving_average;
 use nnddp::rl::{
     EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Trial, TrialEvent, TrialOptions,
 };
+use nnddp::task::DecomposedTask;
 
 #[derive(Parser)]
 #[command(about = "On-line learning of the PR2 pouring task (Section V)")]

@@ -69,31 +69,22 @@ pub enum Error {
     /// Reading or writing a file failed.
     #[error("i/o: {0}")]
     Io(#[from] std::io::Error),
-    /// A robot pose cannot be reached (outside the workspace, or in collision).
-    #[error("unreachable pose: {reason}")]
-    Unreachable {
-        /// Why the pose was rejected.
-        reason: String,
-    },
-    /// A remote peer did not answer in time.
-    #[error("timed out waiting for {what}")]
-    Timeout {
-        /// What was awaited.
+    /// A robot failed ([`crate::pr2::RobotError`]: unreachable poses, timeouts, protocol
+    /// violations, lost connections).
+    #[error("robot: {0}")]
+    Robot(#[from] crate::pr2::RobotError),
+    /// An operation was called in a state that does not allow it (e.g. a task's
+    /// `execute` before `reset` or after the last stage, a learner that has already run).
+    #[error("invalid state of {what}: {reason}")]
+    InvalidState {
+        /// What was in the wrong state.
         what: String,
-    },
-    /// A remote peer sent something that breaks the protocol (garbage, wrong version,
-    /// values out of range, an error reply).
-    #[error("protocol error: {reason}")]
-    Protocol {
         /// What was wrong.
         reason: String,
     },
-    /// The connection to a remote peer was lost.
-    #[error("disconnected during {what}")]
-    Disconnected {
-        /// The operation that was running.
-        what: String,
-    },
+    /// A simulation could not produce its result (e.g. it did not finish in its time).
+    #[error("simulation: {0}")]
+    Simulation(String),
     /// A user's own model, reward or task failed ([`Error::user`]); the source is kept.
     #[error("{context}: {source}")]
     User {
@@ -107,7 +98,7 @@ pub enum Error {
 
 impl Error {
     /// Wraps a user's error so that their [`crate::ProcessModel`], reward or
-    /// [`crate::DecomposedTask`] implementation can fail honestly through nnddp's `Result`.
+    /// [`crate::task::DecomposedTask`] implementation can fail honestly through nnddp's `Result`.
     pub fn user(
         context: impl Into<String>,
         source: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
@@ -129,6 +120,14 @@ impl From<serde_json::Error> for Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
+    /// Shorthand for [`Error::InvalidState`].
+    pub fn state(what: impl Into<String>, reason: impl Into<String>) -> Self {
+        Error::InvalidState {
+            what: what.into(),
+            reason: reason.into(),
+        }
+    }
+
     /// Shorthand for [`Error::InvalidParameter`].
     pub fn invalid(name: impl Into<String>, reason: impl Into<String>) -> Self {
         Error::InvalidParameter {

@@ -107,7 +107,7 @@ impl FolderLock {
             .open(&path)?;
         match file.try_lock() {
             Ok(()) => Ok(FolderLock { _file: file, path }),
-            Err(std::fs::TryLockError::WouldBlock) => Err(Error::invalid(
+            Err(std::fs::TryLockError::WouldBlock) => Err(Error::state(
                 "output folder",
                 format!(
                     "{} is locked by another writer (another run on the same folder?)",

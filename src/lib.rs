@@ -37,25 +37,27 @@
 //! # }
 //! ```
 //!
-//! Modules: [`gaussian`] (validated `N(μ, Σ)`), [`model`] (the [`ProcessModel`] and
-//! [`LearningModel`] traits), [`rectified`] (rectified-Gaussian moments, Eq. 9-12),
+//! At the root: [`Gaussian`] (a validated `N(μ, Σ)`), the [`ProcessModel`] and
+//! [`LearningModel`] traits with their [`Prediction`]s and [`FitReport`]s, and the crate's
+//! [`Error`]. Modules: [`rectified`] (rectified-Gaussian moments, Eq. 9-12),
 //! [`nn`] (networks, training, moment propagation, the combined model), [`lwr`] (the
 //! locally weighted regression baseline), [`analytic`] (linear and function models),
 //! [`ddp`] (chains, criteria, the multi-criteria gradient planner and CEM, Section III),
-//! [`task`] (the [`DecomposedTask`] trait), `pour` (feature `sim`: the rapier3d pouring simulation,
+//! [`task`] (the [`DecomposedTask`](task::DecomposedTask) trait, action bounds, rewards), `pour` (feature `sim`: the rapier3d pouring simulation,
 //! Section IV), [`pr2`] (the robot task of Section V, simulated or over TCP), [`rl`] (the
-//! on-line learning loop and its episode log), [`error`].
+//! on-line learning loop, its episode log, checkpoints and studies), [`fsio`] (atomic
+//! and bounded file access).
 //!
 
 pub mod analytic;
 pub mod ddp;
-pub mod error;
+mod error;
 pub mod fsio;
-pub mod gaussian;
+mod gaussian;
 #[allow(unsafe_code)]
 mod linalg;
 pub mod lwr;
-pub mod model;
+mod model;
 pub mod nn;
 #[cfg(feature = "sim")]
 pub mod pour;
@@ -73,7 +75,6 @@ pub use rand;
 pub use error::{Error, Result};
 pub use gaussian::{CovStructure, Gaussian};
 pub use model::{FitReport, LearningModel, Prediction, ProcessModel, StopReason};
-pub use task::DecomposedTask;
 
 /// The README's code samples, compiled and run as doctests.
 #[cfg(doctest)]

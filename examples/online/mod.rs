@@ -102,7 +102,7 @@ fn model_kind(args: &StudyArgs) -> AppResult<ModelKind> {
         ModelChoice::Lwr if args.correlated => {
             return Err("--correlated applies to the network models only".into());
         }
-        ModelChoice::Lwr => ModelKind::paper_lwr(),
+        ModelChoice::Lwr => ModelKind::lwr(),
     })
 }
 

@@ -14,7 +14,7 @@
 //! [`NnParams::paper`] is the authors' model and training; [`NnParams::default`] the
 //! settings that learn on-line from a few dozen samples, which depart from the paper in
 //! four documented ways (`docs/model-learning.md` has the measurements): an affine part
-//! under the networks ([`affine`], `F(x) = A x + c + MLP(x)`), `ΔF` trained on cross-fitted
+//! under the networks ([`Affine`], `F(x) = A x + c + MLP(x)`), `ΔF` trained on cross-fitted
 //! out-of-sample residuals (Eq. 23 stays its loss), `β = 0.3` so that `ΔF` estimates the
 //! error's std-dev rather than a far envelope, and training to convergence
 //! ([`StopRule::Plateau`]) instead of the authors' early stop ([`StopRule::PAPER`]).
@@ -72,18 +72,19 @@
 //! dimension error. A bare network ([`Mlp`]) serialises as its `{"layers": [...]}` object,
 //! which is also the way to import weights trained elsewhere.
 
-pub mod affine;
+mod affine;
 mod backprop;
 mod crossfit;
-pub mod mlp;
-pub mod model;
+mod mlp;
+mod model;
 mod optim;
-pub mod params;
-pub mod propagate;
+mod params;
+mod propagate;
 mod scaling;
-pub mod train;
+mod train;
 
-pub use mlp::{Init, Layer, Mlp};
+pub use affine::Affine;
+pub use mlp::{Init, Layer, MAX_PARAMETERS, Mlp};
 pub use model::{MODEL_FORMAT, NnModel, Scaling};
 pub use params::{NnParams, Normalization};
 pub use propagate::{MAX_INPUT_VARIANCE, MeanGradient, Moments, Propagation};

@@ -45,7 +45,7 @@ pub struct NnParams {
     /// `ΔF` on `F`'s in-sample residuals.
     #[serde(default)]
     pub error_folds: usize,
-    /// Ridge penalty of the affine part `A x + c` of `F` ([`crate::nn::affine`]); `None`
+    /// Ridge penalty of the affine part `A x + c` of `F` ([`Affine`](crate::nn::Affine)); `None`
     /// (the paper) for a pure MLP.
     #[serde(default)]
     pub linear_ridge: Option<f64>,

@@ -22,10 +22,12 @@
 //! Actions outside the safety bounds ([`SafetyBounds`]) are refused before anything moves
 //! or is sent.
 
+mod error;
 mod remote;
 #[cfg(feature = "sim")]
 mod sim;
 
+pub use error::RobotError;
 pub use remote::{PROTOCOL_VERSION, RemotePr2};
 #[cfg(feature = "sim")]
 pub use sim::{SimPr2, SimPr2Config};
@@ -90,7 +92,7 @@ pub trait Pr2 {
     /// actually reached.
     ///
     /// # Errors
-    /// [`Error::Unreachable`] with the reason when the pose is not reachable or not
+    /// [`RobotError::Unreachable`] with the reason when the pose is not reachable or not
     /// collision-free; communication failures.
     fn move_to(&mut self, pose: PourPose) -> Result<PourPose>;
 
@@ -229,9 +231,12 @@ impl<R: Pr2> DecomposedTask for Pr2Task<R> {
     fn execute(&mut self, action: &DVector<f64>) -> Result<DVector<f64>> {
         let stage = self
             .stage
-            .ok_or_else(|| Error::invalid("stage", "call reset before execute"))?;
+            .ok_or_else(|| Error::state("robot task", "call reset before execute"))?;
         if stage >= 3 {
-            return Err(Error::invalid("stage", "the episode is over; call reset"));
+            return Err(Error::state(
+                "robot task",
+                "the episode is over; call reset",
+            ));
         }
         check_action(stage, &self.bounds[stage], action)?;
         let next = match stage {

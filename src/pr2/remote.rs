@@ -15,7 +15,7 @@
 //! one per byte) and be at most [`MAX_REPLY_BYTES`] long; error messages quote at most
 //! [`QUOTE_CHARS`] characters of what the peer sent. After a timeout or a protocol error
 //! the connection is marked dead (a late reply can never be taken for the next request's);
-//! every later call is [`Error::Disconnected`] until the caller connects again. The
+//! every later call is [`RobotError::Disconnected`] until the caller connects again. The
 //! schema is strict: exact array lengths and types, amounts in `[0, 1]`, the reached pose
 //! within [`REACH_TOLERANCE`] of the request and inside the safety bounds. The handshake
 //! carries a shared-secret token (no token, no robot). Actions outside the safety bounds
@@ -28,6 +28,7 @@ use std::time::{Duration, Instant};
 use serde_json::{Value, json};
 
 use crate::error::{Error, Result};
+use crate::pr2::RobotError;
 use crate::pr2::{Amounts, CameraReading, PourPose, Pr2, SafetyBounds};
 
 /// The protocol version this client speaks.
@@ -52,9 +53,10 @@ pub struct RemotePr2 {
 }
 
 fn protocol(reason: impl Into<String>) -> Error {
-    Error::Protocol {
+    RobotError::Protocol {
         reason: reason.into(),
     }
+    .into()
 }
 
 /// At most [`QUOTE_CHARS`] characters of the peer's data.
@@ -99,8 +101,8 @@ impl RemotePr2 {
     /// Connects, sets the timeouts and does the handshake (protocol version and token).
     ///
     /// # Errors
-    /// [`Error::Timeout`] when connecting or the handshake takes longer than the timeouts,
-    /// [`Error::Protocol`] for a wrong version, a refused token or a malformed reply, I/O
+    /// [`RobotError::Timeout`] when connecting or the handshake takes longer than the timeouts,
+    /// [`RobotError::Protocol`] for a wrong version, a refused token or a malformed reply, I/O
     /// errors.
     pub fn connect(
         address: impl ToSocketAddrs,
@@ -115,9 +117,12 @@ impl RemotePr2 {
             .ok_or_else(|| Error::invalid("address", "resolves to nothing"))?;
         let stream =
             TcpStream::connect_timeout(&addr, connect_timeout).map_err(|e| match e.kind() {
-                std::io::ErrorKind::TimedOut | std::io::ErrorKind::WouldBlock => Error::Timeout {
-                    what: format!("connecting to {addr}"),
-                },
+                std::io::ErrorKind::TimedOut | std::io::ErrorKind::WouldBlock => {
+                    RobotError::Timeout {
+                        what: format!("connecting to {addr}"),
+                    }
+                    .into()
+                }
                 _ => Error::Io(e),
             })?;
         stream.set_write_timeout(Some(reply_timeout))?;
@@ -152,9 +157,10 @@ impl RemotePr2 {
     /// timeout, a disconnection or a protocol error marks the connection dead.
     fn request(&mut self, op: &str, mut message: Value) -> Result<Value> {
         if let Some(why) = &self.dead {
-            return Err(Error::Disconnected {
+            return Err(RobotError::Disconnected {
                 what: format!("`{op}`: the connection was given up after {why}; reconnect"),
-            });
+            }
+            .into());
         }
         let id = self.next_id;
         self.next_id += 1;
@@ -163,7 +169,11 @@ impl RemotePr2 {
         if let Err(e) = &result
             && matches!(
                 e,
-                Error::Timeout { .. } | Error::Protocol { .. } | Error::Disconnected { .. }
+                Error::Robot(
+                    RobotError::Timeout { .. }
+                        | RobotError::Protocol { .. }
+                        | RobotError::Disconnected { .. }
+                )
             )
         {
             self.dead = Some(format!("`{op}` failed ({e})"));
@@ -199,7 +209,7 @@ impl RemotePr2 {
                         .unwrap_or("no reason given"),
                 );
                 Err(if kind == "unreachable" {
-                    Error::Unreachable { reason }
+                    RobotError::Unreachable { reason }.into()
                 } else {
                     protocol(format!("`{op}` failed: {}: {reason}", quote(kind)))
                 })
@@ -228,17 +238,19 @@ impl RemotePr2 {
             }
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
-                return Err(Error::Timeout {
+                return Err(RobotError::Timeout {
                     what: format!("the reply to `{op}`"),
-                });
+                }
+                .into());
             }
             self.stream.set_read_timeout(Some(left))?;
             let mut chunk = [0u8; 4096];
             match self.stream.read(&mut chunk) {
                 Ok(0) => {
-                    return Err(Error::Disconnected {
+                    return Err(RobotError::Disconnected {
                         what: op.to_string(),
-                    });
+                    }
+                    .into());
                 }
                 Ok(n) => self.pending.extend_from_slice(&chunk[..n]),
                 Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
@@ -271,15 +283,17 @@ impl RemotePr2 {
 
 fn io_error(op: &str, e: std::io::Error) -> Error {
     match e.kind() {
-        std::io::ErrorKind::TimedOut | std::io::ErrorKind::WouldBlock => Error::Timeout {
+        std::io::ErrorKind::TimedOut | std::io::ErrorKind::WouldBlock => RobotError::Timeout {
             what: format!("the reply to `{op}`"),
-        },
+        }
+        .into(),
         std::io::ErrorKind::BrokenPipe
         | std::io::ErrorKind::ConnectionReset
         | std::io::ErrorKind::ConnectionAborted
-        | std::io::ErrorKind::UnexpectedEof => Error::Disconnected {
+        | std::io::ErrorKind::UnexpectedEof => RobotError::Disconnected {
             what: op.to_string(),
-        },
+        }
+        .into(),
         _ => Error::Io(e),
     }
 }

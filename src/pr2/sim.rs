@@ -3,7 +3,7 @@
 //! * Workspace: the shoulder stands at `shoulder` (robot frame = scene frame); the lip must
 //!   stay within `[reach_min, reach_max]` horizontally of it and below `max_lip_height`,
 //!   and the cup's bottom must clear the receiver's rim when the cup is over the receiver.
-//!   Anything else is [`Error::Unreachable`] with the reason.
+//!   Anything else is [`RobotError::Unreachable`] with the reason.
 //! * Grasp: fixed at half the cup's height (the robot holds the cup from the start).
 //! * Cameras: camera 1 measures `x`, camera 2 `y`; each reports the receiver movement, the
 //!   average flow position relative to the receiver, the flow variance (half the scene's
@@ -20,8 +20,9 @@ use serde::{Deserialize, Serialize};
 
 use nalgebra::DVector;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::pour::{FlowControl, PourConfig, PourTask, TaskSettings};
+use crate::pr2::RobotError;
 use crate::pr2::{Amounts, CameraReading, PourPose, Pr2};
 use crate::task::DecomposedTask;
 
@@ -153,19 +154,21 @@ impl SimPr2 {
         let d = (lip[0] - self.config.shoulder[0]).hypot(lip[1] - self.config.shoulder[1]);
         let [lo, hi] = self.config.reach;
         if d < lo || d > hi {
-            return Err(Error::Unreachable {
+            return Err(RobotError::Unreachable {
                 reason: format!(
                     "the lip would be {d:.3} m from the shoulder, outside the reach [{lo}, {hi}] m"
                 ),
-            });
+            }
+            .into());
         }
         if lip[2] > self.config.max_lip_height {
-            return Err(Error::Unreachable {
+            return Err(RobotError::Unreachable {
                 reason: format!(
                     "the lip would be {:.3} m high, above {} m",
                     lip[2], self.config.max_lip_height
                 ),
-            });
+            }
+            .into());
         }
         let height = g.source_inner[2] + g.wall;
         let lip_local = crate::pour::lip_tip_for(&self.config.scene, GRASP * height);
@@ -173,11 +176,12 @@ impl SimPr2 {
         let bottom = pivot_z - GRASP * height;
         let over_receiver = pose.distance < 0.5 * g.receiver_inner[0] + g.wall;
         if over_receiver && bottom < rim + 0.005 {
-            return Err(Error::Unreachable {
+            return Err(RobotError::Unreachable {
                 reason: format!(
                     "the cup's bottom ({bottom:.3} m) would hit the receiver's rim ({rim:.3} m)"
                 ),
-            });
+            }
+            .into());
         }
         Ok((lip, pivot_z))
     }

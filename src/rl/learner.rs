@@ -177,7 +177,7 @@ impl OnlineLearner {
         records: &[EpisodeRecord],
     ) -> Result<usize> {
         if !self.history.is_empty() {
-            return Err(Error::invalid(
+            return Err(Error::state(
                 "learner",
                 "resume_from_checkpoint needs a learner that has not run or replayed episodes",
             ));

@@ -8,7 +8,7 @@
 //! episode leaves the models untouched.) The first episodes use uniform random actions (paper: 3), and
 //! the planner itself acts randomly while a downstream model cannot predict.
 //!
-//! * [`OnlineLearner`]: the loop, generic over any [`DecomposedTask`](crate::DecomposedTask),
+//! * [`OnlineLearner`]: the loop, generic over any [`DecomposedTask`](crate::task::DecomposedTask),
 //!   any [`Planner`](crate::ddp::Planner) and the models of [`ModelKind`] (or custom ones);
 //! * [`EpisodeLog`]: JSON lines, one [`EpisodeRecord`] per episode, flushed as it ends;
 //!   [`OnlineLearner::resume`] replays a log so a resumed run equals an uninterrupted one,

@@ -27,15 +27,8 @@ impl ModelKind {
         ModelKind::Nn(Box::default())
     }
 
-    /// The paper's network and training ([`NnParams::paper_training`]: 3 hidden layers of
-    /// 200 ReLU units, dropout 0.01, AdaDelta with the authors' early stop), on
-    /// standardised data since the task's states mix scales.
-    pub fn paper_nn() -> Self {
-        ModelKind::Nn(Box::new(NnParams::paper_training()))
-    }
-
-    /// The LWR baseline with its default settings.
-    pub fn paper_lwr() -> Self {
+    /// The LWR baseline with its default settings ([`LwrParams::default`]).
+    pub fn lwr() -> Self {
         ModelKind::Lwr(LwrParams::default())
     }
 

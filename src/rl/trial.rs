@@ -132,7 +132,7 @@ impl Trial {
         on_event: &mut dyn FnMut(TrialEvent<'_>),
     ) -> Result<TrialReport> {
         if !learner.history().is_empty() {
-            return Err(Error::invalid(
+            return Err(Error::state(
                 "trial",
                 "the learner has already run episodes; give the trial a fresh one",
             ));

@@ -5,8 +5,9 @@ mod machine;
 mod outcome;
 
 use nalgebra::DVector;
+use nnddp::Error;
 use nnddp::pour::{FlowControl, PourConfig, PourTask, StateLayout};
-use nnddp::{DecomposedTask, Error};
+use nnddp::task::DecomposedTask;
 
 fn a(v: &[f64]) -> DVector<f64> {
     DVector::from_row_slice(v)
@@ -303,7 +304,7 @@ fn bad_configs_and_calls_give_typed_errors() {
     assert_eq!(c.geometry, PourConfig::default().geometry);
     let mut t = task();
     assert!(
-        matches!(t.execute(&a(&[0.5])), Err(Error::InvalidParameter { .. })),
+        matches!(t.execute(&a(&[0.5])), Err(Error::InvalidState { .. })),
         "execute before reset"
     );
     t.reset(0).unwrap();
@@ -321,7 +322,7 @@ fn bad_configs_and_calls_give_typed_errors() {
     ));
     episode(&mut t, 0, 0.5, -0.05, 0.0);
     assert!(
-        matches!(t.execute(&a(&[])), Err(Error::InvalidParameter { .. })),
+        matches!(t.execute(&a(&[])), Err(Error::InvalidState { .. })),
         "after the last stage"
     );
 }

@@ -8,9 +8,12 @@ use std::time::Duration;
 
 use nalgebra::DVector;
 use nnddp::ddp::{DdpConfig, DdpPlanner};
-use nnddp::pr2::{PourPose, Pr2, Pr2Task, RemotePr2, SafetyBounds, SimPr2, SimPr2Config};
+use nnddp::pr2::{
+    PourPose, Pr2, Pr2Task, RemotePr2, RobotError, SafetyBounds, SimPr2, SimPr2Config,
+};
 use nnddp::rl::{EpisodeLog, LearnerConfig, ModelKind, OnlineLearner};
-use nnddp::{DecomposedTask, Error, LearningModel};
+use nnddp::task::DecomposedTask;
+use nnddp::{Error, LearningModel};
 use serde_json::{Value, json};
 
 fn sim() -> SimPr2 {
@@ -25,7 +28,7 @@ fn section_five_task_runs_on_the_simulated_robot_with_the_online_loop() {
     assert_eq!(task.state_dims(), vec![2, 4, 8, 2]);
     let planner = DdpPlanner::new(DdpConfig::default()).unwrap();
     let mut learner =
-        OnlineLearner::new(&task, &ModelKind::paper_lwr(), LearnerConfig::default()).unwrap();
+        OnlineLearner::new(&task, &ModelKind::lwr(), LearnerConfig::default()).unwrap();
     for e in 0..5 {
         let r = learner.run_episode(&mut task, &planner).unwrap();
         assert_eq!(r.random, e < 3);
@@ -51,7 +54,9 @@ fn unreachable_poses_are_rejected_with_the_reason() {
         height: 0.03,
         distance: 0.0,
     }) {
-        Err(Error::Unreachable { reason }) => assert!(reason.contains("rim"), "{reason}"),
+        Err(Error::Robot(RobotError::Unreachable { reason })) => {
+            assert!(reason.contains("rim"), "{reason}")
+        }
         other => panic!("{:?}", other.map(|_| ())),
     }
     let mut config = SimPr2Config::default();
@@ -63,7 +68,9 @@ fn unreachable_poses_are_rejected_with_the_reason() {
         height: 0.05,
         distance: 0.06,
     }) {
-        Err(Error::Unreachable { reason }) => assert!(reason.contains("reach"), "{reason}"),
+        Err(Error::Robot(RobotError::Unreachable { reason })) => {
+            assert!(reason.contains("reach"), "{reason}")
+        }
         other => panic!("{:?}", other.map(|_| ())),
     }
     // The task refuses actions outside the safety bounds before the robot moves.
@@ -235,30 +242,45 @@ fn remote_robot_runs_a_full_episode() {
 fn remote_faults_give_typed_errors() {
     let (addr, _) = fake_robot(Fault::Version(1), 1);
     assert!(
-        matches!(connect(&addr), Err(Error::Protocol { .. })),
+        matches!(
+            connect(&addr),
+            Err(Error::Robot(RobotError::Protocol { .. }))
+        ),
         "wrong version"
     );
     let (addr, _) = fake_robot(Fault::Garbage("hello"), 1);
     assert!(
-        matches!(connect(&addr), Err(Error::Protocol { .. })),
+        matches!(
+            connect(&addr),
+            Err(Error::Robot(RobotError::Protocol { .. }))
+        ),
         "garbage line"
     );
     let (addr, _) = fake_robot(Fault::Silent("shake"), 1);
     let mut task = Pr2Task::new(connect(&addr).unwrap(), SafetyBounds::default(), 100.0).unwrap();
     assert!(
-        matches!(episode(&mut task), Err(Error::Timeout { .. })),
+        matches!(
+            episode(&mut task),
+            Err(Error::Robot(RobotError::Timeout { .. }))
+        ),
         "no reply"
     );
     let (addr, _) = fake_robot(Fault::Drop("move_to"), 1);
     let mut task = Pr2Task::new(connect(&addr).unwrap(), SafetyBounds::default(), 100.0).unwrap();
     assert!(
-        matches!(episode(&mut task), Err(Error::Disconnected { .. })),
+        matches!(
+            episode(&mut task),
+            Err(Error::Robot(RobotError::Disconnected { .. }))
+        ),
         "disconnect mid-episode"
     );
     let (addr, _) = fake_robot(Fault::OutOfRange, 1);
     let mut task = Pr2Task::new(connect(&addr).unwrap(), SafetyBounds::default(), 100.0).unwrap();
     assert!(
-        matches!(episode(&mut task), Err(Error::Protocol { .. })),
+        matches!(
+            episode(&mut task),
+            Err(Error::Robot(RobotError::Protocol { .. }))
+        ),
         "poured 170 %"
     );
     // Out-of-range actions are refused before anything is sent.
@@ -292,14 +314,14 @@ fn completed_episodes_survive_a_dropped_connection() {
     let mut task =
         Pr2Task::new(connect(&addr_ok).unwrap(), SafetyBounds::default(), 100.0).unwrap();
     let mut learner =
-        OnlineLearner::new(&task, &ModelKind::paper_lwr(), LearnerConfig::default()).unwrap();
+        OnlineLearner::new(&task, &ModelKind::lwr(), LearnerConfig::default()).unwrap();
     let first = learner.run_episode(&mut task, &planner).unwrap();
     log.append(&first).unwrap();
     let (addr_bad, _) = fake_robot(listener_fault, 1);
     *task.robot_mut() = connect(&addr_bad).unwrap();
     assert!(matches!(
         learner.run_episode(&mut task, &planner),
-        Err(Error::Disconnected { .. })
+        Err(Error::Robot(RobotError::Disconnected { .. }))
     ));
     assert_eq!(log.load().unwrap(), vec![first]);
     assert_eq!(
@@ -324,13 +346,16 @@ fn a_hostile_robot_server_cannot_hold_flood_or_fool_the_client() {
     let (addr, _) = fake_robot(Fault::None, 1);
     assert!(matches!(
         connect_with(&addr, "guess"),
-        Err(Error::Protocol { .. })
+        Err(Error::Robot(RobotError::Protocol { .. }))
     ));
     // One byte every 50 ms: the 300 ms deadline is for the whole reply.
     let (addr, _) = fake_robot(Fault::Drip("move_to"), 1);
     let mut robot = connect(&addr).unwrap();
     let start = std::time::Instant::now();
-    assert!(matches!(robot.move_to(pose), Err(Error::Timeout { .. })));
+    assert!(matches!(
+        robot.move_to(pose),
+        Err(Error::Robot(RobotError::Timeout { .. }))
+    ));
     assert!(
         start.elapsed() < Duration::from_millis(900),
         "{:?}",
@@ -340,18 +365,23 @@ fn a_hostile_robot_server_cannot_hold_flood_or_fool_the_client() {
     let (addr, _) = fake_robot(Fault::Flood("move_to"), 1);
     let mut robot = connect(&addr).unwrap();
     match robot.move_to(pose) {
-        Err(e @ Error::Protocol { .. }) => assert!(e.to_string().len() < 400, "{e}"),
+        Err(e @ Error::Robot(RobotError::Protocol { .. })) => {
+            assert!(e.to_string().len() < 400, "{e}")
+        }
         other => panic!("{:?}", other.map(|_| ())),
     }
     assert!(!robot.is_alive());
     // A late reply is never taken for the next request's: the connection is dead.
     let (addr, seen) = fake_robot(Fault::Late("move_to"), 1);
     let mut robot = connect(&addr).unwrap();
-    assert!(matches!(robot.move_to(pose), Err(Error::Timeout { .. })));
+    assert!(matches!(
+        robot.move_to(pose),
+        Err(Error::Robot(RobotError::Timeout { .. }))
+    ));
     std::thread::sleep(Duration::from_millis(400));
     assert!(matches!(
         robot.return_home(),
-        Err(Error::Disconnected { .. })
+        Err(Error::Robot(RobotError::Disconnected { .. }))
     ));
     assert_eq!(
         seen.lock().unwrap().clone(),
@@ -362,16 +392,16 @@ fn a_hostile_robot_server_cannot_hold_flood_or_fool_the_client() {
     let (addr, _) = fake_robot(Fault::WrongId("observe_receiver"), 1);
     assert!(matches!(
         connect(&addr).unwrap().observe_receiver(),
-        Err(Error::Protocol { .. })
+        Err(Error::Robot(RobotError::Protocol { .. }))
     ));
     let (addr, _) = fake_robot(Fault::JunkCameras, 1);
     assert!(matches!(
         connect(&addr).unwrap().shake(0.005),
-        Err(Error::Protocol { .. })
+        Err(Error::Robot(RobotError::Protocol { .. }))
     ));
     let (addr, _) = fake_robot(Fault::FarPose, 1);
     assert!(matches!(
         connect(&addr).unwrap().move_to(pose),
-        Err(Error::Protocol { .. })
+        Err(Error::Robot(RobotError::Protocol { .. }))
     ));
 }

@@ -7,8 +7,9 @@ use nnddp::ddp::{CemConfig, CemPlanner, DdpConfig, DdpPlanner, Planner};
 use nnddp::nn::NnParams;
 use nnddp::pour::{PourConfig, PourTask};
 use nnddp::rl::{EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Timings};
+use nnddp::task::DecomposedTask;
 use nnddp::task::{ActionBounds, QuadraticReward, Reward};
-use nnddp::{DecomposedTask, Error, ProcessModel};
+use nnddp::{Error, ProcessModel};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 
@@ -104,9 +105,9 @@ fn planned_episodes_beat_random_ones_and_predictions_improve() {
     let ddp = DdpPlanner::new(DdpConfig::default()).unwrap();
     let cem = CemPlanner::new(CemConfig::default()).unwrap();
     for (kind, planner) in [
-        (ModelKind::paper_lwr(), &ddp as &dyn Planner),
+        (ModelKind::lwr(), &ddp as &dyn Planner),
         (tiny_nn(), &ddp as &dyn Planner),
-        (ModelKind::paper_lwr(), &cem as &dyn Planner),
+        (ModelKind::lwr(), &cem as &dyn Planner),
     ] {
         let records = run(&kind, planner, 14, 3);
         assert!(records[..3].iter().all(|r| r.random) && records[3..].iter().all(|r| !r.random));

@@ -93,7 +93,7 @@ fn a_second_writer_of_one_trial_is_refused() {
     let first = EpisodeLog::with_setup(&path, &setup).unwrap();
     assert!(first.is_locked());
     match EpisodeLog::with_setup(&path, &setup) {
-        Err(Error::InvalidParameter { reason, .. }) => {
+        Err(Error::InvalidState { reason, .. }) => {
             assert!(reason.contains("locked"), "{reason}")
         }
         other => panic!("{other:?}"),

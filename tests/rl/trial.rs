@@ -191,7 +191,7 @@ fn resuming_from_a_checkpoint_needs_a_fresh_learner_and_matching_settings() {
     used.resume(&records[..1]).unwrap();
     assert!(matches!(
         used.resume_from_checkpoint(&checkpoint, &records),
-        Err(Error::InvalidParameter { .. })
+        Err(Error::InvalidState { .. })
     ));
     // Other model settings are refused and leave the learner fresh.
     let other = ModelKind::Nn(Box::new(NnParams::default().with_hidden(&[12, 13])));

@@ -24,7 +24,7 @@ use crate::nn::train::{Loss, OptimizerState, train};
 
 /// A learned process model `y = F(x) + ξ`, `ξ ~ N(0, diag(ΔF(x))²)` (Section II).
 ///
-/// Implements [`ProcessModel`] (moment propagation of [`crate::nn::propagate`] plus the model
+/// Implements [`ProcessModel`] (moment propagation of [`Mlp::propagate`](crate::nn::Mlp::propagate) plus the model
 /// error `Q(μ) = diag(ΔF(μ))²`) and [`LearningModel`] (warm-started re-training on a growing
 /// data set: first `F` on squared error, then `ΔF` on `|y − F(x)|` computed without dropout,
 /// with the asymmetric loss of Eq. 23).

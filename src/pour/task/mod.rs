@@ -61,13 +61,10 @@ impl PourTask {
         config.validate()?;
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(0x5e771e);
         let snapshot = Scene::settle(&config, &mut rng).ok_or_else(|| {
-            Error::invalid(
-                "material.particles",
-                format!(
-                    "{} particles do not settle inside the source cup",
-                    config.material.particles
-                ),
-            )
+            Error::Simulation(format!(
+                "{} particles do not settle inside the source cup (material.particles)",
+                config.material.particles
+            ))
         })?;
         let movement_reward = config.task.movement_reward(config.states)?;
         let outcome_reward = config.task.outcome_reward()?;
@@ -110,7 +107,7 @@ impl PourTask {
             .episode()?
             .machine
             .as_mut()
-            .ok_or_else(|| Error::invalid("stage", "set the flow after the grasp"))?;
+            .ok_or_else(|| Error::state("pour task", "set the flow after the grasp"))?;
         machine.set_flow(flow);
         Ok(())
     }
@@ -155,7 +152,7 @@ impl PourTask {
     fn episode(&mut self) -> Result<&mut Episode> {
         self.episode
             .as_mut()
-            .ok_or_else(|| Error::invalid("stage", "call reset before execute"))
+            .ok_or_else(|| Error::state("pour task", "call reset before execute"))
     }
 
     /// Steps the physics until `done(phase)`; returns an error if it never happens.
@@ -173,10 +170,9 @@ impl PourTask {
             }
             self.physics_step(phase == Some(Phase::Flow))?;
         }
-        Err(Error::invalid(
-            "pour state machine",
-            format!("stage {stage} did not finish within {STAGE_TIME_LIMIT} s of simulated time"),
-        ))
+        Err(Error::Simulation(format!(
+            "the pour state machine's stage {stage} did not finish within {STAGE_TIME_LIMIT} s of simulated time"
+        )))
     }
 
     fn physics_step(&mut self, flowing: bool) -> Result<()> {
@@ -184,7 +180,7 @@ impl PourTask {
         let record = self.record_every;
         let ep = self.episode()?;
         let (Some(scene), Some(machine)) = (ep.scene.as_mut(), ep.machine.as_mut()) else {
-            return Err(Error::invalid("stage", "the scene is built by stage 0"));
+            return Err(Error::state("pour task", "the scene is built by stage 0"));
         };
         let pose = machine.advance(dt, ep.status);
         scene.set_gripper(pose);
@@ -369,7 +365,7 @@ impl DecomposedTask for PourTask {
     fn execute(&mut self, action: &DVector<f64>) -> Result<DVector<f64>> {
         let stage = self.episode()?.stage;
         if stage >= 4 {
-            return Err(Error::invalid("stage", "the episode is over; call reset"));
+            return Err(Error::state("pour task", "the episode is over; call reset"));
         }
         check_action(stage, &self.bounds[stage], action)?;
         match stage {
