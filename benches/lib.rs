@@ -39,7 +39,7 @@ fn network() -> (Mlp, Gaussian) {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
     let net = Mlp::random(&[16, 200, 200, 200, 4], Init::MEAN_NET, &mut rng).expect("valid sizes");
     let mean = DVector::from_fn(16, |_, _| rng.random_range(-1.0..1.0));
-    (net, Gaussian::isotropic(mean, 0.3).expect("valid std"))
+    (net, Gaussian::isotropic(mean, 0.09).expect("valid std"))
 }
 
 fn propagation(c: &mut Criterion) {
@@ -176,7 +176,7 @@ fn lwr(c: &mut Criterion) {
         let y = DVector::from_vec(vec![x.sum().sin(), x[0] * x[1]]);
         model.add_sample(&x, &y).expect("finite sample");
     }
-    let q = Gaussian::isotropic(DVector::from_element(8, 0.1), 0.05).expect("valid std");
+    let q = Gaussian::isotropic(DVector::from_element(8, 0.1), 0.0025).expect("valid std");
     let mut g = c.benchmark_group("lwr");
     g.bench_function("query_1000x8_slope", |b| {
         b.iter(|| model.predict_with(black_box(&q), Some(LwrGradient::LocalSlope)))

@@ -55,7 +55,7 @@ fn main() -> AppResult {
     for i in 0..=240 {
         let x = -3.0 + 0.025 * i as f64;
         let point = Gaussian::point(DVector::from_element(1, x))?;
-        let noisy = Gaussian::isotropic(DVector::from_element(1, x), args.input_std)?;
+        let noisy = Gaussian::isotropic(DVector::from_element(1, x), args.input_std.powi(2))?;
         let p0 = model.predict_with(&point, Propagation::Diagonal, Some(MeanGradient::Exact))?;
         let pd = model.predict_with(&noisy, Propagation::Diagonal, Some(MeanGradient::Exact))?;
         let pc = model.predict_with(&noisy, Propagation::Correlated, Some(MeanGradient::Paper))?;

@@ -85,19 +85,20 @@ impl Gaussian {
         Self::new(mean, DMatrix::from_diagonal(variances))
     }
 
-    /// `N(mean, σ² I)`.
-    pub fn isotropic(mean: DVector<f64>, std_dev: f64) -> Result<Self> {
-        if !std_dev.is_finite() || std_dev < 0.0 {
+    /// `N(mean, σ² I)` from the common variance `σ²` (variances, as in [`Self::diagonal`]
+    /// and [`Self::new`]).
+    ///
+    /// # Errors
+    /// A variance that is negative or not finite; a non-finite mean.
+    pub fn isotropic(mean: DVector<f64>, variance: f64) -> Result<Self> {
+        if !variance.is_finite() || variance < 0.0 {
             return Err(Error::invalid(
-                "std_dev",
-                format!("{std_dev} is not a finite, non-negative number"),
+                "variance",
+                format!("{variance} is not a finite, non-negative number"),
             ));
         }
         let n = mean.len();
-        Self::new(
-            mean,
-            DMatrix::from_diagonal_element(n, n, std_dev * std_dev),
-        )
+        Self::new(mean, DMatrix::from_diagonal_element(n, n, variance))
     }
 
     /// The dimension.

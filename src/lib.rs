@@ -28,7 +28,7 @@
 //! }
 //! model.fit()?;
 //! // Predict for an uncertain input x ~ N(0.5, 0.1²), with the Jacobian of E[y].
-//! let x = Gaussian::isotropic(DVector::from_element(1, 0.5), 0.1)?;
+//! let x = Gaussian::isotropic(DVector::from_element(1, 0.5), 0.01)?;
 //! let p = model.predict(&x, true)?;
 //! assert!((p.mean[0] - 1.0).abs() < 0.3);
 //! assert!(p.cov[(0, 0)] > 0.0);

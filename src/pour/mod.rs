@@ -69,8 +69,10 @@ pub use record::{EpisodeSummary, Frame};
 pub use scene::Place;
 pub use task::PourTask;
 
-/// The lip tip in the source cup's frame (origin at the grip point) for a grip `grasp`
-/// metres above the cup's outer bottom.
-pub fn lip_tip_for(config: &PourConfig, grasp: f64) -> [f64; 3] {
-    scene::Scene::lip_tip(config, grasp)
+impl PourConfig {
+    /// The lip tip in the source cup's frame (origin at the grip point) for a grip `grasp`
+    /// metres above the cup's outer bottom.
+    pub fn lip_tip(&self, grasp: f64) -> [f64; 3] {
+        scene::Scene::lip_tip(self, grasp)
+    }
 }

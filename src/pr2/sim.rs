@@ -171,7 +171,7 @@ impl SimPr2 {
             .into());
         }
         let height = g.source_inner[2] + g.wall;
-        let lip_local = crate::pour::lip_tip_for(&self.config.scene, GRASP * height);
+        let lip_local = self.config.scene.lip_tip(GRASP * height);
         let pivot_z = lip[2] - lip_local[2];
         let bottom = pivot_z - GRASP * height;
         let over_receiver = pose.distance < 0.5 * g.receiver_inner[0] + g.wall;

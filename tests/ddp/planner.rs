@@ -155,7 +155,7 @@ fn expected_criteria_on_a_noisy_linear_chain() {
     let task = lq(0.05);
     let chain = task.chain();
     let best = task.optimum();
-    let x0 = Gaussian::isotropic(task.x0.clone(), 0.1).unwrap();
+    let x0 = Gaussian::isotropic(task.x0.clone(), 0.01).unwrap();
     for criterion in [Criterion::ESum, Criterion::Lcb { kappa: 1.0 }] {
         for gradient in [GradientMode::MeanPath, GradientMode::Total] {
             let config = DdpConfig {

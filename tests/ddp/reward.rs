@@ -95,7 +95,7 @@ fn closure_reward_differences_its_gradient() {
         .unwrap()
         .with_hessian(move |_| exact.clone());
     // The second-order expectation is close to Monte Carlo for a small spread.
-    let x = Gaussian::isotropic(x0, 0.05).unwrap();
+    let x = Gaussian::isotropic(x0, 0.0025).unwrap();
     let (a, b) = (r.expected(&x).unwrap(), with_h.expected(&x).unwrap());
     assert!((a.mean - b.mean).abs() < 1e-9 && (a.variance - b.variance).abs() < 1e-9);
     let n = 200_000;

@@ -50,6 +50,20 @@ fn bad_gaussians_give_typed_errors() {
 }
 
 #[test]
+fn every_constructor_takes_variances() {
+    let m = dvector![0.1, -0.2];
+    let iso = Gaussian::isotropic(m.clone(), 0.09).unwrap();
+    assert_eq!(
+        iso,
+        Gaussian::diagonal(m.clone(), &dvector![0.09, 0.09]).unwrap()
+    );
+    assert_eq!(
+        iso,
+        Gaussian::new(m, dmatrix![0.09, 0.0; 0.0, 0.09]).unwrap()
+    );
+}
+
+#[test]
 fn json_round_trip_and_validation() {
     let g = Gaussian::new(dvector![0.1, -2.5], dmatrix![0.3, 0.1; 0.1, 0.2]).unwrap();
     let json = serde_json::to_string(&g).unwrap();

@@ -48,7 +48,7 @@ fn an_input_variance_that_overflows_the_network_is_a_typed_error() {
 #[test]
 fn the_correlated_mode_refuses_an_exact_gradient_it_cannot_give() {
     let net = test_network(4, &[3, 8, 2]);
-    let x = Gaussian::isotropic(dvector![0.1, 0.2, 0.3], 0.3).unwrap();
+    let x = Gaussian::isotropic(dvector![0.1, 0.2, 0.3], 0.09).unwrap();
     assert!(matches!(
         net.propagate(&x, Propagation::Correlated, Some(MeanGradient::Exact)),
         Err(Error::InvalidParameter { .. })

@@ -109,8 +109,11 @@ fn smooth_function_is_learned_and_variance_follows_the_noise() {
 fn input_variance_adds_the_slope_term() {
     let m = model_from(&sine_data(100, 0.05, 3), LwrParams::default());
     let at = |std: f64| {
-        m.predict(&Gaussian::isotropic(dvector![0.4], std).unwrap(), true)
-            .unwrap()
+        m.predict(
+            &Gaussian::isotropic(dvector![0.4], std * std).unwrap(),
+            true,
+        )
+        .unwrap()
     };
     let mut prev = at(0.0).cov[(0, 0)];
     for std in [0.05, 0.1, 0.2, 0.4] {
@@ -299,7 +302,7 @@ fn json_round_trip_and_validation() {
     let json = m.to_json().unwrap();
     let back = Lwr::from_json(&json).unwrap();
     assert_eq!(back, m);
-    let q = Gaussian::isotropic(dvector![0.3], 0.1).unwrap();
+    let q = Gaussian::isotropic(dvector![0.3], 0.01).unwrap();
     assert_eq!(
         back.predict(&q, true).unwrap(),
         m.predict(&q, true).unwrap()

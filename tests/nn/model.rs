@@ -50,7 +50,7 @@ fn predicts_only_after_enough_samples() {
     m.fit().unwrap();
     assert!(m.can_predict());
     let p = m
-        .predict(&Gaussian::isotropic(dvector![0.5], 0.1).unwrap(), true)
+        .predict(&Gaussian::isotropic(dvector![0.5], 0.01).unwrap(), true)
         .unwrap();
     assert!(
         p.mean
@@ -129,7 +129,7 @@ fn json_round_trip_is_exact() {
     let back = NnModel::from_json(&json).unwrap();
     assert_eq!(back, m);
     assert_eq!(back.to_json().unwrap(), json);
-    let x = Gaussian::isotropic(dvector![0.1, -0.3, 0.7], 0.2).unwrap();
+    let x = Gaussian::isotropic(dvector![0.1, -0.3, 0.7], 0.04).unwrap();
     assert_eq!(
         back.predict(&x, true).unwrap(),
         m.predict(&x, true).unwrap()
@@ -298,7 +298,7 @@ fn point_prediction_covariance_is_the_error_model() {
     assert_eq!(p.mean, m.predict_mean(&x).unwrap());
     // Input uncertainty only adds variance on top of Q.
     let q = m
-        .predict(&Gaussian::isotropic(x, 0.3).unwrap(), false)
+        .predict(&Gaussian::isotropic(x, 0.09).unwrap(), false)
         .unwrap();
     assert!(q.cov[(0, 0)] > p.cov[(0, 0)] && q.cov[(1, 1)] > p.cov[(1, 1)]);
 }

@@ -175,7 +175,7 @@ fn correlated_mode_matches_monte_carlo() {
         let net = test_network(seed, &BIG);
         let mu = input_mean(InputMean::Zero, seed);
         for (std, var_tol) in [(0.01, 0.10), (0.3, 0.10), (1.0, 0.15)] {
-            let x = Gaussian::isotropic(mu.clone(), std).unwrap();
+            let x = Gaussian::isotropic(mu.clone(), std * std).unwrap();
             let mc = monte_carlo(&net, &mu, std, N, 1000 + seed);
             let c = compare(&net, &x, Propagation::Correlated, &mc, N);
             let d = compare(&net, &x, Propagation::Diagonal, &mc, N);
@@ -357,7 +357,7 @@ fn propagation_error_table() {
         for seed in 1..=9 {
             let net = test_network(seed, &BIG);
             let mu = input_mean(kind, seed);
-            let x = Gaussian::isotropic(mu.clone(), std).unwrap();
+            let x = Gaussian::isotropic(mu.clone(), std * std).unwrap();
             let mc = monte_carlo(&net, &mu, std, N, 1000 + seed);
             let d = compare(&net, &x, Propagation::Diagonal, &mc, N);
             let c = compare(&net, &x, Propagation::Correlated, &mc, N);

@@ -136,7 +136,7 @@ fn step_function_and_its_smoothed_expectation() {
                 "F({x:.2}) = {f:.3}"
             );
         }
-        let g = Gaussian::isotropic(v1(x), 0.5).unwrap();
+        let g = Gaussian::isotropic(v1(x), 0.25).unwrap();
         let p = model
             .predict_with(&g, Propagation::Diagonal, Some(Default::default()))
             .unwrap();
@@ -181,7 +181,7 @@ fn step_function_and_its_smoothed_expectation() {
     let at = |x: f64| {
         model
             .predict_with(
-                &Gaussian::isotropic(v1(x), 0.5).unwrap(),
+                &Gaussian::isotropic(v1(x), 0.25).unwrap(),
                 Propagation::Correlated,
                 None,
             )
