@@ -12,20 +12,23 @@
 //!
 //! `cargo run --release --example ddp_toy -- --out out/ddp_toy`
 
-mod common;
-
 use clap::Parser;
-use common::{
-    AppResult, BLUE_, ORANGE_, Panel, Series, draw_grid, padded_range, prepare, write_csv,
+use nnddp::fsio::write_csv;
+use nnddp::plot::{
+    BLUE_, ORANGE_, Panel, Series, draw_grid, padded_range, prepare_output as prepare,
 };
+
 use nalgebra::{DMatrix, DVector, dmatrix, dvector};
 use nnddp::analytic::FnModel;
 use nnddp::ddp::{
-    Actions, CemConfig, CemPlanner, Chain, Criterion, DdpConfig, DdpPlanner, Plan, PlanRequest,
-    Planner, Process,
+    CemConfig, CemPlanner, Chain, Criterion, DdpConfig, DdpPlanner, Plan, PlanRequest, Planner,
+    Process,
 };
-use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward, Reward};
+use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward};
 use nnddp::{Gaussian, ProcessModel};
+
+/// The result type of `main`.
+type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
 
 #[derive(Parser)]
 #[command(about = "Multi-criteria DDP and CEM on a nonlinear toy chain")]
@@ -91,19 +94,17 @@ fn main() -> AppResult {
             bounds: b,
         })
         .collect();
-    let rewards: Vec<Option<&dyn Reward>> = vec![None, Some(&r1), None, Some(&r3)];
-    let chain = Chain::new(&[1, 2, 2, 1], procs, rewards)?;
+    let chain = Chain::from_processes(procs)?
+        .with_reward(1, &r1)?
+        .with_reward(3, &r3)?;
     let x0 = Gaussian::point(dvector![args.x0])?;
     let request = PlanRequest::new(0, x0.clone()).with_seed(args.seed);
     let planners: Vec<Box<dyn Planner>> = vec![
         Box::new(DdpPlanner::new(DdpConfig::default())?),
         Box::new(CemPlanner::new(CemConfig::default())?),
     ];
-    let mut panels = Vec::new();
-    let mut curves = Vec::new();
-    let mut trajectories = Vec::new();
-    let mut results = Vec::new();
-    let mut rows = Vec::new();
+    let (mut panels, mut curves, mut trajectories) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut results, mut rows) = (Vec::new(), Vec::new());
     for (p, planner) in planners.iter().enumerate() {
         let start = std::time::Instant::now();
         let plan = planner.plan(&chain, &request)?;
@@ -118,7 +119,7 @@ fn main() -> AppResult {
         results.push(serde_json::json!({
             "planner": planner.name(),
             "value": plan.value,
-            "actions": flatten(&plan.actions),
+            "actions": plan.actions.iter().flatten().copied().collect::<Vec<f64>>(),
             "iterations": plan.report.iterations,
             "evaluations": plan.report.evaluations,
             "stop": format!("{:?}", plan.report.stop),
@@ -204,10 +205,6 @@ fn criterion_history(plan: &Plan) -> Vec<f64> {
     out
 }
 
-fn flatten(a: &Actions) -> Vec<f64> {
-    a.iter().flat_map(|v| v.iter().copied()).collect()
-}
-
 /// `J(a0, a1*)` over a0 with a1 at the DDP plan's value, the planners' a0 marked.
 fn criterion_slice(
     chain: &Chain<'_>,
@@ -227,7 +224,7 @@ fn criterion_slice(
         .collect::<AppResult<_>>()?;
     let mut series = vec![Series::Line {
         points: curve.clone(),
-        color: common::GREY_,
+        color: nnddp::plot::GREY_,
         label: format!("J(a0, a1 = {a1:.2})"),
     }];
     for (r, color) in results.iter().zip([BLUE_, ORANGE_]) {

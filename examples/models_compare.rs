@@ -4,18 +4,21 @@
 //!
 //! `cargo run --release --example models_compare -- --out out/models_compare`
 
-mod common;
-
 use clap::Parser;
-use common::{
-    AppResult, BLUE_, GREY_, ORANGE_, Panel, Series, draw_grid, padded_range, prepare, write_csv,
+use nnddp::fsio::write_csv;
+use nnddp::plot::{
+    BLUE_, GREY_, ORANGE_, Panel, Series, draw_grid, padded_range, prepare_output as prepare,
 };
+
 use nalgebra::DVector;
 use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::nn::{NnModel, NnParams};
 use nnddp::{Gaussian, LearningModel, ProcessModel};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
+
+/// The result type of `main`.
+type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
 
 #[derive(Parser)]
 #[command(about = "NN vs LWR on toy problems")]

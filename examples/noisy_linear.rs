@@ -6,17 +6,20 @@
 //!
 //! `cargo run --release --example noisy_linear -- --out out/noisy_linear`
 
-mod common;
-
 use clap::Parser;
-use common::{
-    AppResult, BLUE_, GREY_, ORANGE_, Panel, RED_, Series, draw_panels, prepare, write_csv,
+use nnddp::fsio::write_csv;
+use nnddp::plot::{
+    BLUE_, GREY_, ORANGE_, Panel, RED_, Series, draw_panels, prepare_output as prepare,
 };
+
 use nalgebra::DVector;
 use nnddp::LearningModel;
 use nnddp::nn::{NnModel, NnParams, Optimizer};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
+
+/// The result type of `main`.
+type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
 
 #[derive(Parser)]
 #[command(about = "Fig. 4: an error network on heteroscedastic noise")]

@@ -4,14 +4,16 @@
 //!
 //! `cargo run --release --example pour_once -- --grasp 0.5 --x -0.03 --y 0 --out out/pour_once`
 
-mod common;
-
 use clap::Parser;
-use common::{AppResult, prepare};
+use nnddp::plot::prepare_output as prepare;
+
 use nalgebra::DVector;
 use nnddp::pour::{Frame, Place, PourConfig, PourTask, StateLayout};
 use nnddp::task::DecomposedTask;
 use plotters::prelude::*;
+
+/// The result type of `main`.
+type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
 
 #[derive(Parser)]
 #[command(about = "Run and draw one pouring episode")]

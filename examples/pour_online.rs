@@ -12,12 +12,15 @@
 //! `trial_K/episodes.csv` and `trial_K/models/`. The study writes `curves.csv`,
 //! `study.json` and `learning_curves.png`.
 
-mod common;
 mod online;
 
 use clap::Parser;
-use common::{AppResult, prepare};
+use nnddp::plot::prepare_output as prepare;
+
 use online::{ModelChoice, PlannerChoice, Study, StudyArgs, compare, merge, run_trials};
+
+/// The result type of `main`.
+type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
 
 #[derive(Parser, Clone)]
 #[command(about = "On-line learning of the pouring task with NN or LWR models and DDP or CEM")]

@@ -5,12 +5,15 @@
 //!
 //! `cargo run --release --example pour_sweep -- --out out/pour_sweep`
 
-mod common;
-
 use clap::Parser;
-use common::{AppResult, BLUE_, GREEN_, ORANGE_, Panel, Series, draw_panels, prepare, write_csv};
+use nnddp::fsio::write_csv;
+use nnddp::plot::{BLUE_, GREEN_, ORANGE_, Panel, Series, draw_panels, prepare_output as prepare};
+
 use nnddp::pour::sweep::{PourActions, SweepCell, summarise, sweep};
 use nnddp::pour::{PourConfig, StateLayout};
+
+/// The result type of `main`.
+type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
 
 #[derive(Parser)]
 #[command(about = "Sweep the pouring scene over grasp heights and lip positions")]
@@ -138,7 +141,7 @@ fn table(cells: &[SweepCell], target: f64) -> String {
 fn draw(path: &std::path::Path, grasps: &[f64], cells: &[SweepCell], target: f64) -> AppResult {
     let colours = [BLUE_, ORANGE_, GREEN_];
     let xs: Vec<f64> = cells.iter().map(|c| 100.0 * c.actions.lip[0]).collect();
-    let x_range = common::padded_range(xs.iter().copied());
+    let x_range = nnddp::plot::padded_range(xs.iter().copied());
     let panel = |title: &str, y: &str, pick: &dyn Fn(&SweepCell) -> [f64; 3], line: Option<f64>| {
         let mut series = Vec::new();
         for (k, &g) in grasps.iter().enumerate() {
@@ -196,7 +199,7 @@ fn draw(path: &std::path::Path, grasps: &[f64], cells: &[SweepCell], target: f64
             None,
         ),
     ];
-    draw_panels(path, 900, 320, &panels)
+    Ok(draw_panels(path, 900, 320, &panels)?)
 }
 
 fn key_figures(

@@ -6,25 +6,27 @@
 //! `cargo run --release --example pr2_pour -- --remote 192.168.1.5:7070` drives a robot bridge
 //! (protocol: docs/pr2-protocol.md).
 
-mod common;
+#[path = "pr2/curves.rs"]
+mod curves;
 #[path = "pr2/fig11.rs"]
 mod fig11;
 
 use std::time::Duration;
 
 use clap::Parser;
-use common::{
-    AppResult, BLUE_, GREEN_, Panel, RED_, Series, band, draw_grid, mean_std, padded_range,
-    prepare, write_csv,
-};
+use nnddp::fsio::write_csv;
+use nnddp::plot::prepare_output as prepare;
+
 use nnddp::ddp::{DdpConfig, DdpPlanner};
 use nnddp::nn::NnParams;
 use nnddp::pr2::{Pr2, Pr2Task, RemotePr2, SafetyBounds, SimPr2, SimPr2Config};
-use nnddp::rl::study::moving_average;
 use nnddp::rl::{
     EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Trial, TrialEvent, TrialOptions,
 };
 use nnddp::task::DecomposedTask;
+
+/// The result type of `main`.
+type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
 
 #[derive(Parser)]
 #[command(about = "On-line learning of the PR2 pouring task (Section V)")]
@@ -184,56 +186,7 @@ fn main() -> AppResult {
         }
         all
     };
-    let series = |f: &dyn Fn(&EpisodeRecord) -> f64| -> Vec<(f64, f64)> {
-        mean_std(
-            &runs
-                .iter()
-                .map(|r| moving_average(&r.iter().map(f).collect::<Vec<_>>(), 5))
-                .collect::<Vec<_>>(),
-        )
-    };
-    let panels: Vec<Panel> = [
-        (
-            "sum of rewards per episode",
-            "return",
-            BLUE_,
-            series(&|r| r.total_reward),
-        ),
-        (
-            "poured amount per episode",
-            "a_rcv",
-            GREEN_,
-            series(&|r| r.outcome("poured").unwrap_or(0.0)),
-        ),
-        (
-            "spilled amount per episode",
-            "a_spill",
-            RED_,
-            series(&|r| r.outcome("spilled").unwrap_or(0.0)),
-        ),
-    ]
-    .into_iter()
-    .map(|(title, y, color, curve)| Panel {
-        title: format!("{title} (5-episode moving average, mean ± std over runs)"),
-        x_label: "episode".into(),
-        y_label: y.into(),
-        x_range: (0.0, curve.len().max(1) as f64),
-        y_range: padded_range(curve.iter().flat_map(|(m, s)| [m - s, m + s])),
-        series: {
-            let mut s = band(&curve, color, y);
-            if y == "a_rcv" {
-                let t = SimPr2Config::default().scene.task.target;
-                s.push(Series::Dashed {
-                    points: vec![(0.0, t), (curve.len().max(1) as f64, t)],
-                    color: plotters::style::BLACK,
-                    label: format!("target {t}"),
-                });
-            }
-            s
-        },
-    })
-    .collect();
-    draw_grid(&out.join("learning_curves.png"), 900, 330, 1, &panels)?;
+    curves::draw(&out.join("learning_curves.png"), &runs)?;
     let last = |f: &dyn Fn(&EpisodeRecord) -> f64| -> f64 {
         let v: Vec<f64> = runs
             .iter()

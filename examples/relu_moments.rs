@@ -3,14 +3,17 @@
 //!
 //! `cargo run --release --example relu_moments -- --out out/relu_moments`
 
-mod common;
-
 use clap::Parser;
-use common::{AppResult, BLUE_, GREY_, ORANGE_, Panel, Series, draw_panels, prepare, write_csv};
+use nnddp::fsio::write_csv;
+use nnddp::plot::{BLUE_, GREY_, ORANGE_, Panel, Series, draw_panels, prepare_output as prepare};
+
 use nnddp::rectified::rectified_moments;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::{Distribution, Normal};
+
+/// The result type of `main`.
+type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
 
 #[derive(Parser)]
 #[command(about = "Fig. 2: moments of a rectified Gaussian")]

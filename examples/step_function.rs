@@ -4,18 +4,21 @@
 //!
 //! `cargo run --release --example step_function -- --out out/step_function`
 
-mod common;
-
 use clap::Parser;
-use common::{
-    AppResult, BLUE_, GREEN_, GREY_, ORANGE_, Panel, RED_, Series, draw_panels, padded_range,
-    prepare, write_csv,
+use nnddp::fsio::write_csv;
+use nnddp::plot::{
+    BLUE_, GREEN_, GREY_, ORANGE_, Panel, RED_, Series, draw_panels, padded_range,
+    prepare_output as prepare,
 };
+
 use nalgebra::DVector;
 use nnddp::nn::{MeanGradient, NnModel, NnParams, Propagation};
 use nnddp::{Gaussian, LearningModel};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
+
+/// The result type of `main`.
+type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
 
 #[derive(Parser)]
 #[command(about = "Fig. 3: learning a step function")]

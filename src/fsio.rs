@@ -160,3 +160,18 @@ fn sync_folder(dir: &Path) -> std::io::Result<()> {
         Ok(())
     }
 }
+
+/// Writes a CSV file of numbers with a header line, atomically ([`write_atomic`]).
+///
+/// # Errors
+/// I/O errors.
+pub fn write_csv(path: &Path, header: &[&str], rows: &[Vec<f64>]) -> Result<()> {
+    let mut text = header.join(",");
+    text.push('\n');
+    for row in rows {
+        let cells: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
+        text.push_str(&cells.join(","));
+        text.push('\n');
+    }
+    write_atomic(path, text.as_bytes())
+}

@@ -59,6 +59,8 @@ mod linalg;
 pub mod lwr;
 mod model;
 pub mod nn;
+#[cfg(feature = "plot")]
+pub mod plot;
 #[cfg(feature = "sim")]
 pub mod pour;
 pub mod pr2;

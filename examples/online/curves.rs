@@ -8,10 +8,10 @@ use nnddp::rl::stats::MeanCi;
 use nnddp::rl::study::{compare_arms, moving_average, smoothed_curve, summarise_arm};
 use plotters::style::RGBColor;
 
-use super::{LAST, Trials, WINDOW, load_trials};
-use crate::common::{
-    AppResult, BLUE_, GREEN_, ORANGE_, Panel, RED_, Series, draw_grid, padded_range,
-};
+use super::merge::{Trials, load_trials};
+use super::{LAST, WINDOW};
+use crate::AppResult;
+use nnddp::plot::{BLUE_, GREEN_, ORANGE_, Panel, RED_, Series, draw_grid, padded_range};
 
 /// The smoothed curve over trials; one trial gives its own moving average (no interval).
 pub fn curve(series: &[Vec<f64>]) -> AppResult<Vec<MeanCi>> {

@@ -11,7 +11,8 @@ use nnddp::task::Reward;
 use nnddp::{Gaussian, ProcessModel};
 use plotters::prelude::*;
 
-use crate::common::{AppResult, padded_range};
+use crate::AppResult;
+use nnddp::plot::padded_range;
 
 /// `x2`'s entries: camera 1 (x) then camera 2 (y), each movement, flow position, flow
 /// variance, amount.

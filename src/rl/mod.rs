@@ -37,4 +37,4 @@ pub use log::{
     check_episode_sequence,
 };
 pub use model::{ModelKind, OnlineModel};
-pub use trial::{Trial, TrialEvent, TrialOptions, TrialReport};
+pub use trial::{Trial, TrialEvent, TrialOptions, TrialReport, load_trials};

@@ -203,3 +203,31 @@ impl Trial {
         Ok(report)
     }
 }
+
+/// The logged episodes of every trial folder `trial_K` in `study`, in the order of `K`
+/// (trials without episodes left out): what a study merges into its curves.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] for a log with duplicate or missing episodes (naming its
+/// folder); log and I/O errors.
+pub fn load_trials(study: &Path) -> Result<Vec<(usize, Vec<EpisodeRecord>)>> {
+    let mut trials = Vec::new();
+    for entry in std::fs::read_dir(study)? {
+        let path = entry?.path();
+        let number = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .and_then(|n| n.strip_prefix("trial_"))
+            .and_then(|k| k.parse::<usize>().ok());
+        if let (Some(k), true) = (number, path.is_dir()) {
+            let records = EpisodeLog::new(path.join(Trial::LOG)).load()?;
+            crate::rl::check_episode_sequence(&records)
+                .map_err(|e| Error::invalid("study", format!("{}: {e}", path.display())))?;
+            if !records.is_empty() {
+                trials.push((k, records));
+            }
+        }
+    }
+    trials.sort_by_key(|t| t.0);
+    Ok(trials)
+}

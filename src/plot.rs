@@ -1,77 +1,89 @@
-//! Shared helpers of the examples: output folder, fonts, CSV, and simple line plots.
+//! Line plots for the examples and studies (feature `plot`): panels of lines, dashed
+//! lines, shaded bands and points drawn with plotters' bitmap backend and a bundled font
+//! (DejaVu Sans), so a fresh machine needs no system font libraries.
 
-#![allow(dead_code)]
-
-use std::error::Error;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
-/// The result type of the examples' `main`.
-pub type AppResult<T = ()> = Result<T, Box<dyn Error>>;
+use crate::error::{Error, Result};
 
-/// Creates the output folder and registers the bundled font (no system fonts needed).
-pub fn prepare(out: &Path) -> AppResult<PathBuf> {
-    std::fs::create_dir_all(out)?;
-    plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
-        .map_err(|_| "the bundled DejaVu font could not be loaded")?;
-    Ok(out.to_path_buf())
+/// A drawing error, as an I/O error on the picture.
+fn drawing(e: impl std::fmt::Display) -> Error {
+    Error::Io(std::io::Error::other(format!("drawing failed: {e}")))
 }
 
-/// Writes a CSV file with a header line.
-pub fn write_csv(path: &Path, header: &[&str], rows: &[Vec<f64>]) -> AppResult {
-    let mut text = header.join(",");
-    text.push('\n');
-    for row in rows {
-        let cells: Vec<String> = row.iter().map(|v| format!("{v}")).collect();
-        writeln!(text, "{}", cells.join(","))?;
-    }
-    nnddp::fsio::write_atomic(path, text.as_bytes())?;
-    Ok(())
+/// Creates the output folder `out` and registers the bundled font under "sans-serif".
+///
+/// # Errors
+/// I/O errors; the font not loading.
+pub fn prepare_output(out: &Path) -> Result<PathBuf> {
+    std::fs::create_dir_all(out)?;
+    plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
+        .map_err(|_| drawing("the bundled DejaVu font could not be loaded"))?;
+    Ok(out.to_path_buf())
 }
 
 /// One thing drawn in a panel.
 pub enum Series {
     /// A polyline.
     Line {
+        /// The vertices.
         points: Vec<(f64, f64)>,
+        /// Its colour.
         color: RGBColor,
+        /// Its legend entry.
         label: String,
     },
     /// A dashed polyline.
     Dashed {
+        /// The vertices.
         points: Vec<(f64, f64)>,
+        /// Its colour.
         color: RGBColor,
+        /// Its legend entry.
         label: String,
     },
     /// A shaded band between two curves sampled at the same x.
     Band {
+        /// The lower curve.
         lower: Vec<(f64, f64)>,
+        /// The upper curve, at the same x.
         upper: Vec<(f64, f64)>,
+        /// Its colour (drawn at a quarter opacity).
         color: RGBColor,
+        /// Its legend entry.
         label: String,
     },
     /// Scattered points.
     Points {
+        /// The points.
         points: Vec<(f64, f64)>,
+        /// Their colour.
         color: RGBColor,
+        /// Their legend entry.
         label: String,
     },
 }
 
 /// A panel: title, axis labels, ranges and its series.
 pub struct Panel {
+    /// The caption.
     pub title: String,
+    /// The x axis' label.
     pub x_label: String,
+    /// The y axis' label.
     pub y_label: String,
+    /// The x range shown.
     pub x_range: (f64, f64),
+    /// The y range shown.
     pub y_range: (f64, f64),
+    /// What is drawn, in order.
     pub series: Vec<Series>,
 }
 
 /// Draws panels stacked vertically into one PNG.
-pub fn draw_panels(path: &Path, width: u32, panel_height: u32, panels: &[Panel]) -> AppResult {
+pub fn draw_panels(path: &Path, width: u32, panel_height: u32, panels: &[Panel]) -> Result<()> {
     draw_grid(path, width, panel_height, 1, panels)
 }
 
@@ -82,29 +94,30 @@ pub fn draw_grid(
     panel_height: u32,
     columns: usize,
     panels: &[Panel],
-) -> AppResult {
+) -> Result<()> {
     let rows = panels.len().div_ceil(columns);
     let size = (panel_width * columns as u32, panel_height * rows as u32);
     let root = BitMapBackend::new(path, size).into_drawing_area();
-    root.fill(&WHITE)?;
+    root.fill(&WHITE).map_err(drawing)?;
     let areas = root.split_evenly((rows, columns));
     for (panel, area) in panels.iter().zip(areas.iter()) {
         draw_panel(area, panel)?;
     }
-    root.present()?;
+    root.present().map_err(drawing)?;
     Ok(())
 }
 
 fn draw_panel(
     area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
     p: &Panel,
-) -> AppResult {
+) -> Result<()> {
     let mut chart = ChartBuilder::on(area)
         .caption(&p.title, ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(60)
-        .build_cartesian_2d(p.x_range.0..p.x_range.1, p.y_range.0..p.y_range.1)?;
+        .build_cartesian_2d(p.x_range.0..p.x_range.1, p.y_range.0..p.y_range.1)
+        .map_err(drawing)?;
     chart
         .configure_mesh()
         .x_desc(&p.x_label)
@@ -112,7 +125,8 @@ fn draw_panel(
         .x_label_formatter(&|v| tick(*v))
         .y_label_formatter(&|v| tick(*v))
         .label_style(("sans-serif", 14))
-        .draw()?;
+        .draw()
+        .map_err(drawing)?;
     for s in &p.series {
         match s {
             Series::Line {
@@ -122,7 +136,8 @@ fn draw_panel(
             } => {
                 let c = *color;
                 chart
-                    .draw_series(LineSeries::new(points.clone(), c.stroke_width(2)))?
+                    .draw_series(LineSeries::new(points.clone(), c.stroke_width(2)))
+                    .map_err(drawing)?
                     .label(label.as_str())
                     .legend(move |(x, y)| {
                         PathElement::new([(x, y), (x + 18, y)], c.stroke_width(2))
@@ -140,7 +155,8 @@ fn draw_panel(
                         6,
                         4,
                         c.stroke_width(2),
-                    ))?
+                    ))
+                    .map_err(drawing)?
                     .label(label.as_str())
                     .legend(move |(x, y)| {
                         PathElement::new([(x, y), (x + 18, y)], c.stroke_width(1))
@@ -156,7 +172,8 @@ fn draw_panel(
                 let mut outline: Vec<(f64, f64)> = upper.clone();
                 outline.extend(lower.iter().rev());
                 chart
-                    .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.25).filled())))?
+                    .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.25).filled())))
+                    .map_err(drawing)?
                     .label(label.as_str())
                     .legend(move |(x, y)| {
                         Rectangle::new([(x, y - 5), (x + 18, y + 5)], c.mix(0.25).filled())
@@ -169,7 +186,8 @@ fn draw_panel(
             } => {
                 let c = *color;
                 chart
-                    .draw_series(points.iter().map(|&pt| Circle::new(pt, 2, c.filled())))?
+                    .draw_series(points.iter().map(|&pt| Circle::new(pt, 2, c.filled())))
+                    .map_err(drawing)?
                     .label(label.as_str())
                     .legend(move |(x, y)| Circle::new((x + 9, y), 3, c.filled()));
             }
@@ -181,7 +199,8 @@ fn draw_panel(
         .border_style(BLACK)
         .label_font(("sans-serif", 14))
         .position(SeriesLabelPosition::UpperLeft)
-        .draw()?;
+        .draw()
+        .map_err(drawing)?;
     Ok(())
 }
 
@@ -206,11 +225,15 @@ pub fn padded_range(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Colours used throughout.
+/// Blue (the first of the colours used throughout).
 pub const BLUE_: RGBColor = RGBColor(31, 119, 180);
+/// Orange.
 pub const ORANGE_: RGBColor = RGBColor(255, 127, 14);
+/// Green.
 pub const GREEN_: RGBColor = RGBColor(44, 160, 44);
+/// Red.
 pub const RED_: RGBColor = RGBColor(214, 39, 40);
+/// Grey.
 pub const GREY_: RGBColor = RGBColor(110, 110, 110);
 
 /// Per episode, the mean and std over the series that reach it (series may differ in

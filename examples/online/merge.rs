@@ -1,0 +1,135 @@
+//! Merging a study's trials into its curves, `curves.csv`, `study.json` and the picture.
+
+use std::path::Path;
+
+use nnddp::fsio::write_csv;
+use nnddp::plot::draw_grid;
+use nnddp::rl::study::{spilled_particles, tail_mean};
+use nnddp::rl::{EpisodeRecord, model_health};
+
+use super::{LAST, ModelChoice, PlannerChoice, Study, StudyArgs, curves, health, spill_penalty};
+use crate::AppResult;
+
+/// Per-trial series of one quantity.
+pub(crate) struct Trials {
+    pub returns: Vec<Vec<f64>>,
+    /// Spilled particles per episode.
+    pub spill: Vec<Vec<f64>>,
+    /// The spill term of the reward per episode.
+    pub penalty: Vec<Vec<f64>>,
+    pub records: Vec<Vec<EpisodeRecord>>,
+}
+
+pub(crate) fn load_trials(dir: &Path) -> AppResult<Trials> {
+    let records: Vec<Vec<EpisodeRecord>> = nnddp::rl::load_trials(dir)?
+        .into_iter()
+        .map(|(_, r)| r)
+        .collect();
+    if records.is_empty() {
+        return Err(format!("no trials with episodes in {}", dir.display()).into());
+    }
+    let series = |f: &dyn Fn(&EpisodeRecord) -> f64| -> Vec<Vec<f64>> {
+        records.iter().map(|r| r.iter().map(f).collect()).collect()
+    };
+    Ok(Trials {
+        returns: series(&|r| r.total_reward),
+        penalty: series(&spill_penalty),
+        spill: series(&|r| spilled_particles(r).unwrap_or(f64::NAN)),
+        records,
+    })
+}
+
+fn last_means(series: &[Vec<f64>]) -> Vec<f64> {
+    series.iter().map(|s| tail_mean(s, LAST)).collect()
+}
+
+/// Mean and std over the values (NaN for none or non-finite ones).
+pub(crate) fn stats(v: &[f64]) -> (f64, f64) {
+    nnddp::rl::stats::mean_std(v).unwrap_or((f64::NAN, f64::NAN))
+}
+
+/// Merges the trials in `out` into curves, a plot and the study's key figures.
+pub fn merge(out: &Path, args: &StudyArgs) -> AppResult<Study> {
+    let t = load_trials(out)?;
+    let label = format!(
+        "{}-Sum/{}",
+        match args.model {
+            ModelChoice::Lwr => "LWR",
+            _ => "DNN",
+        },
+        match args.planner {
+            PlannerChoice::Ddp => "Grad",
+            PlannerChoice::Cem => "CEM",
+        }
+    );
+    let mut panels = curves::curve_panels(&[(label.clone(), &t)])?;
+    panels.extend(health::health_panels(&t));
+    draw_grid(&out.join("learning_curves.png"), 900, 380, 1, &panels)?;
+    let smooth_returns = curves::curve(&t.returns)?;
+    let smooth_spill = curves::curve(&t.spill)?;
+    let rows: Vec<Vec<f64>> = smooth_returns
+        .iter()
+        .zip(&smooth_spill)
+        .enumerate()
+        .map(|(i, (r, s))| vec![i as f64, r.mean, r.lower, r.upper, s.mean, s.lower, s.upper])
+        .collect();
+    write_csv(
+        &out.join("curves.csv"),
+        &[
+            "episode",
+            "return_mean",
+            "return_ci_lower",
+            "return_ci_upper",
+            "spilled_mean",
+            "spilled_ci_lower",
+            "spilled_ci_upper",
+        ],
+        &rows,
+    )?;
+    let random: Vec<f64> = t
+        .records
+        .iter()
+        .flatten()
+        .filter(|r| r.random)
+        .map(|r| r.total_reward)
+        .collect();
+    let (ret_m, ret_s) = stats(&last_means(&t.returns));
+    let (sp_m, sp_s) = stats(&last_means(&t.penalty));
+    let (spilled_m, _) = stats(&last_means(&t.spill));
+    let all: Vec<&EpisodeRecord> = t.records.iter().flatten().collect();
+    let mean_of =
+        |f: fn(&EpisodeRecord) -> f64| all.iter().map(|r| f(r)).sum::<f64>() / all.len() as f64;
+    let late: Vec<EpisodeRecord> = t
+        .records
+        .iter()
+        .flat_map(|r| r[r.len().saturating_sub(LAST)..].iter().cloned())
+        .collect();
+    let health = model_health(&late);
+    let spill_free = late
+        .iter()
+        .filter(|r| r.outcome("spilled").is_some_and(|s| s == 0.0))
+        .count() as f64
+        / late.len().max(1) as f64;
+    let summary = serde_json::json!({
+        "example": "pour_online",
+        "method": label,
+        "last20_spill_free_share": spill_free,
+        "last20_model_health": health,
+        "trials": t.records.len(),
+        "episodes": t.records.iter().map(|r| r.len()).min(),
+        "random_action_return": stats(&random).0,
+        "last20_return_mean": ret_m,
+        "last20_return_std": ret_s,
+        "last20_spill_penalty_mean": sp_m,
+        "last20_spill_penalty_std": sp_s,
+        "last20_spilled_particles_mean": spilled_m,
+        "final_smoothed_return": smooth_returns.last().map(|v| v.mean),
+        "seconds_per_episode": {"task": mean_of(|r| r.timings.task), "train": mean_of(|r| r.timings.train), "plan": mean_of(|r| r.timings.plan)},
+        "out": out.display().to_string(),
+    });
+    nnddp::fsio::write_atomic(
+        out.join("study.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    Ok(Study { summary })
+}

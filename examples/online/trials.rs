@@ -1,0 +1,122 @@
+//! Running a study's trials: in parallel on worker threads, each a resumable
+//! [`nnddp::rl::Trial`] with a progress bar.
+
+use std::path::Path;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use nnddp::fsio::write_csv;
+use nnddp::pour::PourTask;
+use nnddp::rl::{LearnerConfig, OnlineLearner, Trial, TrialEvent, TrialOptions};
+
+use super::{COLUMNS, StudyArgs, WINDOW, episode_row, model_kind, planner, pour_config};
+use crate::AppResult;
+
+/// Runs the given trials on `jobs` worker threads.
+pub fn run_trials(out: &Path, args: &StudyArgs, trials: &[usize], jobs: usize) -> AppResult {
+    model_kind(args)?;
+    planner(args)?;
+    let bars = MultiProgress::new();
+    if args.quiet {
+        bars.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let next = AtomicUsize::new(0);
+    let errors = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, trials.len().max(1)) {
+            scope.spawn(|| {
+                while let Some(&k) = trials.get(next.fetch_add(1, Ordering::SeqCst)) {
+                    let bar = bars.add(ProgressBar::new(args.episodes as u64));
+                    bar.set_style(
+                        ProgressStyle::with_template(
+                            "trial {prefix:>2} [{bar:30}] {pos}/{len} {msg} ({elapsed}, eta {eta})",
+                        )
+                        .expect("valid template")
+                        .progress_chars("=> "),
+                    );
+                    bar.set_prefix(k.to_string());
+                    if let Err(e) = run_trial(&out.join(format!("trial_{k}")), args, k, &bar) {
+                        errors
+                            .lock()
+                            .expect("no panics while holding it")
+                            .push(format!("trial {k}: {e}"));
+                    }
+                    bar.finish();
+                }
+            });
+        }
+    });
+    let errors = errors.into_inner().expect("threads joined");
+    if errors.is_empty() {
+        Ok(())
+    } else {
+        Err(errors.join("; ").into())
+    }
+}
+
+/// One trial: resumes from its log when there is one.
+fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppResult {
+    let mut task = PourTask::new(pour_config(args))?;
+    let (planner, planner_setup) = planner(args)?;
+    let config = LearnerConfig {
+        seed: args.seed + k as u64,
+        ..LearnerConfig::default()
+    };
+    let kind = model_kind(args)?;
+    let mut learner = OnlineLearner::new(&task, &kind, config)?;
+    // Everything that shapes the episodes except their number, so a finished study can be
+    // extended with more `--episodes` but never resumed under other settings.
+    let setup = serde_json::json!({
+        "nnddp": env!("CARGO_PKG_VERSION"),
+        "task": task.config(),
+        "model": kind,
+        "planner": planner_setup,
+        "learner": config,
+    });
+    let trial = Trial::open(dir, &setup)?;
+    let options = TrialOptions {
+        episodes: args.episodes,
+        checkpoint_every: args.checkpoint_every,
+    };
+    trial.run(
+        &mut learner,
+        &mut task,
+        planner.as_ref(),
+        options,
+        &mut |event| match event {
+            TrialEvent::Repaired(repair) => eprintln!(
+                "warning: trial {k}: the log's last line was unterminated ({repair:?}); that episode runs again"
+            ),
+            TrialEvent::CheckpointIgnored(e) => {
+                eprintln!("warning: trial {k}: checkpoint not used ({e}); replaying the log")
+            }
+            TrialEvent::Resumed { from_checkpoint, replayed } => {
+                bar.set_position((from_checkpoint + replayed) as u64)
+            }
+            TrialEvent::Episode { record, history } => {
+                let recent = &history[history.len().saturating_sub(WINDOW)..];
+                let avg =
+                    recent.iter().map(|r| r.total_reward).sum::<f64>() / recent.len() as f64;
+                bar.set_message(format!(
+                    "return {:+.2} (avg of last {} {avg:+.2})",
+                    record.total_reward,
+                    recent.len()
+                ));
+                bar.inc(1);
+            }
+            _ => {}
+        },
+    )?;
+    std::fs::create_dir_all(dir.join("models"))?;
+    for (i, m) in learner.models().iter().enumerate() {
+        m.save_predictor(dir.join("models").join(format!("process_{i}.json")))?;
+    }
+    let rows: Vec<Vec<f64>> = learner.history().iter().map(episode_row).collect();
+    write_csv(&dir.join("episodes.csv"), &COLUMNS, &rows)?;
+    nnddp::fsio::write_atomic(
+        dir.join("trial.json"),
+        serde_json::to_string_pretty(&serde_json::json!({"args": args, "trial": k}))?.as_bytes(),
+    )?;
+    Ok(())
+}
