@@ -50,9 +50,9 @@
 //! costs about a quarter of a second of wall time with 100 particles on the project's 2-core
 //! machine (BENCHMARKS.md, "Pouring episode").
 
-pub mod config;
+mod config;
 mod cup;
-pub mod machine;
+mod machine;
 mod outcome;
 mod record;
 mod scene;
@@ -61,8 +61,8 @@ mod task;
 mod validate;
 
 pub use config::{
-    FlowControl, Geometry, Material, Motion, OutcomeReward, PourConfig, Solver, StateLayout,
-    TaskSettings,
+    FlowControl, Geometry, MAX_PARTICLES, MAX_STEPS_PER_PHASE, Material, Motion, OutcomeReward,
+    PourConfig, Solver, StateLayout, TaskSettings,
 };
 pub use machine::{FlowStatus, FlowStop, GripperPose, Phase, StateMachine};
 pub use record::{EpisodeSummary, Frame};

@@ -212,3 +212,36 @@ fn resuming_from_a_checkpoint_needs_a_fresh_learner_and_matching_settings() {
     same_models(&fresh, &done);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_study_loads_its_trials_in_trial_order_and_refuses_broken_logs() {
+    let kind = ModelKind::Lwr(LwrParams::default());
+    let study = temp_dir("study");
+    // Trials 10, 2 and 0 (10 sorts before 2 as text), and an empty trial 5.
+    for (k, episodes) in [(10, 2), (2, 3), (0, 1)] {
+        run_trial(
+            &study.join(format!("trial_{k}")),
+            &kind,
+            k as u64,
+            episodes,
+            0,
+        );
+    }
+    std::fs::create_dir_all(study.join("trial_5")).unwrap();
+    std::fs::create_dir_all(study.join("not_a_trial")).unwrap();
+    let trials = nnddp::rl::load_trials(&study).unwrap();
+    let shape: Vec<(usize, usize)> = trials.iter().map(|(k, r)| (*k, r.len())).collect();
+    assert_eq!(shape, [(0, 1), (2, 3), (10, 2)]);
+    // A log with an episode twice is refused, naming its folder.
+    let log = study.join("trial_2").join(Trial::LOG);
+    let text = std::fs::read_to_string(&log).unwrap();
+    let first = text.lines().next().unwrap().to_string();
+    std::fs::write(&log, format!("{text}{first}\n")).unwrap();
+    match nnddp::rl::load_trials(&study) {
+        Err(Error::InvalidParameter { reason, .. }) => {
+            assert!(reason.contains("trial_2"), "{reason}")
+        }
+        other => panic!("{other:?}"),
+    }
+    let _ = std::fs::remove_dir_all(study);
+}
