@@ -63,9 +63,20 @@ pub enum Error {
         /// Why it is invalid.
         reason: String,
     },
-    /// JSON (de)serialisation failed, or a loaded file failed validation.
+    /// A loaded file or message failed validation, or does not have the expected fields
+    /// and types.
     #[error("serialization: {0}")]
     Serialization(String),
+    /// Bytes that are not valid in their format at all (JSON syntax, a truncated file,
+    /// undecodable MessagePack); the decoder's error is kept as the source.
+    #[error("malformed {what}: {source}")]
+    Malformed {
+        /// What was being decoded (e.g. "JSON", "checkpoint …").
+        what: String,
+        /// The decoder's error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync + 'static>,
+    },
     /// Reading or writing a file failed.
     #[error("i/o: {0}")]
     Io(#[from] std::io::Error),
@@ -111,8 +122,16 @@ impl Error {
 }
 
 impl From<serde_json::Error> for Error {
+    /// Syntax errors, truncated input and I/O failures are [`Error::Malformed`] with the
+    /// source kept; wrong fields, types and failed validation are [`Error::Serialization`].
     fn from(e: serde_json::Error) -> Self {
-        Error::Serialization(e.to_string())
+        match e.classify() {
+            serde_json::error::Category::Data => Error::Serialization(e.to_string()),
+            _ => Error::Malformed {
+                what: "JSON".into(),
+                source: Box::new(e),
+            },
+        }
     }
 }
 

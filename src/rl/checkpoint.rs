@@ -138,8 +138,16 @@ pub(crate) fn load(
     records: &[EpisodeRecord],
 ) -> Result<Loaded> {
     let bytes = crate::fsio::read_bounded_bytes(path, MAX_CHECKPOINT_BYTES)?;
-    let c: CheckpointIn = rmp_serde::from_slice(&bytes)
-        .map_err(|e| Error::Serialization(format!("{}: {e}", path.display())))?;
+    let c: CheckpointIn = rmp_serde::from_slice(&bytes).map_err(|e| match e {
+        // A file of the right shape whose contents fail validation or do not fit.
+        rmp_serde::decode::Error::Syntax(msg) => {
+            Error::Serialization(format!("{}: {msg}", path.display()))
+        }
+        other => Error::Malformed {
+            what: format!("checkpoint {}", path.display()),
+            source: Box::new(other),
+        },
+    })?;
     check_format(&c.format, CHECKPOINT_FORMAT)?;
     let mismatch =
         |what: String| Error::invalid("checkpoint", format!("{}: {what}", path.display()));

@@ -203,10 +203,14 @@ fn bad_json_gives_serialization_errors() {
         let e = mutate(f.as_ref()).unwrap_err();
         assert!(matches!(e, Error::Serialization(_)), "{name}: {e:?}");
     }
-    assert!(matches!(
-        NnModel::from_json("{not json"),
-        Err(Error::Serialization(_))
-    ));
+    // Not JSON at all: malformed, with the parser's error kept as the source.
+    match NnModel::from_json("{not json") {
+        Err(e @ Error::Malformed { .. }) => {
+            let source = std::error::Error::source(&e).expect("the parser's error");
+            assert!(source.to_string().contains("line 1"), "{source}");
+        }
+        other => panic!("{other:?}"),
+    }
     assert!(matches!(
         NnModel::from_json("{}"),
         Err(Error::Serialization(_))
