@@ -179,36 +179,24 @@ pub(crate) fn load(
         .into_iter()
         .zip(current)
         .enumerate()
-        .map(|(k, (saved, fresh))| match (saved, fresh) {
-            (SavedModel::Nn(m), OnlineModel::Nn(f)) if m.params() == f.params() => {
-                check_dim(
-                    &format!("checkpoint model {k} input"),
-                    f.input_dim(),
-                    m.input_dim(),
-                )?;
-                check_dim(
-                    &format!("checkpoint model {k} output"),
-                    f.output_dim(),
-                    m.output_dim(),
-                )?;
-                Ok(OnlineModel::Nn(m))
-            }
-            (SavedModel::Lwr(m), OnlineModel::Lwr(f)) if m.params() == f.params() => {
-                check_dim(
-                    &format!("checkpoint model {k} input"),
-                    f.input_dim(),
-                    m.input_dim(),
-                )?;
-                check_dim(
-                    &format!("checkpoint model {k} output"),
-                    f.output_dim(),
-                    m.output_dim(),
-                )?;
-                Ok(OnlineModel::Lwr(m))
-            }
-            _ => Err(mismatch(format!(
-                "model {k} is of another kind or has other settings than the learner's"
-            ))),
+        .map(|(k, (saved, fresh))| {
+            let model = match (saved, fresh) {
+                (SavedModel::Nn(m), OnlineModel::Nn(f)) if m.params() == f.params() => {
+                    OnlineModel::Nn(m)
+                }
+                (SavedModel::Lwr(m), OnlineModel::Lwr(f)) if m.params() == f.params() => {
+                    OnlineModel::Lwr(m)
+                }
+                _ => {
+                    return Err(mismatch(format!(
+                        "model {k} is of another kind or has other settings than the learner's"
+                    )));
+                }
+            };
+            let what = |io: &str| format!("checkpoint model {k} {io}");
+            check_dim(&what("input"), fresh.input_dim(), model.input_dim())?;
+            check_dim(&what("output"), fresh.output_dim(), model.output_dim())?;
+            Ok(model)
         })
         .collect::<Result<Vec<OnlineModel>>>()?;
     // Each covered episode gave every process one sample.
