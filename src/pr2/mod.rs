@@ -130,11 +130,13 @@ pub struct SafetyBounds {
 impl Default for SafetyBounds {
     fn default() -> Self {
         // The lip stays outside the receiver's footprint (its half width is 4.4 cm): closer,
-        // the cup's bottom would hit the rim at any of these heights.
+        // the cup's bottom would hit the rim at any of these heights. Shaking below 3 mm moves
+        // nothing on the simulated robot (0-2 mm pour 0-1 particles, 2.5 mm 3-8, 3 mm
+        // 11-12), a region where every action looks alike and a learner can stay for good.
         SafetyBounds {
             height: [0.02, 0.15],
             distance: [0.045, 0.12],
-            amplitude: [0.0, 0.012],
+            amplitude: [0.003, 0.012],
         }
     }
 }
