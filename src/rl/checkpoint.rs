@@ -128,7 +128,7 @@ pub(crate) struct Loaded {
 /// ones, whose kinds and settings the checkpoint's must match), resumed with `records`.
 ///
 /// # Errors
-/// [`Error::Serialization`] for an unreadable or invalid file; [`Error::InvalidParameter`]
+/// [`Error::Serialization`] / [`Error::Malformed`] for an invalid file; [`Error::InvalidState`]
 /// for a checkpoint of another configuration, model kind or setting, or one that covers
 /// episodes the log does not hold; I/O errors.
 pub(crate) fn load(
@@ -149,8 +149,7 @@ pub(crate) fn load(
         },
     })?;
     check_format(&c.format, CHECKPOINT_FORMAT)?;
-    let mismatch =
-        |what: String| Error::invalid("checkpoint", format!("{}: {what}", path.display()));
+    let mismatch = |what: String| Error::state("checkpoint", format!("{}: {what}", path.display()));
     if c.config != *config {
         return Err(mismatch(format!(
             "taken with learner settings {:?}, not {config:?}",

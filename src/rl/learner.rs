@@ -166,7 +166,7 @@ impl OnlineLearner {
     /// Returns the number of episodes taken from the checkpoint.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] if the learner has already run episodes, or the
+    /// [`Error::InvalidState`] if the learner has already run episodes, or the
     /// checkpoint was taken with another configuration, other model settings or episodes
     /// other than the log's first ones (the learner is then unchanged, and a caller may fall
     /// back to [`Self::resume`]); [`Error::Serialization`] for an invalid file; I/O errors;
@@ -196,7 +196,7 @@ impl OnlineLearner {
     /// Checks that `r` is episode `expected` and has the task's numbers of stages.
     fn check_record(&self, expected: usize, r: &EpisodeRecord) -> Result<()> {
         if r.episode != expected {
-            return Err(Error::invalid(
+            return Err(Error::state(
                 "log",
                 format!("a record is episode {}, expected {expected}", r.episode),
             ));

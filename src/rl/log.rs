@@ -182,7 +182,7 @@ impl EpisodeLog {
     /// the exclusive lock of the log's folder and repairs a torn last line first.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] if another writer holds the folder, or the log was
+    /// [`Error::InvalidState`] if another writer holds the folder, or the log was
     /// started with another setup (the message names the first differing setting) or holds
     /// records but no setup file; [`Error::Serialization`] for an unreadable setup file;
     /// I/O errors.
@@ -205,7 +205,7 @@ impl EpisodeLog {
                 let stored: serde_json::Value = serde_json::from_str(&text)
                     .map_err(|e| Error::Serialization(format!("{}: {e}", setup_path.display())))?;
                 if let Some(difference) = first_difference(&stored, &wanted, "") {
-                    return Err(Error::invalid(
+                    return Err(Error::state(
                         "episode log",
                         format!(
                             "{} was written by a run with another setup ({difference}); \
@@ -217,7 +217,7 @@ impl EpisodeLog {
             }
             Err(Error::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => {
                 if !log.load()?.is_empty() {
-                    return Err(Error::invalid(
+                    return Err(Error::state(
                         "episode log",
                         format!(
                             "{} holds episodes but no setup ({} is missing), so what \
@@ -326,7 +326,7 @@ impl EpisodeLog {
 /// Checks that `records` are episodes `0, 1, …, n − 1` in order, once each.
 ///
 /// # Errors
-/// [`Error::InvalidParameter`] naming the first duplicate, gap or reordering.
+/// [`Error::InvalidState`] naming the first duplicate, gap or reordering.
 pub fn check_episode_sequence(records: &[EpisodeRecord]) -> Result<()> {
     for (i, r) in records.iter().enumerate() {
         if r.episode != i {
@@ -335,7 +335,7 @@ pub fn check_episode_sequence(records: &[EpisodeRecord]) -> Result<()> {
             } else {
                 "missing episodes"
             };
-            return Err(Error::invalid(
+            return Err(Error::state(
                 "episode log",
                 format!("record {i} is episode {} ({what})", r.episode),
             ));

@@ -120,7 +120,7 @@ impl Trial {
     /// `on_event` hears of each step.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] if `learner` has already run episodes; log, checkpoint,
+    /// [`Error::InvalidState`] if `learner` has already run episodes; log, checkpoint,
     /// task, model and planner errors. Everything logged before an error is kept, and a
     /// new run resumes from it.
     pub fn run(
@@ -208,7 +208,7 @@ impl Trial {
 /// (trials without episodes left out): what a study merges into its curves.
 ///
 /// # Errors
-/// [`Error::InvalidParameter`] for a log with duplicate or missing episodes (naming its
+/// [`Error::InvalidState`] for a log with duplicate or missing episodes (naming its
 /// folder); log and I/O errors.
 pub fn load_trials(study: &Path) -> Result<Vec<(usize, Vec<EpisodeRecord>)>> {
     let mut trials = Vec::new();
@@ -222,7 +222,7 @@ pub fn load_trials(study: &Path) -> Result<Vec<(usize, Vec<EpisodeRecord>)>> {
         if let (Some(k), true) = (number, path.is_dir()) {
             let records = EpisodeLog::new(path.join(Trial::LOG)).load()?;
             crate::rl::check_episode_sequence(&records)
-                .map_err(|e| Error::invalid("study", format!("{}: {e}", path.display())))?;
+                .map_err(|e| Error::state("study", format!("{}: {e}", path.display())))?;
             if !records.is_empty() {
                 trials.push((k, records));
             }

@@ -192,7 +192,7 @@ fn logs_round_trip_and_resuming_equals_running_on() {
     let mut learner = OnlineLearner::new(&task, &kind, LearnerConfig::default()).unwrap();
     assert!(matches!(
         learner.resume(&whole[1..2]),
-        Err(Error::InvalidParameter { .. })
+        Err(Error::InvalidState { .. })
     ));
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -287,7 +287,7 @@ fn a_log_is_never_resumed_under_another_setup() {
     let mut pour = PourConfig::default();
     pour.solver.dt = 1.0 / 240.0;
     match EpisodeLog::with_setup(&path, &study_setup(&pour)) {
-        Err(Error::InvalidParameter { reason, .. }) => {
+        Err(Error::InvalidState { reason, .. }) => {
             assert!(reason.contains("task.solver.dt"), "{reason}")
         }
         other => panic!("resumed under another time step: {other:?}"),
@@ -296,7 +296,7 @@ fn a_log_is_never_resumed_under_another_setup() {
     let mut extended = setup.clone();
     extended["planner"]["cem"] = serde_json::json!(CemConfig::default());
     match EpisodeLog::with_setup(&path, &extended) {
-        Err(Error::InvalidParameter { reason, .. }) => {
+        Err(Error::InvalidState { reason, .. }) => {
             assert!(reason.contains("planner.cem"), "{reason}")
         }
         other => panic!("resumed with an added setting: {other:?}"),
@@ -308,7 +308,7 @@ fn a_log_is_never_resumed_under_another_setup() {
     std::fs::remove_file(&setup_path).unwrap();
     assert!(matches!(
         EpisodeLog::with_setup(&path, &setup),
-        Err(Error::InvalidParameter { .. })
+        Err(Error::InvalidState { .. })
     ));
     std::fs::write(&setup_path, "{ not json").unwrap();
     assert!(matches!(

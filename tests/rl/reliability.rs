@@ -116,7 +116,7 @@ fn duplicate_or_missing_episodes_are_refused_by_the_sequence_check() {
         assert!(
             matches!(
                 check_episode_sequence(&records),
-                Err(Error::InvalidParameter { .. })
+                Err(Error::InvalidState { .. })
             ),
             "{bad:?}"
         );

@@ -197,7 +197,7 @@ fn resuming_from_a_checkpoint_needs_a_fresh_learner_and_matching_settings() {
     let other = ModelKind::Nn(Box::new(NnParams::default().with_hidden(&[12, 13])));
     let mut fresh = learner(&other, 2);
     match fresh.resume_from_checkpoint(&checkpoint, &records) {
-        Err(Error::InvalidParameter { reason, .. }) => {
+        Err(Error::InvalidState { reason, .. }) => {
             assert!(reason.contains("other settings"), "{reason}")
         }
         other => panic!("{other:?}"),
@@ -238,7 +238,7 @@ fn a_study_loads_its_trials_in_trial_order_and_refuses_broken_logs() {
     let first = text.lines().next().unwrap().to_string();
     std::fs::write(&log, format!("{text}{first}\n")).unwrap();
     match nnddp::rl::load_trials(&study) {
-        Err(Error::InvalidParameter { reason, .. }) => {
+        Err(Error::InvalidState { reason, .. }) => {
             assert!(reason.contains("trial_2"), "{reason}")
         }
         other => panic!("{other:?}"),
