@@ -106,8 +106,13 @@ pub(crate) fn adadelta_update(
         Kind::Avx512 => unsafe { x86::adadelta(x, g, eg2, edx2, k) },
         _ => 0,
     };
-    let n = done;
-    adadelta_exact(&mut x[n..], &g[n..], &mut eg2[n..], &mut edx2[n..], k);
+    adadelta_exact(
+        &mut x[done..],
+        &g[done..],
+        &mut eg2[done..],
+        &mut edx2[done..],
+        k,
+    );
 }
 
 /// Adam with an exact square root and division, vectorised by the compiler.

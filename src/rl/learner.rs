@@ -169,7 +169,8 @@ impl OnlineLearner {
     /// [`Error::InvalidState`] if the learner has already run episodes, or the
     /// checkpoint was taken with another configuration, other model settings or episodes
     /// other than the log's first ones (the learner is then unchanged, and a caller may fall
-    /// back to [`Self::resume`]); [`Error::Serialization`] for an invalid file; I/O errors;
+    /// back to [`Self::resume`]); [`Error::Serialization`] or [`Error::Malformed`] for an
+    /// invalid file; I/O errors;
     /// errors of [`Self::resume`] for the remaining records.
     pub fn resume_from_checkpoint(
         &mut self,

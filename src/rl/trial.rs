@@ -115,6 +115,11 @@ impl Trial {
         &self.log
     }
 
+    /// The checkpoint's path in the folder.
+    pub fn checkpoint_path(&self) -> PathBuf {
+        self.dir.join(Self::CHECKPOINT)
+    }
+
     /// Restores the logged episodes into the fresh `learner`, then runs it on `task` with
     /// `planner` until it has `options.episodes` episodes (see the module docs).
     /// `on_event` hears of each step.
@@ -143,7 +148,7 @@ impl Trial {
         let mut records = self.log.load()?;
         records.truncate(options.episodes);
         let mut report = self.restore(learner, &records, on_event)?;
-        let checkpoint = self.dir.join(Self::CHECKPOINT);
+        let checkpoint = self.checkpoint_path();
         let checkpoints = options.checkpoint_every > 0 && learner.can_checkpoint();
         let mut covered = report.from_checkpoint;
         while learner.history().len() < options.episodes {
@@ -180,7 +185,7 @@ impl Trial {
         on_event: &mut dyn FnMut(TrialEvent<'_>),
     ) -> Result<TrialReport> {
         let mut report = TrialReport::default();
-        let checkpoint = self.dir.join(Self::CHECKPOINT);
+        let checkpoint = self.checkpoint_path();
         if !records.is_empty() && learner.can_checkpoint() && checkpoint.exists() {
             match learner.resume_from_checkpoint(&checkpoint, records) {
                 Ok(n) => report.from_checkpoint = n,
