@@ -63,6 +63,10 @@ pub struct Args {
     /// gradient, the one it has) instead of the diagonal one.
     #[arg(long)]
     correlated: bool,
+    /// Use the models' error bars as trained (the paper), without the on-line calibration
+    /// against the run's one-step checks (`nnddp::rl::Calibration`).
+    #[arg(long)]
+    uncalibrated: bool,
     /// Particles in the source cup.
     #[arg(long, default_value_t = 100)]
     particles: usize,
@@ -98,6 +102,7 @@ fn main() -> AppResult {
         seed: args.seed,
         redundant: args.redundant,
         correlated: args.correlated,
+        uncalibrated: args.uncalibrated,
         particles: args.particles,
         updates: args.updates,
         quiet: args.quiet,

@@ -119,9 +119,12 @@ pub struct Lwr {
     targets: DMatrix<f64>,
     /// Distance of each sample to its nearest other sample (∞ for a lone sample).
     nearest: Vec<f64>,
+    /// The factor `s` on the residual std-dev ([`Lwr::set_noise_scale`]).
+    noise_scale: f64,
 }
 
-/// The JSON layout: `{"format", "params", "input_dim", "output_dim", "inputs", "outputs"}`.
+/// The JSON layout: `{"format", "params", "input_dim", "output_dim", "inputs", "outputs",
+/// "noise_scale"}` (`noise_scale` optional, 1 by default).
 #[derive(Serialize, Deserialize)]
 struct LwrRepr {
     format: String,
@@ -130,6 +133,12 @@ struct LwrRepr {
     output_dim: usize,
     inputs: Vec<Vec<f64>>,
     outputs: Vec<Vec<f64>>,
+    #[serde(default = "unit_scale")]
+    noise_scale: f64,
+}
+
+fn unit_scale() -> f64 {
+    1.0
 }
 
 /// The `format` tag of saved LWR models.
@@ -172,7 +181,26 @@ impl Lwr {
             design: DMatrix::zeros(input_dim + 1, 0),
             targets: DMatrix::zeros(output_dim, 0),
             nearest: Vec::new(),
+            noise_scale: 1.0,
         })
+    }
+
+    /// The factor `s` on the local residual std-dev in the predicted covariance (1 unless
+    /// set by [`Lwr::set_noise_scale`]).
+    pub fn noise_scale(&self) -> f64 {
+        self.noise_scale
+    }
+
+    /// Sets the factor `s` on the local residual std-dev: the residual covariance is scaled
+    /// by `s²`, the propagated input uncertainty is not (a calibration against held-out
+    /// observations, such as [`crate::rl::Calibration`]).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] unless `s` is finite and positive.
+    pub fn set_noise_scale(&mut self, s: f64) -> Result<()> {
+        crate::error::check_positive("noise_scale", s)?;
+        self.noise_scale = s;
+        Ok(())
     }
 
     /// The settings.
@@ -216,7 +244,8 @@ impl Lwr {
         for (mut col, &w) in weighted.column_iter_mut().zip(&fit.weights) {
             col *= w;
         }
-        let residual_cov = (&weighted * fit.residuals.transpose()) / denom;
+        let residual_cov =
+            (&weighted * fit.residuals.transpose()) * (self.noise_scale.powi(2) / denom);
         let input_term = &slope * x.cov() * slope.transpose();
         let cov = symmetric(residual_cov + input_term);
         let jacobian = gradient.map(|kind| match kind {
@@ -442,6 +471,7 @@ impl From<Lwr> for LwrRepr {
                 .column_iter()
                 .map(|c| c.iter().copied().collect())
                 .collect(),
+            noise_scale: m.noise_scale,
         }
     }
 }
@@ -455,6 +485,9 @@ impl TryFrom<LwrRepr> for Lwr {
         for (x, y) in r.inputs.into_iter().zip(r.outputs) {
             model.add_sample(&DVector::from_vec(x), &DVector::from_vec(y))?;
         }
+        model
+            .set_noise_scale(r.noise_scale)
+            .map_err(|e| Error::Serialization(e.to_string()))?;
         Ok(model)
     }
 }

@@ -34,6 +34,9 @@ pub(crate) fn health_panels(t: &Trials) -> Vec<Panel> {
         let spread_norm = spread.iter().map(|s| s * s).sum::<f64>().sqrt().max(1e-12);
         let err = per_trial(&|c| c.error.iter().map(|e| e * e).sum::<f64>().sqrt() / spread_norm);
         let cov = per_trial(&|c| c.inside_2sigma());
+        let model_cov = per_trial(&|c| {
+            c.model_z.iter().filter(|&&z| z <= 2.0).count() as f64 / c.model_z.len().max(1) as f64
+        });
         err_max = err.iter().map(|v| v.0).fold(err_max, f64::max);
         let points = |c: &[(f64, f64)]| -> Vec<(f64, f64)> {
             c.iter()
@@ -51,13 +54,20 @@ pub(crate) fn health_panels(t: &Trials) -> Vec<Panel> {
         cov_series.push(Series::Line {
             points: points(&cov),
             color,
-            label,
+            label: label.clone(),
         });
+        if model_cov != cov {
+            cov_series.push(Series::Dashed {
+                points: points(&model_cov),
+                color,
+                label: format!("{label}, before calibration"),
+            });
+        }
     }
     cov_series.push(Series::Dashed {
         points: vec![(0.0, 0.95), (len as f64, 0.95)],
         color: RED_,
-        label: "0.95 (calibrated)".into(),
+        label: "0.95".into(),
     });
     vec![
         Panel {

@@ -27,6 +27,9 @@ pub struct StudyArgs {
     pub seed: u64,
     pub redundant: bool,
     pub correlated: bool,
+    /// No calibration of the models' error bars.
+    #[serde(default)]
+    pub uncalibrated: bool,
     pub particles: usize,
     pub updates: Option<usize>,
     pub quiet: bool,

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use nnddp::fsio::write_csv;
 use nnddp::pour::PourTask;
-use nnddp::rl::{LearnerConfig, OnlineLearner, Trial, TrialEvent, TrialOptions};
+use nnddp::rl::{Calibration, LearnerConfig, OnlineLearner, Trial, TrialEvent, TrialOptions};
 
 use super::{COLUMNS, StudyArgs, WINDOW, episode_row, model_kind, planner, pour_config};
 use crate::AppResult;
@@ -61,6 +61,7 @@ fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppRe
     let (planner, planner_setup) = planner(args)?;
     let config = LearnerConfig {
         seed: args.seed + k as u64,
+        calibration: (!args.uncalibrated).then(Calibration::default),
         ..LearnerConfig::default()
     };
     let kind = model_kind(args)?;

@@ -8,7 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::model::StopReason;
-use crate::rl::log::EpisodeRecord;
+use crate::rl::log::{EpisodeRecord, StepCheck};
 
 /// One process's model over a range of episodes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -23,6 +23,12 @@ pub struct ProcessHealth {
     pub coverage_2sigma: f64,
     /// Median `|error| / σ` over (episode, dimension) pairs.
     pub median_z: f64,
+    /// The share inside the model's own ±2σ, before calibration ([`StepCheck::model_z`];
+    /// equal to `coverage_2sigma` without calibration).
+    pub model_coverage_2sigma: f64,
+    /// Mean factor on the model's error std-dev over the checked predictions
+    /// ([`crate::rl::Calibration`]; 1 without calibration).
+    pub noise_scale: f64,
     /// Mean wall-clock seconds per fit.
     pub fit_seconds: f64,
     /// Mean parameter updates per fit.
@@ -51,6 +57,15 @@ fn process_health(records: &[EpisodeRecord], n: usize) -> ProcessHealth {
     let mut z: Vec<f64> = checks.iter().flat_map(|c| c.z.iter().copied()).collect();
     z.sort_by(f64::total_cmp);
     let inside = z.iter().filter(|&&v| v <= 2.0).count();
+    let model_inside = checks
+        .iter()
+        .flat_map(|c: &StepCheck| c.model_z.iter())
+        .filter(|&&v| v <= 2.0)
+        .count();
+    let scales: Vec<f64> = records
+        .iter()
+        .filter_map(|r| r.predictions.get(n)?.as_ref().map(|p| p.noise_scale))
+        .collect();
     let fits: Vec<_> = records.iter().filter_map(|r| r.fits.get(n)).collect();
     let share = |f: &dyn Fn(StopReason) -> bool| {
         fits.iter().filter(|r| f(r.stop)).count() as f64 / fits.len().max(1) as f64
@@ -64,6 +79,8 @@ fn process_health(records: &[EpisodeRecord], n: usize) -> ProcessHealth {
         rms,
         coverage_2sigma: inside as f64 / z.len().max(1) as f64,
         median_z: z.get(z.len() / 2).copied().unwrap_or(f64::NAN),
+        model_coverage_2sigma: model_inside as f64 / z.len().max(1) as f64,
+        noise_scale: scales.iter().sum::<f64>() / scales.len().max(1) as f64,
         fit_seconds: mean(&|r| r.seconds),
         fit_updates: mean(&|r| r.updates as f64),
         fits_converged: share(&|s| matches!(s, StopReason::Converged | StopReason::ClosedForm)),

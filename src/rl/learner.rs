@@ -12,6 +12,7 @@ use crate::ddp::{Chain, PlanRequest, Planner, Process};
 use crate::error::{Error, Result};
 use crate::gaussian::Gaussian;
 use crate::model::{FitReport, LearningModel, ProcessModel};
+use crate::rl::calibration::Calibration;
 use crate::rl::checkpoint;
 use crate::rl::log::{EpisodeRecord, PredictionRecord, Timings};
 use crate::rl::model::{ModelKind, OnlineModel};
@@ -29,15 +30,41 @@ pub struct LearnerConfig {
     /// The run's seed: task resets, random actions, planner calls and model initialisation
     /// all derive from it.
     pub seed: u64,
+    /// The calibration of the models' error bars against the run's one-step checks
+    /// ([`Calibration`]; paper: none, `ΔF` is used as trained).
+    #[serde(default)]
+    pub calibration: Option<Calibration>,
 }
 
 impl Default for LearnerConfig {
+    /// The paper's loop with calibrated error bars ([`Calibration::default`]).
     fn default() -> Self {
+        LearnerConfig {
+            calibration: Some(Calibration::default()),
+            ..LearnerConfig::paper()
+        }
+    }
+}
+
+impl LearnerConfig {
+    /// The authors' loop: 3 random episodes, 3 best episodes as seeds, no calibration.
+    pub fn paper() -> Self {
         LearnerConfig {
             random_episodes: 3,
             best_episodes: 3,
             seed: 0,
+            calibration: None,
         }
+    }
+
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for invalid calibration settings.
+    pub fn validate(&self) -> Result<()> {
+        self.calibration
+            .as_ref()
+            .map_or(Ok(()), Calibration::validate)
     }
 }
 
@@ -86,6 +113,7 @@ impl OnlineLearner {
         models: Vec<OnlineModel>,
         config: LearnerConfig,
     ) -> Result<Self> {
+        config.validate()?;
         let state_dims = task.state_dims();
         let bounds = task.action_bounds();
         crate::error::check_dim("models", bounds.len(), models.len())?;
@@ -138,6 +166,17 @@ impl OnlineLearner {
                 self.learn(k, &x, &a, &y)?;
             }
             self.history.push(r.clone());
+            self.recalibrate()?;
+        }
+        Ok(())
+    }
+
+    /// Sets every model's noise scale from the history ([`Calibration::noise_scale`]).
+    fn recalibrate(&mut self) -> Result<()> {
+        if let Some(c) = self.config.calibration {
+            for (n, m) in self.models.iter_mut().enumerate() {
+                m.set_noise_scale(c.noise_scale(&self.history, n))?;
+            }
         }
         Ok(())
     }
@@ -190,6 +229,7 @@ impl OnlineLearner {
         }
         self.models = loaded.models;
         self.history = covered.to_vec();
+        self.recalibrate()?;
         self.resume(&records[loaded.covered..])?;
         Ok(loaded.covered)
     }
@@ -354,6 +394,7 @@ impl OnlineLearner {
             timings,
         };
         self.history.push(record.clone());
+        self.recalibrate()?;
         Ok(record)
     }
 
@@ -372,6 +413,7 @@ impl OnlineLearner {
         Ok(Some(PredictionRecord {
             mean: p.mean.as_slice().to_vec(),
             variance: p.cov.diagonal().as_slice().to_vec(),
+            noise_scale: m.noise_scale(),
         }))
     }
 }

@@ -49,6 +49,14 @@ pub struct PredictionRecord {
     pub mean: Vec<f64>,
     /// The diagonal of `cov[x_{n+1}]`.
     pub variance: Vec<f64>,
+    /// The factor the model's error std-dev was multiplied by ([`crate::rl::Calibration`];
+    /// 1 for an uncalibrated model, and in logs written before calibration existed).
+    #[serde(default = "unit_scale")]
+    pub noise_scale: f64,
+}
+
+fn unit_scale() -> f64 {
+    1.0
 }
 
 /// A model's one-step prediction against what was observed.
@@ -59,6 +67,9 @@ pub struct StepCheck {
     /// `|error| / σ` per dimension (`σ` the predicted std-dev; infinite for `σ = 0` and a
     /// non-zero error, 0 for both zero).
     pub z: Vec<f64>,
+    /// The same against the model's own std-dev, before calibration: `z` times the
+    /// prediction's [`PredictionRecord::noise_scale`].
+    pub model_z: Vec<f64>,
 }
 
 impl StepCheck {
@@ -76,8 +87,9 @@ impl StepCheck {
                 (0.0, _) => 0.0,
                 (a, s) => a / s,
             })
-            .collect();
-        StepCheck { error, z }
+            .collect::<Vec<f64>>();
+        let model_z = z.iter().map(|z| z * prediction.noise_scale).collect();
+        StepCheck { error, z, model_z }
     }
 
     /// The share of dimensions inside the predicted ±2σ.

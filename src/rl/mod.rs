@@ -16,10 +16,13 @@
 //! * [`Trial`]: a resumable run in its own folder — log, lock, setup and model
 //!   checkpoints ([`checkpoint`]), so resuming re-fits only the episodes the checkpoint
 //!   lacks;
-
+//! * [`Calibration`]: the error bars of the models scaled, after every episode, so that
+//!   ±2σ holds the share of the recent one-step checks it should (split conformal
+//!   prediction on the run's own held-out observations);
 //! * [`model_health`]: per process, the one-step error of the models' predictions of the
 //!   next observation, the share inside their ±2σ, and how their fits ended.
 
+mod calibration;
 mod health;
 mod learner;
 mod log;
@@ -30,6 +33,7 @@ pub mod checkpoint;
 pub mod stats;
 pub mod study;
 
+pub use calibration::{Calibration, MAX_NOISE_SCALE, MIN_NOISE_SCALE};
 pub use health::{ProcessHealth, model_health};
 pub use learner::{LearnerConfig, OnlineLearner};
 pub use log::{

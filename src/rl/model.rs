@@ -84,6 +84,33 @@ impl OnlineModel {
         }
     }
 
+    /// The factor on the model's error std-dev ([`NnModel::noise_scale`],
+    /// [`Lwr::noise_scale`]; 1 for a custom model).
+    pub fn noise_scale(&self) -> f64 {
+        match self {
+            OnlineModel::Nn(m) => m.noise_scale(),
+            OnlineModel::Lwr(m) => m.noise_scale(),
+            OnlineModel::Custom(_) => 1.0,
+        }
+    }
+
+    /// Sets the factor on the model's error std-dev ([`NnModel::set_noise_scale`],
+    /// [`Lwr::set_noise_scale`]); returns `false`, changing nothing, for a custom model,
+    /// whose covariance the learner cannot split into its parts.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] unless `s` is finite and positive.
+    pub fn set_noise_scale(&mut self, s: f64) -> Result<bool> {
+        match self {
+            OnlineModel::Nn(m) => m.set_noise_scale(s).map(|()| true),
+            OnlineModel::Lwr(m) => m.set_noise_scale(s).map(|()| true),
+            OnlineModel::Custom(_) => {
+                crate::error::check_positive("noise_scale", s)?;
+                Ok(false)
+            }
+        }
+    }
+
     /// Saves the model as JSON without its training state
     /// ([`NnModel::without_training_state`]; LWR models have none): what predicts, at a
     /// tenth of the size of [`OnlineModel::save`] for the network models.

@@ -229,6 +229,7 @@ fn model_health_compares_each_prediction_with_the_next_observation() {
         r.predictions = vec![Some(PredictionRecord {
             mean: vec![0.2],
             variance: vec![0.01],
+            noise_scale: 0.5,
         })];
         r.fits = vec![FitReport {
             samples: 1,
@@ -257,6 +258,10 @@ fn model_health_compares_each_prediction_with_the_next_observation() {
     assert!((h.median_z - 1.5).abs() < 1e-9);
     assert!((h.fits_at_limit - 1.0 / 3.0).abs() < 1e-12);
     assert!((h.fit_seconds - 0.5).abs() < 1e-12);
+    // The σ was calibrated by 0.5: the model's own σ was twice as large, z 0.25, 0.75, 1.5.
+    assert!((check.model_z[0] - 1.5).abs() < 1e-9);
+    assert_eq!(h.model_coverage_2sigma, 1.0);
+    assert_eq!(h.noise_scale, 0.5);
     // An episode whose model could not predict is not checked.
     assert!(one_record().step_check(0).is_none());
 }
@@ -346,6 +351,7 @@ fn the_loop_drives_the_pouring_simulation() {
     }
     assert_eq!(learner.models()[1].input_dim(), 5);
 }
+mod calibration;
 mod reliability;
 mod stats;
 mod trial;

@@ -46,6 +46,8 @@ pub struct NnModel {
     output_scaling: Scaling,
     fits: u64,
     ready: bool,
+    /// The factor `s` on `ΔF` in the predicted covariance ([`NnModel::set_noise_scale`]).
+    noise_scale: f64,
 }
 
 /// The `format` tag of saved models.
@@ -85,6 +87,7 @@ impl NnModel {
             output_scaling: Scaling::identity(dy),
             fits: 0,
             ready,
+            noise_scale: 1.0,
             params,
         }
     }
@@ -134,6 +137,25 @@ impl NnModel {
         (&self.input_scaling, &self.output_scaling)
     }
 
+    /// The factor `s` on the error network in the predicted covariance,
+    /// `Q(μ) = diag(s ΔF(μ))²` (1 unless set by [`NnModel::set_noise_scale`]).
+    pub fn noise_scale(&self) -> f64 {
+        self.noise_scale
+    }
+
+    /// Sets the factor `s` on `ΔF` in the predicted covariance: a calibration of the error
+    /// envelope against held-out observations (such as [`crate::rl::Calibration`]); the
+    /// mean, the networks and their training are unchanged. Only the model-error part of
+    /// the covariance is scaled, not the propagated input uncertainty.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] unless `s` is finite and positive.
+    pub fn set_noise_scale(&mut self, s: f64) -> Result<()> {
+        crate::error::check_positive("noise_scale", s)?;
+        self.noise_scale = s;
+        Ok(())
+    }
+
     /// The stored samples `(x, y)`.
     pub fn samples(&self) -> impl Iterator<Item = (&DVector<f64>, &DVector<f64>)> {
         self.inputs.iter().zip(&self.outputs)
@@ -173,7 +195,7 @@ impl NnModel {
             }
             affine.add_to_moments(normalised.mean(), normalised.cov(), &mut m, j.as_ref());
         }
-        let err = self.error_net.forward(normalised.mean())?;
+        let err = self.error_net.forward(normalised.mean())? * self.noise_scale;
         let dy = self.output_dim();
         let mean = DVector::from_fn(dy, |i, _| m.mean[i] * sy.scale[i] + sy.shift[i]);
         let cov = DMatrix::from_fn(dy, dy, |i, j| {
@@ -207,7 +229,8 @@ impl NnModel {
             .mean)
     }
 
-    /// `ΔF(x)` in raw units: the predicted error envelope, `Q(x) = diag(ΔF(x))²`.
+    /// `s ΔF(x)` in raw units: the predicted std-dev of the model error, `Q(x) = diag(s ΔF(x))²`
+    /// (`s` is [`NnModel::noise_scale`], 1 unless calibrated).
     ///
     /// # Errors
     /// Wrong dimension or non-finite input.
@@ -216,7 +239,7 @@ impl NnModel {
         let xn = scale_vector(x, &self.input_scaling);
         let e = self.error_net.forward(&xn)?;
         Ok(DVector::from_fn(e.len(), |i, _| {
-            e[i] * self.output_scaling.scale[i]
+            e[i] * self.noise_scale * self.output_scaling.scale[i]
         }))
     }
 

@@ -30,6 +30,12 @@ pub(super) struct NnModelRepr {
     output_scaling: Scaling,
     fits: u64,
     ready: bool,
+    #[serde(default = "unit_scale")]
+    noise_scale: f64,
+}
+
+fn unit_scale() -> f64 {
+    1.0
 }
 
 impl From<NnModel> for NnModelRepr {
@@ -51,6 +57,7 @@ impl From<NnModel> for NnModelRepr {
             output_scaling: m.output_scaling,
             fits: m.fits,
             ready: m.ready,
+            noise_scale: m.noise_scale,
         }
     }
 }
@@ -103,6 +110,8 @@ impl TryFrom<NnModelRepr> for NnModel {
                 ));
             }
         }
+        crate::error::check_positive("noise_scale", r.noise_scale)
+            .map_err(|e| Error::Serialization(e.to_string()))?;
         r.input_scaling.validate("input scaling", dx)?;
         r.output_scaling.validate("output scaling", dy)?;
         let column = |v: Vec<f64>, n: usize, what: &str| -> Result<DVector<f64>> {
@@ -140,6 +149,7 @@ impl TryFrom<NnModelRepr> for NnModel {
             output_scaling: r.output_scaling,
             fits: r.fits,
             ready: r.ready,
+            noise_scale: r.noise_scale,
         })
     }
 }

@@ -1,0 +1,119 @@
+//! Calibration of the models' error bars against the run's own one-step checks.
+//!
+//! The error network `ΔF` (Eq. 23) and the LWR residual variance say how large a model's
+//! error is at an input, but neither is checked against data the model has not seen: `ΔF`'s
+//! cross-fitted targets come from copies trained on fewer samples (so they overstate the
+//! error of a model that copies its input exactly), LWR's local variance ignores that the
+//! next query is drawn where the planner goes. The on-line loop has held-out data for free:
+//! before a sample is learnt, the model predicted it ([`crate::rl::StepCheck`]).
+//!
+//! After each episode and for each process `n`, [`Calibration::noise_scale`] takes the
+//! checks of the last [`Calibration::window`] episodes in which process `n`'s model
+//! predicted and their scores `r = |y − E[y]| / σ`, one per output dimension, with `σ`
+//! the model's own std-dev (the logged one divided by the scale that prediction used). With
+//! the `m` pooled scores sorted, `r_(1) ≤ … ≤ r_(m)`, and `k = ⌈(m + 1) c⌉` for the target
+//! coverage `c`, the scale of the next predictions is
+//!
+//! ```text
+//! s = r_(k) / 2,   clamped to [MIN_NOISE_SCALE, MAX_NOISE_SCALE],
+//! ```
+//!
+//! and the model's error std-dev becomes `s σ` (the model-error part of the covariance is
+//! scaled by `s²`; the propagated input uncertainty of Eq. 5-8 is not). This is split
+//! conformal prediction on the normalised score: were the scores exchangeable, a fresh one
+//! would fall at or below `r_(k)` with probability at least `c` (and at most
+//! `c + 1/(m + 1)`), so the calibrated ±2σ would cover between `c` and `c + 1/(m + 1)` of
+//! the next observations. They are not quite exchangeable (the models improve and the
+//! planner moves), which is why only a recent window counts. With fewer than
+//! `c / (1 − c)` scores (19 for `c = 0.95`) `k > m` and the scale stays 1.
+//!
+//! By default the scale only tightens the bars ([`Calibration::max_scale`] = 1). The bias
+//! it corrects is one-sided: `ΔF` is an upper envelope (Eq. 23) of cross-fitted residuals
+//! that overstate the full model's error. Widening, measured on the default pouring run,
+//! chased rare events rather than a bias: one episode in which the gripper pushed the
+//! receiver (every dimension of process 1 off by hundreds to tens of thousands of σ at
+//! once) held process 1's scale at the clamp of 10 for the next 20 episodes, and the
+//! planner, trusting its models less, poured worse (last-20 return −0.95 against −0.0001).
+//!
+//! The paper trusts `ΔF` as it is ([`crate::rl::LearnerConfig::paper`] turns calibration
+//! off); `docs/model-learning.md` has the measurements behind the default.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::rl::log::EpisodeRecord;
+
+/// The smallest scale calibration sets (a run of exact predictions cannot zero σ out).
+pub const MIN_NOISE_SCALE: f64 = 0.1;
+/// The largest scale calibration sets.
+pub const MAX_NOISE_SCALE: f64 = 10.0;
+
+/// Settings of the on-line calibration of the models' error bars (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Calibration {
+    /// How many of the latest checked episodes set the scale (20).
+    pub window: usize,
+    /// The share of the next observations the calibrated ±2σ should contain (0.95).
+    pub coverage: f64,
+    /// The largest scale set (1: calibration only tightens the models' error bars; see the
+    /// module docs for why widening them is off by default).
+    pub max_scale: f64,
+}
+
+impl Default for Calibration {
+    fn default() -> Self {
+        Calibration {
+            window: 20,
+            coverage: 0.95,
+            max_scale: 1.0,
+        }
+    }
+}
+
+impl Calibration {
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a zero window or a coverage outside `(0, 1)`.
+    pub fn validate(&self) -> Result<()> {
+        if self.window == 0 {
+            return Err(Error::invalid("calibration.window", "must be at least 1"));
+        }
+        if !(self.coverage > 0.0 && self.coverage < 1.0) {
+            return Err(Error::invalid(
+                "calibration.coverage",
+                format!("{} is not in (0, 1)", self.coverage),
+            ));
+        }
+        if !(self.max_scale >= MIN_NOISE_SCALE && self.max_scale <= MAX_NOISE_SCALE) {
+            return Err(Error::invalid(
+                "calibration.max_scale",
+                format!(
+                    "{} is not in [{MIN_NOISE_SCALE}, {MAX_NOISE_SCALE}]",
+                    self.max_scale
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The scale of process `process`'s next predictions after `records` (1 while there
+    /// are too few checks).
+    pub fn noise_scale(&self, records: &[EpisodeRecord], process: usize) -> f64 {
+        let mut scores: Vec<f64> = records
+            .iter()
+            .rev()
+            .filter_map(|r| r.step_check(process))
+            .take(self.window)
+            .flat_map(|c| c.model_z)
+            .filter(|z| !z.is_nan())
+            .collect();
+        let m = scores.len();
+        let k = ((m + 1) as f64 * self.coverage).ceil() as usize;
+        if k == 0 || k > m {
+            return 1.0;
+        }
+        let (_, kth, _) = scores.select_nth_unstable_by(k - 1, f64::total_cmp);
+        (*kth / 2.0).clamp(MIN_NOISE_SCALE, self.max_scale)
+    }
+}

@@ -1,0 +1,254 @@
+//! On-line calibration of the error bars: the conformal rule on hand-made checks, the
+//! scale's effect on each model's covariance, and the loop applying it.
+
+use nalgebra::{DMatrix, DVector};
+use nnddp::ddp::{DdpConfig, DdpPlanner};
+use nnddp::lwr::{Lwr, LwrParams};
+use nnddp::nn::{NnModel, NnParams};
+use nnddp::rl::{Calibration, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner};
+use nnddp::rl::{PredictionRecord, model_health};
+use nnddp::{Error, Gaussian, LearningModel, ProcessModel};
+
+use super::{ToyTask, one_record};
+
+/// A record whose 1-D prediction misses by `z` of its std-dev 0.1, which was the model's
+/// std-dev times `scale`.
+fn checked(z: f64, scale: f64) -> EpisodeRecord {
+    let mut r = one_record();
+    r.states[1] = vec![0.2 + 0.1 * z];
+    r.predictions = vec![Some(PredictionRecord {
+        mean: vec![0.2],
+        variance: vec![0.01],
+        noise_scale: scale,
+    })];
+    r
+}
+
+fn two_sided() -> Calibration {
+    Calibration {
+        max_scale: 10.0,
+        ..Calibration::default()
+    }
+}
+
+#[test]
+fn the_scale_is_the_conformal_quantile_of_the_recent_scores_over_two() {
+    let c = two_sided();
+    // Scores 0.05, 0.10, …, 1.00: with m = 20, k = ⌈21 · 0.95⌉ = 20, the largest.
+    let records: Vec<_> = (1..=20).map(|i| checked(i as f64 / 20.0, 1.0)).collect();
+    assert!((c.noise_scale(&records, 0) - 0.5).abs() < 1e-9);
+    // Fewer than 19 scores: k > m, no calibration yet.
+    assert_eq!(c.noise_scale(&records[..18], 0), 1.0);
+    // Records without a prediction do not count, and neither do checks before the window.
+    let mut longer = vec![checked(50.0, 1.0); 5];
+    longer.extend((1..=10).map(|_| one_record()));
+    longer.extend(records.iter().cloned());
+    assert!((c.noise_scale(&longer, 0) - 0.5).abs() < 1e-9);
+    // Scores are against the model's own σ: a prediction calibrated by 0.5 that missed by
+    // 2 of its σ missed by 1 of the model's.
+    let calibrated: Vec<_> = (1..=20).map(|i| checked(i as f64 / 10.0, 0.5)).collect();
+    assert!((c.noise_scale(&calibrated, 0) - 0.5).abs() < 1e-9);
+    // With m = 40, k = 39: the second largest.
+    let mut forty: Vec<_> = (1..=40).map(|i| checked(i as f64 / 10.0, 1.0)).collect();
+    forty.rotate_left(7);
+    let c40 = Calibration { window: 40, ..c };
+    assert!((c40.noise_scale(&forty, 0) - 3.9 / 2.0).abs() < 1e-9);
+}
+
+#[test]
+fn the_scale_is_clamped_and_by_default_only_tightens() {
+    let wide: Vec<_> = (1..=20).map(|i| checked(i as f64, 1.0)).collect();
+    assert!((two_sided().noise_scale(&wide, 0) - 10.0).abs() < 1e-9);
+    assert_eq!(Calibration::default().noise_scale(&wide, 0), 1.0);
+    let exact: Vec<_> = (0..20).map(|_| checked(0.0, 1.0)).collect();
+    assert_eq!(
+        two_sided().noise_scale(&exact, 0),
+        nnddp::rl::MIN_NOISE_SCALE
+    );
+    // An infinite score (σ = 0, error ≠ 0) is the largest there is.
+    let mut zero_sigma = wide.clone();
+    zero_sigma[3].predictions[0].as_mut().unwrap().variance = vec![0.0];
+    assert!((two_sided().noise_scale(&zero_sigma, 0) - 10.0).abs() < 1e-9);
+}
+
+#[test]
+fn invalid_calibration_settings_are_refused() {
+    let task = ToyTask::new();
+    for bad in [
+        Calibration {
+            window: 0,
+            ..Calibration::default()
+        },
+        Calibration {
+            coverage: 1.0,
+            ..Calibration::default()
+        },
+        Calibration {
+            coverage: f64::NAN,
+            ..Calibration::default()
+        },
+        Calibration {
+            max_scale: 0.01,
+            ..Calibration::default()
+        },
+        Calibration {
+            max_scale: f64::INFINITY,
+            ..Calibration::default()
+        },
+    ] {
+        assert!(matches!(
+            bad.validate(),
+            Err(Error::InvalidParameter { .. })
+        ));
+        let config = LearnerConfig {
+            calibration: Some(bad),
+            ..LearnerConfig::default()
+        };
+        assert!(matches!(
+            OnlineLearner::new(&task, &ModelKind::lwr(), config),
+            Err(Error::InvalidParameter { .. })
+        ));
+    }
+}
+
+/// `cov(s) − cov(1) = (s² − 1) Q`: the model-error part scales, the propagated part does not.
+fn check_noise_scaling(model: &mut dyn FnMut(f64) -> DMatrix<f64>) {
+    let (c1, c2, c3) = (model(1.0), model(2.0), model(3.0));
+    let q2 = (&c2 - &c1) / 3.0;
+    let q3 = (&c3 - &c1) / 8.0;
+    assert!((&q2 - &q3).amax() < 1e-9 * c3.amax());
+    assert!(q2.diagonal().iter().all(|&v| v > 0.0));
+    // With an uncertain input the propagated part stays: cov(2) ≠ 4 cov(1).
+    assert!((&c2 - &c1 * 4.0).amax() > 1e-6 * c2.amax());
+}
+
+fn nn_model() -> NnModel {
+    let mut p = NnParams::default().with_hidden(&[16, 16]);
+    p.train.max_updates = 200;
+    let mut m = NnModel::new(2, 2, p).unwrap();
+    for i in 0..12 {
+        let x = DVector::from_vec(vec![i as f64 / 12.0, (i % 3) as f64 / 3.0]);
+        let y = DVector::from_vec(vec![x[0] + 0.3 * x[1], (3.0 * x[0]).sin()]);
+        m.add_sample(&x, &y).unwrap();
+    }
+    m.fit().unwrap();
+    m
+}
+
+#[test]
+fn the_noise_scale_scales_only_the_model_error_part_of_the_covariance() {
+    let uncertain = Gaussian::new(
+        DVector::from_vec(vec![0.4, 0.3]),
+        DMatrix::from_row_slice(2, 2, &[0.02, 0.005, 0.005, 0.01]),
+    )
+    .unwrap();
+    let point = Gaussian::point(DVector::from_vec(vec![0.4, 0.3])).unwrap();
+    // For a point input the covariance is the model error alone and scales by s².
+    let mut nn = nn_model();
+    let base = nn.predict(&point, false).unwrap();
+    nn.set_noise_scale(1.5).unwrap();
+    let scaled = nn.predict(&point, false).unwrap();
+    assert_eq!(base.mean, scaled.mean);
+    assert!((&scaled.cov - &base.cov * 2.25).amax() < 1e-12 * base.cov.amax());
+    check_noise_scaling(&mut |s| {
+        nn.set_noise_scale(s).unwrap();
+        nn.predict(&uncertain, false).unwrap().cov
+    });
+    let mut lwr = Lwr::new(2, 2, LwrParams::default()).unwrap();
+    for (x, y) in nn_model().samples() {
+        lwr.add_sample(x, y).unwrap();
+    }
+    let base = lwr.predict(&point, false).unwrap();
+    lwr.set_noise_scale(1.5).unwrap();
+    let scaled = lwr.predict(&point, false).unwrap();
+    assert_eq!(base.mean, scaled.mean);
+    assert!((&scaled.cov - &base.cov * 2.25).amax() < 1e-12 * base.cov.amax());
+    check_noise_scaling(&mut |s| {
+        lwr.set_noise_scale(s).unwrap();
+        lwr.predict(&uncertain, false).unwrap().cov
+    });
+}
+
+#[test]
+fn the_noise_scale_is_validated_and_saved() {
+    let mut nn = nn_model();
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(matches!(
+            nn.set_noise_scale(bad),
+            Err(Error::InvalidParameter { .. })
+        ));
+    }
+    nn.set_noise_scale(0.7).unwrap();
+    let back = NnModel::from_json(&nn.to_json().unwrap()).unwrap();
+    assert_eq!(back.noise_scale(), 0.7);
+    assert_eq!(back, nn);
+    // A file from before calibration existed reads with scale 1; a bad scale is refused.
+    let mut v: serde_json::Value = serde_json::from_str(&nn.to_json().unwrap()).unwrap();
+    v.as_object_mut().unwrap().remove("noise_scale");
+    let old = NnModel::from_json(&v.to_string()).unwrap();
+    assert_eq!(old.noise_scale(), 1.0);
+    v["noise_scale"] = serde_json::json!(-2.0);
+    assert!(matches!(
+        NnModel::from_json(&v.to_string()),
+        Err(Error::Serialization(_))
+    ));
+    let mut lwr = Lwr::new(2, 2, LwrParams::default()).unwrap();
+    lwr.set_noise_scale(2.5).unwrap();
+    let back = Lwr::from_json(&lwr.to_json().unwrap()).unwrap();
+    assert_eq!(back.noise_scale(), 2.5);
+}
+
+#[test]
+fn the_loop_predicts_with_the_scale_of_the_episodes_before() {
+    let mut task = ToyTask::new();
+    let config = LearnerConfig {
+        calibration: Some(two_sided()),
+        ..LearnerConfig::default()
+    };
+    let planner = DdpPlanner::new(DdpConfig::default()).unwrap();
+    let mut learner = OnlineLearner::new(&task, &ModelKind::lwr(), config).unwrap();
+    for _ in 0..45 {
+        learner.run_episode(&mut task, &planner).unwrap();
+    }
+    let history = learner.history();
+    let c = two_sided();
+    let mut calibrated = 0;
+    for (t, r) in history.iter().enumerate() {
+        for n in 0..2 {
+            if let Some(p) = &r.predictions[n] {
+                assert_eq!(
+                    p.noise_scale,
+                    c.noise_scale(&history[..t], n),
+                    "episode {t}"
+                );
+                calibrated += usize::from(p.noise_scale != 1.0);
+            }
+        }
+    }
+    assert!(calibrated > 30, "{calibrated} calibrated predictions");
+    for (n, m) in learner.models().iter().enumerate() {
+        assert_eq!(m.noise_scale(), c.noise_scale(history, n));
+    }
+    // The calibrated ±2σ holds about the target share of the later checks.
+    for h in model_health(&history[20..]) {
+        assert!(
+            (0.8..=1.0).contains(&h.coverage_2sigma),
+            "process {}: coverage {} (model's own {})",
+            h.process,
+            h.coverage_2sigma,
+            h.model_coverage_2sigma
+        );
+    }
+    // The paper's loop does not calibrate.
+    let mut paper = OnlineLearner::new(&task, &ModelKind::lwr(), LearnerConfig::paper()).unwrap();
+    for _ in 0..25 {
+        paper.run_episode(&mut task, &planner).unwrap();
+    }
+    assert!(
+        paper
+            .history()
+            .iter()
+            .flat_map(|r| r.predictions.iter().flatten())
+            .all(|p| p.noise_scale == 1.0)
+    );
+}
