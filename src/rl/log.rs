@@ -281,7 +281,8 @@ impl EpisodeLog {
     /// (a write cut short) is left out; every other line must parse.
     ///
     /// # Errors
-    /// [`Error::Serialization`] naming the first malformed line; a log over
+    /// [`Error::Serialization`] naming the first malformed line (or one whose
+    /// [`PredictionRecord::noise_scale`] is not positive); a log over
     /// [`MAX_LOG_BYTES`]; I/O errors.
     pub fn load(&self) -> Result<Vec<EpisodeRecord>> {
         let bytes = match read_bounded_bytes(&self.path, MAX_LOG_BYTES) {
@@ -298,9 +299,21 @@ impl EpisodeLog {
             if line.trim().is_empty() {
                 continue;
             }
-            let r: EpisodeRecord = serde_json::from_str(line).map_err(|e| {
+            let bad = |e: &dyn std::fmt::Display| {
                 Error::Serialization(format!("{}: line {}: {e}", self.path.display(), i + 1))
-            })?;
+            };
+            let r: EpisodeRecord = serde_json::from_str(line).map_err(|e| bad(&e))?;
+            if let Some(p) = r
+                .predictions
+                .iter()
+                .flatten()
+                .find(|p| !(p.noise_scale > 0.0 && p.noise_scale.is_finite()))
+            {
+                return Err(bad(&format!(
+                    "noise_scale {} is not a positive number",
+                    p.noise_scale
+                )));
+            }
             out.push(r);
         }
         Ok(out)

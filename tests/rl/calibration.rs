@@ -9,7 +9,7 @@ use nnddp::rl::{Calibration, EpisodeRecord, LearnerConfig, ModelKind, OnlineLear
 use nnddp::rl::{PredictionRecord, model_health};
 use nnddp::{Error, Gaussian, LearningModel, ProcessModel};
 
-use super::{ToyTask, one_record};
+use super::{ToyTask, one_record, without_timings};
 
 /// A record whose 1-D prediction misses by `z` of its std-dev 0.1, which was the model's
 /// std-dev times `scale`.
@@ -229,6 +229,17 @@ fn the_loop_predicts_with_the_scale_of_the_episodes_before() {
     for (n, m) in learner.models().iter().enumerate() {
         assert_eq!(m.noise_scale(), c.noise_scale(history, n));
     }
+    // A learner resumed from the log calibrates as the loop did, and runs on the same.
+    let mut resumed = OnlineLearner::new(&task, &ModelKind::lwr(), config).unwrap();
+    resumed.resume(history).unwrap();
+    for (a, b) in learner.models().iter().zip(resumed.models()) {
+        assert_eq!(a.noise_scale(), b.noise_scale());
+    }
+    let (mut t1, mut t2) = (ToyTask::new(), ToyTask::new());
+    let next = learner.run_episode(&mut t1, &planner).unwrap();
+    let again = resumed.run_episode(&mut t2, &planner).unwrap();
+    assert_eq!(without_timings(next), without_timings(again));
+    let history = learner.history();
     // The calibrated ±2σ holds about the target share of the later checks.
     for h in model_health(&history[20..]) {
         assert!(
@@ -251,4 +262,37 @@ fn the_loop_predicts_with_the_scale_of_the_episodes_before() {
             .flat_map(|r| r.predictions.iter().flatten())
             .all(|p| p.noise_scale == 1.0)
     );
+}
+
+#[test]
+fn a_logged_noise_scale_that_is_not_positive_is_refused_on_load() {
+    let dir = std::env::temp_dir().join(format!("nnddp-calib-log-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("episodes.jsonl");
+    let log = nnddp::rl::EpisodeLog::new(&path);
+    log.append(&checked(1.0, 0.5)).unwrap();
+    assert_eq!(
+        log.load().unwrap()[0].predictions[0]
+            .as_ref()
+            .unwrap()
+            .noise_scale,
+        0.5
+    );
+    let text = std::fs::read_to_string(&path).unwrap();
+    for bad in ["0.0", "-0.5"] {
+        std::fs::write(
+            &path,
+            text.replace("\"noise_scale\":0.5", &format!("\"noise_scale\":{bad}")),
+        )
+        .unwrap();
+        match log.load() {
+            Err(Error::Serialization(msg)) => assert!(
+                msg.contains("line 1") && msg.contains("noise_scale"),
+                "{msg}"
+            ),
+            other => panic!("{other:?}"),
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }
