@@ -31,9 +31,9 @@
 //! it corrects is one-sided: `ΔF` is an upper envelope (Eq. 23) of cross-fitted residuals
 //! that overstate the full model's error. Widening, measured on the default pouring run,
 //! chased rare events rather than a bias: one episode in which the gripper pushed the
-//! receiver (every dimension of process 1 off by hundreds to tens of thousands of σ at
-//! once) held process 1's scale at the clamp of 10 for the next 20 episodes, and the
-//! planner, trusting its models less, poured worse (last-20 return −0.95 against −0.0001).
+//! receiver (four of process 1's five dimensions off by 38 to 38 000 σ at once) held
+//! process 1's scale at the clamp of 10 for the rest of the run, and the planner, trusting
+//! its models less, poured worse (last-20 return −0.95 against −0.0001).
 //!
 //! The paper trusts `ΔF` as it is ([`crate::rl::LearnerConfig::paper`] turns calibration
 //! off); `docs/model-learning.md` has the measurements behind the default.
