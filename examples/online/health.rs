@@ -1,6 +1,6 @@
 //! The model-health panels of a study: one-step error and ±2σ coverage per process.
 
-use nnddp::plot::{BLUE_, GREEN_, ORANGE_, Panel, RED_, Series, mean_std};
+use nnddp::plot::{BLUE_, GREEN_, GREY_, ORANGE_, Panel, RED_, Series, mean_std};
 use nnddp::rl::study::moving_average;
 
 use super::merge::{Trials, stats};
@@ -66,7 +66,7 @@ pub(crate) fn health_panels(t: &Trials) -> Vec<Panel> {
     }
     cov_series.push(Series::Dashed {
         points: vec![(0.0, 0.95), (len as f64, 0.95)],
-        color: RED_,
+        color: GREY_,
         label: "0.95".into(),
     });
     vec![
@@ -80,7 +80,8 @@ pub(crate) fn health_panels(t: &Trials) -> Vec<Panel> {
             series: err_series,
         },
         Panel {
-            title: "share of observations inside the predicted ±2σ (10-episode average)".into(),
+            title: "share inside the predicted ±2σ (10-episode average; dashed: the model's own σ)"
+                .into(),
             x_label: "episode".into(),
             y_label: "coverage".into(),
             x_range: (0.0, len as f64),
