@@ -22,7 +22,8 @@ mod repr;
 use crate::nn::scaling::{fold_input_change, fold_output_change, scale_gaussian, scale_vector};
 use crate::nn::train::{Loss, OptimizerState, train};
 
-/// A learned process model `y = F(x) + ξ`, `ξ ~ N(0, diag(ΔF(x))²)` (Section II).
+/// A learned process model `y = F(x) + ξ`, `ξ ~ N(0, diag(s ΔF(x))²)` (Section II; `s` is
+/// the noise scale, 1 unless calibrated: [`NnModel::set_noise_scale`]).
 ///
 /// Implements [`ProcessModel`] (moment propagation of [`Mlp::propagate`](crate::nn::Mlp::propagate) plus the model
 /// error `Q(μ) = diag(ΔF(μ))²`) and [`LearningModel`] (warm-started re-training on a growing

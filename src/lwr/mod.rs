@@ -9,11 +9,13 @@
 //! c_n    = clip(0.7 · min_{m≠n} ‖x_n − x_m‖, 0.01, 1e6)   per-sample widths from the nearest neighbour
 //! β      = (X̃ᵀ W X̃ + λ I)⁻¹ X̃ᵀ W Y,   X̃ = [X, 1],  λ = 1e-4
 //! E[y]   = [μ, 1]ᵀ β
-//! cov[y] = Errᵀ W Err / max(1e-4, tr(W) (1 − D/N))  +  J Σ Jᵀ,   Err = Y − X̃ β,  J = ∂E[y]/∂μ
+//! cov[y] = s² Errᵀ W Err / max(1e-4, tr(W) (1 − D/N))  +  J Σ Jᵀ,   Err = Y − X̃ β,  J = ∂E[y]/∂μ
 //! ```
 //!
-//! The Jacobian is, by default, the local slope `J = β_{1..D}ᵀ` (the paper's gradient, which
-//! ignores that the kernel weights move with `μ`); [`LwrGradient::Exact`] adds that
+//! `s` is the noise scale, 1 unless calibrated ([`Lwr::set_noise_scale`]).
+//!
+//! The Jacobian is, by default, the local slope `J = β_{1..D}ᵀ` (the paper's gradient,
+//! which ignores that the kernel weights move with `μ`); [`LwrGradient::Exact`] adds that
 //! dependence: `∂E[y]/∂μ_d = β_dᵀ + [μ, 1]ᵀ A⁻¹ Σ_n (∂w_n/∂μ_d) x̃_n err_nᵀ`,
 //! `∂w_n/∂μ_d = −w_n (μ_d − x_nd) / (c_n² + σ²_d)`. The input-variance term of the covariance
 //! always uses the local slope, as the paper's formula does. With one sample there is no
@@ -32,10 +34,11 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{
-    Error, Result, check_dim, check_finite, check_format, check_positive, check_sample,
-};
+use crate::error::{Error, Result, check_dim, check_finite, check_positive, check_sample};
 use crate::gaussian::Gaussian;
+use repr::LwrRepr;
+
+mod repr;
 use crate::model::{FitReport, LearningModel, Prediction, ProcessModel, StopReason};
 
 /// Which Jacobian of `E[y]` an [`Lwr`] model returns.
@@ -121,24 +124,6 @@ pub struct Lwr {
     nearest: Vec<f64>,
     /// The factor `s` on the residual std-dev ([`Lwr::set_noise_scale`]).
     noise_scale: f64,
-}
-
-/// The JSON layout: `{"format", "params", "input_dim", "output_dim", "inputs", "outputs",
-/// "noise_scale"}` (`noise_scale` optional, 1 by default).
-#[derive(Serialize, Deserialize)]
-struct LwrRepr {
-    format: String,
-    params: LwrParams,
-    input_dim: usize,
-    output_dim: usize,
-    inputs: Vec<Vec<f64>>,
-    outputs: Vec<Vec<f64>>,
-    #[serde(default = "unit_scale")]
-    noise_scale: f64,
-}
-
-fn unit_scale() -> f64 {
-    1.0
 }
 
 /// The `format` tag of saved LWR models.
@@ -450,44 +435,5 @@ impl LearningModel for Lwr {
 
     fn num_samples(&self) -> usize {
         self.design.ncols()
-    }
-}
-
-impl From<Lwr> for LwrRepr {
-    fn from(m: Lwr) -> Self {
-        let d = m.input_dim;
-        LwrRepr {
-            format: LWR_FORMAT.to_string(),
-            params: m.params,
-            input_dim: d,
-            output_dim: m.output_dim,
-            inputs: m
-                .design
-                .column_iter()
-                .map(|c| c.rows(0, d).iter().copied().collect())
-                .collect(),
-            outputs: m
-                .targets
-                .column_iter()
-                .map(|c| c.iter().copied().collect())
-                .collect(),
-            noise_scale: m.noise_scale,
-        }
-    }
-}
-
-impl TryFrom<LwrRepr> for Lwr {
-    type Error = Error;
-    fn try_from(r: LwrRepr) -> Result<Self> {
-        check_format(&r.format, LWR_FORMAT)?;
-        check_dim("stored output count", r.inputs.len(), r.outputs.len())?;
-        let mut model = Lwr::new(r.input_dim, r.output_dim, r.params)?;
-        for (x, y) in r.inputs.into_iter().zip(r.outputs) {
-            model.add_sample(&DVector::from_vec(x), &DVector::from_vec(y))?;
-        }
-        model
-            .set_noise_scale(r.noise_scale)
-            .map_err(|e| Error::Serialization(e.to_string()))?;
-        Ok(model)
     }
 }
