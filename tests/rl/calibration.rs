@@ -240,10 +240,13 @@ fn the_loop_predicts_with_the_scale_of_the_episodes_before() {
     let again = resumed.run_episode(&mut t2, &planner).unwrap();
     assert_eq!(without_timings(next), without_timings(again));
     let history = learner.history();
-    // The calibrated ±2σ holds about the target share of the later checks.
-    for h in model_health(&history[20..]) {
+    // LWR's own bars are overconfident here (process 0 covers about 40 % of the later
+    // checks); the calibrated ±2σ holds about the target share.
+    let health = model_health(&history[20..]);
+    assert!(health[0].model_coverage_2sigma < 0.6, "{health:?}");
+    for h in health {
         assert!(
-            (0.8..=1.0).contains(&h.coverage_2sigma),
+            (0.85..=0.995).contains(&h.coverage_2sigma),
             "process {}: coverage {} (model's own {})",
             h.process,
             h.coverage_2sigma,
