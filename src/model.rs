@@ -113,6 +113,12 @@ impl StopReason {
     }
 }
 
+/// The noise scale of a model or prediction saved before calibration existed (serde's
+/// default for the `noise_scale` fields).
+pub(crate) fn unit_noise_scale() -> f64 {
+    1.0
+}
+
 /// A process model that learns incrementally from samples.
 pub trait LearningModel: ProcessModel {
     /// Adds one sample `(x, y)`; does not re-fit.

@@ -34,9 +34,7 @@ pub(crate) fn health_panels(t: &Trials) -> Vec<Panel> {
         let spread_norm = spread.iter().map(|s| s * s).sum::<f64>().sqrt().max(1e-12);
         let err = per_trial(&|c| c.error.iter().map(|e| e * e).sum::<f64>().sqrt() / spread_norm);
         let cov = per_trial(&|c| c.inside_2sigma());
-        let model_cov = per_trial(&|c| {
-            c.model_z.iter().filter(|&&z| z <= 2.0).count() as f64 / c.model_z.len().max(1) as f64
-        });
+        let model_cov = per_trial(&|c| c.model_inside_2sigma());
         err_max = err.iter().map(|v| v.0).fold(err_max, f64::max);
         let points = |c: &[(f64, f64)]| -> Vec<(f64, f64)> {
             c.iter()

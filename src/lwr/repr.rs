@@ -18,12 +18,8 @@ pub(super) struct LwrRepr {
     output_dim: usize,
     inputs: Vec<Vec<f64>>,
     outputs: Vec<Vec<f64>>,
-    #[serde(default = "unit_scale")]
+    #[serde(default = "crate::model::unit_noise_scale")]
     noise_scale: f64,
-}
-
-fn unit_scale() -> f64 {
-    1.0
 }
 
 impl From<Lwr> for LwrRepr {

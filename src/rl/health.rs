@@ -8,7 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::model::StopReason;
-use crate::rl::log::{EpisodeRecord, StepCheck};
+use crate::rl::log::EpisodeRecord;
 
 /// One process's model over a range of episodes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -23,7 +23,7 @@ pub struct ProcessHealth {
     pub coverage_2sigma: f64,
     /// Median `|error| / σ` over (episode, dimension) pairs.
     pub median_z: f64,
-    /// The share inside the model's own ±2σ, before calibration ([`StepCheck::model_z`];
+    /// The share inside the model's own ±2σ, before calibration ([`StepCheck::model_z`](crate::rl::StepCheck::model_z);
     /// equal to `coverage_2sigma` without calibration).
     pub model_coverage_2sigma: f64,
     /// Mean factor on the model's error std-dev over the checked predictions
@@ -59,7 +59,7 @@ fn process_health(records: &[EpisodeRecord], n: usize) -> ProcessHealth {
     let inside = z.iter().filter(|&&v| v <= 2.0).count();
     let model_inside = checks
         .iter()
-        .flat_map(|c: &StepCheck| c.model_z.iter())
+        .flat_map(|c| c.model_z.iter())
         .filter(|&&v| v <= 2.0)
         .count();
     let scales: Vec<f64> = records

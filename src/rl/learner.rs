@@ -157,6 +157,14 @@ impl OnlineLearner {
     /// Records that do not fit the task's dimensions or do not continue the history; model
     /// errors (the learner then holds the episodes replayed before the failing one).
     pub fn resume(&mut self, records: &[EpisodeRecord]) -> Result<()> {
+        let replayed = self.replay(records);
+        // The noise scales do not enter training, so setting them once from the history
+        // replayed so far is the same as after every episode.
+        self.recalibrate()?;
+        replayed
+    }
+
+    fn replay(&mut self, records: &[EpisodeRecord]) -> Result<()> {
         for r in records {
             self.check_record(self.history.len(), r)?;
             for k in 0..self.bounds.len() {
@@ -166,7 +174,6 @@ impl OnlineLearner {
                 self.learn(k, &x, &a, &y)?;
             }
             self.history.push(r.clone());
-            self.recalibrate()?;
         }
         Ok(())
     }
@@ -229,7 +236,6 @@ impl OnlineLearner {
         }
         self.models = loaded.models;
         self.history = covered.to_vec();
-        self.recalibrate()?;
         self.resume(&records[loaded.covered..])?;
         Ok(loaded.covered)
     }

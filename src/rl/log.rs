@@ -51,12 +51,8 @@ pub struct PredictionRecord {
     pub variance: Vec<f64>,
     /// The factor the model's error std-dev was multiplied by ([`crate::rl::Calibration`];
     /// 1 for an uncalibrated model, and in logs written before calibration existed).
-    #[serde(default = "unit_scale")]
+    #[serde(default = "crate::model::unit_noise_scale")]
     pub noise_scale: f64,
-}
-
-fn unit_scale() -> f64 {
-    1.0
 }
 
 /// A model's one-step prediction against what was observed.
@@ -94,8 +90,17 @@ impl StepCheck {
 
     /// The share of dimensions inside the predicted ±2σ.
     pub fn inside_2sigma(&self) -> f64 {
-        self.z.iter().filter(|&&z| z <= 2.0).count() as f64 / self.z.len().max(1) as f64
+        share_inside_2sigma(&self.z)
     }
+
+    /// The share of dimensions inside the model's own ±2σ, before calibration.
+    pub fn model_inside_2sigma(&self) -> f64 {
+        share_inside_2sigma(&self.model_z)
+    }
+}
+
+fn share_inside_2sigma(z: &[f64]) -> f64 {
+    z.iter().filter(|&&z| z <= 2.0).count() as f64 / z.len().max(1) as f64
 }
 
 /// Wall-clock seconds spent per part of an episode.

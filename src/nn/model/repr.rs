@@ -30,12 +30,8 @@ pub(super) struct NnModelRepr {
     output_scaling: Scaling,
     fits: u64,
     ready: bool,
-    #[serde(default = "unit_scale")]
+    #[serde(default = "crate::model::unit_noise_scale")]
     noise_scale: f64,
-}
-
-fn unit_scale() -> f64 {
-    1.0
 }
 
 impl From<NnModel> for NnModelRepr {
