@@ -50,6 +50,7 @@
 //!
 
 pub mod analytic;
+pub mod control;
 pub mod ddp;
 mod error;
 pub mod fsio;
@@ -66,6 +67,7 @@ pub mod pour;
 pub mod pr2;
 pub mod rectified;
 pub mod rl;
+mod state_change;
 pub mod task;
 
 /// The linear algebra crate of the API (vectors, matrices), re-exported so users need not
@@ -77,6 +79,7 @@ pub use rand;
 pub use error::{Error, Result};
 pub use gaussian::{CovStructure, Gaussian};
 pub use model::{FitReport, LearningModel, Prediction, ProcessModel, StopReason};
+pub use state_change::StateChange;
 
 /// The README's code samples, compiled and run as doctests.
 #[cfg(doctest)]

@@ -41,6 +41,7 @@ pub struct Chain<'a> {
     state_dims: Vec<usize>,
     processes: Vec<Process<'a>>,
     rewards: Vec<Option<&'a dyn Reward>>,
+    stage_rewards: Vec<Option<&'a dyn Reward>>,
 }
 
 /// An action sequence `a_n … a_{N−1}` (empty vectors for stages without action).
@@ -55,8 +56,13 @@ pub struct Rollout {
     pub states: Vec<Gaussian>,
     /// `∂μ_{k+1}/∂[μ_k; a_k]` for `k = n … N−1`, when requested.
     pub jacobians: Vec<DMatrix<f64>>,
+    /// The actions `a_n … a_{N−1}` of the rollout.
+    pub actions: Actions,
     /// The reward moments of states `n+1 … N` (index 0 is state `n+1`); `None` without reward.
     pub rewards: Vec<Option<RewardMoments>>,
+    /// The moments of the stage rewards on `[x_k; a_k]`, `k = n … N−1` (index 0 is stage
+    /// `n`); `None` where a stage has none.
+    pub stage_rewards: Vec<Option<RewardMoments>>,
 }
 
 impl<'a> Chain<'a> {
@@ -101,6 +107,7 @@ impl<'a> Chain<'a> {
         }
         Ok(Chain {
             state_dims: state_dims.to_vec(),
+            stage_rewards: vec![None; processes.len()],
             processes,
             rewards,
         })
@@ -154,6 +161,29 @@ impl<'a> Chain<'a> {
         Ok(self)
     }
 
+    /// Attaches a stage reward `R_k(x_k, a_k)` to process `k` (replacing any earlier one):
+    /// a reward on the process's input `[x_k; a_k]`, e.g. a control cost `−u_kᵀ R u_k` or a
+    /// running cost of a time-stepped task. Its value, gradient and moments enter every
+    /// criterion like the rewards on the states (the actions are deterministic, so only
+    /// `x_k`'s covariance spreads it).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for `k ≥ N`; [`Error::DimensionMismatch`] when the
+    /// reward's dimension is not `dim x_k + dim a_k`.
+    pub fn with_stage_reward(mut self, k: usize, reward: &'a dyn Reward) -> Result<Self> {
+        let n = self.processes.len();
+        if k >= n {
+            return Err(Error::invalid(
+                "stage reward",
+                format!("process {k} does not exist in a chain of {n} processes"),
+            ));
+        }
+        let input = self.state_dims[k] + self.processes[k].bounds.dim();
+        check_dim(&format!("stage reward on process {k}"), input, reward.dim())?;
+        self.stage_rewards[k] = Some(reward);
+        Ok(self)
+    }
+
     /// The number of processes `N`.
     pub fn len(&self) -> usize {
         self.processes.len()
@@ -182,6 +212,11 @@ impl<'a> Chain<'a> {
     /// The reward on state `k`, if any (`None` beyond `x_N` too).
     pub fn reward(&self, k: usize) -> Option<&'a dyn Reward> {
         self.rewards.get(k).copied().flatten()
+    }
+
+    /// The stage reward on `[x_k; a_k]` of process `k`, if any.
+    pub fn stage_reward(&self, k: usize) -> Option<&'a dyn Reward> {
+        self.stage_rewards.get(k).copied().flatten()
     }
 
     /// Whether every model from stage `n` on can predict (`false` for `n > N`).
@@ -275,7 +310,7 @@ impl<'a> Chain<'a> {
         self.propagate(n, x, actions, false, Some(covs))
     }
 
-    fn propagate(
+    pub(crate) fn propagate(
         &self,
         n: usize,
         x: &Gaussian,
@@ -286,11 +321,16 @@ impl<'a> Chain<'a> {
         let mut states = Vec::with_capacity(self.len() - n + 1);
         let mut jacobians = Vec::new();
         let mut rewards = Vec::with_capacity(self.len() - n);
+        let mut stage_rewards = Vec::with_capacity(self.len() - n);
         states.push(x.clone());
         for (i, a) in actions.iter().enumerate() {
             let k = n + i;
             let current = states.last().expect("the start state is pushed first");
             let input = stage_input(current.mean(), current.cov(), a);
+            stage_rewards.push(match self.stage_rewards[k] {
+                Some(r) => Some(r.expected(&input)?),
+                None => None,
+            });
             let p = self.processes[k].model.predict(&input, with_jacobians)?;
             check_finite(&format!("prediction of process {k}"), p.mean.iter())?;
             if let Some(j) = p.jacobian {
@@ -311,15 +351,19 @@ impl<'a> Chain<'a> {
             start: n,
             states,
             jacobians,
+            actions: actions.to_vec(),
             rewards,
+            stage_rewards,
         })
     }
 
-    /// The criterion value of a rollout: the sum of the stage terms on states `n+1 … N`.
+    /// The criterion value of a rollout: the sum of the criterion's terms on states
+    /// `n+1 … N` and on the stage rewards of processes `n … N−1`.
     pub fn value(&self, criterion: Criterion, rollout: &Rollout) -> f64 {
         rollout
             .rewards
             .iter()
+            .chain(&rollout.stage_rewards)
             .flatten()
             .map(|m| criterion.stage_value(m))
             .sum()
@@ -345,91 +389,6 @@ impl<'a> Chain<'a> {
             }
             None => value,
         }
-    }
-
-    /// The total derivative of [`Chain::pulled_value`] w.r.t. every action, covariance
-    /// paths included, by central differences of the full forward pass (step
-    /// `step · range_i` per component, no clipping: the models are evaluated up to one step
-    /// outside the bounds). Costs two forward passes per action component; returns the
-    /// gradient and the number of forward passes.
-    ///
-    /// # Errors
-    /// As [`Chain::rollout`]; a non-positive step.
-    pub fn differenced_gradient(
-        &self,
-        criterion: Criterion,
-        n: usize,
-        x: &Gaussian,
-        actions: &[DVector<f64>],
-        pull: Option<(f64, &[DVector<f64>])>,
-        step: f64,
-    ) -> Result<(Actions, usize)> {
-        crate::error::check_positive("difference step", step)?;
-        self.check_request(n, x, actions)?;
-        let mut a = actions.to_vec();
-        let mut passes = 0;
-        let mut grads = Vec::with_capacity(a.len());
-        for k in 0..a.len() {
-            let range = self.processes[n + k].bounds.range();
-            let mut g = DVector::zeros(a[k].len());
-            for i in 0..a[k].len() {
-                let h = step * range[i];
-                if h == 0.0 {
-                    continue;
-                }
-                let centre = a[k][i];
-                let at = |v: f64, a: &mut Actions| -> Result<f64> {
-                    a[k][i] = v;
-                    let r = self.propagate(n, x, a, false, None)?;
-                    Ok(self.pulled_value(criterion, &r, pull))
-                };
-                let plus = at(centre + h, &mut a)?;
-                let minus = at(centre - h, &mut a)?;
-                a[k][i] = centre;
-                passes += 2;
-                g[i] = (plus - minus) / (2.0 * h);
-            }
-            grads.push(g);
-        }
-        Ok((grads, passes))
-    }
-
-    /// The gradient of `criterion − w Σ_k ‖μ_k − r_k‖²` w.r.t. every action of a rollout made
-    /// with Jacobians; `pull = Some((w, r))` with `r` the reference means of states `n+1 … N`.
-    ///
-    /// # Errors
-    /// A rollout without Jacobians, and reward errors.
-    pub fn gradient(
-        &self,
-        criterion: Criterion,
-        rollout: &Rollout,
-        pull: Option<(f64, &[DVector<f64>])>,
-    ) -> Result<Actions> {
-        let steps = rollout.states.len() - 1;
-        check_dim("rollout Jacobians", steps, rollout.jacobians.len())?;
-        let n = rollout.start;
-        let mut grads = vec![DVector::zeros(0); steps];
-        let mut lambda: Option<DVector<f64>> = None;
-        for i in (0..steps).rev() {
-            let k = n + i + 1; // the state this step produces
-            let state = &rollout.states[i + 1];
-            let mut dk = match self.rewards[k] {
-                Some(r) => criterion.stage_gradient(r, state, rollout.rewards[i].as_ref())?,
-                None => DVector::zeros(state.dim()),
-            };
-            if let Some((w, refs)) = pull {
-                dk -= (state.mean() - &refs[i]) * (2.0 * w);
-            }
-            if let Some(next) = &lambda {
-                let fx = rollout.jacobians[i + 1].columns(0, self.state_dims[k]);
-                dk += fx.transpose() * next;
-            }
-            let j = &rollout.jacobians[i];
-            let (dx, da) = (self.state_dims[k - 1], self.processes[k - 1].bounds.dim());
-            grads[i] = j.columns(dx, da).transpose() * &dk;
-            lambda = Some(dk);
-        }
-        Ok(grads)
     }
 }
 

@@ -43,6 +43,7 @@
 //! # }
 //! ```
 
+mod backward;
 mod cem;
 mod chain;
 mod criterion;

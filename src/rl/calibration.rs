@@ -100,11 +100,25 @@ impl Calibration {
     /// The scale of process `process`'s next predictions after `records` (1 while there
     /// are too few checks).
     pub fn noise_scale(&self, records: &[EpisodeRecord], process: usize) -> f64 {
+        self.noise_scale_of(records, &[process])
+    }
+
+    /// The scale of the next predictions of a model that learns `processes` (a model
+    /// shared by several processes): the scores of all their checks in the last
+    /// [`Self::window`] episodes with any check, pooled (1 while there are too few).
+    pub fn noise_scale_of(&self, records: &[EpisodeRecord], processes: &[usize]) -> f64 {
         let mut scores: Vec<f64> = records
             .iter()
             .rev()
-            .filter_map(|r| r.step_check(process))
+            .map(|r| {
+                processes
+                    .iter()
+                    .filter_map(|&n| r.step_check(n))
+                    .collect::<Vec<_>>()
+            })
+            .filter(|checks| !checks.is_empty())
             .take(self.window)
+            .flatten()
             .flat_map(|c| c.model_z)
             .filter(|z| !z.is_nan())
             .collect();

@@ -15,7 +15,8 @@ use crate::rl::log::EpisodeRecord;
 pub struct ProcessHealth {
     /// The process.
     pub process: usize,
-    /// Episodes in which the model predicted (and so were checked).
+    /// One-step checks: (episode, process) pairs in which the model predicted (for one
+    /// process, the episodes).
     pub checked: usize,
     /// Root-mean-square one-step error per output dimension.
     pub rms: Vec<f64>,
@@ -42,11 +43,23 @@ pub struct ProcessHealth {
 /// The health of every process's model over `records` (e.g. the last 20 episodes).
 pub fn model_health(records: &[EpisodeRecord]) -> Vec<ProcessHealth> {
     let processes = records.iter().map(|r| r.actions.len()).max().unwrap_or(0);
-    (0..processes).map(|n| process_health(records, n)).collect()
+    (0..processes)
+        .map(|n| shared_model_health(records, n, &[n]))
+        .collect()
 }
 
-fn process_health(records: &[EpisodeRecord], n: usize) -> ProcessHealth {
-    let checks: Vec<_> = records.iter().filter_map(|r| r.step_check(n)).collect();
+/// The health of model `model` (index into each record's fits) that learns `processes`
+/// (e.g. every step of a time-stepped task): the checks of all those processes pooled,
+/// `process` set to `model`.
+pub fn shared_model_health(
+    records: &[EpisodeRecord],
+    model: usize,
+    processes: &[usize],
+) -> ProcessHealth {
+    let checks: Vec<_> = records
+        .iter()
+        .flat_map(|r| processes.iter().filter_map(|&n| r.step_check(n)))
+        .collect();
     let dims = checks.first().map_or(0, |c| c.error.len());
     let rms = (0..dims)
         .map(|d| {
@@ -64,9 +77,13 @@ fn process_health(records: &[EpisodeRecord], n: usize) -> ProcessHealth {
         .count();
     let scales: Vec<f64> = records
         .iter()
-        .filter_map(|r| r.predictions.get(n)?.as_ref().map(|p| p.noise_scale))
+        .flat_map(|r| {
+            processes
+                .iter()
+                .filter_map(|&n| r.predictions.get(n)?.as_ref().map(|p| p.noise_scale))
+        })
         .collect();
-    let fits: Vec<_> = records.iter().filter_map(|r| r.fits.get(n)).collect();
+    let fits: Vec<_> = records.iter().filter_map(|r| r.fits.get(model)).collect();
     let share = |f: &dyn Fn(StopReason) -> bool| {
         fits.iter().filter(|r| f(r.stop)).count() as f64 / fits.len().max(1) as f64
     };
@@ -74,7 +91,7 @@ fn process_health(records: &[EpisodeRecord], n: usize) -> ProcessHealth {
         fits.iter().map(|r| f(r)).sum::<f64>() / fits.len().max(1) as f64
     };
     ProcessHealth {
-        process: n,
+        process: model,
         checked: checks.len(),
         rms,
         coverage_2sigma: inside as f64 / z.len().max(1) as f64,

@@ -131,14 +131,19 @@ pub struct EpisodeRecord {
     pub predictions: Vec<Option<PredictionRecord>>,
     /// `R_k(x_k)` for `k = 0 … N` (`None` where no reward is given).
     pub rewards: Vec<Option<f64>>,
-    /// The sum of rewards on `x_1 … x_N`.
+    /// The stage rewards `R_k(x_k, a_k)` for `k = 0 … N−1` (`None` where a stage has
+    /// none; empty in logs written before stage rewards existed).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stage_rewards: Vec<Option<f64>>,
+    /// The sum of rewards on `x_1 … x_N` and of the stage rewards.
     pub total_reward: f64,
     /// The task's named outcomes (poured, spilled, …).
     pub outcome: Vec<(String, f64)>,
     /// The planners' reports per stage (`None` for random actions).
     pub plans: Vec<Option<PlanReport>>,
-    /// How each process's model re-fit after the episode (updates, losses, stop reason,
-    /// seconds), one per process.
+    /// How each model re-fit after the episode (updates, losses, stop reason, seconds),
+    /// one per model that learnt from the episode, in model order (one per process unless
+    /// processes share models).
     #[serde(default)]
     pub fits: Vec<FitReport>,
     /// Where the time went.

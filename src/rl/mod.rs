@@ -27,6 +27,7 @@ mod health;
 mod learner;
 mod log;
 mod model;
+mod models;
 mod trial;
 
 pub mod checkpoint;
@@ -34,11 +35,11 @@ pub mod stats;
 pub mod study;
 
 pub use calibration::{Calibration, MAX_NOISE_SCALE, MIN_NOISE_SCALE};
-pub use health::{ProcessHealth, model_health};
+pub use health::{ProcessHealth, model_health, shared_model_health};
 pub use learner::{LearnerConfig, OnlineLearner};
 pub use log::{
     EpisodeLog, EpisodeRecord, MAX_LOG_BYTES, PredictionRecord, StepCheck, TailRepair, Timings,
     check_episode_sequence,
 };
-pub use model::{ModelKind, OnlineModel};
+pub use model::{FixedModel, ModelKind, OnlineModel};
 pub use trial::{Trial, TrialEvent, TrialOptions, TrialReport, load_trials};

@@ -84,6 +84,15 @@ impl OnlineModel {
         }
     }
 
+    /// A copy of the model; `None` for a custom model, which cannot be copied.
+    pub fn try_clone(&self) -> Option<OnlineModel> {
+        match self {
+            OnlineModel::Nn(m) => Some(OnlineModel::Nn(m.clone())),
+            OnlineModel::Lwr(m) => Some(OnlineModel::Lwr(m.clone())),
+            OnlineModel::Custom(_) => None,
+        }
+    }
+
     /// The factor on the model's error std-dev ([`NnModel::noise_scale`],
     /// [`Lwr::noise_scale`]; 1 for a custom model).
     pub fn noise_scale(&self) -> f64 {
@@ -164,5 +173,60 @@ impl LearningModel for OnlineModel {
     }
     fn num_samples(&self) -> usize {
         self.inner().num_samples()
+    }
+}
+
+/// A model that is given rather than learned (e.g. a task's true dynamics), as a
+/// [`LearningModel`] that ignores its samples: the on-line loop with it runs the same
+/// planner on the exact model, the baseline of a learned one.
+#[derive(Debug, Clone)]
+pub struct FixedModel<M> {
+    model: M,
+    samples: usize,
+}
+
+impl<M: ProcessModel> FixedModel<M> {
+    /// Wraps `model`.
+    pub fn new(model: M) -> Self {
+        FixedModel { model, samples: 0 }
+    }
+}
+
+impl<M: ProcessModel> ProcessModel for FixedModel<M> {
+    fn input_dim(&self) -> usize {
+        self.model.input_dim()
+    }
+    fn output_dim(&self) -> usize {
+        self.model.output_dim()
+    }
+    fn can_predict(&self) -> bool {
+        self.model.can_predict()
+    }
+    fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
+        self.model.predict(x, with_jacobian)
+    }
+}
+
+impl<M: ProcessModel> LearningModel for FixedModel<M> {
+    /// Checks the sample's dimensions and counts it; the model does not change.
+    fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> Result<()> {
+        crate::error::check_sample(self.input_dim(), self.output_dim(), x, y)?;
+        self.samples += 1;
+        Ok(())
+    }
+
+    fn fit(&mut self) -> Result<FitReport> {
+        Ok(FitReport {
+            samples: self.samples,
+            updates: 0,
+            final_loss: 0.0,
+            stop: crate::model::StopReason::ClosedForm,
+            seconds: 0.0,
+            error_loss: None,
+        })
+    }
+
+    fn num_samples(&self) -> usize {
+        self.samples
     }
 }

@@ -1,12 +1,17 @@
 //! The vocabulary of a temporally decomposed task, below the planners ([`crate::ddp`]) and
 //! the on-line loop ([`crate::rl`]) that both use it: the [`DecomposedTask`] trait, the
-//! [`ActionBounds`] of each process and the [`Reward`]s on the states.
+//! [`ActionBounds`] of each process and the [`Reward`]s on the states and on the stages;
+//! for time-stepped control, the [`StepTask`] trait and its [`Stepwise`] view as a
+//! decomposed task whose steps share one model.
 //!
 //! A task has `N` processes over states `x_0 … x_N` (the paper's Fig. 5): each episode
 //! starts with [`DecomposedTask::reset`], which returns `x_0`; then
 //! [`DecomposedTask::execute`] runs the current stage with its action `a_n` (an empty
 //! vector for stages without action) and returns the observed `x_{n+1}`. The rewards
-//! `R_k(x_k)` are known functions of the states, shared with the planner.
+//! `R_k(x_k)` are known functions of the states, shared with the planner; a stage reward
+//! `R_n(x_n, a_n)` ([`DecomposedTask::stage_reward`]) is one of a process's input.
+//! [`DecomposedTask::model_index`] lets processes share a model, and
+//! [`DecomposedTask::ended`] lets an episode end early.
 //!
 //! The pouring simulation (`pour::PourTask`, feature `sim`), the robot task of Section V
 //! ([`crate::pr2`]) and the analytic tasks of the tests implement this trait, so the same
@@ -18,10 +23,12 @@ use crate::error::Result;
 
 mod bounds;
 mod reward;
+mod step;
 
 pub use bounds::{ActionBounds, MAX_ACTION_MAGNITUDE};
 pub use reward::{ClosureReward, ModelReward, QuadraticReward, Reward, RewardMoments};
 pub(crate) use reward::{clip_unit, unit_slope};
+pub use step::{Step, StepTask, Stepwise};
 
 /// A task decomposed into processes with observable intermediate states.
 pub trait DecomposedTask {
@@ -57,6 +64,27 @@ pub trait DecomposedTask {
     /// spilled amounts); empty by default.
     fn outcome(&self) -> Vec<(String, f64)> {
         Vec::new()
+    }
+
+    /// The stage reward `R_n(x_n, a_n)` of process `n`, a reward on its input `[x_n; a_n]`
+    /// (e.g. a control cost or a time-stepped task's running cost); none by default.
+    fn stage_reward(&self, n: usize) -> Option<&dyn Reward> {
+        let _ = n;
+        None
+    }
+
+    /// Which model learns process `n`: processes with the same index share one model,
+    /// trained on all their transitions (a time-invariant process: every step of a
+    /// time-stepped task). By default each process has its own (`n`). Processes that share
+    /// a model must have the same input and output dimensions.
+    fn model_index(&self, n: usize) -> usize {
+        n
+    }
+
+    /// Whether the episode ended at the last [`DecomposedTask::execute`] before its last
+    /// stage (a time-stepped task's terminal state); `false` by default.
+    fn ended(&self) -> bool {
+        false
     }
 }
 

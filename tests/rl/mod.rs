@@ -211,6 +211,7 @@ fn one_record() -> EpisodeRecord {
         actions: vec![vec![0.3]],
         predictions: vec![None],
         rewards: vec![None, Some(-0.5)],
+        stage_rewards: vec![],
         total_reward: -0.5,
         outcome: vec![("poured".into(), 0.4)],
         plans: vec![None],

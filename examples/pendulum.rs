@@ -1,0 +1,77 @@
+//! Gymnasium's Pendulum-v1 learned on-line and controlled by receding-horizon DDP on the
+//! learned model (one network of the state change shared by every step), beside LWR, the
+//! same planner on the true dynamics and random actions, on the same seeds.
+//!
+//! `cargo run --release --example pendulum -- --out out/pendulum`
+
+mod control;
+
+use clap::Parser;
+use control::{ARMS, AppResult, Bench, Pose};
+use nnddp::control::Pendulum;
+use nnddp::ddp::{DdpConfig, DdpPlanner, StepRule};
+use nnddp::nn::NnParams;
+use nnddp::rl::LearnerConfig;
+use nnddp::task::StepTask;
+
+#[derive(Parser)]
+#[command(about = "Pendulum-v1: learned networks, LWR, true model and random actions")]
+struct Args {
+    /// Output folder (one trial folder per arm and seed, CSV, PNG, JSON).
+    #[arg(long, default_value = "out/pendulum")]
+    out: std::path::PathBuf,
+    /// Seeds 0, 1, … (10 for the benchmark).
+    #[arg(long, default_value_t = 3)]
+    seeds: u64,
+    /// Episodes per seed.
+    #[arg(long, default_value_t = 10)]
+    episodes: usize,
+    /// Planning horizon in steps.
+    #[arg(long, default_value_t = 20)]
+    horizon: usize,
+    /// Gradient iterations per plan.
+    #[arg(long, default_value_t = 8)]
+    iterations: usize,
+    /// Arms to run (of nn, lwr, true, random).
+    #[arg(long, value_delimiter = ',', default_values_t = ARMS.map(String::from))]
+    arms: Vec<String>,
+}
+
+/// The receding-horizon planner: warm-started gradient ascent with a line search.
+fn planner(iterations: usize) -> AppResult<DdpPlanner> {
+    Ok(DdpPlanner::new(DdpConfig {
+        step: StepRule::LINE_SEARCH,
+        max_iterations: iterations,
+        initial_guesses: 3,
+        ..DdpConfig::plain()
+    })?)
+}
+
+fn main() -> AppResult {
+    let args = Args::parse();
+    let out = nnddp::plot::prepare_output(&args.out)?;
+    let bench = Bench {
+        name: "pendulum",
+        make_task: Pendulum::gymnasium,
+        true_model: |p: &Pendulum| p.true_model(),
+        nn: NnParams::default().with_hidden(&[64, 64]),
+        learner: LearnerConfig::receding_horizon(args.horizon, 1, 1),
+        planner: planner(args.iterations)?,
+        episodes: args.episodes,
+        seeds: (0..args.seeds).collect(),
+        late: 5..10,
+        pose: Pose {
+            angle: |x| x[1].atan2(x[0]),
+            pivot: |_| 0.0,
+        },
+    };
+    let _ = Pendulum::gymnasium().steps();
+    let arms: Vec<&'static str> = ARMS
+        .into_iter()
+        .filter(|a| args.arms.iter().any(|b| b == a))
+        .collect();
+    let runs = bench.run_all(&out, &arms)?;
+    let summary = control::write_outputs(&out, bench.name, &runs, bench.late.clone(), bench.pose)?;
+    println!("{}", serde_json::to_string(&summary)?);
+    Ok(())
+}

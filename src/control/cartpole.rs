@@ -1,0 +1,368 @@
+//! A cart-pole swing-up on Gymnasium's `CartPole-v1` equations of motion and constants
+//! (gymnasium/envs/classic_control/cartpole.py; Barto, Sutton & Anderson 1983 as
+//! corrected by Florian 2007): cart mass 1.0 kg, pole mass 0.1 kg, pole half-length
+//! 0.5 m, gravity 9.8, Euler steps of `τ = 0.02` s,
+//!
+//! ```text
+//! t   = (F + m_p L θ̇² sin θ) / (m_c + m_p)
+//! θ̈  = (g sin θ − cos θ t) / (L (4/3 − m_p cos² θ / (m_c + m_p)))
+//! ẍ  = t − m_p L θ̈ cos θ / (m_c + m_p)
+//! x ← x + τ ẋ,  ẋ ← ẋ + τ ẍ,  θ ← θ + τ θ̇,  θ̇ ← θ̇ + τ θ̈
+//! ```
+//!
+//! with `θ = 0` upright. Unlike `CartPole-v1` (a discrete ±10 N push, the pole starting
+//! upright), the force is continuous, `F ∈ [−10, 10]` N, held for
+//! [`CartPoleConfig::substeps`] Euler steps per control step (5: 0.1 s, PILCO's control
+//! period), the pole starts hanging (`θ = π`, every state variable perturbed by
+//! `U[−0.05, 0.05]` as Gymnasium's reset does), an episode lasts 4 s, and it ends when the
+//! cart leaves the track, `|x| > 2.4` m (Gymnasium's threshold). The cost is PILCO's
+//! saturating one (Deisenroth & Rasmussen 2011) on the distance `d` of the pole's tip from
+//! its upright position, `1 − exp(−d² / (2 · 0.25²))`, with the full pole length
+//! `l = 2L = 1` m: `d² = (x + l sin θ)² + (l cos θ − l)²`. The planner's state is
+//! `[x, ẋ, cos θ, sin θ, θ̇]`.
+
+use std::f64::consts::PI;
+
+use nalgebra::{DMatrix, DVector};
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{RngExt, SeedableRng};
+use serde::{Deserialize, Serialize};
+
+use crate::analytic::FnModel;
+use crate::error::{Error, Result, check_dim, check_finite, check_positive};
+use crate::task::{ActionBounds, Reward, Step, StepTask};
+
+/// The constants of the swing-up; `Default` is `CartPole-v1`'s physics with the swing-up
+/// settings of the module docs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CartPoleConfig {
+    /// Gravity (9.8).
+    pub gravity: f64,
+    /// Cart mass (1.0 kg).
+    pub cart_mass: f64,
+    /// Pole mass (0.1 kg).
+    pub pole_mass: f64,
+    /// Half the pole's length (Gymnasium's `length`, 0.5 m).
+    pub half_length: f64,
+    /// Euler step `τ` (0.02 s).
+    pub tau: f64,
+    /// Force limit (Gymnasium's `force_mag`, 10 N).
+    pub max_force: f64,
+    /// Euler steps per control step, the force held (5: 0.1 s).
+    pub substeps: usize,
+    /// Control steps per episode (40: 4 s).
+    pub steps: usize,
+    /// Track half-width (2.4 m); the episode ends beyond it.
+    pub track_limit: f64,
+    /// Width `σ_c` of the saturating cost (0.25 m).
+    pub cost_width: f64,
+}
+
+impl Default for CartPoleConfig {
+    fn default() -> Self {
+        CartPoleConfig {
+            gravity: 9.8,
+            cart_mass: 1.0,
+            pole_mass: 0.1,
+            half_length: 0.5,
+            tau: 0.02,
+            max_force: 10.0,
+            substeps: 5,
+            steps: 40,
+            track_limit: 2.4,
+            cost_width: 0.25,
+        }
+    }
+}
+
+impl CartPoleConfig {
+    /// Checks every constant.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a non-positive or non-finite constant, or zero
+    /// steps or substeps.
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [
+            ("cartpole.gravity", self.gravity),
+            ("cartpole.cart_mass", self.cart_mass),
+            ("cartpole.pole_mass", self.pole_mass),
+            ("cartpole.half_length", self.half_length),
+            ("cartpole.tau", self.tau),
+            ("cartpole.max_force", self.max_force),
+            ("cartpole.track_limit", self.track_limit),
+            ("cartpole.cost_width", self.cost_width),
+        ] {
+            check_positive(name, v)?;
+        }
+        if self.steps == 0 || self.substeps == 0 {
+            return Err(Error::invalid(
+                "cartpole.steps/substeps",
+                "must be at least 1",
+            ));
+        }
+        Ok(())
+    }
+
+    /// One Euler step of `CartPole-v1` on `[x, ẋ, θ, θ̇]` with force `f`.
+    fn euler(&self, s: [f64; 4], f: f64) -> [f64; 4] {
+        let [x, x_dot, theta, theta_dot] = s;
+        let total = self.cart_mass + self.pole_mass;
+        let pml = self.pole_mass * self.half_length;
+        let (sin, cos) = theta.sin_cos();
+        let temp = (f + pml * theta_dot * theta_dot * sin) / total;
+        let theta_acc = (self.gravity * sin - cos * temp)
+            / (self.half_length * (4.0 / 3.0 - self.pole_mass * cos * cos / total));
+        let x_acc = temp - pml * theta_acc * cos / total;
+        [
+            x + self.tau * x_dot,
+            x_dot + self.tau * x_acc,
+            theta + self.tau * theta_dot,
+            theta_dot + self.tau * theta_acc,
+        ]
+    }
+
+    /// One control step: `substeps` Euler steps with the force held.
+    fn control_step(&self, mut s: [f64; 4], f: f64) -> [f64; 4] {
+        for _ in 0..self.substeps {
+            s = self.euler(s, f);
+        }
+        s
+    }
+
+    /// The control period in seconds.
+    pub fn control_period(&self) -> f64 {
+        self.tau * self.substeps as f64
+    }
+}
+
+/// The cart-pole swing-up task (module docs).
+#[derive(Debug, Clone)]
+pub struct CartPoleSwingUp {
+    config: CartPoleConfig,
+    bounds: ActionBounds,
+    reward: CartPoleReward,
+    state: [f64; 4],
+    step: usize,
+    cost: f64,
+    upright: Vec<bool>,
+    started: bool,
+    done: bool,
+}
+
+/// `|θ|` (normalised) below which the pole counts as upright in the outcome (0.2 rad).
+const UPRIGHT: f64 = 0.2;
+
+fn observe(s: &[f64; 4]) -> DVector<f64> {
+    DVector::from_vec(vec![s[0], s[1], s[2].cos(), s[2].sin(), s[3]])
+}
+
+impl CartPoleSwingUp {
+    /// A swing-up with `config`.
+    ///
+    /// # Errors
+    /// As [`CartPoleConfig::validate`].
+    pub fn new(config: CartPoleConfig) -> Result<Self> {
+        config.validate()?;
+        let f = config.max_force;
+        Ok(CartPoleSwingUp {
+            bounds: ActionBounds::from_pairs(&[(-f, f)])?,
+            reward: CartPoleReward::new(2.0 * config.half_length, config.cost_width)?,
+            config,
+            state: [0.0; 4],
+            step: 0,
+            cost: 0.0,
+            upright: Vec::new(),
+            started: false,
+            done: false,
+        })
+    }
+
+    /// The constants.
+    pub fn config(&self) -> &CartPoleConfig {
+        &self.config
+    }
+
+    /// `[x, ẋ, θ, θ̇]`.
+    pub fn physical_state(&self) -> [f64; 4] {
+        self.state
+    }
+
+    /// Starts an episode at `[x, ẋ, θ, θ̇]`.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite state.
+    pub fn reset_to(&mut self, state: [f64; 4]) -> Result<DVector<f64>> {
+        check_finite("cart-pole state", state.iter())?;
+        self.state = state;
+        (self.step, self.cost, self.started, self.done) = (0, 0.0, true, false);
+        self.upright.clear();
+        Ok(observe(&self.state))
+    }
+
+    /// The control step as a process model on `[x, ẋ, cos θ, sin θ, θ̇, F]`
+    /// (`θ = atan2(sin θ, cos θ)`), its Jacobian by central differences (step 1e-6,
+    /// accurate to about 1e-9): the true-model baseline.
+    pub fn true_model(&self) -> FnModel {
+        let c = self.config;
+        let f = move |x: &DVector<f64>| {
+            let s = [x[0], x[1], x[3].atan2(x[2]), x[4]];
+            observe(&c.control_step(s, x[5].clamp(-c.max_force, c.max_force)))
+        };
+        let jac = move |x: &DVector<f64>| {
+            let mut j = DMatrix::zeros(5, 6);
+            for i in 0..6 {
+                let (mut p, mut m) = (x.clone(), x.clone());
+                p[i] += 1e-6;
+                m[i] -= 1e-6;
+                j.set_column(i, &((f(&p) - f(&m)) / 2e-6));
+            }
+            j
+        };
+        FnModel::new(6, 5, f, jac).expect("dimensions 6 and 5 are valid")
+    }
+}
+
+impl StepTask for CartPoleSwingUp {
+    fn state_dim(&self) -> usize {
+        5
+    }
+
+    fn action_bounds(&self) -> &ActionBounds {
+        &self.bounds
+    }
+
+    fn steps(&self) -> usize {
+        self.config.steps
+    }
+
+    fn step_reward(&self) -> &dyn Reward {
+        &self.reward
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<DVector<f64>> {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let mut noise = || rng.random_range(-0.05..0.05);
+        let state = [noise(), noise(), PI + noise(), noise()];
+        self.reset_to(state)
+    }
+
+    /// One control step; the force is clipped to `±max_force`.
+    fn step(&mut self, action: &DVector<f64>) -> Result<Step> {
+        if !self.started || self.done || self.step >= self.config.steps {
+            return Err(Error::state(
+                "cart-pole",
+                "step before reset or after the episode ended",
+            ));
+        }
+        check_dim("cart-pole force", 1, action.len())?;
+        check_finite("cart-pole force", action.iter())?;
+        let f = action[0].clamp(-self.config.max_force, self.config.max_force);
+        let mut input = observe(&self.state).as_slice().to_vec();
+        input.push(f);
+        self.cost -= self.reward.value(&DVector::from_vec(input))?;
+        let theta = (self.state[2] + PI).rem_euclid(2.0 * PI) - PI;
+        self.upright.push(theta.abs() < UPRIGHT);
+        self.state = self.config.control_step(self.state, f);
+        self.step += 1;
+        self.done = self.state[0].abs() > self.config.track_limit;
+        if self.done {
+            // The steps not run are charged the largest cost, so leaving the track never pays.
+            self.cost += (self.config.steps - self.step) as f64;
+        }
+        Ok(Step {
+            state: observe(&self.state),
+            done: self.done,
+        })
+    }
+
+    /// `cost` (summed, the steps after leaving the track at 1 each), `upright_seconds`,
+    /// `held` (1 when the pole was upright, `|θ| < 0.2` rad, at every step of the last
+    /// second and the cart stayed on the track) and `left_track` (1 or 0).
+    fn outcome(&self) -> Vec<(String, f64)> {
+        let dt = self.config.control_period();
+        let last = (1.0 / dt).round() as usize;
+        let held = !self.done
+            && self.upright.len() >= last
+            && self.upright[self.upright.len() - last..].iter().all(|&u| u);
+        vec![
+            ("cost".into(), self.cost),
+            (
+                "upright_seconds".into(),
+                self.upright.iter().filter(|&&u| u).count() as f64 * dt,
+            ),
+            ("held".into(), f64::from(u8::from(held))),
+            ("left_track".into(), f64::from(u8::from(self.done))),
+        ]
+    }
+}
+
+/// `−(1 − exp(−d² / (2σ²)))` on `[x, ẋ, cos θ, sin θ, θ̇, F]` with `d² = (x + l sin θ)² +
+/// (l cos θ − l)²`: PILCO's saturating cost, with analytic gradient and Hessian.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CartPoleReward {
+    pole: f64,
+    width: f64,
+}
+
+impl CartPoleReward {
+    /// The reward for a pole of length `pole` and a cost of width `width`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a non-positive length or width.
+    pub fn new(pole: f64, width: f64) -> Result<Self> {
+        check_positive("pole length", pole)?;
+        check_positive("cost width", width)?;
+        Ok(CartPoleReward { pole, width })
+    }
+
+    /// `exp(q d²)` with `q = −1/(2σ²)`, `∇d²` over `(x, cos θ, sin θ)` and `q`.
+    fn parts(&self, x: &DVector<f64>) -> Result<(f64, [f64; 3], f64)> {
+        check_dim("cart-pole reward input", 6, x.len())?;
+        check_finite("cart-pole reward input", x.iter())?;
+        let l = self.pole;
+        let (dx, dy) = (x[0] + l * x[3], l * x[2] - l);
+        let q = -0.5 / (self.width * self.width);
+        let e = (q * (dx * dx + dy * dy)).exp();
+        Ok((e, [2.0 * dx, 2.0 * l * dy, 2.0 * l * dx], q))
+    }
+}
+
+/// Indices of `x`, `cos θ`, `sin θ` in the reward's input.
+const POS: [usize; 3] = [0, 2, 3];
+
+impl Reward for CartPoleReward {
+    fn dim(&self) -> usize {
+        6
+    }
+
+    fn value(&self, x: &DVector<f64>) -> Result<f64> {
+        Ok(self.parts(x)?.0 - 1.0)
+    }
+
+    fn gradient(&self, x: &DVector<f64>) -> Result<DVector<f64>> {
+        let (e, g, q) = self.parts(x)?;
+        let mut out = DVector::zeros(6);
+        for (i, &p) in POS.iter().enumerate() {
+            out[p] = e * q * g[i];
+        }
+        Ok(out)
+    }
+
+    fn hessian(&self, x: &DVector<f64>) -> Result<DMatrix<f64>> {
+        let (e, g, q) = self.parts(x)?;
+        let l = self.pole;
+        // ∂²d² over (x, cos θ, sin θ).
+        let dd = [
+            [2.0, 0.0, 2.0 * l],
+            [0.0, 2.0 * l * l, 0.0],
+            [2.0 * l, 0.0, 2.0 * l * l],
+        ];
+        let mut h = DMatrix::zeros(6, 6);
+        for i in 0..3 {
+            for j in 0..3 {
+                h[(POS[i], POS[j])] = e * (q * q * g[i] * g[j] + q * dd[i][j]);
+            }
+        }
+        Ok(h)
+    }
+}

@@ -1,0 +1,16 @@
+//! Time-stepped control benchmarks on published equations, as [`StepTask`](crate::task::StepTask)s:
+//! Gymnasium's `Pendulum-v1` ([`Pendulum`]) and a cart-pole swing-up on Gymnasium's
+//! `CartPole-v1` equations of motion ([`CartPoleSwingUp`]). Each gives its exact step as a
+//! [`ProcessModel`](crate::ProcessModel) with its Jacobian (`true_model`), so the same
+//! planner can be run on the true dynamics as a baseline for the learned ones.
+//!
+//! They are learned like any decomposed task: [`Stepwise`](crate::task::Stepwise) makes
+//! the episode's steps `T` processes that share one model, the running reward their stage
+//! reward, and [`LearnerConfig::receding_horizon`](crate::rl::LearnerConfig::receding_horizon)
+//! plans over a horizon warm-started from the previous plan (docs/control.md).
+
+mod cartpole;
+mod pendulum;
+
+pub use cartpole::{CartPoleConfig, CartPoleReward, CartPoleSwingUp};
+pub use pendulum::{Pendulum, PendulumConfig, PendulumReward, UPRIGHT_ANGLE, angle_normalize};

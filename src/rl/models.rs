@@ -1,0 +1,183 @@
+//! The learner's models: one per distinct [`DecomposedTask::model_index`], each trained on
+//! the transitions of every process that maps to it (a time-invariant model shared by the
+//! steps of a time-stepped task), optionally on the change of the state
+//! ([`StateChange`]), and re-trained after an episode all or nothing.
+
+use nalgebra::DVector;
+
+use crate::error::{Result, check_dim};
+use crate::gaussian::Gaussian;
+use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
+use crate::rl::model::OnlineModel;
+use crate::state_change::{StateChange, change_target};
+use crate::task::DecomposedTask;
+
+/// The models of a learner and which process each one learns.
+pub(crate) struct ModelSet {
+    models: Vec<OnlineModel>,
+    model_of: Vec<usize>,
+    predict_change: bool,
+}
+
+/// The model of one process as the planner sees it: the model itself, or `x + Δ` around
+/// a model of the change.
+pub(crate) enum ModelView<'a> {
+    Plain(&'a OnlineModel),
+    Change(StateChange<&'a OnlineModel>),
+}
+
+impl ProcessModel for ModelView<'_> {
+    fn input_dim(&self) -> usize {
+        self.get().input_dim()
+    }
+    fn output_dim(&self) -> usize {
+        self.get().output_dim()
+    }
+    fn can_predict(&self) -> bool {
+        self.get().can_predict()
+    }
+    fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
+        self.get().predict(x, with_jacobian)
+    }
+}
+
+impl ModelView<'_> {
+    fn get(&self) -> &dyn ProcessModel {
+        match self {
+            ModelView::Plain(m) => *m,
+            ModelView::Change(m) => m,
+        }
+    }
+}
+
+/// `model_index(n)` of every process of `task`, and the number of models (one more than
+/// the largest index).
+///
+/// # Errors
+/// [`crate::Error::InvalidParameter`] when an index is skipped (every model must learn a
+/// process).
+pub(crate) fn model_indices(task: &dyn DecomposedTask) -> Result<(Vec<usize>, usize)> {
+    let model_of: Vec<usize> = (0..task.num_processes())
+        .map(|n| task.model_index(n))
+        .collect();
+    let count = model_of.iter().max().map_or(0, |m| m + 1);
+    if let Some(m) = (0..count).find(|m| !model_of.contains(m)) {
+        return Err(crate::Error::invalid(
+            "model_index",
+            format!("no process maps to model {m} of {count}: the indices must be 0, 1, …"),
+        ));
+    }
+    Ok((model_of, count))
+}
+
+impl ModelSet {
+    /// Checks `models` against the task's dimensions and its model indices.
+    pub(crate) fn new(
+        task: &dyn DecomposedTask,
+        models: Vec<OnlineModel>,
+        predict_change: bool,
+    ) -> Result<Self> {
+        let (model_of, count) = model_indices(task)?;
+        check_dim("models (distinct model indices)", count, models.len())?;
+        let (dims, bounds) = (task.state_dims(), task.action_bounds());
+        for (n, &m) in model_of.iter().enumerate() {
+            let what = |part: &str| format!("model {m} {part} (process {n})");
+            let input = dims[n] + bounds[n].dim();
+            check_dim(&what("input"), input, models[m].input_dim())?;
+            check_dim(&what("output"), dims[n + 1], models[m].output_dim())?;
+            if predict_change {
+                check_dim(
+                    &what("state change: next state = state"),
+                    dims[n],
+                    dims[n + 1],
+                )?;
+            }
+        }
+        Ok(ModelSet {
+            models,
+            model_of,
+            predict_change,
+        })
+    }
+
+    pub(crate) fn models(&self) -> &[OnlineModel] {
+        &self.models
+    }
+
+    pub(crate) fn models_mut(&mut self) -> &mut [OnlineModel] {
+        &mut self.models
+    }
+
+    pub(crate) fn replace(&mut self, models: Vec<OnlineModel>) {
+        self.models = models;
+    }
+
+    /// The model index of process `n`.
+    pub(crate) fn model_of(&self, n: usize) -> usize {
+        self.model_of[n]
+    }
+
+    /// The processes model `m` learns.
+    pub(crate) fn processes_of(&self, m: usize) -> Vec<usize> {
+        (0..self.model_of.len())
+            .filter(|&n| self.model_of[n] == m)
+            .collect()
+    }
+
+    /// Process `n`'s model as the planner sees it.
+    pub(crate) fn view(&self, n: usize) -> ModelView<'_> {
+        let m = &self.models[self.model_of[n]];
+        if self.predict_change {
+            ModelView::Change(StateChange::new(m).expect("checked by ModelSet::new"))
+        } else {
+            ModelView::Plain(m)
+        }
+    }
+
+    /// Adds the transitions `([x_n; a_n], x_{n+1})` of one episode (`states` one longer
+    /// than `actions`) and re-fits every model that got a sample, in model order. On an
+    /// error the models are restored as they were before (custom models, which cannot be
+    /// copied, keep what they were given up to the error).
+    pub(crate) fn learn_episode(
+        &mut self,
+        states: &[Vec<f64>],
+        actions: &[Vec<f64>],
+    ) -> Result<Vec<FitReport>> {
+        let backup: Vec<Option<OnlineModel>> =
+            self.models.iter().map(OnlineModel::try_clone).collect();
+        let result = self.add_and_fit(states, actions);
+        if result.is_err() {
+            for (m, b) in self.models.iter_mut().zip(backup) {
+                if let Some(b) = b {
+                    *m = b;
+                }
+            }
+        }
+        result
+    }
+
+    fn add_and_fit(&mut self, states: &[Vec<f64>], actions: &[Vec<f64>]) -> Result<Vec<FitReport>> {
+        let mut touched = vec![false; self.models.len()];
+        for (n, a) in actions.iter().enumerate() {
+            let (x, y) = (&states[n], &states[n + 1]);
+            let input = DVector::from_iterator(x.len() + a.len(), x.iter().chain(a).copied());
+            let mut target = DVector::from_row_slice(y);
+            if self.predict_change {
+                target = change_target(&input, &target)?;
+            }
+            let m = self.model_of[n];
+            self.models[m].add_sample(&input, &target)?;
+            touched[m] = true;
+        }
+        let mut fits = Vec::new();
+        for (m, model) in self.models.iter_mut().enumerate() {
+            if touched[m] {
+                let start = std::time::Instant::now();
+                let mut report = model.fit()?;
+                report.seconds = start.elapsed().as_secs_f64();
+                fits.push(report);
+            }
+        }
+        Ok(fits)
+    }
+}

@@ -1,0 +1,156 @@
+//! [`StateChange`]: a process model that learns the change of the state, `Δ = x' − x`,
+//! and predicts `x' = x + Δ` (as PILCO, PETS and most models of time-stepped dynamics do:
+//! the change is small and smooth where the next state is close to the identity).
+//!
+//! The input is `[x; a]` with `x` the first `D_y` components. For `[x; a] ~ N(μ, Σ)` and
+//! the inner model's prediction `Δ ~ N(m, S)` with Jacobian `J = ∂m/∂μ`:
+//!
+//! ```text
+//! E[x']   = μ_x + m
+//! cov[x'] = Σ_xx + S + C + Cᵀ,   C = cov(x, Δ) = Σ_{x·} Jᵀ
+//! ∂E[x']/∂μ = [I 0] + J
+//! ```
+//!
+//! `C` is exact for a Gaussian input by Stein's lemma (`cov(z, f(z)) = Σ E[∇f(z)]ᵀ` and
+//! `E[∇f(z)] = ∂E[f(z)]/∂μ`) when `J` is the exact gradient of the propagated mean (the
+//! networks' [`MeanGradient::Exact`](crate::nn::MeanGradient::Exact), LWR's exact one);
+//! with the paper's gradient it is that gradient's approximation. Where the inner model's
+//! moments are themselves approximations (the networks' diagonal propagation), the sum
+//! can have small negative eigenvalues; they are set to 0 (the nearest PSD matrix). For a
+//! point input `C = 0` and the inner model is asked for a Jacobian only when the caller
+//! wants one.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::error::{Error, Result, check_dim};
+use crate::gaussian::{CovStructure, Gaussian};
+use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
+
+/// A model of `x' = x + Δ(x, a)` around an inner model of `Δ` (module docs).
+#[derive(Debug, Clone)]
+pub struct StateChange<M> {
+    inner: M,
+}
+
+impl<M: ProcessModel> StateChange<M> {
+    /// Wraps a model of the change `Δ`, whose input `[x; a]` starts with the state.
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] when the inner model's input is smaller than its
+    /// output (the state must be part of the input).
+    pub fn new(inner: M) -> Result<Self> {
+        if inner.input_dim() < inner.output_dim() {
+            return Err(Error::DimensionMismatch {
+                what: "state-change model input (at least its output, the state)".into(),
+                expected: inner.output_dim(),
+                got: inner.input_dim(),
+            });
+        }
+        Ok(StateChange { inner })
+    }
+
+    /// The model of `Δ`.
+    pub fn inner(&self) -> &M {
+        &self.inner
+    }
+
+    /// The model of `Δ`, mutably.
+    pub fn inner_mut(&mut self) -> &mut M {
+        &mut self.inner
+    }
+
+    /// Unwraps the model of `Δ`.
+    pub fn into_inner(self) -> M {
+        self.inner
+    }
+}
+
+/// `y − x` for a sample `(x, y)` of a state-change model: the target its inner model learns.
+///
+/// # Errors
+/// [`Error::DimensionMismatch`] when `x` is shorter than `y`.
+pub(crate) fn change_target(x: &DVector<f64>, y: &DVector<f64>) -> Result<DVector<f64>> {
+    if x.len() < y.len() {
+        return Err(Error::DimensionMismatch {
+            what: "state-change sample input (at least the state)".into(),
+            expected: y.len(),
+            got: x.len(),
+        });
+    }
+    Ok(y - x.rows(0, y.len()))
+}
+
+impl<M: ProcessModel> ProcessModel for StateChange<M> {
+    fn input_dim(&self) -> usize {
+        self.inner.input_dim()
+    }
+
+    fn output_dim(&self) -> usize {
+        self.inner.output_dim()
+    }
+
+    fn can_predict(&self) -> bool {
+        self.inner.can_predict()
+    }
+
+    fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
+        check_dim("state-change model input", self.input_dim(), x.dim())?;
+        let dy = self.output_dim();
+        let uncertain = x.structure() != CovStructure::Zero;
+        let p = self.inner.predict(x, with_jacobian || uncertain)?;
+        let mut mean = p.mean;
+        mean += x.mean().rows(0, dy);
+        let mut cov = p.cov;
+        if uncertain {
+            let j = p.jacobian.as_ref().ok_or_else(|| {
+                Error::state("state-change model", "the inner model returned no Jacobian")
+            })?;
+            let c: DMatrix<f64> = x.cov().rows(0, dy) * j.transpose();
+            cov += x.cov().view((0, 0), (dy, dy));
+            cov += &c + c.transpose();
+            cov = nearest_psd((&cov + cov.transpose()) * 0.5);
+        }
+        let jacobian = if with_jacobian {
+            p.jacobian.map(|mut j| {
+                for i in 0..dy {
+                    j[(i, i)] += 1.0;
+                }
+                j
+            })
+        } else {
+            None
+        };
+        Ok(Prediction {
+            mean,
+            cov,
+            jacobian,
+        })
+    }
+}
+
+/// `cov` with its negative eigenvalues set to 0 (the nearest PSD matrix in the Frobenius
+/// norm); unchanged when it is PSD already.
+fn nearest_psd(cov: DMatrix<f64>) -> DMatrix<f64> {
+    let eig = cov.clone().symmetric_eigen();
+    if eig.eigenvalues.iter().all(|&l| l >= 0.0) {
+        return cov;
+    }
+    let clipped = eig.eigenvalues.map(|l| l.max(0.0));
+    &eig.eigenvectors * DMatrix::from_diagonal(&clipped) * eig.eigenvectors.transpose()
+}
+
+impl<M: LearningModel> LearningModel for StateChange<M> {
+    fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> Result<()> {
+        check_dim("state-change sample output", self.output_dim(), y.len())?;
+        check_dim("state-change sample input", self.input_dim(), x.len())?;
+        self.inner.add_sample(x, &change_target(x, y)?)
+    }
+
+    fn fit(&mut self) -> Result<FitReport> {
+        self.inner.fit()
+    }
+
+    fn num_samples(&self) -> usize {
+        self.inner.num_samples()
+    }
+}

@@ -1,0 +1,170 @@
+//! Time-stepped control tasks: [`StepTask`] (reset with a seed, step with an action, a
+//! known differentiable reward on state and action, optionally a terminal one) and
+//! [`Stepwise`], the same task as a [`DecomposedTask`] of `T` processes `x_{t+1} = F(x_t,
+//! u_t)` that share one time-invariant model, with the running reward as each process's
+//! stage reward and the terminal reward on `x_T`.
+//!
+//! An episode returns (Gymnasium's convention, with rewards rather than costs)
+//!
+//! ```text
+//! Σ_{t=0..T'−1} r(x_t, u_t) + r_T(x_{T'})
+//! ```
+//!
+//! with `T' ≤ T` the step at which the task reported `done` (else `T`). The terminal
+//! reward counts only at `T` itself, so a task that ends early should fold what the early
+//! end costs into its running reward.
+
+use nalgebra::DVector;
+
+use crate::error::{Error, Result};
+use crate::task::{ActionBounds, DecomposedTask, Reward};
+
+/// What one step of a [`StepTask`] observed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    /// The next state `x_{t+1}`.
+    pub state: DVector<f64>,
+    /// Whether the episode ended at this step (a terminal state, e.g. a cart off its track).
+    pub done: bool,
+}
+
+/// A time-stepped control task: the daily bread of model-based RL (a pendulum, a
+/// cart-pole), learned by one model of its dynamics and planned over a receding horizon.
+pub trait StepTask {
+    /// The state dimension.
+    fn state_dim(&self) -> usize;
+
+    /// The bounds of the action, the same at every step.
+    fn action_bounds(&self) -> &ActionBounds;
+
+    /// The episode's length `T` in steps (its time limit).
+    fn steps(&self) -> usize;
+
+    /// The running reward `r(x_t, u_t)` on `[x_t; u_t]` (dimension `state_dim + action
+    /// dim`), known to the planner.
+    fn step_reward(&self) -> &dyn Reward;
+
+    /// The terminal reward `r_T(x_T)`, if any.
+    fn terminal_reward(&self) -> Option<&dyn Reward> {
+        None
+    }
+
+    /// Starts an episode; every random choice of the episode follows from `seed`.
+    ///
+    /// # Errors
+    /// Task-specific failures.
+    fn reset(&mut self, seed: u64) -> Result<DVector<f64>>;
+
+    /// Applies `action` for one step.
+    ///
+    /// # Errors
+    /// An action of the wrong dimension, non-finite or outside the bounds; a step before
+    /// [`StepTask::reset`] or after the episode ended; task-specific failures.
+    fn step(&mut self, action: &DVector<f64>) -> Result<Step>;
+
+    /// Named scalar outcomes of the last episode (e.g. the time spent upright).
+    fn outcome(&self) -> Vec<(String, f64)> {
+        Vec::new()
+    }
+}
+
+/// A [`StepTask`] seen as a [`DecomposedTask`] of `T` processes that share model 0.
+#[derive(Debug, Clone)]
+pub struct Stepwise<T> {
+    task: T,
+    dims: Vec<usize>,
+    bounds: Vec<ActionBounds>,
+    done: bool,
+}
+
+impl<T: StepTask> Stepwise<T> {
+    /// Wraps `task`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a task of no steps or of an empty state;
+    /// [`Error::DimensionMismatch`] when a reward does not fit the state and action.
+    pub fn new(task: T) -> Result<Self> {
+        let (dx, steps) = (task.state_dim(), task.steps());
+        if steps == 0 || dx == 0 {
+            return Err(Error::invalid(
+                "step task",
+                format!("{steps} steps of a {dx}-dimensional state: needs at least one of each"),
+            ));
+        }
+        let du = task.action_bounds().dim();
+        crate::error::check_dim("step reward ([x; u])", dx + du, task.step_reward().dim())?;
+        if let Some(r) = task.terminal_reward() {
+            crate::error::check_dim("terminal reward", dx, r.dim())?;
+        }
+        let bounds = vec![task.action_bounds().clone(); steps];
+        Ok(Stepwise {
+            dims: vec![dx; steps + 1],
+            bounds,
+            task,
+            done: false,
+        })
+    }
+
+    /// The task.
+    pub fn task(&self) -> &T {
+        &self.task
+    }
+
+    /// The task, mutably.
+    pub fn task_mut(&mut self) -> &mut T {
+        &mut self.task
+    }
+
+    /// Unwraps the task.
+    pub fn into_inner(self) -> T {
+        self.task
+    }
+}
+
+impl<T: StepTask> DecomposedTask for Stepwise<T> {
+    fn state_dims(&self) -> &[usize] {
+        &self.dims
+    }
+
+    fn action_bounds(&self) -> &[ActionBounds] {
+        &self.bounds
+    }
+
+    fn reward(&self, k: usize) -> Option<&dyn Reward> {
+        if k + 1 == self.dims.len() {
+            self.task.terminal_reward()
+        } else {
+            None
+        }
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<DVector<f64>> {
+        self.done = false;
+        self.task.reset(seed)
+    }
+
+    fn execute(&mut self, action: &DVector<f64>) -> Result<DVector<f64>> {
+        if self.done {
+            return Err(Error::state("step task", "the episode has ended"));
+        }
+        let step = self.task.step(action)?;
+        self.done = step.done;
+        Ok(step.state)
+    }
+
+    fn outcome(&self) -> Vec<(String, f64)> {
+        self.task.outcome()
+    }
+
+    fn stage_reward(&self, n: usize) -> Option<&dyn Reward> {
+        (n < self.bounds.len()).then(|| self.task.step_reward())
+    }
+
+    fn model_index(&self, _n: usize) -> usize {
+        0
+    }
+
+    fn ended(&self) -> bool {
+        self.done
+    }
+}
