@@ -1,5 +1,6 @@
 //! The single integration-test binary (heavy dependencies link once).
 
+mod control;
 mod ddp;
 mod foundation;
 mod lwr;
