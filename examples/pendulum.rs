@@ -9,10 +9,8 @@ mod control;
 use clap::Parser;
 use control::{ARMS, AppResult, Bench, Pose};
 use nnddp::control::Pendulum;
-use nnddp::ddp::{DdpConfig, DdpPlanner, StepRule};
 use nnddp::nn::NnParams;
 use nnddp::rl::LearnerConfig;
-use nnddp::task::StepTask;
 
 #[derive(Parser)]
 #[command(about = "Pendulum-v1: learned networks, LWR, true model and random actions")]
@@ -30,21 +28,14 @@ struct Args {
     #[arg(long, default_value_t = 20)]
     horizon: usize,
     /// Gradient iterations per plan.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 5)]
     iterations: usize,
+    /// The planner: ilqr (iterative LQR) or ddp (the paper's gradient ascent).
+    #[arg(long, default_value = "ddp")]
+    planner: String,
     /// Arms to run (of nn, lwr, true, random).
     #[arg(long, value_delimiter = ',', default_values_t = ARMS.map(String::from))]
     arms: Vec<String>,
-}
-
-/// The receding-horizon planner: warm-started gradient ascent with a line search.
-fn planner(iterations: usize) -> AppResult<DdpPlanner> {
-    Ok(DdpPlanner::new(DdpConfig {
-        step: StepRule::LINE_SEARCH,
-        max_iterations: iterations,
-        initial_guesses: 3,
-        ..DdpConfig::plain()
-    })?)
 }
 
 fn main() -> AppResult {
@@ -56,16 +47,15 @@ fn main() -> AppResult {
         true_model: |p: &Pendulum| p.true_model(),
         nn: NnParams::default().with_hidden(&[64, 64]),
         learner: LearnerConfig::receding_horizon(args.horizon, 1, 1),
-        planner: planner(args.iterations)?,
+        planner: control::planner(&args.planner, args.iterations, 3)?,
         episodes: args.episodes,
         seeds: (0..args.seeds).collect(),
-        late: 5..10,
+        late: args.episodes / 2..args.episodes,
         pose: Pose {
             angle: |x| x[1].atan2(x[0]),
             pivot: |_| 0.0,
         },
     };
-    let _ = Pendulum::gymnasium().steps();
     let arms: Vec<&'static str> = ARMS
         .into_iter()
         .filter(|a| args.arms.iter().any(|b| b == a))

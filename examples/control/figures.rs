@@ -290,12 +290,7 @@ fn summary(name: &str, runs: &[Run], late: std::ops::Range<usize>) -> Value {
             continue;
         }
         let window = |r: &Run| -> Vec<nnddp::rl::EpisodeRecord> {
-            let range = if matches!(arm, "nn" | "lwr") {
-                late.clone()
-            } else {
-                0..r.records.len()
-            };
-            r.records.get(range).unwrap_or(&[]).to_vec()
+            r.records.get(late.clone()).unwrap_or(&[]).to_vec()
         };
         let per_seed: Vec<f64> = mine
             .iter()
@@ -314,6 +309,7 @@ fn summary(name: &str, runs: &[Run], late: std::ops::Range<usize>) -> Value {
             arm.into(),
             json!({
                 "mean_cost": mean(&per_seed),
+                "mean_cost_all_episodes": mean(&mine.iter().flat_map(|r| r.records.iter().map(|e| outcome(e, "cost"))).collect::<Vec<_>>()),
                 "per_seed_cost": per_seed,
                 "held_share": mean(&late_records.iter().map(|e| outcome(e, "held")).collect::<Vec<_>>()),
                 "upright_seconds": mean(&late_records.iter().map(|e| outcome(e, "upright_seconds")).collect::<Vec<_>>()),
@@ -328,6 +324,13 @@ fn summary(name: &str, runs: &[Run], late: std::ops::Range<usize>) -> Value {
         "example": name,
         "seeds": runs.iter().map(|r| r.seed).collect::<std::collections::BTreeSet<_>>(),
         "late_episodes": [late.start, late.end],
+        "nn_over_true": ratio(&arms),
         "arms": arms,
     })
+}
+
+/// The networks' mean late cost over the true model's on the same episodes.
+fn ratio(arms: &serde_json::Map<String, Value>) -> Option<f64> {
+    let cost = |a: &str| arms.get(a)?.get("mean_cost")?.as_f64();
+    Some(cost("nn")? / cost("true")?)
 }

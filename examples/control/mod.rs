@@ -8,7 +8,10 @@ mod figures;
 use std::path::{Path, PathBuf};
 
 use nnddp::analytic::FnModel;
-use nnddp::ddp::DdpPlanner;
+use nnddp::ddp::{
+    CemConfig, CemPlanner, DdpConfig, DdpPlanner, IlqrConfig, IlqrPlanner, Planner, Refined,
+    StepRule,
+};
 use nnddp::nn::NnParams;
 use nnddp::rl::{
     EpisodeRecord, FixedModel, LearnerConfig, ModelKind, OnlineLearner, OnlineModel, Trial,
@@ -37,8 +40,8 @@ pub struct Bench<T> {
     pub nn: NnParams,
     /// The learner for the learned arms (horizon, re-planning, random episodes).
     pub learner: LearnerConfig,
-    /// The planner of every arm.
-    pub planner: DdpPlanner,
+    /// The planner of every arm, and its settings for the trials' setup files.
+    pub planner: (Box<dyn Planner + Sync>, serde_json::Value),
     /// Episodes per seed.
     pub episodes: usize,
     /// The seeds.
@@ -65,7 +68,7 @@ struct Setup<'a> {
     bench: &'a str,
     arm: &'a str,
     learner: LearnerConfig,
-    planner: nnddp::ddp::DdpConfig,
+    planner: &'a serde_json::Value,
     nn: Option<&'a NnParams>,
 }
 
@@ -101,12 +104,13 @@ impl<T: StepTask + 'static> Bench<T> {
             bench: self.name,
             arm,
             learner: *learner.config(),
-            planner: *self.planner.config(),
+            planner: &self.planner.1,
             nn: (arm == "nn").then_some(&self.nn),
         };
         let trial = Trial::open(dir, &setup)?;
         let options = TrialOptions::new(self.episodes);
-        trial.run(&mut learner, &mut task, &self.planner, options, &mut |_| {})?;
+        let planner = self.planner.0.as_ref();
+        trial.run(&mut learner, &mut task, planner, options, &mut |_| {})?;
         Ok(Run {
             arm,
             seed,
@@ -170,4 +174,64 @@ pub fn one_step(records: &[EpisodeRecord]) -> Option<(Vec<f64>, f64)> {
     let all: Vec<usize> = (0..steps).collect();
     let h = shared_model_health(records, 0, &all);
     (h.checked > 0).then_some((h.rms, h.coverage_2sigma))
+}
+
+/// The planner of the control benchmarks: iLQR (`ilqr`), the paper's gradient ascent with
+/// a line search (`ddp`), or the latter refined by the former (`ddp+ilqr`); `iterations`
+/// per plan (each), `guesses` starting guesses.
+pub fn planner(
+    kind: &str,
+    iterations: usize,
+    guesses: usize,
+) -> AppResult<(Box<dyn Planner + Sync>, serde_json::Value)> {
+    let ilqr = IlqrConfig {
+        max_iterations: iterations,
+        initial_guesses: guesses,
+        ..IlqrConfig::default()
+    };
+    let ddp = DdpConfig {
+        step: StepRule::LINE_SEARCH,
+        max_iterations: iterations,
+        initial_guesses: guesses,
+        tolerance: 0.0,
+        ..DdpConfig::plain()
+    };
+    let setup = serde_json::json!({ "kind": kind, "ilqr": ilqr, "ddp": ddp });
+    let planner: Box<dyn Planner + Sync> = match kind {
+        "ilqr" => Box::new(IlqrPlanner::new(ilqr)?),
+        "ddp" => Box::new(DdpPlanner::new(ddp)?),
+        "ddp+ilqr" => {
+            let refine = IlqrConfig {
+                initial_guesses: 1,
+                ..ilqr
+            };
+            Box::new(Refined::new(
+                DdpPlanner::new(ddp)?,
+                IlqrPlanner::new(refine)?,
+            ))
+        }
+        "cem+ilqr" => {
+            let cem = CemConfig {
+                population: 32,
+                elites: 4,
+                iterations: 4,
+                initial_guesses: guesses,
+                ..CemConfig::default()
+            };
+            let refine = IlqrConfig {
+                initial_guesses: 1,
+                ..ilqr
+            };
+            Box::new(Refined::new(
+                CemPlanner::new(cem)?,
+                IlqrPlanner::new(refine)?,
+            ))
+        }
+        other => {
+            return Err(
+                format!("unknown planner {other:?} (ilqr, ddp, ddp+ilqr or cem+ilqr)").into(),
+            );
+        }
+    };
+    Ok((planner, setup))
 }

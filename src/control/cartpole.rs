@@ -18,8 +18,9 @@
 //! cart leaves the track, `|x| > 2.4` m (Gymnasium's threshold). The cost is PILCO's
 //! saturating one (Deisenroth & Rasmussen 2011) on the distance `d` of the pole's tip from
 //! its upright position, `1 − exp(−d² / (2 · 0.25²))`, with the full pole length
-//! `l = 2L = 1` m: `d² = (x + l sin θ)² + (l cos θ − l)²`. The planner's state is
-//! `[x, ẋ, cos θ, sin θ, θ̇]`.
+//! `l = 2L = 1` m: `d² = (x + l sin θ)² + (l cos θ − l)²`, charged on the state before
+//! every step and on the final state (the terminal reward), so at most 41 per episode.
+//! The planner's state is `[x, ẋ, cos θ, sin θ, θ̇]`.
 
 use std::f64::consts::PI;
 
@@ -141,6 +142,7 @@ pub struct CartPoleSwingUp {
     config: CartPoleConfig,
     bounds: ActionBounds,
     reward: CartPoleReward,
+    terminal: CartPoleReward,
     state: [f64; 4],
     step: usize,
     cost: f64,
@@ -164,9 +166,11 @@ impl CartPoleSwingUp {
     pub fn new(config: CartPoleConfig) -> Result<Self> {
         config.validate()?;
         let f = config.max_force;
+        let reward = CartPoleReward::new(2.0 * config.half_length, config.cost_width)?;
         Ok(CartPoleSwingUp {
             bounds: ActionBounds::from_pairs(&[(-f, f)])?,
-            reward: CartPoleReward::new(2.0 * config.half_length, config.cost_width)?,
+            reward,
+            terminal: reward.on_state(),
             config,
             state: [0.0; 4],
             step: 0,
@@ -239,6 +243,10 @@ impl StepTask for CartPoleSwingUp {
         &self.reward
     }
 
+    fn terminal_reward(&self) -> Option<&dyn Reward> {
+        Some(&self.terminal)
+    }
+
     fn reset(&mut self, seed: u64) -> Result<DVector<f64>> {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let mut noise = || rng.random_range(-0.05..0.05);
@@ -268,6 +276,8 @@ impl StepTask for CartPoleSwingUp {
         if self.done {
             // The steps not run are charged the largest cost, so leaving the track never pays.
             self.cost += (self.config.steps - self.step) as f64;
+        } else if self.step == self.config.steps {
+            self.cost -= self.terminal.value(&observe(&self.state))?;
         }
         Ok(Step {
             state: observe(&self.state),
@@ -275,7 +285,8 @@ impl StepTask for CartPoleSwingUp {
         })
     }
 
-    /// `cost` (summed, the steps after leaving the track at 1 each), `upright_seconds`,
+    /// `cost` (summed over the states before each step and the final state, the steps
+    /// after leaving the track at 1 each), `upright_seconds`,
     /// `held` (1 when the pole was upright, `|θ| < 0.2` rad, at every step of the last
     /// second and the cart stayed on the track) and `left_track` (1 or 0).
     fn outcome(&self) -> Vec<(String, f64)> {
@@ -302,6 +313,7 @@ impl StepTask for CartPoleSwingUp {
 pub struct CartPoleReward {
     pole: f64,
     width: f64,
+    dim: usize,
 }
 
 impl CartPoleReward {
@@ -312,12 +324,21 @@ impl CartPoleReward {
     pub fn new(pole: f64, width: f64) -> Result<Self> {
         check_positive("pole length", pole)?;
         check_positive("cost width", width)?;
-        Ok(CartPoleReward { pole, width })
+        Ok(CartPoleReward {
+            pole,
+            width,
+            dim: 6,
+        })
+    }
+
+    /// The same cost on the state alone, `[x, ẋ, cos θ, sin θ, θ̇]`: the terminal reward.
+    pub fn on_state(self) -> Self {
+        CartPoleReward { dim: 5, ..self }
     }
 
     /// `exp(q d²)` with `q = −1/(2σ²)`, `∇d²` over `(x, cos θ, sin θ)` and `q`.
     fn parts(&self, x: &DVector<f64>) -> Result<(f64, [f64; 3], f64)> {
-        check_dim("cart-pole reward input", 6, x.len())?;
+        check_dim("cart-pole reward input", self.dim, x.len())?;
         check_finite("cart-pole reward input", x.iter())?;
         let l = self.pole;
         let (dx, dy) = (x[0] + l * x[3], l * x[2] - l);
@@ -332,7 +353,7 @@ const POS: [usize; 3] = [0, 2, 3];
 
 impl Reward for CartPoleReward {
     fn dim(&self) -> usize {
-        6
+        self.dim
     }
 
     fn value(&self, x: &DVector<f64>) -> Result<f64> {
@@ -341,7 +362,7 @@ impl Reward for CartPoleReward {
 
     fn gradient(&self, x: &DVector<f64>) -> Result<DVector<f64>> {
         let (e, g, q) = self.parts(x)?;
-        let mut out = DVector::zeros(6);
+        let mut out = DVector::zeros(self.dim);
         for (i, &p) in POS.iter().enumerate() {
             out[p] = e * q * g[i];
         }
@@ -357,7 +378,7 @@ impl Reward for CartPoleReward {
             [0.0, 2.0 * l * l, 0.0],
             [2.0 * l, 0.0, 2.0 * l * l],
         ];
-        let mut h = DMatrix::zeros(6, 6);
+        let mut h = DMatrix::zeros(self.dim, self.dim);
         for i in 0..3 {
             for j in 0..3 {
                 h[(POS[i], POS[j])] = e * (q * q * g[i] * g[j] + q * dd[i][j]);

@@ -19,7 +19,10 @@
 //! * [`Planner`]: the trait of a planner, with its [`PlanRequest`]s, [`Plan`]s and their
 //!   [`PlanReport`]s (receding horizon);
 //! * [`DdpPlanner`]: the paper's multi-criteria gradient ascent, with reference states;
-//! * [`CemPlanner`]: the cross-entropy method behind the same trait.
+//! * [`CemPlanner`]: the cross-entropy method behind the same trait;
+//! * [`IlqrPlanner`]: DDP in its iterative-LQR form (second-order backward pass, feedback
+//!   line search) on the mean path, for the `Sum` criterion: the controller of the
+//!   time-stepped benchmarks.
 //!
 //! ```
 //! use nalgebra::{DMatrix, DVector, dmatrix, dvector};
@@ -48,11 +51,15 @@ mod cem;
 mod chain;
 mod criterion;
 mod gradient;
+mod ilqr;
 mod plan;
 mod reference;
+mod refine;
 
 pub use cem::{CemConfig, CemPlanner};
 pub use chain::{Actions, Chain, Process, Rollout};
 pub use criterion::Criterion;
 pub use gradient::{DdpConfig, DdpPlanner, GradientMode, MultiCriteria, StepRule};
+pub use ilqr::{IlqrConfig, IlqrPlanner};
 pub use plan::{PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason};
+pub use refine::Refined;

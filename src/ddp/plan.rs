@@ -196,6 +196,8 @@ pub enum PhaseKind {
     Ideal,
     /// Cross-entropy method iterations.
     CrossEntropy,
+    /// Iterative-LQR iterations.
+    Ilqr,
 }
 
 /// One phase of a plan.

@@ -53,6 +53,13 @@ pub struct LearnerConfig {
     /// consecutive states.
     #[serde(default)]
     pub predict_change: bool,
+    /// Keep the horizon's length near the end of the episode: the stages past the last
+    /// repeat the last process (its model, bounds and stage reward) and the reward on the
+    /// last state moves to the window's end, so a controller does not give up what it
+    /// holds because the episode is about to end. For tasks whose processes share one
+    /// model (time-stepped ones); needs a horizon.
+    #[serde(default)]
+    pub plan_past_end: bool,
 }
 
 fn one() -> usize {
@@ -81,11 +88,13 @@ impl LearnerConfig {
             replan_every: 1,
             warm_start: false,
             predict_change: false,
+            plan_past_end: false,
         }
     }
 
     /// Receding-horizon control of a time-stepped task ([`crate::task::Stepwise`]): plans
-    /// over `horizon` steps warm-started from the previous plan, re-planning every
+    /// over `horizon` steps (also near the episode's end, [`Self::plan_past_end`])
+    /// warm-started from the previous plan, re-planning every
     /// `replan_every` steps, one model of the state change shared by all steps, calibrated
     /// error bars, `random_episodes` episodes of random actions first and no past
     /// episodes' actions as guesses (their states differ from step to step).
@@ -97,6 +106,7 @@ impl LearnerConfig {
             replan_every,
             warm_start: true,
             predict_change: true,
+            plan_past_end: true,
             ..LearnerConfig::default()
         }
     }
@@ -108,6 +118,12 @@ impl LearnerConfig {
     pub fn validate(&self) -> Result<()> {
         if self.horizon == Some(0) {
             return Err(Error::invalid("horizon", "must be at least 1 stage"));
+        }
+        if self.plan_past_end && self.horizon.is_none() {
+            return Err(Error::invalid(
+                "plan_past_end",
+                "needs a horizon (plans without one end with the task)",
+            ));
         }
         if self.replan_every == 0 {
             return Err(Error::invalid("replan_every", "must be at least 1"));
@@ -407,23 +423,36 @@ impl OnlineLearner {
         }
         let n_proc = self.bounds.len();
         // The chain starts at stage 0 without a horizon (the paper's loop), at `n` with one.
+        // Past the end (`plan_past_end`), stages repeat the last process.
         let (first, end) = match self.config.horizon {
+            Some(h) if self.config.plan_past_end => (n, n + h),
             Some(h) => (n, (n + h).min(n_proc)),
             None => (0, n_proc),
         };
-        let views: Vec<_> = (first..end).map(|k| self.models.view(k)).collect();
+        let process = |k: usize| k.min(n_proc - 1);
+        let views: Vec<_> = (first..end).map(|k| self.models.view(process(k))).collect();
         let processes = views
             .iter()
-            .zip(&self.bounds[first..end])
-            .map(|(m, b)| Process {
+            .zip(first..end)
+            .map(|(m, k)| Process {
                 model: m as &dyn ProcessModel,
-                bounds: b,
+                bounds: &self.bounds[process(k)],
             })
             .collect();
-        let rewards = (first..=end).map(|k| task.reward(k)).collect();
-        let mut chain = Chain::new(&self.state_dims[first..=end], processes, rewards)?;
+        // The last state's reward (a terminal one) stays on the window's last state.
+        let rewards = (first..=end)
+            .map(|k| match k {
+                k if k == end && end >= n_proc => task.reward(n_proc),
+                k if k < n_proc => task.reward(k),
+                _ => None,
+            })
+            .collect();
+        let dims: Vec<usize> = (first..=end)
+            .map(|k| self.state_dims[k.min(n_proc)])
+            .collect();
+        let mut chain = Chain::new(&dims, processes, rewards)?;
         for k in first..end {
-            if let Some(r) = task.stage_reward(k) {
+            if let Some(r) = task.stage_reward(process(k)) {
                 chain = chain.with_stage_reward(k - first, r)?;
             }
         }

@@ -1,3 +1,4 @@
 mod chain;
+mod ilqr;
 mod planner;
 mod reward;

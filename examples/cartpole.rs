@@ -1,0 +1,78 @@
+//! A cart-pole swing-up on Gymnasium's CartPole-v1 equations (continuous force, the pole
+//! starting down, PILCO's saturating cost) learned on-line and controlled by
+//! receding-horizon DDP on the learned model, beside LWR, the same planner on the true
+//! dynamics and random actions, on the same seeds.
+//!
+//! `cargo run --release --example cartpole -- --out out/cartpole`
+
+mod control;
+
+use clap::Parser;
+use control::{ARMS, AppResult, Bench, Pose};
+use nnddp::control::{CartPoleConfig, CartPoleSwingUp};
+use nnddp::nn::NnParams;
+use nnddp::rl::LearnerConfig;
+
+#[derive(Parser)]
+#[command(about = "Cart-pole swing-up: learned networks, LWR, true model and random actions")]
+struct Args {
+    /// Output folder (one trial folder per arm and seed, CSV, PNG, JSON).
+    #[arg(long, default_value = "out/cartpole")]
+    out: std::path::PathBuf,
+    /// Seeds 0, 1, … (10 for the benchmark).
+    #[arg(long, default_value_t = 3)]
+    seeds: u64,
+    /// Episodes per seed.
+    #[arg(long, default_value_t = 15)]
+    episodes: usize,
+    /// Planning horizon in control steps of 0.1 s.
+    #[arg(long, default_value_t = 12)]
+    horizon: usize,
+    /// Gradient iterations per plan.
+    #[arg(long, default_value_t = 10)]
+    iterations: usize,
+    /// Initial guesses per plan (the warm start and random ones).
+    #[arg(long, default_value_t = 3)]
+    guesses: usize,
+    /// The planner: ilqr (iterative LQR) or ddp (the paper's gradient ascent).
+    #[arg(long, default_value = "cem+ilqr")]
+    planner: String,
+    /// Episodes of random actions before the learned arms plan.
+    #[arg(long, default_value_t = 3)]
+    random_episodes: usize,
+    /// Arms to run (of nn, lwr, true, random).
+    #[arg(long, value_delimiter = ',', default_values_t = ARMS.map(String::from))]
+    arms: Vec<String>,
+}
+
+fn swing_up() -> CartPoleSwingUp {
+    CartPoleSwingUp::new(CartPoleConfig::default()).expect("the default constants are valid")
+}
+
+fn main() -> AppResult {
+    let args = Args::parse();
+    let out = nnddp::plot::prepare_output(&args.out)?;
+    let bench = Bench {
+        name: "cartpole",
+        make_task: swing_up,
+        true_model: |c: &CartPoleSwingUp| c.true_model(),
+        nn: NnParams::default().with_hidden(&[64, 64]),
+        learner: LearnerConfig::receding_horizon(args.horizon, 1, args.random_episodes),
+        planner: control::planner(&args.planner, args.iterations, args.guesses)?,
+        episodes: args.episodes,
+        seeds: (0..args.seeds).collect(),
+        late: args.episodes.saturating_sub(5)..args.episodes,
+        pose: Pose {
+            angle: |x| x[3].atan2(x[2]),
+            pivot: |x| x[0],
+        },
+    };
+    let arms: Vec<&'static str> = ARMS
+        .into_iter()
+        .filter(|a| args.arms.iter().any(|b| b == a))
+        .collect();
+    let runs = bench.run_all(&out, &arms)?;
+    let summary = control::write_outputs(&out, bench.name, &runs, bench.late.clone(), bench.pose)?;
+    println!("{}", serde_json::to_string(&summary)?);
+    Ok(())
+}
