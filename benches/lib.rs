@@ -14,11 +14,16 @@
 //!   settle) of a good pour with 100 particles, and with 300 and 1000 smaller ones filling
 //!   the cup as much; and the scene before issue 14 (taller cup, equal spheres, no
 //!   vibration) with 100 particles as the peer.
+//! * `control`: one control step's re-plan over the time-stepped benchmarks' horizon
+//!   (`control.rs`).
 //! * `peak`: a 512³ f64 matrix product through matrixmultiply (nalgebra's kernel), the
 //!   practical peak the batch propagation is compared with.
 //!
 //! `cargo bench --bench lib`; `bash benches/peers/run.sh` adds the numpy peer and ratios.
 
+mod control;
+
+use control::control;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{DMatrix, DVector};
 use nnddp::ddp::{
@@ -333,6 +338,7 @@ criterion_group!(
     lwr,
     planning,
     pour,
+    control,
     peak
 );
 criterion_main!(benches);

@@ -60,8 +60,10 @@ impl ProcessModel for LinearModel {
 
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
         check_dim("model input", self.input_dim(), x.dim())?;
+        crate::gaussian::check_input("linear model input", x)?;
         let mean = &self.a * x.mean() + &self.b;
         let cov = &self.a * x.cov() * self.a.transpose() + &self.noise;
+        check_finite("linear model output", mean.iter().chain(cov.iter()))?;
         Ok(Prediction {
             mean,
             cov,
@@ -143,6 +145,7 @@ impl ProcessModel for FnModel {
 
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
         check_dim("model input", self.input_dim, x.dim())?;
+        crate::gaussian::check_input("function model input", x)?;
         let mean = (self.f)(x.mean());
         check_dim("model output", self.output_dim, mean.len())?;
         check_finite("model output", mean.iter())?;
@@ -162,6 +165,7 @@ impl ProcessModel for FnModel {
             }
             _ => self.noise.clone(),
         };
+        check_finite("function model output covariance", cov.iter())?;
         Ok(Prediction {
             mean,
             cov,

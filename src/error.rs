@@ -93,6 +93,19 @@ pub enum Error {
         /// What was wrong.
         reason: String,
     },
+    /// A value whose magnitude exceeds the bound beyond which the moments' sums and
+    /// products overflow ([`crate::MAX_MAGNITUDE`]).
+    #[error(
+        "{what}: {value:e} exceeds the bound {bound:e} beyond which sums and products of the moments overflow"
+    )]
+    TooLarge {
+        /// What held it (e.g. "covariance entry (0, 1)").
+        what: String,
+        /// The value.
+        value: f64,
+        /// The bound it exceeds.
+        bound: f64,
+    },
     /// A simulation could not produce its result (e.g. it did not finish in its time).
     #[error("simulation: {0}")]
     Simulation(String),

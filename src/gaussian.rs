@@ -6,6 +6,14 @@
 //! Within the tolerance the stored covariance is symmetrised exactly, and whether it is
 //! zero or diagonal is recorded, so that models can take the deterministic path (`Σ = 0`,
 //! the paper's Eq. 1-4) or the cheap diagonal path (Eq. 13-16 with `(W ∘ W) σ²`).
+//!
+//! One rule bounds magnitudes: every mean and covariance entry is at most
+//! [`MAX_MAGNITUDE`] (`1e100`) in absolute value, so that the traces, sums and products
+//! that propagation forms (`A Σ Aᵀ`, `(W ∘ W) σ²`, quadratic forms of a few thousand
+//! terms) stay far from `f64::MAX` ≈ `1.8e308`. [`Gaussian::new`] refuses more with
+//! [`Error::TooLarge`], and every [`ProcessModel`](crate::ProcessModel) of the crate
+//! applies the same check to its input (which may have been propagated rather than
+//! constructed).
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -14,6 +22,54 @@ use crate::error::{Error, Result, check_dim, check_finite};
 
 /// Relative tolerance of the symmetry and positive semi-definiteness checks.
 pub const COV_TOLERANCE: f64 = 1e-9;
+
+/// The largest magnitude of a mean or covariance entry (module docs): `1e100`.
+pub const MAX_MAGNITUDE: f64 = 1e100;
+
+/// Checks every entry of `x`'s mean and covariance against [`MAX_MAGNITUDE`].
+///
+/// # Errors
+/// [`Error::TooLarge`] naming the first entry beyond it.
+pub(crate) fn check_magnitude(what: &str, mean: &DVector<f64>, cov: &DMatrix<f64>) -> Result<()> {
+    if let Some((i, v)) = mean
+        .iter()
+        .enumerate()
+        .find(|(_, v)| v.abs() > MAX_MAGNITUDE)
+    {
+        return Err(Error::TooLarge {
+            what: format!("{what} mean entry {i}"),
+            value: *v,
+            bound: MAX_MAGNITUDE,
+        });
+    }
+    let n = cov.nrows();
+    if let Some(k) = cov.iter().position(|v| v.abs() > MAX_MAGNITUDE) {
+        return Err(Error::TooLarge {
+            what: format!("{what} covariance entry ({}, {})", k % n, k / n),
+            value: cov[k],
+            bound: MAX_MAGNITUDE,
+        });
+    }
+    Ok(())
+}
+
+/// A square, finite, symmetric (symmetrised within [`COV_TOLERANCE`]) and PSD matrix
+/// that is not a covariance (e.g. a reward's weight), so without the magnitude bound.
+///
+/// # Errors
+/// As [`Gaussian::new`] but for [`Error::TooLarge`], naming `what`.
+pub(crate) fn psd_matrix(what: &str, m: DMatrix<f64>) -> Result<DMatrix<f64>> {
+    check_dim(&format!("{what} columns"), m.nrows(), m.ncols())?;
+    check_finite(what, m.iter())?;
+    let m = symmetrised(m, what)?;
+    check_psd(&m, structure_of(&m), what)?;
+    Ok(m)
+}
+
+/// [`check_magnitude`] of a model's input.
+pub(crate) fn check_input(what: &str, x: &Gaussian) -> Result<()> {
+    check_magnitude(what, &x.mean, &x.cov)
+}
 
 /// A validated multivariate normal distribution.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -43,13 +99,19 @@ struct RawGaussian {
 }
 
 impl Gaussian {
-    /// Builds `N(mean, cov)` after checking dimensions, finiteness, symmetry and PSD-ness.
+    /// Builds `N(mean, cov)` after checking dimensions, finiteness, magnitudes, symmetry
+    /// and PSD-ness.
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`], [`Error::NonFinite`], [`Error::TooLarge`] (an entry
+    /// beyond [`MAX_MAGNITUDE`]), [`Error::NotSymmetric`] or [`Error::NotPsd`].
     pub fn new(mean: DVector<f64>, cov: DMatrix<f64>) -> Result<Self> {
         let n = mean.len();
         check_finite("Gaussian mean", mean.iter())?;
         check_dim("covariance rows", n, cov.nrows())?;
         check_dim("covariance columns", n, cov.ncols())?;
         check_finite("covariance", cov.iter())?;
+        check_magnitude("Gaussian", &mean, &cov)?;
         let cov = symmetrised(cov, "covariance")?;
         let structure = structure_of(&cov);
         check_psd(&cov, structure, "covariance")?;

@@ -43,7 +43,10 @@
 //! [`nn`] (networks, training, moment propagation, the combined model), [`lwr`] (the
 //! locally weighted regression baseline), [`analytic`] (linear and function models),
 //! [`ddp`] (chains, criteria, the multi-criteria gradient planner and CEM, Section III),
-//! [`task`] (the [`DecomposedTask`](task::DecomposedTask) trait, action bounds, rewards), `pour` (feature `sim`: the rapier3d pouring simulation,
+//! [`task`] (the [`DecomposedTask`](task::DecomposedTask) and [`StepTask`](task::StepTask)
+//! traits, action bounds, rewards on states and stages), [`control`] (Gymnasium's
+//! Pendulum-v1 and a cart-pole swing-up on CartPole-v1's equations, docs/control.md),
+//! [`StateChange`] (models of the state's change), `pour` (feature `sim`: the rapier3d pouring simulation,
 //! Section IV), [`pr2`] (the robot task of Section V, simulated or over TCP), [`rl`] (the
 //! on-line learning loop, its episode log, checkpoints and studies), [`fsio`] (atomic
 //! and bounded file access).
@@ -77,7 +80,7 @@ pub use nalgebra;
 pub use rand;
 
 pub use error::{Error, Result};
-pub use gaussian::{CovStructure, Gaussian};
+pub use gaussian::{CovStructure, Gaussian, MAX_MAGNITUDE};
 pub use model::{FitReport, LearningModel, Prediction, ProcessModel, StopReason};
 pub use state_change::StateChange;
 
@@ -85,3 +88,8 @@ pub use state_change::StateChange;
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 pub struct ReadmeDoctests;
+
+/// The "your own task" examples of docs/control.md, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../docs/control.md")]
+pub struct ControlDoctests;

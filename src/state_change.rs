@@ -95,6 +95,7 @@ impl<M: ProcessModel> ProcessModel for StateChange<M> {
 
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
         check_dim("state-change model input", self.input_dim(), x.dim())?;
+        crate::gaussian::check_input("state-change model input", x)?;
         let dy = self.output_dim();
         let uncertain = x.structure() != CovStructure::Zero;
         let p = self.inner.predict(x, with_jacobian || uncertain)?;

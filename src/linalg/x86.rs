@@ -62,8 +62,11 @@ macro_rules! simd_kernels {
                         assert_eq!(y.len(), s.len());
                         rows::<4, true, true>(w, ld, cols, x, v, y, s)
                     }
-                    (Some((x, y)), None) => rows::<8, true, false>(w, ld, cols, x, &[], y, &mut []),
-                    (None, Some((v, s))) => rows::<8, false, true>(w, ld, cols, &[], v, &mut [], s),
+                    // One block height for all three, so that which rows the blocks and
+                    // which the tail compute (in another summation order) does not depend
+                    // on what else is computed: `s` alone equals `s` with `y`, bit for bit.
+                    (Some((x, y)), None) => rows::<4, true, false>(w, ld, cols, x, &[], y, &mut []),
+                    (None, Some((v, s))) => rows::<4, false, true>(w, ld, cols, &[], v, &mut [], s),
                     (None, None) => {}
                 }
             }

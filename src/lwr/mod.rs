@@ -124,6 +124,8 @@ pub struct Lwr {
     nearest: Vec<f64>,
     /// The factor `s` on the residual std-dev ([`Lwr::set_noise_scale`]).
     noise_scale: f64,
+    /// Why the last fit failed, until one succeeds (not saved).
+    fit_failure: Option<String>,
 }
 
 /// The `format` tag of saved LWR models.
@@ -167,6 +169,7 @@ impl Lwr {
             targets: DMatrix::zeros(output_dim, 0),
             nearest: Vec::new(),
             noise_scale: 1.0,
+            fit_failure: None,
         })
     }
 
@@ -209,6 +212,16 @@ impl Lwr {
     /// As [`ProcessModel::predict`].
     pub fn predict_with(&self, x: &Gaussian, gradient: Option<LwrGradient>) -> Result<Prediction> {
         check_dim("LWR input", self.input_dim, x.dim())?;
+        crate::gaussian::check_input("LWR input", x)?;
+        if let Some(failure) = &self.fit_failure {
+            return Err(Error::state(
+                "LWR model",
+                format!(
+                    "{} samples but no usable fit: its last fit failed ({failure})",
+                    self.num_samples()
+                ),
+            ));
+        }
         if !self.can_predict() {
             return Err(Error::NotEnoughSamples {
                 what: "LWR prediction".into(),
@@ -414,7 +427,10 @@ impl LearningModel for Lwr {
         Ok(())
     }
 
-    /// LWR is fitted at query time; this only checks that there is data.
+    /// LWR is fitted at query time; this checks that there is data and that its scale
+    /// does not overflow the weighted normal equations (the squared sums of inputs and
+    /// outputs are finite). After a failed fit the model answers predictions with
+    /// [`Error::InvalidState`] naming the failure until a fit succeeds.
     fn fit(&mut self) -> Result<FitReport> {
         if self.num_samples() == 0 {
             return Err(Error::NotEnoughSamples {
@@ -423,6 +439,15 @@ impl LearningModel for Lwr {
                 got: 0,
             });
         }
+        let scale = self.design.norm_squared() + self.targets.norm_squared();
+        if !scale.is_finite() {
+            let e = Error::NonFinite {
+                what: "LWR data (the samples' squared sums overflow)".into(),
+            };
+            self.fit_failure = Some(e.to_string());
+            return Err(e);
+        }
+        self.fit_failure = None;
         Ok(FitReport {
             samples: self.num_samples(),
             updates: 0,

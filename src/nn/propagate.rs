@@ -68,9 +68,10 @@ pub struct Moments {
     pub jacobian: Option<DMatrix<f64>>,
 }
 
-/// The largest input variance [`Mlp::propagate`] accepts (1e100): beyond it the
-/// pre-activation variances overflow and the moments would be meaningless.
-pub const MAX_INPUT_VARIANCE: f64 = 1e100;
+/// The largest input variance [`Mlp::propagate`] accepts: the crate's one bound on mean
+/// and covariance entries, [`crate::MAX_MAGNITUDE`] (beyond it the pre-activation
+/// variances overflow and the moments would be meaningless).
+pub const MAX_INPUT_VARIANCE: f64 = crate::gaussian::MAX_MAGNITUDE;
 
 impl Moments {
     /// Overflow guard: an input far outside the network's range (e.g. a variance near
@@ -99,14 +100,7 @@ impl Mlp {
         gradient: Option<MeanGradient>,
     ) -> Result<Moments> {
         check_dim("network input", self.input_dim(), x.dim())?;
-        if let Some(v) = x.cov().diagonal().iter().find(|v| **v > MAX_INPUT_VARIANCE) {
-            return Err(crate::Error::NonFinite {
-                what: format!(
-                    "network input: a variance of {v:e} (above {MAX_INPUT_VARIANCE:e}) \
-                     overflows the propagated moments"
-                ),
-            });
-        }
+        crate::gaussian::check_input("network input", x)?;
         let moments = if x.structure() == CovStructure::Zero {
             self.propagate_point(x, gradient.is_some())?
         } else {

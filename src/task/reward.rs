@@ -164,15 +164,9 @@ impl QuadraticReward {
         check_dim("linear term", n, linear.len())?;
         check_finite("reward offset", [offset].iter())?;
         check_finite("linear term", linear.iter())?;
-        // Gaussian's validation checks Q: square, finite, symmetric, PSD.
-        let q = Gaussian::new(target.clone(), weight).map_err(|e| match e {
-            Error::NotPsd { min_eigenvalue, .. } => Error::NotPsd {
-                what: "reward weight Q".into(),
-                min_eigenvalue,
-            },
-            other => other,
-        })?;
-        let (target, weight) = q.into_parts();
+        check_finite("reward target", target.iter())?;
+        check_dim("reward weight Q rows", n, weight.nrows())?;
+        let weight = crate::gaussian::psd_matrix("reward weight Q", weight)?;
         Ok(QuadraticReward {
             offset,
             linear,

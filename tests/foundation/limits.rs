@@ -1,7 +1,7 @@
 //! Finite or a typed error: overflowing inputs, diverging fits, oversized declarations and
 //! configurations, planners whose every candidate overflows (one test per case found).
 
-use nalgebra::{DMatrix, DVector, dvector};
+use nalgebra::{DMatrix, DVector, dmatrix, dvector};
 use nnddp::ddp::{CemConfig, CemPlanner, PlanRequest, Planner};
 use nnddp::ddp::{DdpConfig, DdpPlanner};
 use nnddp::lwr::{Lwr, LwrParams};
@@ -14,35 +14,121 @@ use nnddp::{Error, Gaussian, LearningModel};
 use crate::support::test_network;
 
 #[test]
-fn a_covariance_near_f64_max_is_stored_finite_and_refused_by_propagation() {
+fn a_covariance_whose_entries_overflow_when_summed_is_refused_where_it_enters() {
+    // Finite and PSD, but its traces and sums overflow: refused, naming entry and bound.
     let big = DMatrix::from_row_slice(2, 2, &[1e308, -1e308, -1e308, 1e308]);
-    let g = Gaussian::new(dvector![0.0, 0.0], big).unwrap();
-    assert!(g.cov().iter().all(|v| v.is_finite()), "{}", g.cov());
-    let net = test_network(2, &[2, 8, 1]);
-    assert!(matches!(
-        net.propagate(&g, Propagation::Diagonal, None),
-        Err(Error::NonFinite { .. })
-    ));
+    match Gaussian::new(dvector![0.0, 0.0], big) {
+        Err(Error::TooLarge { what, value, bound }) => {
+            assert!(what.contains("covariance entry (0, 0)"), "{what}");
+            assert_eq!((value, bound), (1e308, nnddp::MAX_MAGNITUDE));
+        }
+        other => panic!("{other:?}"),
+    }
+    let at_bound = DMatrix::from_diagonal_element(2, 2, nnddp::MAX_MAGNITUDE);
+    assert!(Gaussian::new(dvector![0.0, 0.0], at_bound).is_ok());
+    for bad in [
+        Gaussian::isotropic(DVector::zeros(16), 1.7e308),
+        Gaussian::point(dvector![2e100]),
+        Gaussian::diagonal(dvector![0.0], &dvector![1.1e100]),
+        serde_json::from_str::<Gaussian>(r#"{"mean":[0.0],"cov":[[1e200]]}"#)
+            .map_err(|e| Error::Serialization(e.to_string())),
+    ] {
+        assert!(
+            matches!(
+                bad,
+                Err(Error::TooLarge { .. }) | Err(Error::Serialization(_))
+            ),
+            "{bad:?}"
+        );
+    }
+}
+
+/// Every model kind refuses an input that was propagated (not constructed) beyond the
+/// bound: a first linear process multiplies a unit variance by 1e120.
+#[test]
+fn every_model_refuses_a_propagated_input_beyond_the_bound() {
+    use nnddp::ProcessModel;
+    use nnddp::analytic::{FnModel, LinearModel};
+    use nnddp::ddp::{Chain, Process};
+    let blow_up = LinearModel::new(DMatrix::from_element(1, 2, 1e60), dvector![0.0]).unwrap();
+    let mut nn = NnModel::new(2, 1, NnParams::default().with_hidden(&[4])).unwrap();
+    let mut lwr = Lwr::new(2, 1, LwrParams::default()).unwrap();
+    for i in 0..8 {
+        let x = dvector![i as f64 * 0.1, 0.2];
+        nn.add_sample(&x, &dvector![i as f64]).unwrap();
+        lwr.add_sample(&x, &dvector![i as f64]).unwrap();
+    }
+    nn.fit().unwrap();
+    lwr.fit().unwrap();
+    let linear = LinearModel::new(dmatrix![1.0, 1.0], dvector![0.0]).unwrap();
+    let function = FnModel::new(
+        2,
+        1,
+        |x| dvector![x[0].sin()],
+        |x| dmatrix![x[0].cos(), 0.0],
+    )
+    .unwrap();
+    let change = nnddp::StateChange::new(linear.clone()).unwrap();
+    let models: [&dyn ProcessModel; 5] = [&nn, &lwr, &linear, &function, &change];
+    let bounds = ActionBounds::from_pairs(&[(-1.0, 1.0)]).unwrap();
+    let x0 = Gaussian::isotropic(dvector![0.0], 1.0).unwrap();
+    for (i, m) in models.iter().enumerate() {
+        let chain = Chain::from_processes(vec![
+            Process {
+                model: &blow_up,
+                bounds: &bounds,
+            },
+            Process {
+                model: *m,
+                bounds: &bounds,
+            },
+        ])
+        .unwrap();
+        let r = chain.rollout(0, &x0, &[dvector![0.0], dvector![0.0]], true);
+        assert!(matches!(r, Err(Error::TooLarge { .. })), "model {i}: {r:?}");
+    }
 }
 
 #[test]
-fn an_input_variance_that_overflows_the_network_is_a_typed_error() {
-    let net = test_network(3, &[16, 200, 200, 200, 4]);
-    let x = Gaussian::new(
-        DVector::zeros(16),
-        DMatrix::from_diagonal_element(16, 16, 1.7e308),
-    )
-    .unwrap();
-    for (mode, grad) in [
-        (Propagation::Diagonal, None),
-        (Propagation::Diagonal, Some(MeanGradient::Exact)),
-        (Propagation::Correlated, Some(MeanGradient::Paper)),
+fn predictions_after_a_failed_fit_say_so() {
+    use nnddp::ProcessModel;
+    let huge = |i: usize| {
+        (
+            dvector![1e300 * (i as f64 + 1.0)],
+            dvector![-1e300 * i as f64],
+        )
+    };
+    let probe = Gaussian::point(dvector![0.5]).unwrap();
+    let mut nn = NnModel::new(1, 1, NnParams::default().with_hidden(&[4])).unwrap();
+    let mut lwr = Lwr::new(1, 1, LwrParams::default()).unwrap();
+    for i in 0..6 {
+        let (x, y) = huge(i);
+        nn.add_sample(&x, &y).unwrap();
+        lwr.add_sample(&x, &y).unwrap();
+    }
+    // Never fitted: the network says so (not a sample count it has).
+    let never = nn.predict(&probe, false).unwrap_err();
+    assert!(
+        matches!(&never, Error::InvalidState { reason, .. } if reason.contains("not been fitted")),
+        "{never}"
+    );
+    assert!(matches!(nn.fit(), Err(Error::NonFinite { .. })));
+    assert!(matches!(lwr.fit(), Err(Error::NonFinite { .. })));
+    for (name, e) in [
+        ("network", nn.predict(&probe, false).unwrap_err()),
+        ("LWR", lwr.predict(&probe, false).unwrap_err()),
     ] {
         assert!(
-            matches!(net.propagate(&x, mode, grad), Err(Error::NonFinite { .. })),
-            "{mode:?} {grad:?}"
+            matches!(&e, Error::InvalidState { reason, .. } if reason.contains("last fit failed") && reason.contains("6 samples")),
+            "{name}: {e}"
         );
     }
+    // The on-line learner's models pass the same error on.
+    let online = nnddp::rl::OnlineModel::Lwr(lwr);
+    assert!(matches!(
+        online.predict(&probe, false),
+        Err(Error::InvalidState { .. })
+    ));
 }
 
 #[test]

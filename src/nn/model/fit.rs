@@ -29,8 +29,12 @@ impl LearningModel for NnModel {
     fn fit(&mut self) -> Result<FitReport> {
         let backup = self.clone();
         let result = self.fit_once();
-        if result.is_err() {
-            *self = backup;
+        match &result {
+            Ok(_) => self.fit_failure = None,
+            Err(e) => {
+                *self = backup;
+                self.fit_failure = Some(e.to_string());
+            }
         }
         result
     }

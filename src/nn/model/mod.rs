@@ -52,6 +52,8 @@ pub struct NnModel {
     ready: bool,
     /// The factor `s` on `ΔF` in the predicted covariance ([`NnModel::set_noise_scale`]).
     noise_scale: f64,
+    /// Why the last fit failed (it was rolled back), until one succeeds (not saved).
+    fit_failure: Option<String>,
 }
 
 /// The `format` tag of saved models.
@@ -92,6 +94,7 @@ impl NnModel {
             fits: 0,
             ready,
             noise_scale: 1.0,
+            fit_failure: None,
             params,
         }
     }
@@ -176,7 +179,19 @@ impl NnModel {
         gradient: Option<MeanGradient>,
     ) -> Result<Prediction> {
         check_dim("model input", self.input_dim(), x.dim())?;
+        crate::gaussian::check_input("network model input", x)?;
         if !self.can_predict() {
+            if self.inputs.len() >= self.params.min_samples {
+                // Enough samples, but no fit that succeeded.
+                let why = match &self.fit_failure {
+                    Some(f) => format!("its last fit failed ({f})"),
+                    None => "it has not been fitted yet".into(),
+                };
+                return Err(Error::state(
+                    "network model",
+                    format!("{} samples but no usable fit: {why}", self.inputs.len()),
+                ));
+            }
             return Err(Error::NotEnoughSamples {
                 what: "prediction".into(),
                 needed: self.params.min_samples,

@@ -146,6 +146,7 @@ impl TryFrom<NnModelRepr> for NnModel {
             fits: r.fits,
             ready: r.ready,
             noise_scale: r.noise_scale,
+            fit_failure: None,
         })
     }
 }

@@ -1,0 +1,131 @@
+//! The `control` group: one control step's plan (a re-plan from a warm start) over the
+//! benchmarks' receding horizon, with the examples' default planner and network (64×64,
+//! trained on 2000 random-action transitions of the state change):
+//!
+//! * `pendulum_ddp_nn`: Pendulum-v1, 20 steps, gradient ascent with a line search, 5
+//!   iterations, 3 starting guesses (the `pendulum` example's defaults);
+//! * `pendulum_ddp_true`: the same on the true model;
+//! * `cartpole_cem_ilqr_nn`: the swing-up, 12 steps of 0.1 s, CEM (32 × 4) refined by
+//!   iLQR (10 iterations), 3 guesses (the `cartpole` example's defaults).
+
+use criterion::Criterion;
+use nalgebra::DVector;
+use nnddp::control::{CartPoleConfig, CartPoleSwingUp, Pendulum};
+use nnddp::ddp::{
+    CemConfig, CemPlanner, Chain, DdpConfig, DdpPlanner, IlqrConfig, IlqrPlanner, PlanRequest,
+    Planner, Process, Refined, StepRule,
+};
+use nnddp::nn::{NnModel, NnParams};
+use nnddp::task::StepTask;
+use nnddp::{Gaussian, LearningModel, ProcessModel, StateChange};
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{RngExt, SeedableRng};
+use std::hint::black_box;
+
+/// A 64×64 network of the state change trained on `samples` random-action transitions.
+fn trained<T: StepTask>(task: &mut T, samples: usize) -> StateChange<NnModel> {
+    let (dx, du) = (task.state_dim(), task.action_bounds().dim());
+    let params = NnParams::default().with_hidden(&[64, 64]).with_seed(3);
+    let mut model =
+        StateChange::new(NnModel::new(dx + du, dx, params).expect("params")).expect("dims");
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+    let mut x = task.reset(1).expect("reset");
+    for i in 0..samples {
+        let u = task.action_bounds().sample(&mut rng);
+        let step = task.step(&u).expect("step");
+        let input = DVector::from_iterator(dx + du, x.iter().chain(u.iter()).copied());
+        model.add_sample(&input, &step.state).expect("sample");
+        x = step.state;
+        if step.done || (i + 1) % task.steps() == 0 {
+            x = task.reset(rng.random()).expect("reset");
+        }
+    }
+    model.fit().expect("fit");
+    model
+}
+
+/// The chain of `horizon` steps of `model` with the task's rewards, and a warm start.
+fn plan_step<T: StepTask>(
+    c: &mut Criterion,
+    name: &str,
+    task: &T,
+    model: &dyn ProcessModel,
+    horizon: usize,
+    planner: &dyn Planner,
+    x: DVector<f64>,
+) {
+    let p = Process {
+        model,
+        bounds: task.action_bounds(),
+    };
+    let mut chain = Chain::from_processes(vec![p; horizon]).expect("chain");
+    for k in 0..horizon {
+        chain = chain
+            .with_stage_reward(k, task.step_reward())
+            .expect("reward");
+    }
+    if let Some(r) = task.terminal_reward() {
+        chain = chain.with_reward(horizon, r).expect("reward");
+    }
+    let state = Gaussian::point(x).expect("state");
+    let first = planner
+        .plan(&chain, &PlanRequest::new(0, state.clone()).with_seed(1))
+        .expect("plan");
+    let mut warm = first.actions[1..].to_vec();
+    warm.push(first.actions[horizon - 1].clone());
+    let request = PlanRequest::new(0, state)
+        .with_seed(2)
+        .with_guesses(vec![warm]);
+    let mut group = c.benchmark_group("control");
+    group.sample_size(20);
+    group.bench_function(name, |b| {
+        b.iter(|| black_box(planner.plan(&chain, &request).expect("plan")))
+    });
+    group.finish();
+}
+
+/// The group (module docs).
+pub fn control(c: &mut Criterion) {
+    let ddp = DdpPlanner::new(DdpConfig {
+        step: StepRule::LINE_SEARCH,
+        max_iterations: 5,
+        initial_guesses: 3,
+        tolerance: 0.0,
+        ..DdpConfig::plain()
+    })
+    .expect("config");
+    let mut pendulum = Pendulum::gymnasium();
+    let model = trained(&mut pendulum, 2000);
+    let x = pendulum.reset_to(2.5, 0.3).expect("reset");
+    plan_step(c, "pendulum_ddp_nn", &pendulum, &model, 20, &ddp, x.clone());
+    let exact = pendulum.true_model();
+    plan_step(c, "pendulum_ddp_true", &pendulum, &exact, 20, &ddp, x);
+    let mut cartpole = CartPoleSwingUp::new(CartPoleConfig::default()).expect("config");
+    let model = trained(&mut cartpole, 2000);
+    let cem = CemConfig {
+        population: 32,
+        elites: 4,
+        iterations: 4,
+        initial_guesses: 3,
+        ..CemConfig::default()
+    };
+    let ilqr = IlqrConfig {
+        max_iterations: 10,
+        initial_guesses: 1,
+        ..IlqrConfig::default()
+    };
+    let planner = Refined::new(
+        CemPlanner::new(cem).expect("config"),
+        IlqrPlanner::new(ilqr).expect("config"),
+    );
+    let x = cartpole.reset_to([0.0, 0.0, 2.0, 1.0]).expect("reset");
+    plan_step(
+        c,
+        "cartpole_cem_ilqr_nn",
+        &cartpole,
+        &model,
+        12,
+        &planner,
+        x,
+    );
+}
