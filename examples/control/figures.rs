@@ -304,7 +304,8 @@ fn summary(name: &str, runs: &[Run], late: std::ops::Range<usize>) -> Value {
             })
             .collect();
         let late_records: Vec<_> = mine.iter().flat_map(|r| window(r)).collect();
-        let health = one_step(&late_records);
+        // Only the learned arms have a model whose one-step health means anything.
+        let health = one_step(&late_records).filter(|_| matches!(arm, "nn" | "lwr"));
         arms.insert(
             arm.into(),
             json!({

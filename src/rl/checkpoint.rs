@@ -20,7 +20,7 @@ use crate::error::{Error, Result, check_dim, check_format};
 use crate::lwr::Lwr;
 use crate::model::{LearningModel, ProcessModel};
 use crate::nn::NnModel;
-use crate::rl::learner::LearnerConfig;
+use crate::rl::config::LearnerConfig;
 use crate::rl::log::EpisodeRecord;
 use crate::rl::model::OnlineModel;
 

@@ -4,138 +4,25 @@ use std::path::Path;
 use std::time::Instant;
 
 use nalgebra::DVector;
-use rand::SeedableRng;
-use rand::rngs::Xoshiro256PlusPlus;
-use serde::{Deserialize, Serialize};
 
-use crate::ddp::{Chain, PlanRequest, Planner, Process};
+use crate::ddp::Planner;
 use crate::error::{Error, Result};
 use crate::gaussian::Gaussian;
 use crate::model::ProcessModel;
-use crate::rl::calibration::Calibration;
 use crate::rl::checkpoint;
+use crate::rl::config::LearnerConfig;
 use crate::rl::log::{EpisodeRecord, PredictionRecord, Timings};
 use crate::rl::model::{ModelKind, OnlineModel};
 use crate::rl::models::{self, ModelSet};
+use crate::rl::planning::Current;
 use crate::task::ActionBounds;
 use crate::task::DecomposedTask;
 
-/// Settings of the loop.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct LearnerConfig {
-    /// Episodes with uniform random actions at the start (paper: 3).
-    pub random_episodes: usize,
-    /// Past episodes with the highest return whose actions seed the planner's initial
-    /// guesses and whose states seed its reference states (paper: 3).
-    pub best_episodes: usize,
-    /// The run's seed: task resets, random actions, planner calls and model initialisation
-    /// all derive from it.
-    pub seed: u64,
-    /// The calibration of the models' error bars against the run's one-step checks
-    /// ([`Calibration`]; paper: none, `ΔF` is used as trained).
-    #[serde(default)]
-    pub calibration: Option<Calibration>,
-    /// The planning horizon in stages: each plan covers `a_n … a_{min(n+H, N)−1}`
-    /// (receding-horizon control of a long or time-stepped task); `None` plans to the end
-    /// of the task (the paper's loop).
-    #[serde(default)]
-    pub horizon: Option<usize>,
-    /// Re-plan every this many stages and execute the plan's next actions in between
-    /// (1: re-plan at every stage, the paper's loop).
-    #[serde(default = "one")]
-    pub replan_every: usize,
-    /// Seed each plan with the episode's previous plan shifted to the current stage (its
-    /// last action repeated to fill the horizon), before the past episodes' actions.
-    #[serde(default)]
-    pub warm_start: bool,
-    /// Train each model on the change of the state, `x_{n+1} − x_n`, and predict
-    /// `x_n + Δ` ([`StateChange`](crate::StateChange)); needs equal dimensions of
-    /// consecutive states.
-    #[serde(default)]
-    pub predict_change: bool,
-    /// Keep the horizon's length near the end of the episode: the stages past the last
-    /// repeat the last process (its model, bounds and stage reward) and the reward on the
-    /// last state moves to the window's end, so a controller does not give up what it
-    /// holds because the episode is about to end. For tasks whose processes share one
-    /// model (time-stepped ones); needs a horizon.
-    #[serde(default)]
-    pub plan_past_end: bool,
-}
-
-fn one() -> usize {
-    1
-}
-
-impl Default for LearnerConfig {
-    /// The paper's loop with calibrated error bars ([`Calibration::default`]).
-    fn default() -> Self {
-        LearnerConfig {
-            calibration: Some(Calibration::default()),
-            ..LearnerConfig::paper()
-        }
-    }
-}
-
-impl LearnerConfig {
-    /// The authors' loop: 3 random episodes, 3 best episodes as seeds, no calibration.
-    pub fn paper() -> Self {
-        LearnerConfig {
-            random_episodes: 3,
-            best_episodes: 3,
-            seed: 0,
-            calibration: None,
-            horizon: None,
-            replan_every: 1,
-            warm_start: false,
-            predict_change: false,
-            plan_past_end: false,
-        }
-    }
-
-    /// Receding-horizon control of a time-stepped task ([`crate::task::Stepwise`]): plans
-    /// over `horizon` steps (also near the episode's end, [`Self::plan_past_end`])
-    /// warm-started from the previous plan, re-planning every
-    /// `replan_every` steps, one model of the state change shared by all steps, calibrated
-    /// error bars, `random_episodes` episodes of random actions first and no past
-    /// episodes' actions as guesses (their states differ from step to step).
-    pub fn receding_horizon(horizon: usize, replan_every: usize, random_episodes: usize) -> Self {
-        LearnerConfig {
-            random_episodes,
-            best_episodes: 0,
-            horizon: Some(horizon),
-            replan_every,
-            warm_start: true,
-            predict_change: true,
-            plan_past_end: true,
-            ..LearnerConfig::default()
-        }
-    }
-
-    /// Checks the settings.
-    ///
-    /// # Errors
-    /// [`Error::InvalidParameter`] for invalid calibration settings.
-    pub fn validate(&self) -> Result<()> {
-        if self.horizon == Some(0) {
-            return Err(Error::invalid("horizon", "must be at least 1 stage"));
-        }
-        if self.plan_past_end && self.horizon.is_none() {
-            return Err(Error::invalid(
-                "plan_past_end",
-                "needs a horizon (plans without one end with the task)",
-            ));
-        }
-        if self.replan_every == 0 {
-            return Err(Error::invalid("replan_every", "must be at least 1"));
-        }
-        self.calibration
-            .as_ref()
-            .map_or(Ok(()), Calibration::validate)
-    }
-}
+/// Per-state or per-stage reward values of an episode (`None` where there is no reward).
+type Rewards = Vec<Option<f64>>;
 
 /// A stream of seeds derived from the run's seed (splitmix64 of `seed`, tag and index).
-fn derive_seed(seed: u64, tag: u64, index: u64) -> u64 {
+pub(crate) fn derive_seed(seed: u64, tag: u64, index: u64) -> u64 {
     let mut z =
         seed ^ tag.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -147,17 +34,11 @@ fn derive_seed(seed: u64, tag: u64, index: u64) -> u64 {
 /// [`DecomposedTask::model_index`]), trained after every episode, and a planner that
 /// chooses each action from the current models (receding horizon).
 pub struct OnlineLearner {
-    config: LearnerConfig,
-    state_dims: Vec<usize>,
-    bounds: Vec<ActionBounds>,
-    models: ModelSet,
-    history: Vec<EpisodeRecord>,
-}
-
-/// The plan being executed within an episode: its first stage and its actions.
-struct Current {
-    start: usize,
-    actions: crate::ddp::Actions,
+    pub(crate) config: LearnerConfig,
+    pub(crate) state_dims: Vec<usize>,
+    pub(crate) bounds: Vec<ActionBounds>,
+    pub(crate) models: ModelSet,
+    pub(crate) history: Vec<EpisodeRecord>,
 }
 
 impl OnlineLearner {
@@ -372,105 +253,6 @@ impl OnlineLearner {
         Ok(())
     }
 
-    /// Past episodes' actions and states over stages `n … end−1`, best return first
-    /// (episodes that ended before `end` are skipped).
-    fn seeds_from_history(
-        &self,
-        n: usize,
-        end: usize,
-    ) -> (Vec<crate::ddp::Actions>, Vec<Vec<DVector<f64>>>) {
-        let mut best: Vec<&EpisodeRecord> = self
-            .history
-            .iter()
-            .filter(|r| r.actions.len() >= end)
-            .collect();
-        best.sort_by(|a, b| b.total_reward.total_cmp(&a.total_reward));
-        best.truncate(self.config.best_episodes);
-        let rows = |v: &[Vec<f64>]| v.iter().map(|a| DVector::from_row_slice(a)).collect();
-        let guesses = best.iter().map(|r| rows(&r.actions[n..end])).collect();
-        let references = best.iter().map(|r| rows(&r.states[n + 1..=end])).collect();
-        (guesses, references)
-    }
-
-    /// The previous plan of the episode shifted to stage `n` and filled to `end` by
-    /// repeating its last action.
-    fn shifted(current: &Current, n: usize, end: usize) -> Option<crate::ddp::Actions> {
-        let skip = n.checked_sub(current.start)?;
-        let mut actions: crate::ddp::Actions = current.actions.iter().skip(skip).cloned().collect();
-        let last = actions.last()?.clone();
-        while actions.len() < end - n {
-            actions.push(last.clone());
-        }
-        actions.truncate(end - n);
-        Some(actions)
-    }
-
-    /// Plans from stage `n` in state `x`: the actions from `n` on (only `a_n` in a random
-    /// episode) and the planner's report (`None` for random actions).
-    fn choose(
-        &self,
-        task: &dyn DecomposedTask,
-        planner: &dyn Planner,
-        n: usize,
-        x: &DVector<f64>,
-        seed: u64,
-        current: Option<&Current>,
-    ) -> Result<(crate::ddp::Actions, Option<crate::ddp::PlanReport>)> {
-        let episode = self.history.len();
-        if episode < self.config.random_episodes {
-            let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-            return Ok((vec![self.bounds[n].sample(&mut rng)], None));
-        }
-        let n_proc = self.bounds.len();
-        // The chain starts at stage 0 without a horizon (the paper's loop), at `n` with one.
-        // Past the end (`plan_past_end`), stages repeat the last process.
-        let (first, end) = match self.config.horizon {
-            Some(h) if self.config.plan_past_end => (n, n + h),
-            Some(h) => (n, (n + h).min(n_proc)),
-            None => (0, n_proc),
-        };
-        let process = |k: usize| k.min(n_proc - 1);
-        let views: Vec<_> = (first..end).map(|k| self.models.view(process(k))).collect();
-        let processes = views
-            .iter()
-            .zip(first..end)
-            .map(|(m, k)| Process {
-                model: m as &dyn ProcessModel,
-                bounds: &self.bounds[process(k)],
-            })
-            .collect();
-        // The last state's reward (a terminal one) stays on the window's last state.
-        let rewards = (first..=end)
-            .map(|k| match k {
-                k if k == end && end >= n_proc => task.reward(n_proc),
-                k if k < n_proc => task.reward(k),
-                _ => None,
-            })
-            .collect();
-        let dims: Vec<usize> = (first..=end)
-            .map(|k| self.state_dims[k.min(n_proc)])
-            .collect();
-        let mut chain = Chain::new(&dims, processes, rewards)?;
-        for k in first..end {
-            if let Some(r) = task.stage_reward(process(k)) {
-                chain = chain.with_stage_reward(k - first, r)?;
-            }
-        }
-        let (mut guesses, references) = self.seeds_from_history(n, end);
-        if self.config.warm_start {
-            if let Some(shifted) = current.and_then(|c| Self::shifted(c, n, end)) {
-                guesses.insert(0, shifted);
-            }
-        }
-        let request = PlanRequest::new(n - first, Gaussian::point(x.clone())?)
-            .with_seed(seed)
-            .with_guesses(guesses)
-            .with_references(references);
-        let plan = planner.plan(&chain, &request)?;
-        let random = plan.value.is_none();
-        Ok((plan.actions, (!random).then_some(plan.report)))
-    }
-
     /// Runs one episode: plan (or act randomly) and execute at every stage until the last
     /// or until the task says the episode [`ended`](DecomposedTask::ended), then add the
     /// episode's samples and re-train every model that got one. On an error the learner
@@ -582,7 +364,7 @@ impl OnlineLearner {
         task: &dyn DecomposedTask,
         states: &[Vec<f64>],
         actions: &[Vec<f64>],
-    ) -> Result<(Vec<Option<f64>>, Vec<Option<f64>>)> {
+    ) -> Result<(Rewards, Rewards)> {
         let rewards = (0..states.len())
             .map(|k| {
                 task.reward(k)

@@ -23,11 +23,13 @@
 //!   next observation, the share inside their ±2σ, and how their fits ended.
 
 mod calibration;
+mod config;
 mod health;
 mod learner;
 mod log;
 mod model;
 mod models;
+mod planning;
 mod trial;
 
 pub mod checkpoint;
@@ -35,8 +37,9 @@ pub mod stats;
 pub mod study;
 
 pub use calibration::{Calibration, MAX_NOISE_SCALE, MIN_NOISE_SCALE};
+pub use config::LearnerConfig;
 pub use health::{ProcessHealth, model_health, shared_model_health};
-pub use learner::{LearnerConfig, OnlineLearner};
+pub use learner::OnlineLearner;
 pub use log::{
     EpisodeLog, EpisodeRecord, MAX_LOG_BYTES, PredictionRecord, StepCheck, TailRepair, Timings,
     check_episode_sequence,

@@ -1,0 +1,122 @@
+//! [`LearnerConfig`]: the settings of the on-line loop — the paper's (Section IV), the
+//! calibrated default, and receding-horizon control of time-stepped tasks
+//! (docs/control.md).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::rl::calibration::Calibration;
+
+/// Settings of the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LearnerConfig {
+    /// Episodes with uniform random actions at the start (paper: 3).
+    pub random_episodes: usize,
+    /// Past episodes with the highest return whose actions seed the planner's initial
+    /// guesses and whose states seed its reference states (paper: 3).
+    pub best_episodes: usize,
+    /// The run's seed: task resets, random actions, planner calls and model initialisation
+    /// all derive from it.
+    pub seed: u64,
+    /// The calibration of the models' error bars against the run's one-step checks
+    /// ([`Calibration`]; paper: none, `ΔF` is used as trained).
+    #[serde(default)]
+    pub calibration: Option<Calibration>,
+    /// The planning horizon in stages: each plan covers `a_n … a_{min(n+H, N)−1}`
+    /// (receding-horizon control of a long or time-stepped task); `None` plans to the end
+    /// of the task (the paper's loop).
+    #[serde(default)]
+    pub horizon: Option<usize>,
+    /// Re-plan every this many stages and execute the plan's next actions in between
+    /// (1: re-plan at every stage, the paper's loop).
+    #[serde(default = "one")]
+    pub replan_every: usize,
+    /// Seed each plan with the episode's previous plan shifted to the current stage (its
+    /// last action repeated to fill the horizon), before the past episodes' actions.
+    #[serde(default)]
+    pub warm_start: bool,
+    /// Train each model on the change of the state, `x_{n+1} − x_n`, and predict
+    /// `x_n + Δ` ([`StateChange`](crate::StateChange)); needs equal dimensions of
+    /// consecutive states.
+    #[serde(default)]
+    pub predict_change: bool,
+    /// Keep the horizon's length near the end of the episode: the stages past the last
+    /// repeat the last process (its model, bounds and stage reward) and the reward on the
+    /// last state moves to the window's end, so a controller does not give up what it
+    /// holds because the episode is about to end. For tasks whose processes share one
+    /// model (time-stepped ones); needs a horizon.
+    #[serde(default)]
+    pub plan_past_end: bool,
+}
+
+fn one() -> usize {
+    1
+}
+
+impl Default for LearnerConfig {
+    /// The paper's loop with calibrated error bars ([`Calibration::default`]).
+    fn default() -> Self {
+        LearnerConfig {
+            calibration: Some(Calibration::default()),
+            ..LearnerConfig::paper()
+        }
+    }
+}
+
+impl LearnerConfig {
+    /// The authors' loop: 3 random episodes, 3 best episodes as seeds, no calibration.
+    pub fn paper() -> Self {
+        LearnerConfig {
+            random_episodes: 3,
+            best_episodes: 3,
+            seed: 0,
+            calibration: None,
+            horizon: None,
+            replan_every: 1,
+            warm_start: false,
+            predict_change: false,
+            plan_past_end: false,
+        }
+    }
+
+    /// Receding-horizon control of a time-stepped task ([`crate::task::Stepwise`]): plans
+    /// over `horizon` steps (also near the episode's end, [`Self::plan_past_end`])
+    /// warm-started from the previous plan, re-planning every
+    /// `replan_every` steps, one model of the state change shared by all steps, calibrated
+    /// error bars, `random_episodes` episodes of random actions first and no past
+    /// episodes' actions as guesses (their states differ from step to step).
+    pub fn receding_horizon(horizon: usize, replan_every: usize, random_episodes: usize) -> Self {
+        LearnerConfig {
+            random_episodes,
+            best_episodes: 0,
+            horizon: Some(horizon),
+            replan_every,
+            warm_start: true,
+            predict_change: true,
+            plan_past_end: true,
+            ..LearnerConfig::default()
+        }
+    }
+
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for invalid calibration settings.
+    pub fn validate(&self) -> Result<()> {
+        if self.horizon == Some(0) {
+            return Err(Error::invalid("horizon", "must be at least 1 stage"));
+        }
+        if self.plan_past_end && self.horizon.is_none() {
+            return Err(Error::invalid(
+                "plan_past_end",
+                "needs a horizon (plans without one end with the task)",
+            ));
+        }
+        if self.replan_every == 0 {
+            return Err(Error::invalid("replan_every", "must be at least 1"));
+        }
+        self.calibration
+            .as_ref()
+            .map_or(Ok(()), Calibration::validate)
+    }
+}

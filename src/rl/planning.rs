@@ -1,0 +1,122 @@
+//! How the learner plans at a stage: the planning window (to the task's end, or a
+//! receding horizon that may run past it), the chain of the window's models and rewards,
+//! and the starting guesses (the previous plan shifted, past episodes' actions).
+
+use nalgebra::DVector;
+use rand::SeedableRng;
+use rand::rngs::Xoshiro256PlusPlus;
+
+use crate::ddp::{Chain, PlanRequest, Planner, Process};
+use crate::error::Result;
+use crate::gaussian::Gaussian;
+use crate::model::ProcessModel;
+use crate::rl::learner::OnlineLearner;
+use crate::rl::log::EpisodeRecord;
+use crate::task::DecomposedTask;
+
+/// The plan being executed within an episode: its first stage and its actions.
+pub(crate) struct Current {
+    pub(crate) start: usize,
+    pub(crate) actions: crate::ddp::Actions,
+}
+
+impl OnlineLearner {
+    /// Past episodes' actions and states over stages `n … end−1`, best return first
+    /// (episodes that ended before `end` are skipped).
+    fn seeds_from_history(
+        &self,
+        n: usize,
+        end: usize,
+    ) -> (Vec<crate::ddp::Actions>, Vec<Vec<DVector<f64>>>) {
+        let mut best: Vec<&EpisodeRecord> = self
+            .history
+            .iter()
+            .filter(|r| r.actions.len() >= end)
+            .collect();
+        best.sort_by(|a, b| b.total_reward.total_cmp(&a.total_reward));
+        best.truncate(self.config.best_episodes);
+        let rows = |v: &[Vec<f64>]| v.iter().map(|a| DVector::from_row_slice(a)).collect();
+        let guesses = best.iter().map(|r| rows(&r.actions[n..end])).collect();
+        let references = best.iter().map(|r| rows(&r.states[n + 1..=end])).collect();
+        (guesses, references)
+    }
+
+    /// The previous plan of the episode shifted to stage `n` and filled to `end` by
+    /// repeating its last action.
+    fn shifted(current: &Current, n: usize, end: usize) -> Option<crate::ddp::Actions> {
+        let skip = n.checked_sub(current.start)?;
+        let mut actions: crate::ddp::Actions = current.actions.iter().skip(skip).cloned().collect();
+        let last = actions.last()?.clone();
+        while actions.len() < end - n {
+            actions.push(last.clone());
+        }
+        actions.truncate(end - n);
+        Some(actions)
+    }
+
+    /// Plans from stage `n` in state `x`: the actions from `n` on (only `a_n` in a random
+    /// episode) and the planner's report (`None` for random actions).
+    pub(crate) fn choose(
+        &self,
+        task: &dyn DecomposedTask,
+        planner: &dyn Planner,
+        n: usize,
+        x: &DVector<f64>,
+        seed: u64,
+        current: Option<&Current>,
+    ) -> Result<(crate::ddp::Actions, Option<crate::ddp::PlanReport>)> {
+        let episode = self.history.len();
+        if episode < self.config.random_episodes {
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+            return Ok((vec![self.bounds[n].sample(&mut rng)], None));
+        }
+        let n_proc = self.bounds.len();
+        // The chain starts at stage 0 without a horizon (the paper's loop), at `n` with one.
+        // Past the end (`plan_past_end`), stages repeat the last process.
+        let (first, end) = match self.config.horizon {
+            Some(h) if self.config.plan_past_end => (n, n + h),
+            Some(h) => (n, (n + h).min(n_proc)),
+            None => (0, n_proc),
+        };
+        let process = |k: usize| k.min(n_proc - 1);
+        let views: Vec<_> = (first..end).map(|k| self.models.view(process(k))).collect();
+        let processes = views
+            .iter()
+            .zip(first..end)
+            .map(|(m, k)| Process {
+                model: m as &dyn ProcessModel,
+                bounds: &self.bounds[process(k)],
+            })
+            .collect();
+        // The last state's reward (a terminal one) stays on the window's last state.
+        let rewards = (first..=end)
+            .map(|k| match k {
+                k if k == end && end >= n_proc => task.reward(n_proc),
+                k if k < n_proc => task.reward(k),
+                _ => None,
+            })
+            .collect();
+        let dims: Vec<usize> = (first..=end)
+            .map(|k| self.state_dims[k.min(n_proc)])
+            .collect();
+        let mut chain = Chain::new(&dims, processes, rewards)?;
+        for k in first..end {
+            if let Some(r) = task.stage_reward(process(k)) {
+                chain = chain.with_stage_reward(k - first, r)?;
+            }
+        }
+        let (mut guesses, references) = self.seeds_from_history(n, end);
+        if self.config.warm_start
+            && let Some(shifted) = current.and_then(|c| Self::shifted(c, n, end))
+        {
+            guesses.insert(0, shifted);
+        }
+        let request = PlanRequest::new(n - first, Gaussian::point(x.clone())?)
+            .with_seed(seed)
+            .with_guesses(guesses)
+            .with_references(references);
+        let plan = planner.plan(&chain, &request)?;
+        let random = plan.value.is_none();
+        Ok((plan.actions, (!random).then_some(plan.report)))
+    }
+}
