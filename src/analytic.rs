@@ -40,7 +40,8 @@ impl LinearModel {
         check_dim("offset b", a.nrows(), b.len())?;
         check_finite("matrix A", a.iter())?;
         check_finite("offset b", b.iter())?;
-        let (_, noise) = Gaussian::new(b.clone(), noise)?.into_parts();
+        // The noise is a covariance (bounded like one); the offset is not.
+        let (_, noise) = Gaussian::new(DVector::zeros(b.len()), noise)?.into_parts();
         Ok(LinearModel { a, b, noise })
     }
 }
@@ -72,10 +73,11 @@ impl ProcessModel for LinearModel {
     }
 }
 
-type VectorFn = Box<dyn Fn(&DVector<f64>) -> DVector<f64> + Send + Sync>;
-type MatrixFn = Box<dyn Fn(&DVector<f64>) -> DMatrix<f64> + Send + Sync>;
+type VectorFn = std::sync::Arc<dyn Fn(&DVector<f64>) -> DVector<f64> + Send + Sync>;
+type MatrixFn = std::sync::Arc<dyn Fn(&DVector<f64>) -> DMatrix<f64> + Send + Sync>;
 
 /// `y = f(x) + ξ` from a function and its Jacobian, propagated by linearisation.
+#[derive(Clone)]
 pub struct FnModel {
     input_dim: usize,
     output_dim: usize,
@@ -104,8 +106,8 @@ impl FnModel {
         Ok(FnModel {
             input_dim,
             output_dim,
-            f: Box::new(f),
-            jacobian: Box::new(jacobian),
+            f: std::sync::Arc::new(f),
+            jacobian: std::sync::Arc::new(jacobian),
             noise: DMatrix::zeros(output_dim, output_dim),
         })
     }

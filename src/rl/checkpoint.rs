@@ -59,12 +59,15 @@ impl EpisodeKey {
 enum ModelRef<'a> {
     Nn(&'a NnModel),
     Lwr(&'a Lwr),
+    /// A user's model: the bytes of [`crate::rl::UserModel::save_state`].
+    Custom(#[serde(with = "serde_bytes")] Vec<u8>),
 }
 
 #[derive(Deserialize)]
 enum SavedModel {
     Nn(Box<NnModel>),
     Lwr(Lwr),
+    Custom(#[serde(with = "serde_bytes")] Vec<u8>),
 }
 
 #[derive(Serialize)]
@@ -100,10 +103,13 @@ pub(crate) fn save(
         .map(|(k, m)| match m {
             OnlineModel::Nn(m) => Ok(ModelRef::Nn(m)),
             OnlineModel::Lwr(m) => Ok(ModelRef::Lwr(m)),
-            OnlineModel::Custom(_) => Err(Error::invalid(
-                "checkpoint",
-                format!("model {k} is a custom model, which its owner saves"),
-            )),
+            OnlineModel::Custom(m) => match m.save_state() {
+                Some(bytes) => Ok(ModelRef::Custom(bytes?)),
+                None => Err(Error::invalid(
+                    "checkpoint",
+                    format!("model {k} is a custom model that does not save its state"),
+                )),
+            },
         })
         .collect::<Result<_>>()?;
     let out = CheckpointOut {
@@ -135,6 +141,7 @@ pub(crate) fn load(
     path: &Path,
     config: &LearnerConfig,
     current: &[OnlineModel],
+    model_of: &[usize],
     records: &[EpisodeRecord],
 ) -> Result<Loaded> {
     let bytes = crate::fsio::read_bounded_bytes(path, MAX_CHECKPOINT_BYTES)?;
@@ -186,6 +193,13 @@ pub(crate) fn load(
                 (SavedModel::Lwr(m), OnlineModel::Lwr(f)) if m.params() == f.params() => {
                     OnlineModel::Lwr(m)
                 }
+                (SavedModel::Custom(bytes), OnlineModel::Custom(f)) => {
+                    let mut m = f.try_clone().ok_or_else(|| {
+                        mismatch(format!("model {k} is a custom model that cannot be copied"))
+                    })?;
+                    m.load_state(&bytes)?;
+                    OnlineModel::Custom(m)
+                }
                 _ => {
                     return Err(mismatch(format!(
                         "model {k} is of another kind or has other settings than the learner's"
@@ -198,15 +212,19 @@ pub(crate) fn load(
             Ok(model)
         })
         .collect::<Result<Vec<OnlineModel>>>()?;
-    // Each covered episode gave every process one sample.
-    if let Some(k) = models
-        .iter()
-        .position(|m| m.num_samples() != c.covered.len())
-    {
+    // Each covered episode gave the model of every process it ran one sample.
+    let mut expected = vec![0; models.len()];
+    for r in &records[..c.covered.len()] {
+        for &m in model_of.iter().take(r.actions.len()) {
+            expected[m] += 1;
+        }
+    }
+    if let Some(k) = (0..models.len()).find(|&k| models[k].num_samples() != expected[k]) {
         return Err(mismatch(format!(
-            "model {k} holds {} samples for {} covered episodes",
+            "model {k} holds {} samples, the {} covered episodes gave it {}",
             models[k].num_samples(),
-            c.covered.len()
+            c.covered.len(),
+            expected[k]
         )));
     }
     Ok(Loaded {

@@ -165,13 +165,13 @@ impl OnlineLearner {
         Ok(())
     }
 
-    /// Whether every model can be checkpointed (custom models cannot).
+    /// Whether every model can be checkpointed (custom models whose
+    /// [`UserModel::save_state`](crate::rl::UserModel::save_state) declines cannot).
     pub fn can_checkpoint(&self) -> bool {
-        !self
-            .models
-            .models()
-            .iter()
-            .any(|m| matches!(m, OnlineModel::Custom(_)))
+        self.models.models().iter().all(|m| match m {
+            OnlineModel::Custom(c) => c.save_state().is_some(),
+            _ => true,
+        })
     }
 
     /// Saves every model with its whole training state, and the keys of the episodes it
@@ -212,7 +212,16 @@ impl OnlineLearner {
                 "resume_from_checkpoint needs a learner that has not run or replayed episodes",
             ));
         }
-        let loaded = checkpoint::load(path.as_ref(), &self.config, self.models.models(), records)?;
+        let model_of: Vec<usize> = (0..self.bounds.len())
+            .map(|n| self.models.model_of(n))
+            .collect();
+        let loaded = checkpoint::load(
+            path.as_ref(),
+            &self.config,
+            self.models.models(),
+            &model_of,
+            records,
+        )?;
         let covered = &records[..loaded.covered];
         for (i, r) in covered.iter().enumerate() {
             self.check_record(i, r)?;

@@ -44,5 +44,5 @@ pub use log::{
     EpisodeLog, EpisodeRecord, MAX_LOG_BYTES, PredictionRecord, StepCheck, TailRepair, Timings,
     check_episode_sequence,
 };
-pub use model::{FixedModel, ModelKind, OnlineModel};
+pub use model::{FixedModel, ModelKind, OnlineModel, UserModel};
 pub use trial::{Trial, TrialEvent, TrialOptions, TrialReport, load_trials};

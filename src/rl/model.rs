@@ -53,8 +53,9 @@ pub enum OnlineModel {
     Nn(Box<NnModel>),
     /// An LWR model.
     Lwr(Lwr),
-    /// A user's model (not saved by [`OnlineModel::save`]).
-    Custom(Box<dyn LearningModel + Send>),
+    /// A user's model: calibrated, checkpointed and copied (for episodes that fail) as far
+    /// as its [`UserModel`] implementation allows (not saved by [`OnlineModel::save`]).
+    Custom(Box<dyn UserModel>),
 }
 
 impl std::fmt::Debug for OnlineModel {
@@ -72,7 +73,7 @@ impl OnlineModel {
         match self {
             OnlineModel::Nn(m) => m.as_ref(),
             OnlineModel::Lwr(m) => m,
-            OnlineModel::Custom(m) => m.as_ref(),
+            OnlineModel::Custom(m) => m.as_ref() as &dyn LearningModel,
         }
     }
 
@@ -80,7 +81,7 @@ impl OnlineModel {
         match self {
             OnlineModel::Nn(m) => m.as_mut(),
             OnlineModel::Lwr(m) => m,
-            OnlineModel::Custom(m) => m.as_mut(),
+            OnlineModel::Custom(m) => m.as_mut() as &mut dyn LearningModel,
         }
     }
 
@@ -89,7 +90,7 @@ impl OnlineModel {
         match self {
             OnlineModel::Nn(m) => Some(OnlineModel::Nn(m.clone())),
             OnlineModel::Lwr(m) => Some(OnlineModel::Lwr(m.clone())),
-            OnlineModel::Custom(_) => None,
+            OnlineModel::Custom(m) => m.try_clone().map(OnlineModel::Custom),
         }
     }
 
@@ -99,7 +100,7 @@ impl OnlineModel {
         match self {
             OnlineModel::Nn(m) => m.noise_scale(),
             OnlineModel::Lwr(m) => m.noise_scale(),
-            OnlineModel::Custom(_) => 1.0,
+            OnlineModel::Custom(m) => m.noise_scale().unwrap_or(1.0),
         }
     }
 
@@ -113,9 +114,9 @@ impl OnlineModel {
         match self {
             OnlineModel::Nn(m) => m.set_noise_scale(s).map(|()| true),
             OnlineModel::Lwr(m) => m.set_noise_scale(s).map(|()| true),
-            OnlineModel::Custom(_) => {
+            OnlineModel::Custom(m) => {
                 crate::error::check_positive("noise_scale", s)?;
-                Ok(false)
+                m.set_noise_scale(s)
             }
         }
     }
@@ -176,6 +177,59 @@ impl LearningModel for OnlineModel {
     }
 }
 
+/// What the on-line loop can do with a user's model ([`OnlineModel::Custom`]) beyond
+/// [`LearningModel`]: each capability is optional, with a default that declines it.
+///
+/// * calibration ([`crate::rl::Calibration`]): [`UserModel::noise_scale`] and
+///   [`UserModel::set_noise_scale`], the factor on the model's own error std-dev;
+/// * checkpoints ([`crate::rl::checkpoint`]): [`UserModel::save_state`] and
+///   [`UserModel::load_state`], the whole state as bytes (a learner with a model that
+///   declines is not checkpointed, and resuming replays the log);
+/// * all-or-nothing episodes: [`UserModel::try_clone`], a copy restored when an episode's
+///   fit fails.
+///
+/// `impl UserModel for MyModel {}` takes every default.
+pub trait UserModel: LearningModel + Send {
+    /// The factor on the model's error std-dev, `None` (the default) when the model has no
+    /// error part the learner may scale (it is then not calibrated).
+    fn noise_scale(&self) -> Option<f64> {
+        None
+    }
+
+    /// Sets that factor; returns whether the model took it (`false` by default).
+    ///
+    /// # Errors
+    /// The model's own refusal of `s` (the learner only passes finite positive values).
+    fn set_noise_scale(&mut self, s: f64) -> Result<bool> {
+        let _ = s;
+        Ok(false)
+    }
+
+    /// The model's whole state (what [`UserModel::load_state`] restores, samples and
+    /// training state included), or `None` (the default) for a model that cannot be
+    /// checkpointed.
+    fn save_state(&self) -> Option<Result<Vec<u8>>> {
+        None
+    }
+
+    /// Restores a state from [`UserModel::save_state`] into this (fresh) model.
+    ///
+    /// # Errors
+    /// Bytes that are not such a state; by default every call, as nothing is saved.
+    fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
+        let _ = bytes;
+        Err(Error::invalid(
+            "user model",
+            "this model does not restore checkpoints",
+        ))
+    }
+
+    /// A copy of the model, or `None` (the default) when it cannot be copied.
+    fn try_clone(&self) -> Option<Box<dyn UserModel>> {
+        None
+    }
+}
+
 /// A model that is given rather than learned (e.g. a task's true dynamics), as a
 /// [`LearningModel`] that ignores its samples: the on-line loop with it runs the same
 /// planner on the exact model, the baseline of a learned one.
@@ -228,5 +282,28 @@ impl<M: ProcessModel> LearningModel for FixedModel<M> {
 
     fn num_samples(&self) -> usize {
         self.samples
+    }
+}
+
+/// The true model of a baseline: nothing to calibrate, an empty state (it only counts its
+/// samples), copied freely.
+impl<M: ProcessModel + Clone + Send + 'static> UserModel for FixedModel<M> {
+    fn save_state(&self) -> Option<Result<Vec<u8>>> {
+        Some(Ok((self.samples as u64).to_le_bytes().to_vec()))
+    }
+
+    fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
+        let count: [u8; 8] = bytes.try_into().map_err(|_| {
+            Error::Serialization(format!(
+                "a fixed model's state is 8 bytes, not {}",
+                bytes.len()
+            ))
+        })?;
+        self.samples = u64::from_le_bytes(count) as usize;
+        Ok(())
+    }
+
+    fn try_clone(&self) -> Option<Box<dyn UserModel>> {
+        Some(Box::new(self.clone()))
     }
 }

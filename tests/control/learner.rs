@@ -161,7 +161,7 @@ fn one_model_learns_every_step_and_calibrates() {
     assert!(learner.history()[2].predictions.iter().all(|p| p.is_some()));
 }
 
-fn trial_run(dir: &std::path::Path, episodes: usize) -> OnlineLearner {
+fn trial_run(dir: &std::path::Path, episodes: usize) -> (OnlineLearner, nnddp::rl::TrialReport) {
     let mut task = short_pendulum();
     let mut learner = OnlineLearner::new(&task, &small_nn(), rh_config(5)).unwrap();
     let trial = Trial::open(dir, &serde_json::json!({ "pendulum": 25 })).unwrap();
@@ -169,10 +169,10 @@ fn trial_run(dir: &std::path::Path, episodes: usize) -> OnlineLearner {
         episodes,
         checkpoint_every: 2,
     };
-    trial
+    let report = trial
         .run(&mut learner, &mut task, &planner(), options, &mut |_| {})
         .unwrap();
-    learner
+    (learner, report)
 }
 
 #[test]
@@ -180,9 +180,17 @@ fn a_step_task_resumes_from_a_killed_trial_as_if_never_interrupted() {
     let base = std::env::temp_dir().join(format!("nnddp-control-{}", std::process::id()));
     let (a, b) = (base.join("straight"), base.join("interrupted"));
     let _ = std::fs::remove_dir_all(&base);
-    let straight = trial_run(&a, 4);
-    drop(trial_run(&b, 3)); // "killed" after episode 2 (checkpoint at 2, episode 3 logged)
-    let resumed = trial_run(&b, 4);
+    let (straight, _) = trial_run(&a, 4);
+    // Killed after episode 3 was logged but before its checkpoint.
+    drop(trial_run(&b, 2));
+    super::user_model::append_episode(&a, &b, 2);
+    let (resumed, report) = trial_run(&b, 4);
+    // The shared model came back from the checkpoint (50 samples for 2 episodes of 25).
+    assert_eq!(
+        (report.from_checkpoint, report.replayed),
+        (2, 1),
+        "{report:?}"
+    );
     let strip =
         |r: &nnddp::rl::EpisodeRecord| (r.states.clone(), r.actions.clone(), r.total_reward);
     let (x, y): (Vec<_>, Vec<_>) = (
@@ -256,6 +264,8 @@ impl ProcessModel for FailsFourthFit {
         self.0.predict(x, j)
     }
 }
+
+impl nnddp::rl::UserModel for FailsFourthFit {}
 
 impl LearningModel for FailsFourthFit {
     fn add_sample(&mut self, _: &DVector<f64>, _: &DVector<f64>) -> nnddp::Result<()> {

@@ -2,6 +2,7 @@
 //! models' derivatives against central differences.
 
 mod learner;
+mod user_model;
 
 use nalgebra::{DMatrix, DVector, dvector};
 use nnddp::ProcessModel;
