@@ -12,7 +12,7 @@
 //!   100 samples each: the paper's multi-criteria DDP (defaults) and CEM (defaults).
 //! * `pour`: one full pouring episode (grasp, move, approach, tipping flow control, return,
 //!   settle) of a good pour with 100 particles, and with 300 and 1000 smaller ones filling
-//!   the cup as much; and the scene before issue 14 (taller cup, equal spheres, no
+//!   the cup as much; and the scene before the authors' task (taller cup, equal spheres, no
 //!   vibration) with 100 particles as the peer.
 //! * `control`: one control step's re-plan over the time-stepped benchmarks' horizon
 //!   (`control.rs`).
@@ -271,7 +271,7 @@ fn planning(c: &mut Criterion) {
     group.finish();
 }
 
-/// The scene before the authors' task (issue 14): a 6 × 6 × 10 cm cup with a 1.5 cm lip,
+/// The scene before the authors' task: a 6 × 6 × 10 cm cup with a 1.5 cm lip,
 /// equal spheres, no approach or vibration, moves without acceleration limits, tipping at
 /// 0.8 rad/s with the old stops' settings; the peer of the `pour` group.
 fn previous_scene() -> PourConfig {

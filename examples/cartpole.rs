@@ -40,6 +40,17 @@ struct Args {
     /// Episodes of random actions before the learned arms plan.
     #[arg(long, default_value_t = 3)]
     random_episodes: usize,
+    /// Plan on the models' means only (certainty equivalence), not their propagated
+    /// Gaussians.
+    #[arg(long)]
+    mean_propagation: bool,
+    /// Hidden layer widths of the network model.
+    #[arg(long, value_delimiter = ',', default_values_t = [64, 64])]
+    hidden: Vec<usize>,
+    /// Re-fit the learned models every this many steps within an episode (default: after
+    /// each episode).
+    #[arg(long)]
+    refit_every: Option<usize>,
     /// Arms to run (of nn, lwr, true, random).
     #[arg(long, value_delimiter = ',', default_values_t = ARMS.map(String::from))]
     arms: Vec<String>,
@@ -56,8 +67,12 @@ fn main() -> AppResult {
         name: "cartpole",
         make_task: swing_up,
         true_model: |c: &CartPoleSwingUp| c.true_model(),
-        nn: NnParams::default().with_hidden(&[64, 64]),
-        learner: LearnerConfig::receding_horizon(args.horizon, 1, args.random_episodes),
+        nn: NnParams::default().with_hidden(&args.hidden),
+        learner: LearnerConfig {
+            mean_propagation: args.mean_propagation,
+            refit_every: args.refit_every,
+            ..LearnerConfig::receding_horizon(args.horizon, 1, args.random_episodes)
+        },
         planner: control::planner(&args.planner, args.iterations, args.guesses)?,
         episodes: args.episodes,
         seeds: (0..args.seeds).collect(),

@@ -33,6 +33,14 @@ struct Args {
     /// The planner: ilqr (iterative LQR) or ddp (the paper's gradient ascent).
     #[arg(long, default_value = "ddp")]
     planner: String,
+    /// Plan on the models' means only (certainty equivalence), not their propagated
+    /// Gaussians.
+    #[arg(long)]
+    mean_propagation: bool,
+    /// Re-fit the learned models every this many steps within an episode (default: after
+    /// each episode).
+    #[arg(long)]
+    refit_every: Option<usize>,
     /// Arms to run (of nn, lwr, true, random).
     #[arg(long, value_delimiter = ',', default_values_t = ARMS.map(String::from))]
     arms: Vec<String>,
@@ -46,7 +54,11 @@ fn main() -> AppResult {
         make_task: Pendulum::gymnasium,
         true_model: |p: &Pendulum| p.true_model(),
         nn: NnParams::default().with_hidden(&[64, 64]),
-        learner: LearnerConfig::receding_horizon(args.horizon, 1, 1),
+        learner: LearnerConfig {
+            mean_propagation: args.mean_propagation,
+            refit_every: args.refit_every,
+            ..LearnerConfig::receding_horizon(args.horizon, 1, 1)
+        },
         planner: control::planner(&args.planner, args.iterations, 3)?,
         episodes: args.episodes,
         seeds: (0..args.seeds).collect(),

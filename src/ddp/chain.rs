@@ -42,6 +42,7 @@ pub struct Chain<'a> {
     processes: Vec<Process<'a>>,
     rewards: Vec<Option<&'a dyn Reward>>,
     stage_rewards: Vec<Option<&'a dyn Reward>>,
+    mean_only: bool,
 }
 
 /// An action sequence `a_n … a_{N−1}` (empty vectors for stages without action).
@@ -108,6 +109,7 @@ impl<'a> Chain<'a> {
         Ok(Chain {
             state_dims: state_dims.to_vec(),
             stage_rewards: vec![None; processes.len()],
+            mean_only: false,
             processes,
             rewards,
         })
@@ -212,6 +214,21 @@ impl<'a> Chain<'a> {
     /// The reward on state `k`, if any (`None` beyond `x_N` too).
     pub fn reward(&self, k: usize) -> Option<&'a dyn Reward> {
         self.rewards.get(k).copied().flatten()
+    }
+
+    /// Certainty equivalence: every predicted state is taken as a point (its covariance
+    /// dropped), so each model predicts for a point input — a deterministic rollout of the
+    /// models' means, much cheaper through the networks than Gaussian propagation, for
+    /// planners that maximise [`Criterion::Sum`] (under the other criteria the rewards then
+    /// see no uncertainty).
+    pub fn with_mean_propagation(mut self) -> Self {
+        self.mean_only = true;
+        self
+    }
+
+    /// Whether the chain propagates means only ([`Self::with_mean_propagation`]).
+    pub fn mean_propagation(&self) -> bool {
+        self.mean_only
     }
 
     /// The stage reward on `[x_k; a_k]` of process `k`, if any.
@@ -338,6 +355,7 @@ impl<'a> Chain<'a> {
             }
             let cov = match frozen {
                 Some(covs) => covs[i].clone(),
+                None if self.mean_only => DMatrix::zeros(p.mean.len(), p.mean.len()),
                 None => p.cov,
             };
             let next = Gaussian::trusted(p.mean, cov);

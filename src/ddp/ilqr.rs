@@ -325,7 +325,12 @@ fn forward(
         roll.jacobians.push(pred.jacobian.ok_or_else(|| {
             Error::state(format!("model of process {k}"), "returned no Jacobian")
         })?);
-        let next = Gaussian::trusted(pred.mean, pred.cov);
+        let cov = if chain.mean_propagation() {
+            nalgebra::DMatrix::zeros(pred.mean.len(), pred.mean.len())
+        } else {
+            pred.cov
+        };
+        let next = Gaussian::trusted(pred.mean, cov);
         roll.rewards
             .push(chain.reward(k + 1).map(|r| r.expected(&next)).transpose()?);
         roll.states.push(next);

@@ -47,6 +47,15 @@ pub struct LearnerConfig {
     /// model (time-stepped ones); needs a horizon.
     #[serde(default)]
     pub plan_past_end: bool,
+    /// Plan on the models' means only ([`Chain::with_mean_propagation`](crate::ddp::Chain::with_mean_propagation),
+    /// certainty equivalence): much faster through the networks, for the `Sum` criterion.
+    #[serde(default)]
+    pub mean_propagation: bool,
+    /// Re-fit the models every this many stages within an episode (on the transitions so
+    /// far), not only after it: a time-stepped task's model improves while the episode
+    /// runs. `None`: after each episode (the paper's loop).
+    #[serde(default)]
+    pub refit_every: Option<usize>,
 }
 
 fn one() -> usize {
@@ -76,6 +85,8 @@ impl LearnerConfig {
             warm_start: false,
             predict_change: false,
             plan_past_end: false,
+            mean_propagation: false,
+            refit_every: None,
         }
     }
 
@@ -111,6 +122,9 @@ impl LearnerConfig {
                 "plan_past_end",
                 "needs a horizon (plans without one end with the task)",
             ));
+        }
+        if self.refit_every == Some(0) {
+            return Err(Error::invalid("refit_every", "must be at least 1 stage"));
         }
         if self.replan_every == 0 {
             return Err(Error::invalid("replan_every", "must be at least 1"));

@@ -129,7 +129,8 @@ impl OnlineLearner {
     fn replay(&mut self, records: &[EpisodeRecord]) -> Result<()> {
         for r in records {
             self.check_record(self.history.len(), r)?;
-            self.models.learn_episode(&r.states, &r.actions)?;
+            self.models
+                .learn_episode(&r.states, &r.actions, self.config.refit_every)?;
             self.history.push(r.clone());
         }
         Ok(())
@@ -287,6 +288,21 @@ impl OnlineLearner {
                 ),
             ));
         }
+        // With fits during the episode, the models are copied first so that a failure at
+        // any point puts them back; otherwise the fit after the episode does it itself.
+        let backup = self.config.refit_every.map(|_| self.models.backup());
+        let result = self.episode(task, planner);
+        if let (Err(_), Some(b)) = (&result, backup) {
+            self.models.restore(b);
+        }
+        result
+    }
+
+    fn episode(
+        &mut self,
+        task: &mut dyn DecomposedTask,
+        planner: &dyn Planner,
+    ) -> Result<EpisodeRecord> {
         let episode = self.history.len();
         let seed = derive_seed(self.config.seed, 2, episode as u64);
         let mut timings = Timings::default();
@@ -297,6 +313,7 @@ impl OnlineLearner {
         let (mut states, mut actions, mut predictions, mut plans) =
             (vec![x.as_slice().to_vec()], vec![], vec![], vec![]);
         let mut current: Option<Current> = None;
+        let (mut learned, mut fits) = (0, Vec::new());
         for n in 0..n_proc {
             let start = Instant::now();
             let held = current.as_ref().and_then(|c| {
@@ -334,6 +351,17 @@ impl OnlineLearner {
             if task.ended() {
                 break;
             }
+            if self
+                .config
+                .refit_every
+                .is_some_and(|k| actions.len() % k == 0)
+            {
+                fits.extend(
+                    self.models
+                        .learn_steps(&states, &actions, learned..actions.len())?,
+                );
+                learned = actions.len();
+            }
         }
         let (rewards, stage_rewards) = self.episode_rewards(task, &states, &actions)?;
         let total_reward = rewards[1..].iter().flatten().sum::<f64>()
@@ -359,7 +387,19 @@ impl OnlineLearner {
         self.history.push(record.clone());
         let scales = self.noise_scales();
         self.history.pop();
-        record.fits = self.models.learn_episode(&record.states, &record.actions)?;
+        record.fits = if self.config.refit_every.is_some() {
+            let rest = learned..record.actions.len();
+            if !rest.is_empty() {
+                fits.extend(
+                    self.models
+                        .learn_steps(&record.states, &record.actions, rest)?,
+                );
+            }
+            fits
+        } else {
+            self.models
+                .learn_episode(&record.states, &record.actions, None)?
+        };
         record.timings.train = record.fits.iter().map(|f| f.seconds).sum();
         self.history.push(record.clone());
         self.set_noise_scales(scales)?;

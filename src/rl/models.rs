@@ -134,31 +134,55 @@ impl ModelSet {
         }
     }
 
+    /// A copy of every model that can be copied (custom models that cannot: `None`).
+    pub(crate) fn backup(&self) -> Vec<Option<OnlineModel>> {
+        self.models.iter().map(OnlineModel::try_clone).collect()
+    }
+
+    /// Puts back the models of [`Self::backup`] (custom models that could not be copied
+    /// keep what they were given since).
+    pub(crate) fn restore(&mut self, backup: Vec<Option<OnlineModel>>) {
+        for (m, b) in self.models.iter_mut().zip(backup) {
+            if let Some(b) = b {
+                *m = b;
+            }
+        }
+    }
+
     /// Adds the transitions `([x_n; a_n], x_{n+1})` of one episode (`states` one longer
-    /// than `actions`) and re-fits every model that got a sample, in model order. On an
-    /// error the models are restored as they were before (custom models, which cannot be
-    /// copied, keep what they were given up to the error).
+    /// than `actions`) in the chunks of [`refit_chunks`], re-fitting every model that got
+    /// a sample after each, in model order: what the loop did. On an error the models are
+    /// restored as they were before.
     pub(crate) fn learn_episode(
         &mut self,
         states: &[Vec<f64>],
         actions: &[Vec<f64>],
+        refit_every: Option<usize>,
     ) -> Result<Vec<FitReport>> {
-        let backup: Vec<Option<OnlineModel>> =
-            self.models.iter().map(OnlineModel::try_clone).collect();
-        let result = self.add_and_fit(states, actions);
-        if result.is_err() {
-            for (m, b) in self.models.iter_mut().zip(backup) {
-                if let Some(b) = b {
-                    *m = b;
+        let backup = self.backup();
+        let mut fits = Vec::new();
+        for chunk in refit_chunks(actions.len(), refit_every) {
+            match self.learn_steps(states, actions, chunk) {
+                Ok(f) => fits.extend(f),
+                Err(e) => {
+                    self.restore(backup);
+                    return Err(e);
                 }
             }
         }
-        result
+        Ok(fits)
     }
 
-    fn add_and_fit(&mut self, states: &[Vec<f64>], actions: &[Vec<f64>]) -> Result<Vec<FitReport>> {
+    /// Adds the transitions of `steps` and re-fits every model that got one (no backup).
+    pub(crate) fn learn_steps(
+        &mut self,
+        states: &[Vec<f64>],
+        actions: &[Vec<f64>],
+        steps: std::ops::Range<usize>,
+    ) -> Result<Vec<FitReport>> {
         let mut touched = vec![false; self.models.len()];
-        for (n, a) in actions.iter().enumerate() {
+        for n in steps {
+            let a = &actions[n];
             let (x, y) = (&states[n], &states[n + 1]);
             let input = DVector::from_iterator(x.len() + a.len(), x.iter().chain(a).copied());
             let mut target = DVector::from_row_slice(y);
@@ -180,4 +204,11 @@ impl ModelSet {
         }
         Ok(fits)
     }
+}
+
+/// The steps `0 … len−1` in the chunks the loop fits after: all at once without
+/// `every`, else `[0, k)`, `[k, 2k)`, … and the rest.
+pub(crate) fn refit_chunks(len: usize, every: Option<usize>) -> Vec<std::ops::Range<usize>> {
+    let k = every.unwrap_or(len).max(1);
+    (0..len).step_by(k).map(|s| s..(s + k).min(len)).collect()
 }

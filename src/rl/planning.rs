@@ -100,6 +100,9 @@ impl OnlineLearner {
             .map(|k| self.state_dims[k.min(n_proc)])
             .collect();
         let mut chain = Chain::new(&dims, processes, rewards)?;
+        if self.config.mean_propagation {
+            chain = chain.with_mean_propagation();
+        }
         for k in first..end {
             if let Some(r) = task.stage_reward(process(k)) {
                 chain = chain.with_stage_reward(k - first, r)?;

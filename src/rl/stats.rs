@@ -1,4 +1,4 @@
-//! Statistics for comparing learning studies (issue 15; RESULTS.md): means with percentile
+//! Statistics for comparing learning studies (RESULTS.md): means with percentile
 //! bootstrap confidence intervals, and paired tests between two arms whose trials ran on
 //! the same seeds — Student's paired t (the t distribution from `statrs`) and the Wilcoxon
 //! signed-rank test (exact null distribution, written here because no dependency has it),

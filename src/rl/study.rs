@@ -1,4 +1,4 @@
-//! Summaries of on-line learning studies (issue 15; RESULTS.md): per arm, the trials'
+//! Summaries of on-line learning studies (RESULTS.md): per arm, the trials'
 //! late-episode return and spill with bootstrap confidence intervals and the share of
 //! spill-free episodes; between arms whose trial `k` ran on the same seed, paired tests
 //! ([`crate::rl::stats`]); and the learning curves of the paper's Figs. 7 and 8 (a trailing

@@ -317,3 +317,42 @@ fn an_episode_whose_fit_fails_changes_nothing() {
     // The next episode runs as episode 3 (the failed one is not counted).
     assert_eq!(learner.run_episode(&mut task, &planner).unwrap().episode, 3);
 }
+
+#[test]
+fn refits_within_an_episode_are_replayed_exactly() {
+    let config = LearnerConfig {
+        refit_every: Some(10),
+        ..rh_config(4)
+    };
+    let mut task = short_pendulum();
+    let mut learner = OnlineLearner::new(&task, &small_nn(), config).unwrap();
+    let planner = planner();
+    for _ in 0..3 {
+        let r = learner.run_episode(&mut task, &planner).unwrap();
+        // 25 steps: fits after steps 10, 20 and 25.
+        assert_eq!(r.fits.len(), 3);
+        assert_eq!(
+            r.fits.iter().map(|f| f.samples).collect::<Vec<_>>()[2] % 25,
+            0
+        );
+    }
+    let mut again = OnlineLearner::new(&task, &small_nn(), config).unwrap();
+    again.resume(learner.history()).unwrap();
+    let probe = Gaussian::point(dvector![0.3, 0.9, 1.0, 0.5]).unwrap();
+    assert_eq!(
+        learner.models()[0].predict(&probe, true).unwrap(),
+        again.models()[0].predict(&probe, true).unwrap()
+    );
+    // The models learnt during the episode: the second half of episode 1 was predicted by
+    // a model that had seen its first 10 steps.
+    let r = &learner.history()[1];
+    assert_eq!(r.fits[0].samples, 35);
+    assert!(
+        LearnerConfig {
+            refit_every: Some(0),
+            ..config
+        }
+        .validate()
+        .is_err()
+    );
+}

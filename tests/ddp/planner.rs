@@ -525,7 +525,7 @@ fn guesses_are_used_and_cem_gets_close_on_the_linear_chain() {
     );
 }
 
-/// The default planner's steps do not depend on the scale of the action bounds (issue 17):
+/// The default planner's steps do not depend on the scale of the action bounds:
 /// `x1 = x0 + 0.5 a`, `R = −(x1 − 0.3)²`, `x0 = 0.1`, optimum `a = 0.4`, bounds `±w`.
 #[test]
 fn the_default_planner_finds_the_optimum_at_every_bound_width() {
