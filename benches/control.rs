@@ -5,8 +5,9 @@
 //! * `pendulum_ddp_nn`: Pendulum-v1, 20 steps, gradient ascent with a line search, 5
 //!   iterations, 3 starting guesses (the `pendulum` example's defaults);
 //! * `pendulum_ddp_true`: the same on the true model;
-//! * `cartpole_cem_ilqr_nn`: the swing-up, 12 steps of 0.1 s, CEM (32 × 4) refined by
-//!   iLQR (10 iterations), 3 guesses (the `cartpole` example's defaults).
+//! * `cartpole_cem_ilqr_nn`: the swing-up, 12 steps of 0.1 s, CEM (24 × 4) refined by
+//!   iLQR (10 iterations), 3 guesses, on the models' means (the `cartpole` example's
+//!   defaults); `cartpole_cem_ilqr_nn_gaussian`: the same with Gaussian propagation.
 
 use criterion::Criterion;
 use nalgebra::DVector;
@@ -47,10 +48,9 @@ fn trained<T: StepTask>(task: &mut T, samples: usize) -> StateChange<NnModel> {
 /// The chain of `horizon` steps of `model` with the task's rewards, and a warm start.
 fn plan_step<T: StepTask>(
     c: &mut Criterion,
-    name: &str,
+    (name, horizon, mean_only): (&str, usize, bool),
     task: &T,
     model: &dyn ProcessModel,
-    horizon: usize,
     planner: &dyn Planner,
     x: DVector<f64>,
 ) {
@@ -59,6 +59,9 @@ fn plan_step<T: StepTask>(
         bounds: task.action_bounds(),
     };
     let mut chain = Chain::from_processes(vec![p; horizon]).expect("chain");
+    if mean_only {
+        chain = chain.with_mean_propagation();
+    }
     for k in 0..horizon {
         chain = chain
             .with_stage_reward(k, task.step_reward())
@@ -97,13 +100,15 @@ pub fn control(c: &mut Criterion) {
     let mut pendulum = Pendulum::gymnasium();
     let model = trained(&mut pendulum, 2000);
     let x = pendulum.reset_to(2.5, 0.3).expect("reset");
-    plan_step(c, "pendulum_ddp_nn", &pendulum, &model, 20, &ddp, x.clone());
+    let case = ("pendulum_ddp_nn", 20, false);
+    plan_step(c, case, &pendulum, &model, &ddp, x.clone());
     let exact = pendulum.true_model();
-    plan_step(c, "pendulum_ddp_true", &pendulum, &exact, 20, &ddp, x);
+    let case = ("pendulum_ddp_true", 20, false);
+    plan_step(c, case, &pendulum, &exact, &ddp, x);
     let mut cartpole = CartPoleSwingUp::new(CartPoleConfig::default()).expect("config");
     let model = trained(&mut cartpole, 2000);
     let cem = CemConfig {
-        population: 32,
+        population: 24,
         elites: 4,
         iterations: 4,
         initial_guesses: 3,
@@ -119,13 +124,8 @@ pub fn control(c: &mut Criterion) {
         IlqrPlanner::new(ilqr).expect("config"),
     );
     let x = cartpole.reset_to([0.0, 0.0, 2.0, 1.0]).expect("reset");
-    plan_step(
-        c,
-        "cartpole_cem_ilqr_nn",
-        &cartpole,
-        &model,
-        12,
-        &planner,
-        x,
-    );
+    let case = ("cartpole_cem_ilqr_nn", 12, true);
+    plan_step(c, case, &cartpole, &model, &planner, x.clone());
+    let case = ("cartpole_cem_ilqr_nn_gaussian", 12, false);
+    plan_step(c, case, &cartpole, &model, &planner, x);
 }

@@ -40,9 +40,9 @@ struct Args {
     /// Episodes of random actions before the learned arms plan.
     #[arg(long, default_value_t = 3)]
     random_episodes: usize,
-    /// Plan on the models' means only (certainty equivalence), not their propagated
-    /// Gaussians.
-    #[arg(long)]
+    /// Plan on the models' means only (certainty equivalence; `false`: their propagated
+    /// Gaussians, 4-5× slower for the same results on this task).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     mean_propagation: bool,
     /// Hidden layer widths of the network model.
     #[arg(long, value_delimiter = ',', default_values_t = [64, 64])]

@@ -32,7 +32,7 @@ pub enum Series {
         points: Vec<(f64, f64)>,
         /// Its colour.
         color: RGBColor,
-        /// Its legend entry.
+        /// Its legend entry (none when empty).
         label: String,
     },
     /// A dashed polyline.
@@ -41,7 +41,7 @@ pub enum Series {
         points: Vec<(f64, f64)>,
         /// Its colour.
         color: RGBColor,
-        /// Its legend entry.
+        /// Its legend entry (none when empty).
         label: String,
     },
     /// A shaded band between two curves sampled at the same x.
@@ -52,7 +52,7 @@ pub enum Series {
         upper: Vec<(f64, f64)>,
         /// Its colour (drawn at a quarter opacity).
         color: RGBColor,
-        /// Its legend entry.
+        /// Its legend entry (none when empty).
         label: String,
     },
     /// Scattered points.
@@ -135,13 +135,15 @@ fn draw_panel(
                 label,
             } => {
                 let c = *color;
-                chart
+                let anno = chart
                     .draw_series(LineSeries::new(points.clone(), c.stroke_width(2)))
-                    .map_err(drawing)?
-                    .label(label.as_str())
-                    .legend(move |(x, y)| {
+                    .map_err(drawing)?;
+                // An empty label: no legend entry.
+                if !label.is_empty() {
+                    anno.label(label.as_str()).legend(move |(x, y)| {
                         PathElement::new([(x, y), (x + 18, y)], c.stroke_width(2))
                     });
+                }
             }
             Series::Dashed {
                 points,
@@ -149,18 +151,20 @@ fn draw_panel(
                 label,
             } => {
                 let c = *color;
-                chart
+                let anno = chart
                     .draw_series(DashedLineSeries::new(
                         points.clone(),
                         6,
                         4,
                         c.stroke_width(2),
                     ))
-                    .map_err(drawing)?
-                    .label(label.as_str())
-                    .legend(move |(x, y)| {
+                    .map_err(drawing)?;
+                // An empty label: no legend entry.
+                if !label.is_empty() {
+                    anno.label(label.as_str()).legend(move |(x, y)| {
                         PathElement::new([(x, y), (x + 18, y)], c.stroke_width(1))
                     });
+                }
             }
             Series::Band {
                 lower,
@@ -171,13 +175,15 @@ fn draw_panel(
                 let c = *color;
                 let mut outline: Vec<(f64, f64)> = upper.clone();
                 outline.extend(lower.iter().rev());
-                chart
+                let anno = chart
                     .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.25).filled())))
-                    .map_err(drawing)?
-                    .label(label.as_str())
-                    .legend(move |(x, y)| {
+                    .map_err(drawing)?;
+                // An empty label: no legend entry.
+                if !label.is_empty() {
+                    anno.label(label.as_str()).legend(move |(x, y)| {
                         Rectangle::new([(x, y - 5), (x + 18, y + 5)], c.mix(0.25).filled())
                     });
+                }
             }
             Series::Points {
                 points,
@@ -185,11 +191,14 @@ fn draw_panel(
                 label,
             } => {
                 let c = *color;
-                chart
+                let anno = chart
                     .draw_series(points.iter().map(|&pt| Circle::new(pt, 2, c.filled())))
-                    .map_err(drawing)?
-                    .label(label.as_str())
-                    .legend(move |(x, y)| Circle::new((x + 9, y), 3, c.filled()));
+                    .map_err(drawing)?;
+                // An empty label: no legend entry.
+                if !label.is_empty() {
+                    anno.label(label.as_str())
+                        .legend(move |(x, y)| Circle::new((x + 9, y), 3, c.filled()));
+                }
             }
         }
     }

@@ -258,7 +258,7 @@ fn draw_swing(out: &Path, name: &str, runs: &[Run], pose: Pose) -> AppResult {
             title: "poses over the episode, left to right (one row per arm)".into(),
             x_label: "".into(),
             y_label: "".into(),
-            x_range: (-1.5, 29.0),
+            x_range: (-7.0, 29.0),
             y_range: (-2.5 * last_episodes(runs).len() as f64 + 1.0, 1.5),
             series: strip,
         },

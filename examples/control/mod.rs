@@ -212,7 +212,7 @@ pub fn planner(
         }
         "cem+ilqr" => {
             let cem = CemConfig {
-                population: 32,
+                population: 24,
                 elites: 4,
                 iterations: 4,
                 initial_guesses: guesses,

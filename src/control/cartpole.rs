@@ -20,6 +20,10 @@
 //! its upright position, `1 − exp(−d² / (2 · 0.25²))`, with the full pole length
 //! `l = 2L = 1` m: `d² = (x + l sin θ)² + (l cos θ − l)²`, charged on the state before
 //! every step and on the final state (the terminal reward), so at most 41 per episode.
+//! The planner's reward folds the track's end into it (by default,
+//! [`CartPoleConfig::track_barrier`]): beyond `±2.4` m a step costs 1, as the evaluation
+//! charges the steps an episode that left the track does not run; inside, the cost is
+//! PILCO's but for the last few centimetres (`1 − e (1 − b)`, `b = 0.12` at 2.3 m).
 //! The planner's state is `[x, ẋ, cos θ, sin θ, θ̇]`.
 
 use std::f64::consts::PI;
@@ -57,6 +61,10 @@ pub struct CartPoleConfig {
     pub track_limit: f64,
     /// Width `σ_c` of the saturating cost (0.25 m).
     pub cost_width: f64,
+    /// Width of the track's end in the cost (0.05 m; 0 for PILCO's cost alone), see
+    /// [`CartPoleReward::with_track`].
+    #[serde(default)]
+    pub track_barrier: f64,
 }
 
 impl Default for CartPoleConfig {
@@ -72,6 +80,7 @@ impl Default for CartPoleConfig {
             steps: 40,
             track_limit: 2.4,
             cost_width: 0.25,
+            track_barrier: 0.05,
         }
     }
 }
@@ -94,6 +103,12 @@ impl CartPoleConfig {
             ("cartpole.cost_width", self.cost_width),
         ] {
             check_positive(name, v)?;
+        }
+        if !(self.track_barrier.is_finite() && self.track_barrier >= 0.0) {
+            return Err(Error::invalid(
+                "cartpole.track_barrier",
+                format!("{} is not a finite, non-negative width", self.track_barrier),
+            ));
         }
         if self.steps == 0 || self.substeps == 0 {
             return Err(Error::invalid(
@@ -166,7 +181,10 @@ impl CartPoleSwingUp {
     pub fn new(config: CartPoleConfig) -> Result<Self> {
         config.validate()?;
         let f = config.max_force;
-        let reward = CartPoleReward::new(2.0 * config.half_length, config.cost_width)?;
+        let mut reward = CartPoleReward::new(2.0 * config.half_length, config.cost_width)?;
+        if config.track_barrier > 0.0 {
+            reward = reward.with_track(config.track_limit, config.track_barrier)?;
+        }
         Ok(CartPoleSwingUp {
             bounds: ActionBounds::from_pairs(&[(-f, f)])?,
             reward,
@@ -307,17 +325,21 @@ impl StepTask for CartPoleSwingUp {
     }
 }
 
-/// `−(1 − exp(−d² / (2σ²)))` on `[x, ẋ, cos θ, sin θ, θ̇, F]` with `d² = (x + l sin θ)² +
-/// (l cos θ − l)²`: PILCO's saturating cost, with analytic gradient and Hessian.
+/// `−(1 − exp(−d² / (2σ²)) (1 − b(x)))` on `[x, ẋ, cos θ, sin θ, θ̇, F]` with `d² = (x +
+/// l sin θ)² + (l cos θ − l)²`: PILCO's saturating cost, and optionally the track's end
+/// folded in as `b(x) = 1 / (1 + exp(−(|x| − L)/w))` (beyond `±L` every step costs 1, as
+/// the episode's evaluation charges the steps it does not run); analytic gradient and
+/// Hessian.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CartPoleReward {
     pole: f64,
     width: f64,
     dim: usize,
+    track: Option<(f64, f64)>,
 }
 
 impl CartPoleReward {
-    /// The reward for a pole of length `pole` and a cost of width `width`.
+    /// The reward for a pole of length `pole` and a cost of width `width`, no track.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] for a non-positive length or width.
@@ -328,6 +350,20 @@ impl CartPoleReward {
             pole,
             width,
             dim: 6,
+            track: None,
+        })
+    }
+
+    /// The same with the track's end at `±limit` over a width `width`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a non-positive limit or width.
+    pub fn with_track(self, limit: f64, width: f64) -> Result<Self> {
+        check_positive("track limit", limit)?;
+        check_positive("track barrier width", width)?;
+        Ok(CartPoleReward {
+            track: Some((limit, width)),
+            ..self
         })
     }
 
@@ -336,15 +372,47 @@ impl CartPoleReward {
         CartPoleReward { dim: 5, ..self }
     }
 
-    /// `exp(q d²)` with `q = −1/(2σ²)`, `∇d²` over `(x, cos θ, sin θ)` and `q`.
-    fn parts(&self, x: &DVector<f64>) -> Result<(f64, [f64; 3], f64)> {
+    /// `f = e g` (the reward is `f − 1`) with `e = exp(q d²)` and `g = 1 − b(x)`: `f`, its
+    /// gradient and Hessian over `(x, cos θ, sin θ)`.
+    fn terms(&self, x: &DVector<f64>) -> Result<(f64, [f64; 3], [[f64; 3]; 3])> {
         check_dim("cart-pole reward input", self.dim, x.len())?;
         check_finite("cart-pole reward input", x.iter())?;
         let l = self.pole;
         let (dx, dy) = (x[0] + l * x[3], l * x[2] - l);
         let q = -0.5 / (self.width * self.width);
         let e = (q * (dx * dx + dy * dy)).exp();
-        Ok((e, [2.0 * dx, 2.0 * l * dy, 2.0 * l * dx], q))
+        let gd = [2.0 * dx, 2.0 * l * dy, 2.0 * l * dx]; // ∇d²
+        let dd = [
+            [2.0, 0.0, 2.0 * l],
+            [0.0, 2.0 * l * l, 0.0],
+            [2.0 * l, 0.0, 2.0 * l * l],
+        ];
+        let ge: [f64; 3] = std::array::from_fn(|i| e * q * gd[i]);
+        let he: [[f64; 3]; 3] = std::array::from_fn(|i| {
+            std::array::from_fn(|j| e * (q * q * gd[i] * gd[j] + q * dd[i][j]))
+        });
+        // g = 1 − b and its derivatives in x (index 0).
+        let (g, gx, gxx) = match self.track {
+            Some((limit, w)) => {
+                let b = 1.0 / (1.0 + (-(x[0].abs() - limit) / w).exp());
+                let s = x[0].signum();
+                (
+                    1.0 - b,
+                    -b * (1.0 - b) * s / w,
+                    -b * (1.0 - b) * (1.0 - 2.0 * b) / (w * w),
+                )
+            }
+            None => (1.0, 0.0, 0.0),
+        };
+        let dg = [gx, 0.0, 0.0];
+        let grad = std::array::from_fn(|i| g * ge[i] + e * dg[i]);
+        let hess = std::array::from_fn(|i| {
+            std::array::from_fn(|j| {
+                let own = if i == 0 && j == 0 { e * gxx } else { 0.0 };
+                g * he[i][j] + ge[i] * dg[j] + dg[i] * ge[j] + own
+            })
+        });
+        Ok((e * g, grad, hess))
     }
 }
 
@@ -357,31 +425,24 @@ impl Reward for CartPoleReward {
     }
 
     fn value(&self, x: &DVector<f64>) -> Result<f64> {
-        Ok(self.parts(x)?.0 - 1.0)
+        Ok(self.terms(x)?.0 - 1.0)
     }
 
     fn gradient(&self, x: &DVector<f64>) -> Result<DVector<f64>> {
-        let (e, g, q) = self.parts(x)?;
+        let (_, g, _) = self.terms(x)?;
         let mut out = DVector::zeros(self.dim);
         for (i, &p) in POS.iter().enumerate() {
-            out[p] = e * q * g[i];
+            out[p] = g[i];
         }
         Ok(out)
     }
 
     fn hessian(&self, x: &DVector<f64>) -> Result<DMatrix<f64>> {
-        let (e, g, q) = self.parts(x)?;
-        let l = self.pole;
-        // ∂²d² over (x, cos θ, sin θ).
-        let dd = [
-            [2.0, 0.0, 2.0 * l],
-            [0.0, 2.0 * l * l, 0.0],
-            [2.0 * l, 0.0, 2.0 * l * l],
-        ];
+        let (_, _, h3) = self.terms(x)?;
         let mut h = DMatrix::zeros(self.dim, self.dim);
         for i in 0..3 {
             for j in 0..3 {
-                h[(POS[i], POS[j])] = e * (q * q * g[i] * g[j] + q * dd[i][j]);
+                h[(POS[i], POS[j])] = h3[i][j];
             }
         }
         Ok(h)

@@ -117,12 +117,23 @@ fn rewards_have_exact_gradients_and_hessians() {
         check_reward_derivatives(&PendulumReward, &x);
     }
     let r = CartPoleReward::new(1.0, 0.25).unwrap();
+    let tracked = r.with_track(2.4, 0.05).unwrap();
     for x in [
         dvector![0.1, 0.5, 0.9, 0.2, -1.0, 3.0],
         dvector![-0.4, 0.0, -0.6, -0.8, 2.0, -9.0],
+        dvector![2.35, 0.5, 0.95, 0.1, 0.0, 0.0],
+        dvector![-2.42, 0.5, 0.99, -0.2, 0.0, 0.0],
     ] {
         check_reward_derivatives(&r, &x);
+        check_reward_derivatives(&tracked, &x);
     }
+    // Beyond the track every step costs (nearly) the most; well inside, PILCO's cost.
+    let off = tracked
+        .value(&dvector![2.8, 0.0, 1.0, 0.0, 0.0, 0.0])
+        .unwrap();
+    assert!((off + 1.0).abs() < 1e-3, "{off}");
+    let inside = dvector![0.5, 0.0, 1.0, 0.0, 0.0, 0.0];
+    assert!((tracked.value(&inside).unwrap() - r.value(&inside).unwrap()).abs() < 1e-12);
     assert!(PendulumReward.value(&dvector![1.0, 0.0, 0.0]).is_err());
     assert!(
         PendulumReward
