@@ -208,6 +208,13 @@ pub(crate) fn check_positive(name: &str, v: f64) -> Result<()> {
     }
 }
 
+/// [`check_positive`] of every `(name, value)`.
+pub(crate) fn check_all_positive(values: &[(&str, f64)]) -> Result<()> {
+    values
+        .iter()
+        .try_for_each(|&(name, v)| check_positive(name, v))
+}
+
 /// Checks one training sample `(x, y)` against the model's dimensions and for finiteness.
 pub(crate) fn check_sample(
     input_dim: usize,

@@ -66,6 +66,19 @@ pub(crate) fn psd_matrix(what: &str, m: DMatrix<f64>) -> Result<DMatrix<f64>> {
     Ok(m)
 }
 
+/// The nearest positive semi-definite matrix to a symmetric `m` in the Frobenius norm:
+/// its negative eigenvalues set to 0 (`m` itself when it is PSD). Used where sums of
+/// approximate moments (a state-change model's covariance) or a non-convex cost's
+/// curvature (iLQR) must be made PSD.
+pub(crate) fn nearest_psd(m: DMatrix<f64>) -> DMatrix<f64> {
+    let eig = m.clone().symmetric_eigen();
+    if eig.eigenvalues.iter().all(|&l| l >= 0.0) {
+        return m;
+    }
+    let clipped = eig.eigenvalues.map(|l| l.max(0.0));
+    &eig.eigenvectors * DMatrix::from_diagonal(&clipped) * eig.eigenvectors.transpose()
+}
+
 /// [`check_magnitude`] of a model's input.
 pub(crate) fn check_input(what: &str, x: &Gaussian) -> Result<()> {
     check_magnitude(what, &x.mean, &x.cov)

@@ -109,7 +109,7 @@ impl<M: ProcessModel> ProcessModel for StateChange<M> {
             let c: DMatrix<f64> = x.cov().rows(0, dy) * j.transpose();
             cov += x.cov().view((0, 0), (dy, dy));
             cov += &c + c.transpose();
-            cov = nearest_psd((&cov + cov.transpose()) * 0.5);
+            cov = crate::gaussian::nearest_psd((&cov + cov.transpose()) * 0.5);
         }
         let jacobian = if with_jacobian {
             p.jacobian.map(|mut j| {
@@ -127,17 +127,6 @@ impl<M: ProcessModel> ProcessModel for StateChange<M> {
             jacobian,
         })
     }
-}
-
-/// `cov` with its negative eigenvalues set to 0 (the nearest PSD matrix in the Frobenius
-/// norm); unchanged when it is PSD already.
-fn nearest_psd(cov: DMatrix<f64>) -> DMatrix<f64> {
-    let eig = cov.clone().symmetric_eigen();
-    if eig.eigenvalues.iter().all(|&l| l >= 0.0) {
-        return cov;
-    }
-    let clipped = eig.eigenvalues.map(|l| l.max(0.0));
-    &eig.eigenvectors * DMatrix::from_diagonal(&clipped) * eig.eigenvectors.transpose()
 }
 
 impl<M: LearningModel> LearningModel for StateChange<M> {

@@ -34,7 +34,7 @@ use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::analytic::FnModel;
-use crate::error::{Error, Result, check_dim, check_finite, check_positive};
+use crate::error::{Error, Result, check_all_positive, check_dim, check_finite, check_positive};
 use crate::task::{ActionBounds, Reward, Step, StepTask};
 
 /// The constants of the swing-up; `Default` is `CartPole-v1`'s physics with the swing-up
@@ -92,7 +92,7 @@ impl CartPoleConfig {
     /// [`Error::InvalidParameter`] for a non-positive or non-finite constant, or zero
     /// steps or substeps.
     pub fn validate(&self) -> Result<()> {
-        for (name, v) in [
+        check_all_positive(&[
             ("cartpole.gravity", self.gravity),
             ("cartpole.cart_mass", self.cart_mass),
             ("cartpole.pole_mass", self.pole_mass),
@@ -101,9 +101,7 @@ impl CartPoleConfig {
             ("cartpole.max_force", self.max_force),
             ("cartpole.track_limit", self.track_limit),
             ("cartpole.cost_width", self.cost_width),
-        ] {
-            check_positive(name, v)?;
-        }
+        ])?;
         if !(self.track_barrier.is_finite() && self.track_barrier >= 0.0) {
             return Err(Error::invalid(
                 "cartpole.track_barrier",

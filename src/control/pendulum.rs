@@ -23,7 +23,7 @@ use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::analytic::FnModel;
-use crate::error::{Error, Result, check_dim, check_finite, check_positive};
+use crate::error::{Error, Result, check_all_positive, check_dim, check_finite};
 use crate::task::{ActionBounds, Reward, Step, StepTask};
 
 /// The constants of the pendulum; `Default` is Gymnasium's `Pendulum-v1`.
@@ -65,16 +65,14 @@ impl PendulumConfig {
     /// # Errors
     /// [`Error::InvalidParameter`] for a non-positive or non-finite constant, or no steps.
     pub fn validate(&self) -> Result<()> {
-        for (name, v) in [
+        check_all_positive(&[
             ("pendulum.gravity", self.gravity),
             ("pendulum.mass", self.mass),
             ("pendulum.length", self.length),
             ("pendulum.dt", self.dt),
             ("pendulum.max_speed", self.max_speed),
             ("pendulum.max_torque", self.max_torque),
-        ] {
-            check_positive(name, v)?;
-        }
+        ])?;
         if self.steps == 0 {
             return Err(Error::invalid("pendulum.steps", "must be at least 1"));
         }

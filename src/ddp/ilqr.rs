@@ -213,21 +213,12 @@ fn cost_terms(
     x: &DVector<f64>,
 ) -> Result<(DVector<f64>, DMatrix<f64>)> {
     match reward {
-        Some(r) => Ok((-r.gradient(x)?, psd_part(-r.hessian(x)?))),
+        Some(r) => Ok((
+            -r.gradient(x)?,
+            crate::gaussian::nearest_psd(-r.hessian(x)?),
+        )),
         None => Ok((DVector::zeros(x.len()), DMatrix::zeros(x.len(), x.len()))),
     }
-}
-
-/// The positive semi-definite part of a symmetric matrix (negative eigenvalues set to 0):
-/// the cost's curvature where it is convex, so that `Q_uu` stays positive definite where a
-/// non-convex cost (a saturating one far from its target) would make it indefinite.
-fn psd_part(h: DMatrix<f64>) -> DMatrix<f64> {
-    let eig = h.clone().symmetric_eigen();
-    if eig.eigenvalues.iter().all(|&l| l >= 0.0) {
-        return h;
-    }
-    let clipped = eig.eigenvalues.map(|l| l.max(0.0));
-    &eig.eigenvectors * DMatrix::from_diagonal(&clipped) * eig.eigenvectors.transpose()
 }
 
 /// The backward pass; `None` when `μ` outgrew its bound without a positive definite `Q_uu`.
