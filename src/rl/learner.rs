@@ -1,25 +1,19 @@
 //! [`OnlineLearner`]: the on-line model-based loop of the paper's Section IV.
 
 use std::path::Path;
-use std::time::Instant;
-
-use nalgebra::DVector;
 
 use crate::ddp::Planner;
 use crate::error::{Error, Result};
-use crate::gaussian::Gaussian;
-use crate::model::ProcessModel;
 use crate::rl::checkpoint;
 use crate::rl::config::LearnerConfig;
-use crate::rl::log::{EpisodeRecord, PredictionRecord, Timings};
+use crate::rl::log::EpisodeRecord;
 use crate::rl::model::{ModelKind, OnlineModel};
 use crate::rl::models::{self, ModelSet};
-use crate::rl::planning::Current;
 use crate::task::ActionBounds;
 use crate::task::DecomposedTask;
 
 /// Per-state or per-stage reward values of an episode (`None` where there is no reward).
-type Rewards = Vec<Option<f64>>;
+pub(crate) type Rewards = Vec<Option<f64>>;
 
 /// A stream of seeds derived from the run's seed (splitmix64 of `seed`, tag and index).
 pub(crate) fn derive_seed(seed: u64, tag: u64, index: u64) -> u64 {
@@ -144,7 +138,7 @@ impl OnlineLearner {
     }
 
     /// Every model's noise scale after the history, without calibration `None`.
-    fn noise_scales(&self) -> Option<Vec<f64>> {
+    pub(crate) fn noise_scales(&self) -> Option<Vec<f64>> {
         let c = self.config.calibration?;
         let models = self.models.models().len();
         Some(
@@ -154,7 +148,7 @@ impl OnlineLearner {
         )
     }
 
-    fn set_noise_scales(&mut self, scales: Option<Vec<f64>>) -> Result<()> {
+    pub(crate) fn set_noise_scales(&mut self, scales: Option<Vec<f64>>) -> Result<()> {
         for (model, s) in self
             .models
             .models_mut()
@@ -296,163 +290,5 @@ impl OnlineLearner {
             self.models.restore(b);
         }
         result
-    }
-
-    fn episode(
-        &mut self,
-        task: &mut dyn DecomposedTask,
-        planner: &dyn Planner,
-    ) -> Result<EpisodeRecord> {
-        let episode = self.history.len();
-        let seed = derive_seed(self.config.seed, 2, episode as u64);
-        let mut timings = Timings::default();
-        let start = Instant::now();
-        let mut x = task.reset(seed)?;
-        timings.task += start.elapsed().as_secs_f64();
-        let n_proc = self.bounds.len();
-        let (mut states, mut actions, mut predictions, mut plans) =
-            (vec![x.as_slice().to_vec()], vec![], vec![], vec![]);
-        let mut current: Option<Current> = None;
-        let (mut learned, mut fits) = (0, Vec::new());
-        for n in 0..n_proc {
-            let start = Instant::now();
-            let held = current.as_ref().and_then(|c| {
-                let due = (n - c.start) % self.config.replan_every == 0;
-                (!due)
-                    .then(|| c.actions.get(n - c.start).cloned())
-                    .flatten()
-            });
-            let a = match held {
-                Some(a) => {
-                    plans.push(None);
-                    a
-                }
-                None => {
-                    let plan_seed = derive_seed(seed, 3, n as u64);
-                    let (planned, report) =
-                        self.choose(task, planner, n, &x, plan_seed, current.as_ref())?;
-                    plans.push(report);
-                    let a = planned[0].clone();
-                    current = Some(Current {
-                        start: n,
-                        actions: planned,
-                    });
-                    a
-                }
-            };
-            timings.plan += start.elapsed().as_secs_f64();
-            predictions.push(self.predict(n, &x, &a)?);
-            let start = Instant::now();
-            let y = task.execute(&a)?;
-            timings.task += start.elapsed().as_secs_f64();
-            states.push(y.as_slice().to_vec());
-            actions.push(a.as_slice().to_vec());
-            x = y;
-            if task.ended() {
-                break;
-            }
-            if self
-                .config
-                .refit_every
-                .is_some_and(|k| actions.len() % k == 0)
-            {
-                fits.extend(
-                    self.models
-                        .learn_steps(&states, &actions, learned..actions.len())?,
-                );
-                learned = actions.len();
-            }
-        }
-        let (rewards, stage_rewards) = self.episode_rewards(task, &states, &actions)?;
-        let total_reward = rewards[1..].iter().flatten().sum::<f64>()
-            + stage_rewards.iter().flatten().sum::<f64>();
-        let random = plans.iter().all(|p| p.is_none());
-        let mut record = EpisodeRecord {
-            episode,
-            seed,
-            random,
-            states,
-            actions,
-            predictions,
-            rewards,
-            stage_rewards,
-            total_reward,
-            outcome: task.outcome(),
-            plans,
-            fits: Vec::new(),
-            timings,
-        };
-        // Training after the episode, all or nothing, leaves the models as they were if
-        // anything failed; the noise scales depend on the records only.
-        self.history.push(record.clone());
-        let scales = self.noise_scales();
-        self.history.pop();
-        record.fits = if self.config.refit_every.is_some() {
-            let rest = learned..record.actions.len();
-            if !rest.is_empty() {
-                fits.extend(
-                    self.models
-                        .learn_steps(&record.states, &record.actions, rest)?,
-                );
-            }
-            fits
-        } else {
-            self.models
-                .learn_episode(&record.states, &record.actions, None)?
-        };
-        record.timings.train = record.fits.iter().map(|f| f.seconds).sum();
-        self.history.push(record.clone());
-        self.set_noise_scales(scales)?;
-        Ok(record)
-    }
-
-    /// The rewards on the states `x_0 … x_m` and the stage rewards of `0 … m−1` of an
-    /// episode of `m` stages.
-    fn episode_rewards(
-        &self,
-        task: &dyn DecomposedTask,
-        states: &[Vec<f64>],
-        actions: &[Vec<f64>],
-    ) -> Result<(Rewards, Rewards)> {
-        let rewards = (0..states.len())
-            .map(|k| {
-                task.reward(k)
-                    .map(|r| r.value(&DVector::from_row_slice(&states[k])))
-                    .transpose()
-            })
-            .collect::<Result<_>>()?;
-        let stage_rewards = (0..actions.len())
-            .map(|k| {
-                task.stage_reward(k)
-                    .map(|r| {
-                        let (x, a) = (&states[k], &actions[k]);
-                        r.value(&DVector::from_iterator(
-                            x.len() + a.len(),
-                            x.iter().chain(a).copied(),
-                        ))
-                    })
-                    .transpose()
-            })
-            .collect::<Result<_>>()?;
-        Ok((rewards, stage_rewards))
-    }
-
-    fn predict(
-        &self,
-        n: usize,
-        x: &DVector<f64>,
-        a: &DVector<f64>,
-    ) -> Result<Option<PredictionRecord>> {
-        let m = self.models.view(n);
-        if !m.can_predict() {
-            return Ok(None);
-        }
-        let input = DVector::from_iterator(x.len() + a.len(), x.iter().chain(a.iter()).copied());
-        let p = m.predict(&Gaussian::point(input)?, false)?;
-        Ok(Some(PredictionRecord {
-            mean: p.mean.as_slice().to_vec(),
-            variance: p.cov.diagonal().as_slice().to_vec(),
-            noise_scale: self.models.models()[self.models.model_of(n)].noise_scale(),
-        }))
     }
 }

@@ -24,6 +24,7 @@
 
 mod calibration;
 mod config;
+mod episode;
 mod health;
 mod learner;
 mod log;
