@@ -51,6 +51,9 @@ struct Args {
     /// each episode).
     #[arg(long)]
     refit_every: Option<usize>,
+    /// CEM's samples per iteration.
+    #[arg(long, default_value_t = 24)]
+    population: usize,
     /// Arms to run (of nn, lwr, true, random).
     #[arg(long, value_delimiter = ',', default_values_t = ARMS.map(String::from))]
     arms: Vec<String>,
@@ -73,7 +76,12 @@ fn main() -> AppResult {
             refit_every: args.refit_every,
             ..LearnerConfig::receding_horizon(args.horizon, 1, args.random_episodes)
         },
-        planner: control::planner(&args.planner, args.iterations, args.guesses)?,
+        planner: control::planner(control::PlannerChoice {
+            kind: &args.planner,
+            iterations: args.iterations,
+            guesses: args.guesses,
+            population: args.population,
+        })?,
         episodes: args.episodes,
         seeds: (0..args.seeds).collect(),
         late: args.episodes.saturating_sub(5)..args.episodes,

@@ -59,7 +59,12 @@ fn main() -> AppResult {
             refit_every: args.refit_every,
             ..LearnerConfig::receding_horizon(args.horizon, 1, 1)
         },
-        planner: control::planner(&args.planner, args.iterations, 3)?,
+        planner: control::planner(control::PlannerChoice {
+            kind: &args.planner,
+            iterations: args.iterations,
+            guesses: 3,
+            population: 24,
+        })?,
         episodes: args.episodes,
         seeds: (0..args.seeds).collect(),
         late: args.episodes / 2..args.episodes,

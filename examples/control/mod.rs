@@ -176,14 +176,30 @@ pub fn one_step(records: &[EpisodeRecord]) -> Option<(Vec<f64>, f64)> {
     (h.checked > 0).then_some((h.rms, h.coverage_2sigma))
 }
 
+/// How the control benchmarks plan: the planner's kind, its iterations per plan (each
+/// planner's), its starting guesses and CEM's population.
+pub struct PlannerChoice<'a> {
+    /// `ilqr`, `ddp`, `ddp+ilqr` or `cem+ilqr`.
+    pub kind: &'a str,
+    /// Iterations per plan (of the gradient planners; CEM runs 4).
+    pub iterations: usize,
+    /// Starting guesses (the warm start and random ones).
+    pub guesses: usize,
+    /// CEM's samples per iteration.
+    pub population: usize,
+}
+
 /// The planner of the control benchmarks: iLQR (`ilqr`), the paper's gradient ascent with
-/// a line search (`ddp`), or the latter refined by the former (`ddp+ilqr`); `iterations`
-/// per plan (each), `guesses` starting guesses.
+/// a line search (`ddp`), or either refined by iLQR (`ddp+ilqr`, `cem+ilqr`).
 pub fn planner(
-    kind: &str,
-    iterations: usize,
-    guesses: usize,
+    choice: PlannerChoice<'_>,
 ) -> AppResult<(Box<dyn Planner + Sync>, serde_json::Value)> {
+    let PlannerChoice {
+        kind,
+        iterations,
+        guesses,
+        population,
+    } = choice;
     let ilqr = IlqrConfig {
         max_iterations: iterations,
         initial_guesses: guesses,
@@ -212,7 +228,7 @@ pub fn planner(
         }
         "cem+ilqr" => {
             let cem = CemConfig {
-                population: 24,
+                population,
                 elites: 4,
                 iterations: 4,
                 initial_guesses: guesses,

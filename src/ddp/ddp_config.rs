@@ -43,9 +43,9 @@ impl StepRule {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum GradientMode {
     /// The backward pass through the model Jacobians with the covariances held fixed
-    /// ([`Chain::gradient`]): the paper's gradient, one forward pass with Jacobians.
+    /// ([`Chain::gradient`](crate::ddp::Chain::gradient)): the paper's gradient, one forward pass with Jacobians.
     MeanPath,
-    /// Central differences of the full forward pass ([`Chain::differenced_gradient`],
+    /// Central differences of the full forward pass ([`Chain::differenced_gradient`](crate::ddp::Chain::differenced_gradient),
     /// step `1e-4 · range`): includes how the covariances move with the actions, two
     /// forward passes per action component.
     Total,
@@ -75,7 +75,7 @@ impl Default for MultiCriteria {
     }
 }
 
-/// Settings of [`DdpPlanner`]; `Default` gives the authors' values.
+/// Settings of [`DdpPlanner`](crate::ddp::DdpPlanner); `Default` gives the authors' values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DdpConfig {
     /// What is maximised (paper: `Sum`).
