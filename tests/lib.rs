@@ -5,6 +5,7 @@ mod ddp;
 mod foundation;
 mod lwr;
 mod nn;
+#[cfg(feature = "sim")]
 mod pour;
 mod pr2;
 mod rl;

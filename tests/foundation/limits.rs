@@ -6,6 +6,7 @@ use nnddp::ddp::{CemConfig, CemPlanner, PlanRequest, Planner};
 use nnddp::ddp::{DdpConfig, DdpPlanner};
 use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::nn::{MeanGradient, Mlp, NnModel, NnParams, Propagation};
+#[cfg(feature = "sim")]
 use nnddp::pour::PourConfig;
 use nnddp::task::ActionBounds;
 use nnddp::task::QuadraticReward;
@@ -206,6 +207,7 @@ fn oversized_models_are_refused_before_anything_is_allocated() {
     assert!(Lwr::new(100_000_000, 1, LwrParams::default()).is_err());
 }
 
+#[cfg(feature = "sim")]
 #[test]
 fn pour_configs_that_would_hang_or_exhaust_memory_are_refused() {
     let mut c = PourConfig::default();

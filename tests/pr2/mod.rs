@@ -8,20 +8,22 @@ use std::time::Duration;
 
 use nalgebra::DVector;
 use nnddp::ddp::{DdpConfig, DdpPlanner};
-use nnddp::pr2::{
-    PourPose, Pr2, Pr2Task, RemotePr2, RobotError, SafetyBounds, SimPr2, SimPr2Config,
-};
+use nnddp::pr2::{PourPose, Pr2, Pr2Task, RemotePr2, RobotError, SafetyBounds};
+#[cfg(feature = "sim")]
+use nnddp::pr2::{SimPr2, SimPr2Config};
 use nnddp::rl::{EpisodeLog, LearnerConfig, ModelKind, OnlineLearner};
 use nnddp::task::DecomposedTask;
 use nnddp::{Error, LearningModel};
 use serde_json::{Value, json};
 
+#[cfg(feature = "sim")]
 fn sim() -> SimPr2 {
     let mut config = SimPr2Config::default();
     config.scene.material.particles = 40;
     SimPr2::new(config).unwrap()
 }
 
+#[cfg(feature = "sim")]
 #[test]
 fn section_five_task_runs_on_the_simulated_robot_with_the_online_loop() {
     let mut task = Pr2Task::new(sim(), SafetyBounds::default(), 100.0).unwrap();
@@ -46,6 +48,7 @@ fn section_five_task_runs_on_the_simulated_robot_with_the_online_loop() {
     );
 }
 
+#[cfg(feature = "sim")]
 #[test]
 fn unreachable_poses_are_rejected_with_the_reason() {
     let mut robot = sim();

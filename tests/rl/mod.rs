@@ -3,13 +3,16 @@
 //! a log is never resumed under another setup, and the loop drives the pouring simulation.
 
 use nalgebra::DVector;
+use nnddp::Error;
+#[cfg(feature = "sim")]
+use nnddp::ProcessModel;
 use nnddp::ddp::{CemConfig, CemPlanner, DdpConfig, DdpPlanner, Planner};
 use nnddp::nn::NnParams;
+#[cfg(feature = "sim")]
 use nnddp::pour::{PourConfig, PourTask};
 use nnddp::rl::{EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Timings};
 use nnddp::task::DecomposedTask;
 use nnddp::task::{ActionBounds, QuadraticReward, Reward};
-use nnddp::{Error, ProcessModel};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 
@@ -198,6 +201,7 @@ fn logs_round_trip_and_resuming_equals_running_on() {
 }
 
 /// What one pouring study's trial would record as its setup.
+#[cfg(feature = "sim")]
 fn study_setup(pour: &PourConfig) -> serde_json::Value {
     serde_json::json!({ "task": pour, "planner": { "ddp": DdpConfig::default() }, "seed": 3 })
 }
@@ -269,6 +273,7 @@ fn model_health_compares_each_prediction_with_the_next_observation() {
 
 /// Regression: re-running a study after the pouring time step changed silently resumed the
 /// old trials from their logs.
+#[cfg(feature = "sim")]
 #[test]
 fn a_log_is_never_resumed_under_another_setup() {
     let dir = std::env::temp_dir().join(format!("nnddp-log-setup-{}", std::process::id()));
@@ -324,6 +329,7 @@ fn a_log_is_never_resumed_under_another_setup() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+#[cfg(feature = "sim")]
 #[test]
 fn the_loop_drives_the_pouring_simulation() {
     let mut config = PourConfig::default();
