@@ -74,6 +74,8 @@
 
 mod affine;
 mod backprop;
+mod batch;
+mod batches;
 mod crossfit;
 mod mlp;
 mod model;

@@ -31,12 +31,12 @@
 use std::time::Instant;
 
 use nalgebra::DMatrix;
-use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::model::StopReason;
 use crate::nn::backprop::Workspace;
+use crate::nn::batches::{Batches, Stopper};
 use crate::nn::mlp::Mlp;
 pub use crate::nn::optim::{Optimizer, OptimizerState};
 
@@ -365,107 +365,6 @@ pub fn train<R: rand::Rng + ?Sized>(
 /// `Σ_i ‖W_i‖²` over the weight matrices.
 fn weight_norm2(net: &Mlp) -> f64 {
     net.layers.iter().map(|l| l.w.norm_squared()).sum()
-}
-
-/// Minibatches drawn without replacement, reshuffled at every pass over the data.
-struct Batches {
-    order: Vec<usize>,
-    cursor: usize,
-    size: usize,
-}
-
-impl Batches {
-    fn new(n: usize, size: usize) -> Self {
-        Batches {
-            order: (0..n).collect(),
-            cursor: n,
-            size: size.min(n),
-        }
-    }
-
-    fn next<R: rand::Rng + ?Sized>(&mut self, rng: &mut R) -> &[usize] {
-        if self.cursor + self.size > self.order.len() {
-            self.order.shuffle(rng);
-            self.cursor = 0;
-        }
-        self.cursor += self.size;
-        &self.order[self.cursor - self.size..self.cursor]
-    }
-}
-
-/// The state of a [`StopRule`] during one training call.
-struct Stopper {
-    rule: StopRule,
-    /// Moving mean (spread rule) or best objective so far (plateau rule).
-    level: Option<f64>,
-    /// Running variance of the spread rule.
-    var: f64,
-    /// Halvings so far (plateau rule).
-    halvings: u32,
-    /// The optimiser's step multiplier.
-    step_scale: f64,
-}
-
-impl Stopper {
-    fn new(rule: &StopRule) -> Self {
-        let var = match *rule {
-            StopRule::LossSpread {
-                stop_std,
-                init_std_factor,
-                ..
-            } => (init_std_factor * stop_std).powi(2),
-            _ => 0.0,
-        };
-        Stopper {
-            rule: *rule,
-            level: None,
-            var,
-            halvings: 0,
-            step_scale: 1.0,
-        }
-    }
-
-    /// Feeds one window's mean data loss `loss` and objective `m` (the loss plus weight
-    /// decay); `Some` when training should stop.
-    fn update(&mut self, loss: f64, m: f64) -> Option<StopReason> {
-        match self.rule {
-            StopRule::None => None,
-            StopRule::LossSpread {
-                ema_alpha,
-                stop_std,
-                ..
-            } => {
-                if let Some(old) = self.level {
-                    self.var = (1.0 - ema_alpha) * self.var + ema_alpha * (m - old).powi(2);
-                    self.level = Some((1.0 - ema_alpha) * old + ema_alpha * m);
-                } else {
-                    self.level = Some(m);
-                }
-                (self.var.sqrt() < stop_std).then_some(StopReason::LossFlat)
-            }
-            StopRule::Plateau {
-                rel_tol,
-                halvings,
-                abs_tol,
-            } => {
-                if loss < abs_tol {
-                    return Some(StopReason::Converged);
-                }
-                let best = self.level.unwrap_or(f64::INFINITY);
-                if m < best * (1.0 - rel_tol) {
-                    self.level = Some(m);
-                    return None;
-                }
-                self.level = Some(best.min(m));
-                if self.halvings >= halvings {
-                    return Some(StopReason::Converged);
-                }
-                self.halvings += 1;
-                self.step_scale *= 0.5;
-                None
-            }
-        }
-    }
 }
 
 #[cfg(test)]
