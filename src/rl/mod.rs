@@ -34,7 +34,9 @@ mod planning;
 mod trial;
 
 pub mod checkpoint;
+#[cfg(feature = "stats")]
 pub mod stats;
+#[cfg(feature = "stats")]
 pub mod study;
 
 pub use calibration::{Calibration, MAX_NOISE_SCALE, MIN_NOISE_SCALE};
