@@ -108,7 +108,7 @@ impl IlqrPlanner {
     }
 }
 
-/// The feedback law of one backward pass: `k` and `K` per stage, and the expected gain.
+/// The feedback law of one backward pass: the feed-forward `k` and the gain `K` per stage.
 struct Gains {
     ff: Vec<DVector<f64>>,
     fb: Vec<DMatrix<f64>>,

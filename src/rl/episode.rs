@@ -85,7 +85,7 @@ impl OnlineLearner {
         let total_reward = rewards[1..].iter().flatten().sum::<f64>()
             + stage_rewards.iter().flatten().sum::<f64>();
         let random = plans.iter().all(|p| p.is_none());
-        let mut record = EpisodeRecord {
+        let record = EpisodeRecord {
             episode,
             seed,
             random,
@@ -101,25 +101,35 @@ impl OnlineLearner {
             timings,
         };
         // Training after the episode, all or nothing, leaves the models as they were if
-        // anything failed; the noise scales depend on the records only.
-        self.history.push(record.clone());
+        // anything failed; the noise scales depend on the records only. The record is in
+        // the history while they are computed and taken out again if the fit fails.
+        self.history.push(record);
         let scales = self.noise_scales();
-        self.history.pop();
-        record.fits = if self.config.refit_every.is_some() {
-            let rest = learned..record.actions.len();
-            if !rest.is_empty() {
-                fits.extend(
-                    self.models
-                        .learn_steps(&record.states, &record.actions, rest)?,
-                );
+        let r = self.history.last().expect("pushed above");
+        let learnt = match self.config.refit_every {
+            Some(_) => {
+                let rest = learned..r.actions.len();
+                self.models
+                    .learn_steps(&r.states, &r.actions, rest)
+                    .map(|more| {
+                        fits.extend(more);
+                        fits
+                    })
             }
-            fits
-        } else {
-            self.models
-                .learn_episode(&record.states, &record.actions, None)?
+            None => self.models.learn_episode(&r.states, &r.actions, None),
         };
-        record.timings.train = record.fits.iter().map(|f| f.seconds).sum();
-        self.history.push(record.clone());
+        let record = self.history.last_mut().expect("pushed above");
+        match learnt {
+            Ok(fits) => {
+                record.timings.train = fits.iter().map(|f| f.seconds).sum();
+                record.fits = fits;
+            }
+            Err(e) => {
+                self.history.pop();
+                return Err(e);
+            }
+        }
+        let record = record.clone();
         self.set_noise_scales(scales)?;
         Ok(record)
     }
