@@ -8,9 +8,9 @@ use clap::Parser;
 use nnddp::plot::prepare_output as prepare;
 
 use nalgebra::DVector;
+use nnddp::plot::plotters::prelude::*;
 use nnddp::pour::{Frame, Place, PourConfig, PourTask, StateLayout};
 use nnddp::task::DecomposedTask;
-use plotters::prelude::*;
 
 /// The result type of `main`.
 type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
@@ -152,7 +152,7 @@ fn place_color(p: Place) -> RGBColor {
     }
 }
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+type Area<'a> = DrawingArea<BitMapBackend<'a>, nnddp::plot::plotters::coord::Shift>;
 
 /// Side view (x-z) and top view (x-y) of one frame.
 fn draw_frame(area: &Area<'_>, f: &Frame) -> AppResult {

@@ -167,7 +167,7 @@ fn draw(path: &std::path::Path, grasps: &[f64], cells: &[SweepCell], target: f64
         if let Some(v) = line {
             series.push(Series::Dashed {
                 points: vec![(x_range.0, v), (x_range.1, v)],
-                color: plotters::style::BLACK,
+                color: nnddp::plot::plotters::style::BLACK,
                 label: format!("{v}"),
             });
         }

@@ -80,10 +80,17 @@ pub enum Error {
     /// Reading or writing a file failed.
     #[error("i/o: {0}")]
     Io(#[from] std::io::Error),
-    /// A robot failed ([`crate::pr2::RobotError`]: unreachable poses, timeouts, protocol
-    /// violations, lost connections).
-    #[error("robot: {0}")]
-    Robot(#[from] crate::pr2::RobotError),
+    /// A task's world failed: a robot (unreachable poses, timeouts, protocol violations,
+    /// lost connections), a simulation that did not finish, a user's environment. The
+    /// world's own error is the source; [`Error::task_error`] finds it by type.
+    #[error("{task}: {source}")]
+    Task {
+        /// Which task or world (e.g. "robot", "pouring simulation").
+        task: String,
+        /// The world's error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync + 'static>,
+    },
     /// An operation was called in a state that does not allow it (e.g. a task's
     /// `execute` before `reset` or after the last stage, a learner that has already run).
     #[error("invalid state of {what}: {reason}")]
@@ -106,10 +113,8 @@ pub enum Error {
         /// The bound it exceeds.
         bound: f64,
     },
-    /// A simulation could not produce its result (e.g. it did not finish in its time).
-    #[error("simulation: {0}")]
-    Simulation(String),
-    /// A user's own model, reward or task failed ([`Error::user`]); the source is kept.
+    /// A user's own model or reward failed ([`Error::user`]); the source is kept. (A
+    /// task's world that fails is an [`Error::Task`].)
     #[error("{context}: {source}")]
     User {
         /// Where it failed (e.g. "my pouring robot, stage 2").
@@ -121,8 +126,30 @@ pub enum Error {
 }
 
 impl Error {
-    /// Wraps a user's error so that their [`crate::ProcessModel`], reward or
-    /// [`crate::task::DecomposedTask`] implementation can fail honestly through nnddp's `Result`.
+    /// Wraps the error of a task's world (a robot, a simulator, a user's environment) so
+    /// that a [`crate::task::DecomposedTask`] or [`crate::task::StepTask`] can fail
+    /// honestly through nnddp's `Result`.
+    pub fn task(
+        task: impl Into<String>,
+        source: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
+    ) -> Self {
+        Error::Task {
+            task: task.into(),
+            source: source.into(),
+        }
+    }
+
+    /// The error of a task's world ([`Error::Task`]) or of a user's code
+    /// ([`Error::User`]) when it is an `E`, e.g. `e.task_error::<nnddp::pr2::RobotError>()`.
+    pub fn task_error<E: std::error::Error + 'static>(&self) -> Option<&E> {
+        match self {
+            Error::Task { source, .. } | Error::User { source, .. } => source.downcast_ref(),
+            _ => None,
+        }
+    }
+
+    /// Wraps a user's error so that their [`crate::ProcessModel`] or reward can fail
+    /// honestly through nnddp's `Result`.
     pub fn user(
         context: impl Into<String>,
         source: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
@@ -194,25 +221,6 @@ pub(crate) fn check_finite<'a>(
             what: what.to_string(),
         })
     }
-}
-
-/// Checks that a parameter is a finite, strictly positive number.
-pub(crate) fn check_positive(name: &str, v: f64) -> Result<()> {
-    if v > 0.0 && v.is_finite() {
-        Ok(())
-    } else {
-        Err(Error::invalid(
-            name,
-            format!("{v} is not a positive number"),
-        ))
-    }
-}
-
-/// [`check_positive`] of every `(name, value)`.
-pub(crate) fn check_all_positive(values: &[(&str, f64)]) -> Result<()> {
-    values
-        .iter()
-        .try_for_each(|&(name, v)| check_positive(name, v))
 }
 
 /// Checks one training sample `(x, y)` against the model's dimensions and for finiteness.

@@ -49,10 +49,11 @@
 //! [`StateChange`] (models of the state's change), `pour` (feature `sim`: the rapier3d pouring simulation,
 //! Section IV), [`pr2`] (the robot task of Section V, simulated or over TCP), [`rl`] (the
 //! on-line learning loop, its episode log, checkpoints and studies), [`fsio`] (atomic
-//! and bounded file access).
+//! and bounded file access). [`prelude`] imports the common names at once.
 //!
 
 pub mod analytic;
+mod check;
 pub mod control;
 pub mod ddp;
 mod error;
@@ -68,6 +69,7 @@ pub mod plot;
 #[cfg(feature = "sim")]
 pub mod pour;
 pub mod pr2;
+pub mod prelude;
 pub mod rectified;
 pub mod rl;
 mod state_change;
@@ -75,13 +77,21 @@ pub mod task;
 
 /// The linear algebra crate of the API (vectors, matrices), re-exported so users need not
 /// pin the same version.
+///
+/// Its types and functions work through this path (`nnddp::nalgebra::DVector::from_vec`).
+/// Its `dvector!`/`dmatrix!` macros do not: they expand to `nalgebra::…`, which needs
+/// `nalgebra` (0.35) among the user's own dependencies; without it, write
+/// `DVector::from_vec(vec![…])` and `DMatrix::from_row_slice(rows, cols, &[…])`.
 pub use nalgebra;
 /// The random number crate the API's seeds and `Rng` bounds refer to.
 pub use rand;
+/// The distributions crate the learners and planners sample from (normal, uniform), for
+/// a user's own noise models and tasks.
+pub use rand_distr;
 
 pub use error::{Error, Result};
 pub use gaussian::{CovStructure, Gaussian, MAX_MAGNITUDE};
-pub use model::{FitReport, LearningModel, Prediction, ProcessModel, StopReason};
+pub use model::{FitReport, FitStopReason, LearningModel, Prediction, ProcessModel};
 pub use state_change::StateChange;
 
 /// The README's code samples, compiled and run as doctests.

@@ -57,7 +57,7 @@ pub trait ProcessModel {
 
 /// Why a fit ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum StopReason {
+pub enum FitStopReason {
     /// A convergence criterion was met (for the networks:
     /// [`StopRule::Plateau`](crate::nn::StopRule::Plateau)).
     Converged,
@@ -82,7 +82,7 @@ pub struct FitReport {
     pub final_loss: f64,
     /// Why the fit ended; for a model of several parts, the worst of them
     /// (`UpdateLimit` before `LossFlat` before `Converged`).
-    pub stop: StopReason,
+    pub stop: FitStopReason,
     /// Wall-clock seconds of the fit.
     pub seconds: f64,
     /// The error model's final loss (the network model's `ΔF` on Eq. 23), if it has one.
@@ -92,18 +92,21 @@ pub struct FitReport {
 impl FitReport {
     /// Whether the fit ended on a convergence criterion or in closed form.
     pub fn converged(&self) -> bool {
-        matches!(self.stop, StopReason::Converged | StopReason::ClosedForm)
+        matches!(
+            self.stop,
+            FitStopReason::Converged | FitStopReason::ClosedForm
+        )
     }
 }
 
-impl StopReason {
+impl FitStopReason {
     /// The worse of two reasons (for a model of several parts).
-    pub fn worst(self, other: StopReason) -> StopReason {
-        let rank = |r: StopReason| match r {
-            StopReason::ClosedForm => 0,
-            StopReason::Converged => 1,
-            StopReason::LossFlat => 2,
-            StopReason::UpdateLimit => 3,
+    pub fn worst(self, other: FitStopReason) -> FitStopReason {
+        let rank = |r: FitStopReason| match r {
+            FitStopReason::ClosedForm => 0,
+            FitStopReason::Converged => 1,
+            FitStopReason::LossFlat => 2,
+            FitStopReason::UpdateLimit => 3,
         };
         if rank(other) > rank(self) {
             other

@@ -4,6 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
+/// The plotting crate the functions here draw with (colours, areas, backends), re-exported
+/// so a picture can be finished with plotters' own calls without a second dependency on it.
+pub use plotters;
 use plotters::prelude::*;
 
 use crate::error::{Error, Result};

@@ -4,10 +4,10 @@
 use std::path::Path;
 
 use nnddp::fsio::write_csv;
+use nnddp::plot::plotters::style::RGBColor;
 use nnddp::plot::{
     BLUE_, GREEN_, GREY_, ORANGE_, Panel, Series, band, draw_grid, mean_std, padded_range,
 };
-use plotters::style::RGBColor;
 use serde_json::{Value, json};
 
 use super::{ARMS, AppResult, Run, one_step, outcome, plan_seconds_per_step};

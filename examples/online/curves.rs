@@ -4,9 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
+use nnddp::plot::plotters::style::RGBColor;
 use nnddp::rl::stats::MeanCi;
 use nnddp::rl::study::{compare_arms, moving_average, smoothed_curve, summarise_arm};
-use plotters::style::RGBColor;
 
 use super::merge::{Trials, load_trials};
 use super::{LAST, WINDOW};

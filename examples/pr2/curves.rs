@@ -53,7 +53,7 @@ pub fn draw(path: &Path, runs: &[Vec<EpisodeRecord>]) -> AppResult {
                 let t = SimPr2Config::default().scene.task.target;
                 s.push(Series::Dashed {
                     points: vec![(0.0, t), (curve.len().max(1) as f64, t)],
-                    color: plotters::style::BLACK,
+                    color: nnddp::plot::plotters::style::BLACK,
                     label: format!("target {t}"),
                 });
             }

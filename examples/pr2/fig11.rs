@@ -6,10 +6,10 @@
 use std::path::Path;
 
 use nalgebra::DVector;
+use nnddp::plot::plotters::prelude::*;
 use nnddp::rl::EpisodeRecord;
 use nnddp::task::Reward;
 use nnddp::{Gaussian, ProcessModel};
-use plotters::prelude::*;
 
 use crate::AppResult;
 use nnddp::plot::padded_range;
@@ -131,7 +131,7 @@ fn name(i: usize) -> &'static str {
 }
 
 fn draw_map(
-    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    area: &DrawingArea<BitMapBackend<'_>, nnddp::plot::plotters::coord::Shift>,
     m: &Map,
     samples: &[Vec<f64>],
     references: &[Vec<f64>],

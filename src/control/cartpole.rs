@@ -34,7 +34,8 @@ use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::analytic::FnModel;
-use crate::error::{Error, Result, check_all_positive, check_dim, check_finite, check_positive};
+use crate::check::{all_positive, at_least, non_negative, positive};
+use crate::error::{Error, Result, check_dim, check_finite};
 use crate::task::{ActionBounds, Reward, Step, StepTask};
 
 /// The constants of the swing-up; `Default` is `CartPole-v1`'s physics with the swing-up
@@ -92,7 +93,7 @@ impl CartPoleConfig {
     /// [`Error::InvalidParameter`] for a non-positive or non-finite constant, or zero
     /// steps or substeps.
     pub fn validate(&self) -> Result<()> {
-        check_all_positive(&[
+        all_positive(&[
             ("cartpole.gravity", self.gravity),
             ("cartpole.cart_mass", self.cart_mass),
             ("cartpole.pole_mass", self.pole_mass),
@@ -102,19 +103,9 @@ impl CartPoleConfig {
             ("cartpole.track_limit", self.track_limit),
             ("cartpole.cost_width", self.cost_width),
         ])?;
-        if !(self.track_barrier.is_finite() && self.track_barrier >= 0.0) {
-            return Err(Error::invalid(
-                "cartpole.track_barrier",
-                format!("{} is not a finite, non-negative width", self.track_barrier),
-            ));
-        }
-        if self.steps == 0 || self.substeps == 0 {
-            return Err(Error::invalid(
-                "cartpole.steps/substeps",
-                "must be at least 1",
-            ));
-        }
-        Ok(())
+        non_negative("cartpole.track_barrier", self.track_barrier)?;
+        at_least("cartpole.steps", self.steps, 1)?;
+        at_least("cartpole.substeps", self.substeps, 1)
     }
 
     /// One Euler step of `CartPole-v1` on `[x, ẋ, θ, θ̇]` with force `f`.
@@ -342,8 +333,8 @@ impl CartPoleReward {
     /// # Errors
     /// [`Error::InvalidParameter`] for a non-positive length or width.
     pub fn new(pole: f64, width: f64) -> Result<Self> {
-        check_positive("pole length", pole)?;
-        check_positive("cost width", width)?;
+        positive("pole length", pole)?;
+        positive("cost width", width)?;
         Ok(CartPoleReward {
             pole,
             width,
@@ -357,8 +348,8 @@ impl CartPoleReward {
     /// # Errors
     /// [`Error::InvalidParameter`] for a non-positive limit or width.
     pub fn with_track(self, limit: f64, width: f64) -> Result<Self> {
-        check_positive("track limit", limit)?;
-        check_positive("track barrier width", width)?;
+        positive("track limit", limit)?;
+        positive("track barrier width", width)?;
         Ok(CartPoleReward {
             track: Some((limit, width)),
             ..self

@@ -23,7 +23,8 @@ use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::analytic::FnModel;
-use crate::error::{Error, Result, check_all_positive, check_dim, check_finite};
+use crate::check::{all_positive, at_least};
+use crate::error::{Error, Result, check_dim, check_finite};
 use crate::task::{ActionBounds, Reward, Step, StepTask};
 
 /// The constants of the pendulum; `Default` is Gymnasium's `Pendulum-v1`.
@@ -65,7 +66,7 @@ impl PendulumConfig {
     /// # Errors
     /// [`Error::InvalidParameter`] for a non-positive or non-finite constant, or no steps.
     pub fn validate(&self) -> Result<()> {
-        check_all_positive(&[
+        all_positive(&[
             ("pendulum.gravity", self.gravity),
             ("pendulum.mass", self.mass),
             ("pendulum.length", self.length),
@@ -73,10 +74,7 @@ impl PendulumConfig {
             ("pendulum.max_speed", self.max_speed),
             ("pendulum.max_torque", self.max_torque),
         ])?;
-        if self.steps == 0 {
-            return Err(Error::invalid("pendulum.steps", "must be at least 1"));
-        }
-        Ok(())
+        at_least("pendulum.steps", self.steps, 1)
     }
 
     /// One step from `(θ, θ̇)` with torque `u` (already clipped): `(θ', θ̇')` and whether

@@ -37,7 +37,7 @@ impl Chain<'_> {
         pull: Option<(f64, &[DVector<f64>])>,
         step: f64,
     ) -> Result<(Actions, usize)> {
-        crate::error::check_positive("difference step", step)?;
+        crate::check::positive("difference step", step)?;
         self.check_request(n, x, actions)?;
         let mut a = actions.to_vec();
         let mut passes = 0;

@@ -12,12 +12,13 @@ use nalgebra::DVector;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
+use crate::check::{Interval, at_least, at_most, in_range, non_negative, positive};
 use crate::ddp::chain::{Actions, Chain};
 use crate::ddp::criterion::Criterion;
 use crate::ddp::plan::{
     PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason,
 };
-use crate::error::{Error, Result, check_positive};
+use crate::error::Result;
 
 /// Settings of [`CemPlanner`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -62,30 +63,15 @@ impl CemConfig {
     /// # Errors
     /// [`Error::InvalidParameter`] naming the first bad setting.
     pub fn validate(&self) -> Result<()> {
-        self.criterion.validate()?;
-        if self.population == 0 || self.iterations == 0 || self.initial_guesses == 0 {
-            return Err(Error::invalid(
-                "population/iterations/initial_guesses",
-                "must be at least 1",
-            ));
-        }
-        if self.elites == 0 || self.elites > self.population {
-            return Err(Error::invalid(
-                "elites",
-                format!("{} is not in 1..={}", self.elites, self.population),
-            ));
-        }
-        check_positive("init_std", self.init_std)?;
-        if !(self.min_std.is_finite() && self.min_std >= 0.0) {
-            return Err(Error::invalid("min_std", "must be finite and non-negative"));
-        }
-        if !(0.0..1.0).contains(&self.smoothing) {
-            return Err(Error::invalid(
-                "smoothing",
-                format!("{} is not in [0, 1)", self.smoothing),
-            ));
-        }
-        Ok(())
+        self.criterion.validate_at("criterion")?;
+        at_least("population", self.population, 1)?;
+        at_least("iterations", self.iterations, 1)?;
+        at_least("initial_guesses", self.initial_guesses, 1)?;
+        at_least("elites", self.elites, 1)?;
+        at_most("elites", self.elites, self.population)?;
+        positive("init_std", self.init_std)?;
+        non_negative("min_std", self.min_std)?;
+        in_range("smoothing", self.smoothing, Interval::closed_open(0.0, 1.0))
     }
 }
 

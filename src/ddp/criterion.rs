@@ -17,7 +17,8 @@
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::check::{join, non_negative};
+use crate::error::Result;
 use crate::gaussian::Gaussian;
 use crate::task::{Reward, RewardMoments};
 
@@ -47,14 +48,14 @@ impl Criterion {
     /// # Errors
     /// A negative or non-finite `κ`.
     pub fn validate(&self) -> Result<()> {
+        self.validate_at("criterion")
+    }
+
+    /// [`Self::validate`], naming `κ` under `path`.
+    pub(crate) fn validate_at(&self, path: &str) -> Result<()> {
         match *self {
-            Criterion::Ucb { kappa } | Criterion::Lcb { kappa }
-                if !(kappa.is_finite() && kappa >= 0.0) =>
-            {
-                Err(Error::invalid(
-                    "criterion kappa",
-                    format!("{kappa} is not a finite, non-negative number"),
-                ))
+            Criterion::Ucb { kappa } | Criterion::Lcb { kappa } => {
+                non_negative(&join(path, "kappa"), kappa)
             }
             _ => Ok(()),
         }

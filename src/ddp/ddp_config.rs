@@ -6,8 +6,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::check::{UNIT_OPEN, at_least, in_range, non_negative, positive};
 use crate::ddp::criterion::Criterion;
-use crate::error::{Error, Result, check_positive};
+use crate::error::Result;
 
 /// How a gradient step's length is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -75,7 +76,13 @@ impl Default for MultiCriteria {
     }
 }
 
-/// Settings of [`DdpPlanner`](crate::ddp::DdpPlanner); `Default` gives the authors' values.
+/// Settings of [`DdpPlanner`](crate::ddp::DdpPlanner).
+///
+/// Two presets: [`DdpConfig::paper`], the authors' planner exactly (fixed normalised
+/// steps, the multi-criteria scheme), to reproduce the paper; and [`Default`], the same with
+/// a backtracking line search in place of the fixed step, which finds the optimum whatever
+/// the width of the action bounds (the paper's step suits ranges near 1 only). Choose
+/// `paper()` to compare with the paper, `default()` for a task of your own.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DdpConfig {
     /// What is maximised (paper: `Sum`).
@@ -145,49 +152,24 @@ impl DdpConfig {
     /// # Errors
     /// [`Error::InvalidParameter`] naming the first bad setting.
     pub fn validate(&self) -> Result<()> {
-        self.criterion.validate()?;
+        self.criterion.validate_at("criterion")?;
         match self.step {
-            StepRule::Normalized { size } => check_positive("step size", size)?,
+            StepRule::Normalized { size } => positive("step.size", size)?,
             StepRule::LineSearch {
                 initial, shrink, ..
             } => {
-                check_positive("line-search initial step", initial)?;
-                if !(shrink > 0.0 && shrink < 1.0) {
-                    return Err(Error::invalid(
-                        "line-search shrink",
-                        format!("{shrink} is not in (0, 1)"),
-                    ));
-                }
+                positive("step.initial", initial)?;
+                in_range("step.shrink", shrink, UNIT_OPEN)?;
             }
         }
-        for (name, v) in [
-            ("max_iterations", self.max_iterations),
-            ("phases", self.phases),
-            ("initial_guesses", self.initial_guesses),
-        ] {
-            if v == 0 {
-                return Err(Error::invalid(name, "must be at least 1"));
-            }
-        }
-        for (name, v) in [
-            ("tolerance", self.tolerance),
-            ("jump_scale", self.jump_scale),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::invalid(
-                    name,
-                    format!("{v} is not a finite, non-negative number"),
-                ));
-            }
-        }
+        at_least("max_iterations", self.max_iterations, 1)?;
+        at_least("phases", self.phases, 1)?;
+        at_least("initial_guesses", self.initial_guesses, 1)?;
+        non_negative("tolerance", self.tolerance)?;
+        non_negative("jump_scale", self.jump_scale)?;
         if let Some(m) = self.multi_criteria {
-            check_positive("pull_weight", m.pull_weight)?;
-            if m.candidates == 0 {
-                return Err(Error::invalid(
-                    "multi_criteria.candidates",
-                    "must be at least 1",
-                ));
-            }
+            positive("multi_criteria.pull_weight", m.pull_weight)?;
+            at_least("multi_criteria.candidates", m.candidates, 1)?;
         }
         Ok(())
     }

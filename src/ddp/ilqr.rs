@@ -26,12 +26,13 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
+use crate::check::{at_least, non_negative, positive};
 use crate::ddp::chain::{Chain, Rollout, stage_input};
 use crate::ddp::criterion::Criterion;
 use crate::ddp::plan::{
     PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason,
 };
-use crate::error::{Error, Result, check_positive};
+use crate::error::{Error, Result};
 use crate::gaussian::Gaussian;
 
 /// Settings of [`IlqrPlanner`].
@@ -69,20 +70,10 @@ impl IlqrConfig {
     /// # Errors
     /// [`Error::InvalidParameter`] naming the first bad setting.
     pub fn validate(&self) -> Result<()> {
-        if self.max_iterations == 0 || self.initial_guesses == 0 {
-            return Err(Error::invalid(
-                "ilqr.max_iterations/initial_guesses",
-                "must be at least 1",
-            ));
-        }
-        check_positive("ilqr.regularization", self.regularization)?;
-        if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
-            return Err(Error::invalid(
-                "ilqr.tolerance",
-                format!("{} is not a finite, non-negative number", self.tolerance),
-            ));
-        }
-        Ok(())
+        at_least("ilqr.max_iterations", self.max_iterations, 1)?;
+        at_least("ilqr.initial_guesses", self.initial_guesses, 1)?;
+        positive("ilqr.regularization", self.regularization)?;
+        non_negative("ilqr.tolerance", self.tolerance)
     }
 }
 

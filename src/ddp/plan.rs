@@ -2,9 +2,23 @@
 //! its [`PlanReport`].
 //!
 //! Receding horizon: `plan` at stage `n` returns actions for `n … N−1`; the caller
-//! executes only `a_n`, observes `x_{n+1}` and plans again. When a model from stage `n` on
-//! cannot predict yet, every planner returns uniform random actions inside the bounds
-//! ([`StopReason::ModelsNotReady`]), as the paper does for its first episodes.
+//! executes only `a_n`, observes `x_{n+1}` and plans again.
+//!
+//! # The planner rules
+//! Every planner of the crate follows them, and a user's planner can with the same public
+//! calls (tests/ddp/rules.rs checks them for every planner, one written outside the crate
+//! among them):
+//! 1. It starts from [`PlanRequest::starting_guesses`]: the request is checked against the
+//!    chain (typed errors for a bad stage, state, guess or reference), the caller's
+//!    guesses are clipped to the bounds and topped up with random ones.
+//! 2. When a model from stage `n` on cannot predict yet, it answers [`Plan::random`]:
+//!    uniform random actions inside the bounds ([`StopReason::ModelsNotReady`]), as the
+//!    paper does for its first episodes.
+//! 3. Every random choice comes from [`PlanRequest::rng`]: the same request gives the same
+//!    plan.
+//! 4. Its actions lie inside the bounds, one per remaining stage; its value is at least the
+//!    best of its starting guesses' values ([`PlanReport::initial_values`]).
+//! 5. It returns through [`Plan::checked`]: never a non-finite plan as `Ok`.
 
 use nalgebra::DVector;
 use rand::SeedableRng;
@@ -81,15 +95,23 @@ impl PlanRequest {
         self
     }
 
-    /// The random generator of this call.
-    pub(crate) fn rng(&self) -> Xoshiro256PlusPlus {
+    /// The random generator of this call, seeded with [`Self::seed`](PlanRequest::seed):
+    /// a planner draws every random choice from it, so the same request gives the same
+    /// plan.
+    pub fn rng(&self) -> Xoshiro256PlusPlus {
         Xoshiro256PlusPlus::seed_from_u64(self.seed)
     }
 
     /// The starting guesses of a planner: the request's (checked and clipped), topped up with
     /// uniform random ones to `count`, drawn from `rng`; `None` when a model from the stage
     /// on cannot predict yet (the planner then answers [`Plan::random`]).
-    pub(crate) fn starting_guesses(
+    ///
+    /// Every planner starts here (the planner rules, [module docs](self)).
+    ///
+    /// # Errors
+    /// A stage beyond the chain, a state, guess or reference of the wrong dimension, or a
+    /// non-finite one.
+    pub fn starting_guesses(
         &self,
         chain: &Chain<'_>,
         count: usize,
@@ -147,8 +169,11 @@ pub struct Plan {
 impl Plan {
     /// The plan, or [`Error::NonFinite`](crate::Error::NonFinite) when its value or an
     /// action is not finite (models or rewards that overflow for every candidate): a
-    /// planner never returns such a plan as `Ok`.
-    pub(crate) fn checked(self) -> crate::Result<Plan> {
+    /// planner never returns such a plan as `Ok`, so every planner ends with this.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`](crate::Error::NonFinite) as above.
+    pub fn checked(self) -> crate::Result<Plan> {
         let actions = self.actions.iter().flat_map(|a| a.iter());
         crate::error::check_finite(
             "plan (every candidate's value overflowed)",
@@ -162,8 +187,10 @@ impl Plan {
         &self.actions[0]
     }
 
-    /// The random plan given while models cannot predict.
-    pub(crate) fn random(chain: &Chain<'_>, request: &PlanRequest, planner: &str) -> Plan {
+    /// The random plan every planner gives while models cannot predict (when
+    /// [`PlanRequest::starting_guesses`] answers `None`): uniform actions inside the bounds
+    /// drawn from the request's seed, no value, [`StopReason::ModelsNotReady`].
+    pub fn random(chain: &Chain<'_>, request: &PlanRequest, planner: &str) -> Plan {
         let actions = chain.random_actions(request.stage, &mut request.rng());
         Plan {
             stage: request.stage,
@@ -235,7 +262,9 @@ pub struct PlanReport {
 }
 
 impl PlanReport {
-    pub(crate) fn new(planner: &str, stop: StopReason) -> Self {
+    /// An empty report of `planner` that stopped for `stop` (a planner fills in its
+    /// counts and phases).
+    pub fn new(planner: &str, stop: StopReason) -> Self {
         PlanReport {
             planner: planner.to_string(),
             stop,

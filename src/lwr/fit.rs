@@ -6,7 +6,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Error, Result, check_sample};
 use crate::lwr::Lwr;
-use crate::model::{FitReport, LearningModel, StopReason};
+use crate::model::{FitReport, FitStopReason, LearningModel};
 
 impl LearningModel for Lwr {
     fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> Result<()> {
@@ -57,7 +57,7 @@ impl LearningModel for Lwr {
             samples: self.num_samples(),
             updates: 0,
             final_loss: 0.0,
-            stop: StopReason::ClosedForm,
+            stop: FitStopReason::ClosedForm,
             seconds: 0.0,
             error_loss: None,
         })

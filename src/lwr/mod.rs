@@ -34,7 +34,8 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result, check_dim, check_finite, check_positive};
+use crate::check::{all_positive, at_least};
+use crate::error::{Error, Result, check_dim, check_finite};
 use crate::gaussian::Gaussian;
 use repr::LwrRepr;
 
@@ -95,17 +96,20 @@ impl LwrParams {
     /// # Errors
     /// [`Error::InvalidParameter`] naming the first bad value.
     pub fn validate(&self) -> Result<()> {
-        check_positive("width_gain", self.width_gain)?;
-        check_positive("width_min", self.width_min)?;
-        check_positive("width_max", self.width_max)?;
-        check_positive("ridge", self.ridge)?;
-        check_positive("var_floor", self.var_floor)?;
+        all_positive(&[
+            ("width_gain", self.width_gain),
+            ("width_min", self.width_min),
+            ("width_max", self.width_max),
+            ("ridge", self.ridge),
+            ("var_floor", self.var_floor),
+        ])?;
         if self.width_min > self.width_max {
-            return Err(Error::invalid("width_min", "must not exceed width_max"));
+            return Err(Error::invalid(
+                "width_min",
+                format!("{} exceeds width_max {}", self.width_min, self.width_max),
+            ));
         }
-        if self.min_samples == 0 {
-            return Err(Error::invalid("min_samples", "must be at least 1"));
-        }
+        at_least("min_samples", self.min_samples, 1)?;
         Ok(())
     }
 }
@@ -187,7 +191,7 @@ impl Lwr {
     /// # Errors
     /// [`Error::InvalidParameter`] unless `s` is finite and positive.
     pub fn set_noise_scale(&mut self, s: f64) -> Result<()> {
-        crate::error::check_positive("noise_scale", s)?;
+        crate::check::positive("noise_scale", s)?;
         self.noise_scale = s;
         Ok(())
     }

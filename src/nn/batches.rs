@@ -4,7 +4,7 @@
 
 use rand::seq::SliceRandom;
 
-use crate::model::StopReason;
+use crate::model::FitStopReason;
 use crate::nn::train::StopRule;
 
 /// Minibatches drawn without replacement, reshuffled at every pass over the data.
@@ -67,7 +67,7 @@ impl Stopper {
 
     /// Feeds one window's mean data loss `loss` and objective `m` (the loss plus weight
     /// decay); `Some` when training should stop.
-    pub(crate) fn update(&mut self, loss: f64, m: f64) -> Option<StopReason> {
+    pub(crate) fn update(&mut self, loss: f64, m: f64) -> Option<FitStopReason> {
         match self.rule {
             StopRule::None => None,
             StopRule::LossSpread {
@@ -81,7 +81,7 @@ impl Stopper {
                 } else {
                     self.level = Some(m);
                 }
-                (self.var.sqrt() < stop_std).then_some(StopReason::LossFlat)
+                (self.var.sqrt() < stop_std).then_some(FitStopReason::LossFlat)
             }
             StopRule::Plateau {
                 rel_tol,
@@ -89,7 +89,7 @@ impl Stopper {
                 abs_tol,
             } => {
                 if loss < abs_tol {
-                    return Some(StopReason::Converged);
+                    return Some(FitStopReason::Converged);
                 }
                 let best = self.level.unwrap_or(f64::INFINITY);
                 if m < best * (1.0 - rel_tol) {
@@ -98,7 +98,7 @@ impl Stopper {
                 }
                 self.level = Some(best.min(m));
                 if self.halvings >= halvings {
-                    return Some(StopReason::Converged);
+                    return Some(FitStopReason::Converged);
                 }
                 self.halvings += 1;
                 self.step_scale *= 0.5;

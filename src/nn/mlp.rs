@@ -107,13 +107,21 @@ impl Init {
     };
 
     /// Checks `low ≤ high`, both finite.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] on `init` otherwise.
     pub fn validate(&self) -> Result<()> {
+        self.validate_at("init")
+    }
+
+    /// [`Self::validate`], naming the range `path` (`mean_init`).
+    pub(crate) fn validate_at(&self, path: &str) -> Result<()> {
         if !(self.bias_low.is_finite()
             && self.bias_high.is_finite()
             && self.bias_low <= self.bias_high)
         {
             return Err(Error::invalid(
-                "init",
+                path,
                 format!(
                     "bias range [{}, {}] is not a finite interval",
                     self.bias_low, self.bias_high

@@ -5,7 +5,8 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result, check_positive};
+use crate::check::{UNIT_OPEN, in_range, join, positive};
+use crate::error::{Error, Result};
 use crate::nn::backprop::Grads;
 use crate::nn::mlp::Mlp;
 
@@ -46,25 +47,25 @@ impl Optimizer {
         eps: 1e-8,
     };
 
-    pub(crate) fn validate(&self) -> Result<()> {
-        let unit = |name: &str, v: f64| {
-            if v > 0.0 && v < 1.0 {
-                Ok(())
-            } else {
-                Err(Error::invalid(name, format!("{v} is not in (0, 1)")))
-            }
-        };
+    /// Checks every value; `path` names the optimiser in errors (`train.optimizer`).
+    pub(crate) fn validate_at(&self, path: &str) -> Result<()> {
+        let at = |name: &str| join(path, name);
         match *self {
-            Optimizer::AdaDelta { rho, eps } => unit("rho", rho).and(check_positive("eps", eps)),
+            Optimizer::AdaDelta { rho, eps } => {
+                in_range(&at("rho"), rho, UNIT_OPEN)?;
+                positive(&at("eps"), eps)
+            }
             Optimizer::Adam {
                 lr,
                 beta1,
                 beta2,
                 eps,
-            } => check_positive("lr", lr)
-                .and(unit("beta1", beta1))
-                .and(unit("beta2", beta2))
-                .and(check_positive("eps", eps)),
+            } => {
+                positive(&at("lr"), lr)?;
+                in_range(&at("beta1"), beta1, UNIT_OPEN)?;
+                in_range(&at("beta2"), beta2, UNIT_OPEN)?;
+                positive(&at("eps"), eps)
+            }
         }
     }
 }

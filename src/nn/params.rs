@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::check::{UNIT_OPEN, at_least, at_most, in_range, non_negative, positive};
 use crate::error::{Error, Result};
 use crate::nn::mlp::Init;
 use crate::nn::propagate::{MeanGradient, Propagation};
@@ -126,41 +127,19 @@ impl NnParams {
                 format!("{:?} contains a zero width", self.hidden),
             ));
         }
-        if !(self.error_beta > 0.0 && self.error_beta < 1.0) {
-            return Err(Error::invalid(
-                "error_beta",
-                format!("{} is not in (0, 1)", self.error_beta),
-            ));
+        in_range("error_beta", self.error_beta, UNIT_OPEN)?;
+        positive("min_std", self.min_std)?;
+        if let Some(r) = self.linear_ridge {
+            non_negative("linear_ridge", r)?;
         }
-        if !(self.min_std > 0.0 && self.min_std.is_finite()) {
-            return Err(Error::invalid(
-                "min_std",
-                format!("{} is not a positive number", self.min_std),
-            ));
-        }
-        if let Some(r) = self.linear_ridge
-            && !(r >= 0.0 && r.is_finite())
-        {
-            return Err(Error::invalid(
-                "linear_ridge",
-                format!("{r} is not a non-negative number"),
-            ));
-        }
-        if self.error_folds > 20 {
-            return Err(Error::invalid(
-                "error_folds",
-                format!("{} folds (at most 20)", self.error_folds),
-            ));
-        }
-        if self.min_samples == 0 {
-            return Err(Error::invalid("min_samples", "must be at least 1"));
-        }
-        self.mean_init.validate()?;
-        self.error_init.validate()?;
+        at_most("error_folds", self.error_folds, 20)?;
+        at_least("min_samples", self.min_samples, 1)?;
+        self.mean_init.validate_at("mean_init")?;
+        self.error_init.validate_at("error_init")?;
         if let Some(t) = &self.error_train {
-            t.validate()?;
+            t.validate_at("error_train")?;
         }
-        self.train.validate()
+        self.train.validate_at("train")
     }
 
     /// The number of cross-fitting folds in use (0 when `error_folds < 2`).

@@ -33,8 +33,9 @@ use std::time::Instant;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
+use crate::check::{Interval, UNIT_OPEN, at_least, at_most, in_range, join, non_negative};
 use crate::error::{Error, Result};
-use crate::model::StopReason;
+use crate::model::FitStopReason;
 use crate::nn::backprop::Workspace;
 use crate::nn::batches::{Batches, Stopper};
 use crate::nn::mlp::Mlp;
@@ -85,10 +86,8 @@ impl Loss {
 
     fn validate(&self) -> Result<()> {
         match *self {
-            Loss::Asymmetric { beta } if !(beta > 0.0 && beta < 1.0) => {
-                Err(Error::invalid("beta", format!("{beta} is not in (0, 1)")))
-            }
-            _ => Ok(()),
+            Loss::Asymmetric { beta } => in_range("beta", beta, UNIT_OPEN),
+            Loss::Squared => Ok(()),
         }
     }
 }
@@ -128,17 +127,8 @@ impl StopRule {
         init_std_factor: 2.0,
     };
 
-    fn validate(&self) -> Result<()> {
-        let non_negative = |name: &str, v: f64| {
-            if v >= 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                Err(Error::invalid(
-                    name,
-                    format!("{v} is not a non-negative number"),
-                ))
-            }
-        };
+    fn validate_at(&self, path: &str) -> Result<()> {
+        let at = |name: &str| join(path, name);
         match *self {
             StopRule::None => Ok(()),
             StopRule::LossSpread {
@@ -146,30 +136,18 @@ impl StopRule {
                 stop_std,
                 init_std_factor,
             } => {
-                if !(ema_alpha > 0.0 && ema_alpha <= 1.0) {
-                    return Err(Error::invalid(
-                        "ema_alpha",
-                        format!("{ema_alpha} is not in (0, 1]"),
-                    ));
-                }
-                non_negative("stop_std", stop_std)?;
-                non_negative("init_std_factor", init_std_factor)
+                in_range(&at("ema_alpha"), ema_alpha, Interval::open_closed(0.0, 1.0))?;
+                non_negative(&at("stop_std"), stop_std)?;
+                non_negative(&at("init_std_factor"), init_std_factor)
             }
             StopRule::Plateau {
                 rel_tol,
                 halvings,
                 abs_tol,
             } => {
-                if !(rel_tol > 0.0 && rel_tol < 1.0) {
-                    return Err(Error::invalid(
-                        "rel_tol",
-                        format!("{rel_tol} is not in (0, 1)"),
-                    ));
-                }
-                if halvings > 60 {
-                    return Err(Error::invalid("halvings", format!("{halvings} > 60")));
-                }
-                non_negative("abs_tol", abs_tol)
+                in_range(&at("rel_tol"), rel_tol, UNIT_OPEN)?;
+                at_most(&at("halvings"), halvings as usize, 60)?;
+                non_negative(&at("abs_tol"), abs_tol)
             }
         }
     }
@@ -220,29 +198,25 @@ impl TrainParams {
     /// Checks every value; called before any training.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] naming the first bad value.
+    /// [`Error::InvalidParameter`](crate::Error::InvalidParameter) naming the first bad
+    /// value.
     pub fn validate(&self) -> Result<()> {
-        self.optimizer.validate()?;
-        self.stop.validate()?;
-        if self.batch_size == 0 {
-            return Err(Error::invalid("batch_size", "must be at least 1"));
-        }
-        if self.check_every == 0 {
-            return Err(Error::invalid("check_every", "must be at least 1"));
-        }
-        if !(0.0..1.0).contains(&self.dropout) {
-            return Err(Error::invalid(
-                "dropout",
-                format!("{} is not in [0, 1)", self.dropout),
-            ));
-        }
-        if !(self.weight_decay >= 0.0 && self.weight_decay.is_finite()) {
-            return Err(Error::invalid(
-                "weight_decay",
-                format!("{} is not a non-negative number", self.weight_decay),
-            ));
-        }
-        Ok(())
+        self.validate_at("")
+    }
+
+    /// [`Self::validate`], naming values under `path` (`error_train.stop.rel_tol`).
+    pub(crate) fn validate_at(&self, path: &str) -> Result<()> {
+        let at = |name: &str| join(path, name);
+        self.optimizer.validate_at(&at("optimizer"))?;
+        self.stop.validate_at(&at("stop"))?;
+        at_least(&at("batch_size"), self.batch_size, 1)?;
+        at_least(&at("check_every"), self.check_every, 1)?;
+        in_range(
+            &at("dropout"),
+            self.dropout,
+            Interval::closed_open(0.0, 1.0),
+        )?;
+        non_negative(&at("weight_decay"), self.weight_decay)
     }
 }
 
@@ -277,7 +251,7 @@ pub struct TrainReport {
     /// Mean data loss over the last window (or all updates if fewer), weight decay excluded.
     pub final_loss: f64,
     /// Why training ended.
-    pub stop: StopReason,
+    pub stop: FitStopReason,
     /// Wall-clock seconds.
     pub seconds: f64,
 }
@@ -320,7 +294,7 @@ pub fn train<R: rand::Rng + ?Sized>(
     }
     let mut stopper = Stopper::new(&params.stop);
     let (mut window, mut last_mean) = ((0.0, 0usize), f64::NAN);
-    let (mut updates, mut reason) = (0, StopReason::UpdateLimit);
+    let (mut updates, mut reason) = (0, FitStopReason::UpdateLimit);
     while updates < params.max_updates {
         if !full_batch {
             ws.load(x, y, batches.next(rng));

@@ -52,6 +52,7 @@
 
 mod config;
 mod cup;
+mod error;
 mod machine;
 mod outcome;
 mod record;
@@ -64,6 +65,7 @@ pub use config::{
     FlowControl, Geometry, MAX_PARTICLES, MAX_STEPS_PER_PHASE, Material, Motion, OutcomeReward,
     PourConfig, Solver, StateLayout, TaskSettings,
 };
+pub use error::SimulationError;
 pub use machine::{FlowStatus, FlowStop, GripperPose, Phase, StateMachine};
 pub use record::{EpisodeSummary, Frame};
 pub use scene::Place;

@@ -20,7 +20,8 @@
 use nalgebra::{DMatrix, DVector, dvector};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result, check_positive};
+use crate::check::{all_positive, non_negative};
+use crate::error::{Error, Result};
 use crate::pour::config::StateLayout;
 use crate::task::{ClosureReward, QuadraticReward};
 
@@ -106,10 +107,12 @@ impl TaskSettings {
     /// # Errors
     /// [`Error::InvalidParameter`] naming the first bad value.
     pub fn validate(&self, particles: usize) -> Result<()> {
-        check_positive("task.target", self.target)?;
-        check_positive("task.amount_per_particle", self.amount_per_particle)?;
-        check_positive("task.spill_per_particle", self.spill_per_particle)?;
-        check_positive("task.timeout", self.timeout)?;
+        all_positive(&[
+            ("task.target", self.target),
+            ("task.amount_per_particle", self.amount_per_particle),
+            ("task.spill_per_particle", self.spill_per_particle),
+            ("task.timeout", self.timeout),
+        ])?;
         if self.target_particles() > particles {
             return Err(Error::invalid(
                 "task.target",
@@ -120,23 +123,14 @@ impl TaskSettings {
                 ),
             ));
         }
-        for (name, v) in [
-            ("task.displacement_weight", self.displacement_weight),
-            ("task.speed_weight", self.speed_weight),
-        ] {
-            if !(v >= 0.0 && v.is_finite()) {
-                return Err(Error::invalid(name, format!("{v} must be finite and ≥ 0")));
+        non_negative("task.displacement_weight", self.displacement_weight)?;
+        non_negative("task.speed_weight", self.speed_weight)?;
+        match self.outcome_reward {
+            OutcomeReward::Normalised { spill_weight } => {
+                non_negative("task.outcome_reward.spill_weight", spill_weight)
             }
+            _ => Ok(()),
         }
-        if let OutcomeReward::Normalised { spill_weight } = self.outcome_reward
-            && !(spill_weight >= 0.0 && spill_weight.is_finite())
-        {
-            return Err(Error::invalid(
-                "task.outcome_reward.spill_weight",
-                format!("{spill_weight} must be finite and ≥ 0"),
-            ));
-        }
-        Ok(())
     }
 
     /// The reward at `x4`, with its exact (piecewise constant) Hessian.

@@ -2,20 +2,9 @@
 //! before a scene is built, including that kinematic walls move less than their thickness
 //! per step.
 
-use crate::error::check_positive as positive;
+use crate::check::{Interval, at_least, at_most, in_range, non_negative, positive};
 use crate::error::{Error, Result};
 use crate::pour::config::{FlowControl, MAX_PARTICLES, MAX_STEPS_PER_PHASE, PourConfig};
-
-fn non_negative(name: &str, v: f64) -> Result<()> {
-    if v >= 0.0 && v.is_finite() {
-        Ok(())
-    } else {
-        Err(Error::invalid(
-            name,
-            format!("{v} must be a finite, non-negative number"),
-        ))
-    }
-}
 
 impl PourConfig {
     /// Checks every value, including that the particles fit into the source cup.
@@ -32,12 +21,11 @@ impl PourConfig {
         }
         positive("geometry.wall", g.wall)?;
         non_negative("geometry.lip_length", g.lip_length)?;
-        if !(0.0..1.5).contains(&g.lip_angle) {
-            return Err(Error::invalid(
-                "geometry.lip_angle",
-                "must be in [0, 1.5) rad",
-            ));
-        }
+        in_range(
+            "geometry.lip_angle",
+            g.lip_angle,
+            Interval::closed_open(0.0, 1.5),
+        )?;
         let r = &g.receiver_region;
         if r.iter().any(|v| !v.is_finite()) || r[0] > r[1] || r[2] > r[3] {
             return Err(Error::invalid(
@@ -46,19 +34,14 @@ impl PourConfig {
             ));
         }
         let m = &self.material;
-        if m.particles == 0 || m.particles > MAX_PARTICLES {
-            return Err(Error::invalid(
-                "material.particles",
-                format!("{} is not in 1..={MAX_PARTICLES}", m.particles),
-            ));
-        }
+        at_least("material.particles", m.particles, 1)?;
+        at_most("material.particles", m.particles, MAX_PARTICLES)?;
         positive("material.radius", m.radius)?;
-        if !(0.0..0.5).contains(&m.radius_spread) {
-            return Err(Error::invalid(
-                "material.radius_spread",
-                format!("{} is not in [0, 0.5)", m.radius_spread),
-            ));
-        }
+        in_range(
+            "material.radius_spread",
+            m.radius_spread,
+            Interval::closed_open(0.0, 0.5),
+        )?;
         positive("material.density", m.density)?;
         positive("material.receiver_density", m.receiver_density)?;
         for (name, v) in [
@@ -70,9 +53,11 @@ impl PourConfig {
         ] {
             non_negative(name, v)?;
         }
-        if !(0.0..=1.0).contains(&m.restitution) {
-            return Err(Error::invalid("material.restitution", "must be in [0, 1]"));
-        }
+        in_range(
+            "material.restitution",
+            m.restitution,
+            Interval::closed(0.0, 1.0),
+        )?;
         let capacity = self.source_capacity();
         if m.particles > capacity {
             return Err(Error::invalid(
@@ -89,15 +74,9 @@ impl PourConfig {
         positive("solver.gravity", s.gravity)?;
         non_negative("solver.soft_ccd", s.soft_ccd)?;
         non_negative("solver.settle_time", s.settle_time)?;
-        if s.iterations == 0 || s.iterations > 100 {
-            return Err(Error::invalid("solver.iterations", "must be in 1..=100"));
-        }
-        if !(1e-4..=0.1).contains(&s.dt) {
-            return Err(Error::invalid(
-                "solver.dt",
-                format!("{} s is not in [1e-4, 0.1] s", s.dt),
-            ));
-        }
+        at_least("solver.iterations", s.iterations, 1)?;
+        at_most("solver.iterations", s.iterations, 100)?;
+        in_range("solver.dt", s.dt, Interval::closed(1e-4, 0.1))?;
         let longest = s
             .settle_time
             .max(self.task.timeout)
@@ -148,9 +127,11 @@ impl PourConfig {
                 positive("flow.back_speed", back_speed)?;
                 positive("flow.max_angle", max_angle)?;
                 non_negative("flow.slow_from", slow_from)?;
-                if !(0.0..=1.0).contains(&hold_fraction) {
-                    return Err(Error::invalid("flow.hold_fraction", "must be in [0, 1]"));
-                }
+                in_range(
+                    "flow.hold_fraction",
+                    hold_fraction,
+                    Interval::closed(0.0, 1.0),
+                )?;
                 self.check_shake(vibration_amplitude, vibration_frequency)?;
                 speed.max(pour_speed).max(back_speed)
             }
@@ -185,8 +166,8 @@ impl PourConfig {
     /// A shake (or vibration) of `amplitude` at `frequency` must move the cup less than a
     /// wall thickness per step.
     fn check_shake(&self, amplitude: f64, frequency: f64) -> Result<()> {
-        non_negative("flow amplitude", amplitude)?;
-        non_negative("flow frequency", frequency)?;
+        non_negative("flow.amplitude", amplitude)?;
+        non_negative("flow.frequency", frequency)?;
         let shake = amplitude * 2.0 * std::f64::consts::PI * frequency * self.solver.dt;
         if shake >= self.geometry.wall {
             return Err(Error::invalid(

@@ -1,5 +1,6 @@
 //! [`RobotError`]: what can go wrong with a robot, simulated or remote, wrapped in
-//! [`Error::Robot`](crate::Error::Robot).
+//! [`Error::Task`](crate::Error::Task) (task "robot"); `e.task_error::<RobotError>()`
+//! gives it back.
 
 /// A robot's faults. New variants may be added (`#[non_exhaustive]`).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -30,4 +31,11 @@ pub enum RobotError {
         /// The operation that was running.
         what: String,
     },
+}
+
+impl From<RobotError> for crate::Error {
+    /// An [`Error::Task`](crate::Error::Task) of task "robot" with the fault as its source.
+    fn from(e: RobotError) -> Self {
+        crate::Error::task("robot", e)
+    }
 }

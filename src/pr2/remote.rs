@@ -168,8 +168,8 @@ impl RemotePr2 {
         let result = self.exchange(op, id, &message);
         if let Err(e) = &result
             && matches!(
-                e,
-                Error::Robot(
+                e.task_error::<RobotError>(),
+                Some(
                     RobotError::Timeout { .. }
                         | RobotError::Protocol { .. }
                         | RobotError::Disconnected { .. }

@@ -40,7 +40,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::check::{Interval, UNIT_OPEN, at_least, in_range};
+use crate::error::Result;
 use crate::rl::log::EpisodeRecord;
 
 /// The smallest scale calibration sets (a run of exact predictions cannot zero σ out).
@@ -76,25 +77,13 @@ impl Calibration {
     /// # Errors
     /// [`Error::InvalidParameter`] for a zero window or a coverage outside `(0, 1)`.
     pub fn validate(&self) -> Result<()> {
-        if self.window == 0 {
-            return Err(Error::invalid("calibration.window", "must be at least 1"));
-        }
-        if !(self.coverage > 0.0 && self.coverage < 1.0) {
-            return Err(Error::invalid(
-                "calibration.coverage",
-                format!("{} is not in (0, 1)", self.coverage),
-            ));
-        }
-        if !(self.max_scale >= MIN_NOISE_SCALE && self.max_scale <= MAX_NOISE_SCALE) {
-            return Err(Error::invalid(
-                "calibration.max_scale",
-                format!(
-                    "{} is not in [{MIN_NOISE_SCALE}, {MAX_NOISE_SCALE}]",
-                    self.max_scale
-                ),
-            ));
-        }
-        Ok(())
+        at_least("calibration.window", self.window, 1)?;
+        in_range("calibration.coverage", self.coverage, UNIT_OPEN)?;
+        in_range(
+            "calibration.max_scale",
+            self.max_scale,
+            Interval::closed(MIN_NOISE_SCALE, MAX_NOISE_SCALE),
+        )
     }
 
     /// The scale of process `process`'s next predictions after `records` (1 while there

@@ -4,10 +4,16 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::check::at_least;
 use crate::error::{Error, Result};
 use crate::rl::calibration::Calibration;
 
 /// Settings of the loop.
+///
+/// Three presets: [`LearnerConfig::paper`], the authors' loop (to reproduce Section IV);
+/// [`Default`], the same with the models' error bars calibrated on-line against the run's
+/// one-step checks (what `pour_online` runs); and [`LearnerConfig::receding_horizon`],
+/// for time-stepped control (docs/control.md).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LearnerConfig {
     /// Episodes with uniform random actions at the start (paper: 3).
@@ -114,8 +120,8 @@ impl LearnerConfig {
     /// # Errors
     /// [`Error::InvalidParameter`] for invalid calibration settings.
     pub fn validate(&self) -> Result<()> {
-        if self.horizon == Some(0) {
-            return Err(Error::invalid("horizon", "must be at least 1 stage"));
+        if let Some(h) = self.horizon {
+            at_least("horizon", h, 1)?;
         }
         if self.plan_past_end && self.horizon.is_none() {
             return Err(Error::invalid(
@@ -123,12 +129,10 @@ impl LearnerConfig {
                 "needs a horizon (plans without one end with the task)",
             ));
         }
-        if self.refit_every == Some(0) {
-            return Err(Error::invalid("refit_every", "must be at least 1 stage"));
+        if let Some(r) = self.refit_every {
+            at_least("refit_every", r, 1)?;
         }
-        if self.replan_every == 0 {
-            return Err(Error::invalid("replan_every", "must be at least 1"));
-        }
+        at_least("replan_every", self.replan_every, 1)?;
         self.calibration
             .as_ref()
             .map_or(Ok(()), Calibration::validate)

@@ -7,7 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::StopReason;
+use crate::model::FitStopReason;
 use crate::rl::log::EpisodeRecord;
 
 /// One process's model over a range of episodes.
@@ -84,7 +84,7 @@ pub fn shared_model_health(
         })
         .collect();
     let fits: Vec<_> = records.iter().filter_map(|r| r.fits.get(model)).collect();
-    let share = |f: &dyn Fn(StopReason) -> bool| {
+    let share = |f: &dyn Fn(FitStopReason) -> bool| {
         fits.iter().filter(|r| f(r.stop)).count() as f64 / fits.len().max(1) as f64
     };
     let mean = |f: &dyn Fn(&crate::model::FitReport) -> f64| {
@@ -100,7 +100,9 @@ pub fn shared_model_health(
         noise_scale: scales.iter().sum::<f64>() / scales.len().max(1) as f64,
         fit_seconds: mean(&|r| r.seconds),
         fit_updates: mean(&|r| r.updates as f64),
-        fits_converged: share(&|s| matches!(s, StopReason::Converged | StopReason::ClosedForm)),
-        fits_at_limit: share(&|s| s == StopReason::UpdateLimit),
+        fits_converged: share(&|s| {
+            matches!(s, FitStopReason::Converged | FitStopReason::ClosedForm)
+        }),
+        fits_at_limit: share(&|s| s == FitStopReason::UpdateLimit),
     }
 }

@@ -115,7 +115,7 @@ impl OnlineModel {
             OnlineModel::Nn(m) => m.set_noise_scale(s).map(|()| true),
             OnlineModel::Lwr(m) => m.set_noise_scale(s).map(|()| true),
             OnlineModel::Custom(m) => {
-                crate::error::check_positive("noise_scale", s)?;
+                crate::check::positive("noise_scale", s)?;
                 m.set_noise_scale(s)
             }
         }
@@ -274,7 +274,7 @@ impl<M: ProcessModel> LearningModel for FixedModel<M> {
             samples: self.samples,
             updates: 0,
             final_loss: 0.0,
-            stop: crate::model::StopReason::ClosedForm,
+            stop: crate::model::FitStopReason::ClosedForm,
             seconds: 0.0,
             error_loss: None,
         })

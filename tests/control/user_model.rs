@@ -9,7 +9,7 @@ use nnddp::rl::{
     Calibration, LearnerConfig, OnlineLearner, OnlineModel, Trial, TrialOptions, UserModel,
 };
 use nnddp::task::Stepwise;
-use nnddp::{Error, FitReport, Gaussian, LearningModel, Prediction, ProcessModel, StopReason};
+use nnddp::{Error, FitReport, FitStopReason, Gaussian, LearningModel, Prediction, ProcessModel};
 use serde::{Deserialize, Serialize};
 
 /// Ridge regression `y = Wᵀ [x; 1]` with one residual std-dev per output, reported ten
@@ -93,7 +93,7 @@ impl LearningModel for Ridge {
             samples: n,
             updates: 0,
             final_loss: 0.0,
-            stop: StopReason::ClosedForm,
+            stop: FitStopReason::ClosedForm,
             seconds: 0.0,
             error_loss: None,
         })

@@ -2,3 +2,4 @@ mod chain;
 mod ilqr;
 mod planner;
 mod reward;
+mod rules;

@@ -35,3 +35,97 @@ fn the_reexported_crates_are_the_ones_the_api_takes() {
     assert_eq!(g.dim(), 2);
     let _rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(1);
 }
+
+#[test]
+fn a_worlds_error_is_a_task_error_found_by_its_type() {
+    #[derive(Debug, thiserror::Error, PartialEq)]
+    #[error("the arm is out of reach")]
+    struct ArmFault;
+    let e = Error::task("my arm", ArmFault);
+    assert_eq!(e.to_string(), "my arm: the arm is out of reach");
+    assert_eq!(e.task_error::<ArmFault>(), Some(&ArmFault));
+    assert!(e.task_error::<std::io::Error>().is_none());
+    let robot: Error = nnddp::pr2::RobotError::Timeout {
+        what: "a reply".into(),
+    }
+    .into();
+    assert!(matches!(
+        robot.task_error::<nnddp::pr2::RobotError>(),
+        Some(nnddp::pr2::RobotError::Timeout { .. })
+    ));
+    assert!(Error::invalid("x", "y").task_error::<ArmFault>().is_none());
+}
+
+#[test]
+fn a_bad_parameter_is_named_by_its_full_path() {
+    use nnddp::nn::{NnParams, StopRule, TrainParams};
+    let bad_stop = StopRule::Plateau {
+        rel_tol: 2.0,
+        halvings: 3,
+        abs_tol: 0.0,
+    };
+    let mut params = NnParams::default();
+    params.train.stop = bad_stop;
+    let e = params.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("`train.stop.rel_tol`") && e.contains("2 is not in (0, 1)"),
+        "{e}"
+    );
+    let params = NnParams {
+        error_train: Some(TrainParams {
+            stop: bad_stop,
+            ..TrainParams::default()
+        }),
+        ..NnParams::default()
+    };
+    let e = params.validate().unwrap_err().to_string();
+    assert!(e.contains("`error_train.stop.rel_tol`"), "{e}");
+    let mut params = NnParams::default();
+    params.train.optimizer = nnddp::nn::Optimizer::Adam {
+        lr: -1.0,
+        beta1: 0.9,
+        beta2: 0.999,
+        eps: 1e-8,
+    };
+    let e = params.validate().unwrap_err().to_string();
+    assert!(e.contains("`train.optimizer.lr`"), "{e}");
+    let e = CemConfig {
+        elites: 100,
+        ..CemConfig::default()
+    }
+    .validate()
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("`elites`") && e.contains("is more than"), "{e}");
+}
+
+#[test]
+fn the_prelude_and_rand_distr_are_enough_for_a_plan() {
+    use nnddp::prelude::*;
+    use nnddp::rand_distr::{Distribution, Normal};
+    let mut rng = <rand::rngs::Xoshiro256PlusPlus as rand::SeedableRng>::seed_from_u64(2);
+    let noise = Normal::new(0.0, 0.1).unwrap().sample(&mut rng);
+    let model = LinearModel::new(
+        DMatrix::from_row_slice(1, 2, &[1.0, 1.0]),
+        DVector::zeros(1),
+    )
+    .unwrap();
+    let bounds = ActionBounds::from_pairs(&[(-1.0, 1.0)]).unwrap();
+    let target =
+        QuadraticReward::target(DVector::from_vec(vec![0.5]), &DVector::from_vec(vec![1.0]))
+            .unwrap();
+    let chain = Chain::new(
+        &[1, 1],
+        vec![Process {
+            model: &model,
+            bounds: &bounds,
+        }],
+        vec![None, Some(&target as &dyn Reward)],
+    )
+    .unwrap();
+    let x0 = Gaussian::point(DVector::from_vec(vec![noise])).unwrap();
+    let plan = DdpPlanner::default()
+        .plan(&chain, &PlanRequest::new(0, x0))
+        .unwrap();
+    assert!((plan.first()[0] - (0.5 - noise)).abs() < 1e-3, "{plan:?}");
+}

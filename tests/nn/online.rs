@@ -3,7 +3,7 @@
 
 use nalgebra::DVector;
 use nnddp::nn::{NnModel, NnParams};
-use nnddp::{Gaussian, LearningModel, ProcessModel, StopReason};
+use nnddp::{FitStopReason, Gaussian, LearningModel, ProcessModel};
 use rand::RngExt;
 use rand_distr::{Distribution, Normal};
 
@@ -31,7 +31,7 @@ fn sample(r: &mut impl rand::Rng, extra: usize, noise: f64) -> (DVector<f64>, DV
 }
 
 /// A default model fitted once on 30 samples; returns it with its fit's stop reason.
-fn fitted(extra: usize, noise: f64, seed: u64) -> (NnModel, StopReason, impl rand::Rng) {
+fn fitted(extra: usize, noise: f64, seed: u64) -> (NnModel, FitStopReason, impl rand::Rng) {
     let mut r = rng(seed);
     let mut m = NnModel::new(5 + extra, 5, NnParams::default().with_seed(seed)).unwrap();
     for _ in 0..30 {
@@ -47,7 +47,7 @@ fn an_affine_map_is_learned_from_30_samples_within_one_percent_of_the_range() {
     for extra in [0, 13] {
         for seed in 0..2 {
             let (m, stop, mut r) = fitted(extra, 0.0, seed);
-            assert_eq!(stop, StopReason::Converged, "extra {extra}, seed {seed}");
+            assert_eq!(stop, FitStopReason::Converged, "extra {extra}, seed {seed}");
             let mut worst: f64 = 0.0;
             for _ in 0..200 {
                 let (x, y) = sample(&mut r, extra, 0.0);
@@ -123,7 +123,7 @@ fn a_model_saved_without_its_training_state_predicts_the_same_and_keeps_cross_fi
     // Training on: the error network still learns from four (fresh) fold copies.
     loaded.add_sample(&x, &y).unwrap();
     let report = loaded.fit().unwrap();
-    assert_eq!(report.stop, StopReason::Converged);
+    assert_eq!(report.stop, FitStopReason::Converged);
     let saved: serde_json::Value = serde_json::from_str(&loaded.to_json().unwrap()).unwrap();
     assert_eq!(saved["folds"].as_array().map(Vec::len), Some(4));
 }

@@ -9,6 +9,14 @@ use std::time::Duration;
 use nalgebra::DVector;
 use nnddp::ddp::{DdpConfig, DdpPlanner};
 use nnddp::pr2::{PourPose, Pr2, Pr2Task, RemotePr2, RobotError, SafetyBounds};
+
+/// The robot's fault behind a failed call, if that is what it is.
+fn fault<T>(result: nnddp::Result<T>) -> Option<RobotError> {
+    result
+        .err()
+        .and_then(|e| e.task_error::<RobotError>().cloned())
+}
+
 #[cfg(feature = "sim")]
 use nnddp::pr2::{SimPr2, SimPr2Config};
 use nnddp::rl::{EpisodeLog, LearnerConfig, ModelKind, OnlineLearner};
@@ -57,9 +65,10 @@ fn unreachable_poses_are_rejected_with_the_reason() {
         height: 0.03,
         distance: 0.0,
     }) {
-        Err(Error::Robot(RobotError::Unreachable { reason })) => {
-            assert!(reason.contains("rim"), "{reason}")
-        }
+        Err(e) => match e.task_error::<RobotError>() {
+            Some(RobotError::Unreachable { reason }) => assert!(reason.contains("rim"), "{reason}"),
+            _ => panic!("{e:?}"),
+        },
         other => panic!("{:?}", other.map(|_| ())),
     }
     let mut config = SimPr2Config::default();
@@ -71,9 +80,12 @@ fn unreachable_poses_are_rejected_with_the_reason() {
         height: 0.05,
         distance: 0.06,
     }) {
-        Err(Error::Robot(RobotError::Unreachable { reason })) => {
-            assert!(reason.contains("reach"), "{reason}")
-        }
+        Err(e) => match e.task_error::<RobotError>() {
+            Some(RobotError::Unreachable { reason }) => {
+                assert!(reason.contains("reach"), "{reason}")
+            }
+            _ => panic!("{e:?}"),
+        },
         other => panic!("{:?}", other.map(|_| ())),
     }
     // The task refuses actions outside the safety bounds before the robot moves.
@@ -245,45 +257,33 @@ fn remote_robot_runs_a_full_episode() {
 fn remote_faults_give_typed_errors() {
     let (addr, _) = fake_robot(Fault::Version(1), 1);
     assert!(
-        matches!(
-            connect(&addr),
-            Err(Error::Robot(RobotError::Protocol { .. }))
-        ),
+        matches!(fault(connect(&addr)), Some(RobotError::Protocol { .. })),
         "wrong version"
     );
     let (addr, _) = fake_robot(Fault::Garbage("hello"), 1);
     assert!(
-        matches!(
-            connect(&addr),
-            Err(Error::Robot(RobotError::Protocol { .. }))
-        ),
+        matches!(fault(connect(&addr)), Some(RobotError::Protocol { .. })),
         "garbage line"
     );
     let (addr, _) = fake_robot(Fault::Silent("shake"), 1);
     let mut task = Pr2Task::new(connect(&addr).unwrap(), SafetyBounds::default(), 100.0).unwrap();
     assert!(
-        matches!(
-            episode(&mut task),
-            Err(Error::Robot(RobotError::Timeout { .. }))
-        ),
+        matches!(fault(episode(&mut task)), Some(RobotError::Timeout { .. })),
         "no reply"
     );
     let (addr, _) = fake_robot(Fault::Drop("move_to"), 1);
     let mut task = Pr2Task::new(connect(&addr).unwrap(), SafetyBounds::default(), 100.0).unwrap();
     assert!(
         matches!(
-            episode(&mut task),
-            Err(Error::Robot(RobotError::Disconnected { .. }))
+            fault(episode(&mut task)),
+            Some(RobotError::Disconnected { .. })
         ),
         "disconnect mid-episode"
     );
     let (addr, _) = fake_robot(Fault::OutOfRange, 1);
     let mut task = Pr2Task::new(connect(&addr).unwrap(), SafetyBounds::default(), 100.0).unwrap();
     assert!(
-        matches!(
-            episode(&mut task),
-            Err(Error::Robot(RobotError::Protocol { .. }))
-        ),
+        matches!(fault(episode(&mut task)), Some(RobotError::Protocol { .. })),
         "poured 170 %"
     );
     // Out-of-range actions are refused before anything is sent.
@@ -323,8 +323,8 @@ fn completed_episodes_survive_a_dropped_connection() {
     let (addr_bad, _) = fake_robot(listener_fault, 1);
     *task.robot_mut() = connect(&addr_bad).unwrap();
     assert!(matches!(
-        learner.run_episode(&mut task, &planner),
-        Err(Error::Robot(RobotError::Disconnected { .. }))
+        fault(learner.run_episode(&mut task, &planner)),
+        Some(RobotError::Disconnected { .. })
     ));
     assert_eq!(log.load().unwrap(), vec![first]);
     assert_eq!(
@@ -348,16 +348,16 @@ fn a_hostile_robot_server_cannot_hold_flood_or_fool_the_client() {
     // No token, no robot.
     let (addr, _) = fake_robot(Fault::None, 1);
     assert!(matches!(
-        connect_with(&addr, "guess"),
-        Err(Error::Robot(RobotError::Protocol { .. }))
+        fault(connect_with(&addr, "guess")),
+        Some(RobotError::Protocol { .. })
     ));
     // One byte every 50 ms: the 300 ms deadline is for the whole reply.
     let (addr, _) = fake_robot(Fault::Drip("move_to"), 1);
     let mut robot = connect(&addr).unwrap();
     let start = std::time::Instant::now();
     assert!(matches!(
-        robot.move_to(pose),
-        Err(Error::Robot(RobotError::Timeout { .. }))
+        fault(robot.move_to(pose)),
+        Some(RobotError::Timeout { .. })
     ));
     assert!(
         start.elapsed() < Duration::from_millis(900),
@@ -368,7 +368,7 @@ fn a_hostile_robot_server_cannot_hold_flood_or_fool_the_client() {
     let (addr, _) = fake_robot(Fault::Flood("move_to"), 1);
     let mut robot = connect(&addr).unwrap();
     match robot.move_to(pose) {
-        Err(e @ Error::Robot(RobotError::Protocol { .. })) => {
+        Err(e) if matches!(e.task_error(), Some(RobotError::Protocol { .. })) => {
             assert!(e.to_string().len() < 400, "{e}")
         }
         other => panic!("{:?}", other.map(|_| ())),
@@ -378,13 +378,13 @@ fn a_hostile_robot_server_cannot_hold_flood_or_fool_the_client() {
     let (addr, seen) = fake_robot(Fault::Late("move_to"), 1);
     let mut robot = connect(&addr).unwrap();
     assert!(matches!(
-        robot.move_to(pose),
-        Err(Error::Robot(RobotError::Timeout { .. }))
+        fault(robot.move_to(pose)),
+        Some(RobotError::Timeout { .. })
     ));
     std::thread::sleep(Duration::from_millis(400));
     assert!(matches!(
-        robot.return_home(),
-        Err(Error::Robot(RobotError::Disconnected { .. }))
+        fault(robot.return_home()),
+        Some(RobotError::Disconnected { .. })
     ));
     assert_eq!(
         seen.lock().unwrap().clone(),
@@ -394,17 +394,17 @@ fn a_hostile_robot_server_cannot_hold_flood_or_fool_the_client() {
     // A reply to another request, junk in a camera row, a pose the robot did not reach.
     let (addr, _) = fake_robot(Fault::WrongId("observe_receiver"), 1);
     assert!(matches!(
-        connect(&addr).unwrap().observe_receiver(),
-        Err(Error::Robot(RobotError::Protocol { .. }))
+        fault(connect(&addr).unwrap().observe_receiver()),
+        Some(RobotError::Protocol { .. })
     ));
     let (addr, _) = fake_robot(Fault::JunkCameras, 1);
     assert!(matches!(
-        connect(&addr).unwrap().shake(0.005),
-        Err(Error::Robot(RobotError::Protocol { .. }))
+        fault(connect(&addr).unwrap().shake(0.005)),
+        Some(RobotError::Protocol { .. })
     ));
     let (addr, _) = fake_robot(Fault::FarPose, 1);
     assert!(matches!(
-        connect(&addr).unwrap().move_to(pose),
-        Err(Error::Robot(RobotError::Protocol { .. }))
+        fault(connect(&addr).unwrap().move_to(pose)),
+        Some(RobotError::Protocol { .. })
     ));
 }

@@ -227,8 +227,8 @@ fn one_record() -> EpisodeRecord {
 #[test]
 fn model_health_compares_each_prediction_with_the_next_observation() {
     use nnddp::rl::{PredictionRecord, model_health};
-    use nnddp::{FitReport, StopReason};
-    let with = |observed: f64, fit: StopReason| {
+    use nnddp::{FitReport, FitStopReason};
+    let with = |observed: f64, fit: FitStopReason| {
         let mut r = one_record();
         r.states[1] = vec![observed];
         r.predictions = vec![Some(PredictionRecord {
@@ -248,9 +248,9 @@ fn model_health_compares_each_prediction_with_the_next_observation() {
     };
     // Errors 0.05 (z 0.5), 0.15 (z 1.5), −0.3 (z 3): two of three inside ±2σ.
     let records = vec![
-        with(0.25, StopReason::Converged),
-        with(0.35, StopReason::Converged),
-        with(-0.1, StopReason::UpdateLimit),
+        with(0.25, FitStopReason::Converged),
+        with(0.35, FitStopReason::Converged),
+        with(-0.1, FitStopReason::UpdateLimit),
     ];
     let check = records[2].step_check(0).unwrap();
     assert!((check.error[0] + 0.3).abs() < 1e-12 && (check.z[0] - 3.0).abs() < 1e-9);

@@ -158,7 +158,7 @@ impl NnModel {
     /// # Errors
     /// [`Error::InvalidParameter`] unless `s` is finite and positive.
     pub fn set_noise_scale(&mut self, s: f64) -> Result<()> {
-        crate::error::check_positive("noise_scale", s)?;
+        crate::check::positive("noise_scale", s)?;
         self.noise_scale = s;
         Ok(())
     }

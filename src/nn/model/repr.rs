@@ -106,7 +106,7 @@ impl TryFrom<NnModelRepr> for NnModel {
                 ));
             }
         }
-        crate::error::check_positive("noise_scale", r.noise_scale)
+        crate::check::positive("noise_scale", r.noise_scale)
             .map_err(|e| Error::Serialization(e.to_string()))?;
         r.input_scaling.validate("input scaling", dx)?;
         r.output_scaling.validate("output scaling", dy)?;

@@ -10,6 +10,7 @@ use rand_distr::{Distribution, Normal};
 
 use crate::error::{Error, Result};
 use crate::pour::config::PourConfig;
+use crate::pour::error::SimulationError;
 use crate::pour::machine::{FlowStatus, GripperPose, Phase, StateMachine};
 use crate::pour::record::{EpisodeSummary, Frame, FrameContent};
 use crate::pour::scene::{Place, Scene, Snapshot};
@@ -60,11 +61,8 @@ impl PourTask {
     pub fn new(config: PourConfig) -> Result<Self> {
         config.validate()?;
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(0x5e771e);
-        let snapshot = Scene::settle(&config, &mut rng).ok_or_else(|| {
-            Error::Simulation(format!(
-                "{} particles do not settle inside the source cup (material.particles)",
-                config.material.particles
-            ))
+        let snapshot = Scene::settle(&config, &mut rng).ok_or(SimulationError::NotSettled {
+            particles: config.material.particles,
         })?;
         let movement_reward = config.task.movement_reward(config.states)?;
         let outcome_reward = config.task.outcome_reward()?;
@@ -92,7 +90,7 @@ impl PourTask {
     /// # Errors
     /// A non-positive or non-finite height; no episode.
     pub fn set_pour_height(&mut self, height: f64) -> Result<()> {
-        crate::error::check_positive("pour height", height)?;
+        crate::check::positive("pour height", height)?;
         self.episode()?.pour_height = Some(height);
         Ok(())
     }
@@ -170,9 +168,11 @@ impl PourTask {
             }
             self.physics_step(phase == Some(Phase::Flow))?;
         }
-        Err(Error::Simulation(format!(
-            "the pour state machine's stage {stage} did not finish within {STAGE_TIME_LIMIT} s of simulated time"
-        )))
+        Err(SimulationError::StageTimeout {
+            stage,
+            limit_s: STAGE_TIME_LIMIT,
+        }
+        .into())
     }
 
     fn physics_step(&mut self, flowing: bool) -> Result<()> {

@@ -1,0 +1,34 @@
+//! The names most programs use, in one import: `use nnddp::prelude::*;`.
+//!
+//! Models ([`NnModel`], [`Lwr`], [`LinearModel`], [`FnModel`], [`StateChange`] and the
+//! [`ProcessModel`]/[`LearningModel`] traits), tasks ([`DecomposedTask`], [`StepTask`],
+//! [`Stepwise`], [`ActionBounds`], the rewards), planning ([`Chain`], [`Process`],
+//! [`Criterion`], the [`Planner`] trait, its request and plan, and the DDP, CEM and iLQR
+//! planners with their configurations), on-line learning ([`OnlineLearner`],
+//! [`LearnerConfig`], [`ModelKind`], [`Trial`]), [`Gaussian`], the crate's [`Error`] and
+//! [`Result`], and nalgebra's [`DVector`] and [`DMatrix`].
+//!
+//! ```
+//! use nnddp::prelude::*;
+//!
+//! # fn main() -> nnddp::Result<()> {
+//! let model = LinearModel::new(DMatrix::from_row_slice(1, 2, &[1.0, 0.5]), DVector::zeros(1))?;
+//! let p = model.predict(&Gaussian::point(DVector::from_vec(vec![1.0, 2.0]))?, false)?;
+//! assert_eq!(p.mean[0], 2.0);
+//! # Ok(())
+//! # }
+//! ```
+
+pub use crate::analytic::{FnModel, LinearModel};
+pub use crate::ddp::{
+    CemConfig, CemPlanner, Chain, Criterion, DdpConfig, DdpPlanner, IlqrConfig, IlqrPlanner, Plan,
+    PlanRequest, Planner, Process,
+};
+pub use crate::lwr::{Lwr, LwrParams};
+pub use crate::nn::{NnModel, NnParams};
+pub use crate::rl::{LearnerConfig, ModelKind, OnlineLearner, Trial};
+pub use crate::task::{
+    ActionBounds, ClosureReward, DecomposedTask, QuadraticReward, Reward, StepTask, Stepwise,
+};
+pub use crate::{Error, Gaussian, LearningModel, ProcessModel, Result, StateChange};
+pub use nalgebra::{DMatrix, DVector};
