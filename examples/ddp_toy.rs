@@ -71,52 +71,103 @@ fn models() -> AppResult<Vec<FnModel>> {
     ])
 }
 
+/// The toy chain's models, bounds and rewards (module docs).
+struct Toy {
+    models: Vec<FnModel>,
+    bounds: [ActionBounds; 3],
+    r1: QuadraticReward,
+    r3: ClosureReward,
+}
+
+impl Toy {
+    fn new() -> AppResult<Self> {
+        Ok(Toy {
+            models: models()?,
+            bounds: [
+                ActionBounds::from_pairs(&[(-1.5, 1.5)])?,
+                ActionBounds::from_pairs(&[(-2.0, 2.0)])?,
+                ActionBounds::none(),
+            ],
+            r1: QuadraticReward::target(dvector![0.0, 0.0], &dvector![0.1, 0.0])?,
+            r3: ClosureReward::new(
+                1,
+                |x| (3.0 * x[0]).cos() + 0.5 * x[0],
+                |x| dvector![-3.0 * (3.0 * x[0]).sin() + 0.5],
+            )?,
+        })
+    }
+
+    fn chain(&self) -> AppResult<Chain<'_>> {
+        let procs = self
+            .models
+            .iter()
+            .zip(&self.bounds)
+            .map(|(m, b)| Process {
+                model: m as &dyn ProcessModel,
+                bounds: b,
+            })
+            .collect();
+        Ok(Chain::from_processes(procs)?
+            .with_reward(1, &self.r1)?
+            .with_reward(3, &self.r3)?)
+    }
+}
+
+/// One planner's plan: its JSON summary, best criterion per iteration and trajectory.
+struct Run {
+    name: &'static str,
+    result: serde_json::Value,
+    history: Vec<f64>,
+    states: Vec<Gaussian>,
+}
+
 fn main() -> AppResult {
     let args = Args::parse();
     let out = prepare(&args.out)?;
-    let models = models()?;
-    let bounds = [
-        ActionBounds::from_pairs(&[(-1.5, 1.5)])?,
-        ActionBounds::from_pairs(&[(-2.0, 2.0)])?,
-        ActionBounds::none(),
-    ];
-    let r1 = QuadraticReward::target(dvector![0.0, 0.0], &dvector![0.1, 0.0])?;
-    let r3 = ClosureReward::new(
-        1,
-        |x| (3.0 * x[0]).cos() + 0.5 * x[0],
-        |x| dvector![-3.0 * (3.0 * x[0]).sin() + 0.5],
-    )?;
-    let procs = models
-        .iter()
-        .zip(&bounds)
-        .map(|(m, b)| Process {
-            model: m as &dyn ProcessModel,
-            bounds: b,
-        })
-        .collect();
-    let chain = Chain::from_processes(procs)?
-        .with_reward(1, &r1)?
-        .with_reward(3, &r3)?;
+    let toy = Toy::new()?;
+    let chain = toy.chain()?;
     let x0 = Gaussian::point(dvector![args.x0])?;
     let request = PlanRequest::new(0, x0.clone()).with_seed(args.seed);
     let planners: Vec<Box<dyn Planner>> = vec![
         Box::new(DdpPlanner::new(DdpConfig::default())?),
         Box::new(CemPlanner::new(CemConfig::default())?),
     ];
-    let (mut panels, mut curves, mut trajectories) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut results, mut rows) = (Vec::new(), Vec::new());
-    for (p, planner) in planners.iter().enumerate() {
-        let start = std::time::Instant::now();
-        let plan = planner.plan(&chain, &request)?;
-        let seconds = start.elapsed().as_secs_f64();
-        let roll = chain.rollout(0, &x0, &plan.actions, false)?;
-        let history = criterion_history(&plan);
-        for (i, v) in history.iter().enumerate() {
-            rows.push(vec![p as f64, i as f64, *v]);
-        }
-        curves.push((planner.name(), history));
-        trajectories.push((planner.name(), roll.states.clone()));
-        results.push(serde_json::json!({
+    let runs = planners
+        .iter()
+        .map(|p| plan_with(p.as_ref(), &chain, &request))
+        .collect::<AppResult<Vec<Run>>>()?;
+    let rows: Vec<Vec<f64>> = runs
+        .iter()
+        .enumerate()
+        .flat_map(|(p, r)| {
+            let h = r.history.iter().enumerate();
+            h.map(move |(i, v)| vec![p as f64, i as f64, *v])
+        })
+        .collect();
+    let header = ["planner_is_cem", "iteration", "best_criterion"];
+    write_csv(&out.join("criterion.csv"), &header, &rows)?;
+    let results: Vec<serde_json::Value> = runs.iter().map(|r| r.result.clone()).collect();
+    let panels = [
+        criterion_panel(&runs),
+        trajectory_panel(&runs),
+        criterion_slice(&chain, &x0, &results)?,
+    ];
+    draw_grid(&out.join("ddp_toy.png"), 620, 400, 3, &panels)?;
+    let summary = serde_json::json!({"example": "ddp_toy", "x0": args.x0, "seed": args.seed, "plans": results, "out": out.display().to_string()});
+    nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
+    println!("{summary}");
+    Ok(())
+}
+
+/// Plans once with `planner` and rolls its plan out.
+fn plan_with(planner: &dyn Planner, chain: &Chain<'_>, request: &PlanRequest) -> AppResult<Run> {
+    let start = std::time::Instant::now();
+    let plan = planner.plan(chain, request)?;
+    let seconds = start.elapsed().as_secs_f64();
+    let roll = chain.rollout(0, &request.state, &plan.actions, false)?;
+    Ok(Run {
+        name: planner.name(),
+        result: serde_json::json!({
             "planner": planner.name(),
             "value": plan.value,
             "actions": plan.actions.iter().flatten().copied().collect::<Vec<f64>>(),
@@ -124,36 +175,49 @@ fn main() -> AppResult {
             "evaluations": plan.report.evaluations,
             "stop": format!("{:?}", plan.report.stop),
             "seconds": seconds,
-        }));
-    }
-    write_csv(
-        &out.join("criterion.csv"),
-        &["planner_is_cem", "iteration", "best_criterion"],
-        &rows,
-    )?;
-    let colors = [BLUE_, ORANGE_];
-    let all: Vec<f64> = curves.iter().flat_map(|c| c.1.iter().copied()).collect();
-    let longest = curves.iter().map(|c| c.1.len()).max().unwrap_or(1) as f64;
-    panels.push(Panel {
+        }),
+        history: criterion_history(&plan),
+        states: roll.states,
+    })
+}
+
+/// The best criterion so far per iteration, one line per planner.
+fn criterion_panel(runs: &[Run]) -> Panel {
+    let all: Vec<f64> = runs
+        .iter()
+        .flat_map(|r| r.history.iter().copied())
+        .collect();
+    let longest = runs.iter().map(|r| r.history.len()).max().unwrap_or(1) as f64;
+    Panel {
         title: "best criterion so far".into(),
         x_label: "iteration".into(),
         y_label: "J (Sum)".into(),
         x_range: (0.0, longest),
         y_range: padded_range(all),
-        series: curves
+        series: runs
             .iter()
-            .zip(colors)
-            .map(|((name, h), color)| Series::Line {
-                points: h.iter().enumerate().map(|(i, v)| (i as f64, *v)).collect(),
+            .zip([BLUE_, ORANGE_])
+            .map(|(r, color)| Series::Line {
+                points: r
+                    .history
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| (i as f64, *v))
+                    .collect(),
                 color,
-                label: name.to_string(),
+                label: r.name.to_string(),
             })
             .collect(),
-    });
+    }
+}
+
+/// The planned trajectories' first state component, mean ± std-dev per stage.
+fn trajectory_panel(runs: &[Run]) -> Panel {
     let mut series = Vec::new();
     let mut values = Vec::new();
-    for ((name, states), color) in trajectories.iter().zip(colors) {
-        let pts: Vec<(f64, f64, f64)> = states
+    for (run, color) in runs.iter().zip([BLUE_, ORANGE_]) {
+        let pts: Vec<(f64, f64, f64)> = run
+            .states
             .iter()
             .enumerate()
             .map(|(k, s)| (k as f64, s.mean()[0], s.cov()[(0, 0)].sqrt()))
@@ -163,28 +227,22 @@ fn main() -> AppResult {
             lower: pts.iter().map(|p| (p.0, p.1 - p.2)).collect(),
             upper: pts.iter().map(|p| (p.0, p.1 + p.2)).collect(),
             color,
-            label: format!("{name} ± std"),
+            label: format!("{} ± std", run.name),
         });
         series.push(Series::Line {
             points: pts.iter().map(|p| (p.0, p.1)).collect(),
             color,
-            label: format!("{name} mean"),
+            label: format!("{} mean", run.name),
         });
     }
-    panels.push(Panel {
+    Panel {
         title: "planned trajectory (first state component)".into(),
         x_label: "stage".into(),
         y_label: "x_k[0]".into(),
         x_range: (0.0, 3.0),
         y_range: padded_range(values),
         series,
-    });
-    panels.push(criterion_slice(&chain, &x0, &results)?);
-    draw_grid(&out.join("ddp_toy.png"), 620, 400, 3, &panels)?;
-    let summary = serde_json::json!({"example": "ddp_toy", "x0": args.x0, "seed": args.seed, "plans": results, "out": out.display().to_string()});
-    nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
-    println!("{summary}");
-    Ok(())
+    }
 }
 
 /// The best criterion value after each iteration, over all phases.

@@ -117,41 +117,9 @@ fn main() -> AppResult {
     let mut results = Vec::new();
     for (k, problem) in problems().iter().enumerate() {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(args.seed * 100 + k as u64);
-        let data: Vec<(DVector<f64>, f64)> = (0..args.samples)
-            .map(|_| {
-                let x = (problem.sample_x)(&mut rng);
-                let y = (problem.target)(&x, &mut rng);
-                (x, y)
-            })
-            .collect();
-        let test: Vec<(DVector<f64>, f64)> = (0..1000)
-            .map(|_| {
-                let x = (problem.sample_x)(&mut rng);
-                let y = (problem.target)(&x, &mut rng);
-                (x, y)
-            })
-            .collect();
-        let mut nn = NnModel::new(
-            problem.dim,
-            1,
-            NnParams::paper_training()
-                .with_hidden(&[200, 200])
-                .with_seed(args.seed + k as u64),
-        )?;
-        let mut lwr = Lwr::new(problem.dim, 1, LwrParams::default())?;
-        for (x, y) in &data {
-            let y = DVector::from_element(1, *y);
-            nn.add_sample(x, &y)?;
-            lwr.add_sample(x, &y)?;
-        }
-        nn.fit()?;
-        lwr.fit()?;
-        let range = padded_range(data.iter().map(|(x, _)| x[0]));
-        let near_slice: Vec<(f64, f64)> = data
-            .iter()
-            .filter(|(x, _)| x.iter().skip(1).all(|v| v.abs() < 0.3))
-            .map(|(x, y)| (x[0], *y))
-            .collect();
+        let data = draw_samples(problem, args.samples, &mut rng);
+        let test = draw_samples(problem, 1000, &mut rng);
+        let (nn, lwr) = fit_both(problem, &data, args.seed + k as u64)?;
         let mut rows = Vec::new();
         for (label, model, color) in [
             ("NN", &nn as &dyn ProcessModel, BLUE_),
@@ -159,67 +127,114 @@ fn main() -> AppResult {
         ] {
             let (rmse, coverage) = score(model, &test)?;
             results.push(serde_json::json!({"problem": problem.name, "model": label, "test_rmse": rmse, "inside_2sigma": coverage}));
+            let range = padded_range(data.iter().map(|(x, _)| x[0]));
             let curve = slice(model, problem.dim, range)?;
             for &(x, m, s) in &curve {
                 let mut probe = DVector::zeros(problem.dim);
                 probe[0] = x;
-                rows.push(vec![
-                    if label == "NN" { 0.0 } else { 1.0 },
-                    x,
-                    m,
-                    s,
-                    (problem.truth)(&probe),
-                ]);
+                let is_lwr = if label == "NN" { 0.0 } else { 1.0 };
+                rows.push(vec![is_lwr, x, m, s, (problem.truth)(&probe)]);
             }
-            let y_range = padded_range(
-                curve
-                    .iter()
-                    .flat_map(|&(_, m, s)| [m - 2.0 * s, m + 2.0 * s])
-                    .chain(near_slice.iter().map(|p| p.1)),
+            let title = format!(
+                "{}: {label} (test RMSE {rmse:.3}, {:.0} % inside ±2σ)",
+                problem.name,
+                100.0 * coverage
             );
-            panels.push(Panel {
-                title: format!(
-                    "{}: {label} (test RMSE {rmse:.3}, {:.0} % inside ±2σ)",
-                    problem.name,
-                    100.0 * coverage
-                ),
-                x_label: if problem.dim > 1 {
-                    "x₀ (x₁ = 0)".into()
-                } else {
-                    "x".into()
-                },
-                y_label: "y".into(),
-                x_range: range,
-                y_range,
-                series: vec![
-                    Series::Band {
-                        lower: curve.iter().map(|&(x, m, s)| (x, m - s)).collect(),
-                        upper: curve.iter().map(|&(x, m, s)| (x, m + s)).collect(),
-                        color,
-                        label: "mean ± std-dev".into(),
-                    },
-                    Series::Points {
-                        points: near_slice.clone(),
-                        color: GREY_,
-                        label: "samples".into(),
-                    },
-                    Series::Line {
-                        points: curve.iter().map(|&(x, m, _)| (x, m)).collect(),
-                        color,
-                        label: "mean".into(),
-                    },
-                ],
-            });
+            panels.push(slice_panel(problem, &data, &curve, range, title, color));
         }
-        write_csv(
-            &out.join(format!("{}.csv", problem.name)),
-            &["model_is_lwr", "x0", "mean", "std", "truth"],
-            &rows,
-        )?;
+        let header = ["model_is_lwr", "x0", "mean", "std", "truth"];
+        write_csv(&out.join(format!("{}.csv", problem.name)), &header, &rows)?;
     }
     draw_grid(&out.join("models_compare.png"), 620, 380, 2, &panels)?;
     let summary = serde_json::json!({"example": "models_compare", "samples": args.samples, "results": results, "out": out.display().to_string()});
     nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
     println!("{summary}");
     Ok(())
+}
+
+/// `n` samples `(x, y)` of a problem.
+fn draw_samples(
+    problem: &Problem,
+    n: usize,
+    rng: &mut Xoshiro256PlusPlus,
+) -> Vec<(DVector<f64>, f64)> {
+    (0..n)
+        .map(|_| {
+            let x = (problem.sample_x)(rng);
+            let y = (problem.target)(&x, rng);
+            (x, y)
+        })
+        .collect()
+}
+
+/// The network (paper training, 2×200) and LWR, both fitted on `data`.
+fn fit_both(
+    problem: &Problem,
+    data: &[(DVector<f64>, f64)],
+    seed: u64,
+) -> AppResult<(NnModel, Lwr)> {
+    let params = NnParams::paper_training()
+        .with_hidden(&[200, 200])
+        .with_seed(seed);
+    let mut nn = NnModel::new(problem.dim, 1, params)?;
+    let mut lwr = Lwr::new(problem.dim, 1, LwrParams::default())?;
+    for (x, y) in data {
+        let y = DVector::from_element(1, *y);
+        nn.add_sample(x, &y)?;
+        lwr.add_sample(x, &y)?;
+    }
+    nn.fit()?;
+    lwr.fit()?;
+    Ok((nn, lwr))
+}
+
+/// A model's slice `x₀ ↦ mean ± std-dev` (other inputs 0) over the samples near it.
+fn slice_panel(
+    problem: &Problem,
+    data: &[(DVector<f64>, f64)],
+    curve: &[(f64, f64, f64)],
+    range: (f64, f64),
+    title: String,
+    color: nnddp::plot::plotters::style::RGBColor,
+) -> Panel {
+    let near_slice: Vec<(f64, f64)> = data
+        .iter()
+        .filter(|(x, _)| x.iter().skip(1).all(|v| v.abs() < 0.3))
+        .map(|(x, y)| (x[0], *y))
+        .collect();
+    let y_range = padded_range(
+        curve
+            .iter()
+            .flat_map(|&(_, m, s)| [m - 2.0 * s, m + 2.0 * s])
+            .chain(near_slice.iter().map(|p| p.1)),
+    );
+    Panel {
+        title,
+        x_label: if problem.dim > 1 {
+            "x₀ (x₁ = 0)".into()
+        } else {
+            "x".into()
+        },
+        y_label: "y".into(),
+        x_range: range,
+        y_range,
+        series: vec![
+            Series::Band {
+                lower: curve.iter().map(|&(x, m, s)| (x, m - s)).collect(),
+                upper: curve.iter().map(|&(x, m, s)| (x, m + s)).collect(),
+                color,
+                label: "mean ± std-dev".into(),
+            },
+            Series::Points {
+                points: near_slice,
+                color: GREY_,
+                label: "samples".into(),
+            },
+            Series::Line {
+                points: curve.iter().map(|&(x, m, _)| (x, m)).collect(),
+                color,
+                label: "mean".into(),
+            },
+        ],
+    }
 }

@@ -101,121 +101,23 @@ fn main() -> AppResult {
     let mut rows = Vec::new();
     for i in 0..=320 {
         let x = -4.0 + 0.025 * i as f64;
-        let (f, e) = (
-            model.predict_mean(&v1(x))?[0],
-            model.predict_error(&v1(x))?[0],
-        );
+        let f = model.predict_mean(&v1(x))?[0];
+        let e = model.predict_error(&v1(x))?[0];
         rows.push(vec![x, f, e, k * noise_bound(x)]);
     }
-    write_csv(
-        &out.join("noisy_linear.csv"),
-        &["x", "F", "dF", "dF_optimum"],
-        &rows,
-    )?;
-    write_csv(
-        &out.join("samples.csv"),
-        &["x", "y"],
-        &samples.iter().map(|&(x, y)| vec![x, y]).collect::<Vec<_>>(),
-    )?;
-
-    let betas = [0.05, 0.1, 0.2, 0.3, 0.5, 0.7];
-    let mut cover_rows = Vec::new();
-    for &b in &betas {
-        let m = if b == args.beta {
-            model.clone()
-        } else {
-            train(&samples, b, args.updates, args.seed)?
-        };
-        cover_rows.push(vec![b, coverage(&m, &samples)?, 1.0 / (1.0 + b.sqrt())]);
-    }
-    write_csv(
-        &out.join("coverage.csv"),
-        &["beta", "fraction_below_dF", "optimum"],
-        &cover_rows,
-    )?;
-
-    let col = |j: usize| rows.iter().map(|r| (r[0], r[j])).collect::<Vec<_>>();
-    let fit_panel = Panel {
-        title: "y = 0.5 x with x-dependent noise: F(x) ± ΔF(x)".into(),
-        x_label: "x".into(),
-        y_label: "y".into(),
-        x_range: (-4.0, 4.0),
-        y_range: (-3.5, 3.5),
-        series: vec![
-            Series::Band {
-                lower: rows.iter().map(|r| (r[0], r[1] - r[2])).collect(),
-                upper: rows.iter().map(|r| (r[0], r[1] + r[2])).collect(),
-                color: BLUE_,
-                label: "F ± ΔF".into(),
-            },
-            Series::Points {
-                points: samples.clone(),
-                color: GREY_,
-                label: "samples".into(),
-            },
-            Series::Line {
-                points: col(1),
-                color: BLUE_,
-                label: "F(x)".into(),
-            },
-        ],
-    };
-    let error_panel = Panel {
-        title: format!("Error network ΔF (β = {})", args.beta),
-        x_label: "x".into(),
-        y_label: "ΔF".into(),
-        x_range: (-4.0, 4.0),
-        y_range: (0.0, 1.3),
-        series: vec![
-            Series::Line {
-                points: col(2),
-                color: BLUE_,
-                label: "ΔF(x)".into(),
-            },
-            Series::Dashed {
-                points: col(3),
-                color: RED_,
-                label: "optimum a / (1 + √β)".into(),
-            },
-            Series::Points {
-                points: samples
-                    .iter()
-                    .map(|&(x, y)| (x, (y - 0.5 * x).abs()))
-                    .collect(),
-                color: GREY_,
-                label: "|noise|".into(),
-            },
-        ],
-    };
-    let coverage_panel = Panel {
-        title: "Envelope coverage: fraction of |y − F(x)| below ΔF(x)".into(),
-        x_label: "β".into(),
-        y_label: "fraction".into(),
-        x_range: (0.0, 0.75),
-        y_range: (0.4, 1.12),
-        series: vec![
-            Series::Line {
-                points: (1..=75)
-                    .map(|i| 0.01 * i as f64)
-                    .map(|b| (b, 1.0 / (1.0 + b.sqrt())))
-                    .collect(),
-                color: RED_,
-                label: "1 / (1 + √β)".into(),
-            },
-            Series::Points {
-                points: cover_rows.iter().map(|r| (r[0], r[1])).collect(),
-                color: ORANGE_,
-                label: "measured".into(),
-            },
-        ],
-    };
-    draw_panels(
-        &out.join("noisy_linear.png"),
-        900,
-        420,
-        &[fit_panel, error_panel, coverage_panel],
-    )?;
-
+    let header = ["x", "F", "dF", "dF_optimum"];
+    write_csv(&out.join("noisy_linear.csv"), &header, &rows)?;
+    let pairs: Vec<Vec<f64>> = samples.iter().map(|&(x, y)| vec![x, y]).collect();
+    write_csv(&out.join("samples.csv"), &["x", "y"], &pairs)?;
+    let cover_rows = coverage_by_beta(&args, &model, &samples)?;
+    let header = ["beta", "fraction_below_dF", "optimum"];
+    write_csv(&out.join("coverage.csv"), &header, &cover_rows)?;
+    let panels = [
+        fit_panel(&rows, &samples),
+        error_panel(&rows, &samples, args.beta),
+        coverage_panel(&cover_rows),
+    ];
+    draw_panels(&out.join("noisy_linear.png"), 900, 420, &panels)?;
     let region = |lo: f64, hi: f64| {
         let sel: Vec<&Vec<f64>> = rows
             .iter()
@@ -236,4 +138,114 @@ fn main() -> AppResult {
     nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
     println!("{summary}");
     Ok(())
+}
+
+/// `[β, measured coverage, 1/(1+√β)]` for β over 0.05 … 0.7 (`model` is the one of
+/// `--beta`).
+fn coverage_by_beta(
+    args: &Args,
+    model: &NnModel,
+    samples: &[(f64, f64)],
+) -> AppResult<Vec<Vec<f64>>> {
+    let mut cover_rows = Vec::new();
+    for b in [0.05, 0.1, 0.2, 0.3, 0.5, 0.7] {
+        let m = if b == args.beta {
+            model.clone()
+        } else {
+            train(samples, b, args.updates, args.seed)?
+        };
+        cover_rows.push(vec![b, coverage(&m, samples)?, 1.0 / (1.0 + b.sqrt())]);
+    }
+    Ok(cover_rows)
+}
+
+/// `F(x) ± ΔF(x)` over the samples.
+fn fit_panel(rows: &[Vec<f64>], samples: &[(f64, f64)]) -> Panel {
+    Panel {
+        title: "y = 0.5 x with x-dependent noise: F(x) ± ΔF(x)".into(),
+        x_label: "x".into(),
+        y_label: "y".into(),
+        x_range: (-4.0, 4.0),
+        y_range: (-3.5, 3.5),
+        series: vec![
+            Series::Band {
+                lower: rows.iter().map(|r| (r[0], r[1] - r[2])).collect(),
+                upper: rows.iter().map(|r| (r[0], r[1] + r[2])).collect(),
+                color: BLUE_,
+                label: "F ± ΔF".into(),
+            },
+            Series::Points {
+                points: samples.to_vec(),
+                color: GREY_,
+                label: "samples".into(),
+            },
+            Series::Line {
+                points: column(rows, 1),
+                color: BLUE_,
+                label: "F(x)".into(),
+            },
+        ],
+    }
+}
+
+/// `ΔF(x)` against its optimum and the samples' |noise|.
+fn error_panel(rows: &[Vec<f64>], samples: &[(f64, f64)], beta: f64) -> Panel {
+    Panel {
+        title: format!("Error network ΔF (β = {beta})"),
+        x_label: "x".into(),
+        y_label: "ΔF".into(),
+        x_range: (-4.0, 4.0),
+        y_range: (0.0, 1.3),
+        series: vec![
+            Series::Line {
+                points: column(rows, 2),
+                color: BLUE_,
+                label: "ΔF(x)".into(),
+            },
+            Series::Dashed {
+                points: column(rows, 3),
+                color: RED_,
+                label: "optimum a / (1 + √β)".into(),
+            },
+            Series::Points {
+                points: samples
+                    .iter()
+                    .map(|&(x, y)| (x, (y - 0.5 * x).abs()))
+                    .collect(),
+                color: GREY_,
+                label: "|noise|".into(),
+            },
+        ],
+    }
+}
+
+/// The measured envelope coverage against `1/(1+√β)`.
+fn coverage_panel(cover_rows: &[Vec<f64>]) -> Panel {
+    Panel {
+        title: "Envelope coverage: fraction of |y − F(x)| below ΔF(x)".into(),
+        x_label: "β".into(),
+        y_label: "fraction".into(),
+        x_range: (0.0, 0.75),
+        y_range: (0.4, 1.12),
+        series: vec![
+            Series::Line {
+                points: (1..=75)
+                    .map(|i| 0.01 * i as f64)
+                    .map(|b| (b, 1.0 / (1.0 + b.sqrt())))
+                    .collect(),
+                color: RED_,
+                label: "1 / (1 + √β)".into(),
+            },
+            Series::Points {
+                points: cover_rows.iter().map(|r| (r[0], r[1])).collect(),
+                color: ORANGE_,
+                label: "measured".into(),
+            },
+        ],
+    }
+}
+
+/// Column `j` of `rows` against column 0.
+fn column(rows: &[Vec<f64>], j: usize) -> Vec<(f64, f64)> {
+    rows.iter().map(|r| (r[0], r[j])).collect()
 }

@@ -55,24 +55,7 @@ const SIZE: (u32, u32) = (900, 420);
 fn main() -> AppResult {
     let args = Args::parse();
     let out = prepare(&args.out)?;
-    let mut config = match &args.config {
-        Some(p) => PourConfig::from_json(&std::fs::read_to_string(p)?)?,
-        None => PourConfig::default(),
-    };
-    config.material.particles = args.particles;
-    if args.shake {
-        // Held at 1.35 rad, an 8 mm shake pours the target (55-57 particles, seeds 0-2).
-        config.flow = nnddp::pour::FlowControl::Shaking {
-            angle: 1.35,
-            amplitude: 0.008,
-            frequency: 4.0,
-            tilt_speed: 0.8,
-        };
-    }
-    if args.redundant {
-        config.states = StateLayout::Redundant;
-    }
-    let mut task = PourTask::new(config)?;
+    let mut task = PourTask::new(configure(&args)?)?;
     task.record(Some(args.every));
     let start = std::time::Instant::now();
     let mut states = vec![task.reset(args.seed)?];
@@ -87,31 +70,8 @@ fn main() -> AppResult {
     }
     let wall = start.elapsed().as_secs_f64();
     let frames = task.frames().to_vec();
-    let frames_dir = out.join("frames");
-    std::fs::create_dir_all(&frames_dir)?;
-    let gif = BitMapBackend::gif(out.join("pour.gif"), SIZE, 60)?.into_drawing_area();
-    for (i, f) in frames.iter().enumerate() {
-        draw_frame(&gif, f)?;
-        gif.present()?;
-        if i % 6 == 0 {
-            let path = frames_dir.join(format!("frame_{i:04}.png"));
-            let png = BitMapBackend::new(&path, SIZE).into_drawing_area();
-            draw_frame(&png, f)?;
-            png.present()?;
-        }
-    }
-    drop(gif);
-    let sheet_path = out.join("contact_sheet.png");
-    let sheet = BitMapBackend::new(&sheet_path, (SIZE.0 * 2, SIZE.1 * 3)).into_drawing_area();
-    sheet.fill(&WHITE)?;
-    let tiles = sheet.split_evenly((3, 2));
-    for (k, tile) in tiles.iter().enumerate() {
-        let idx = (k * (frames.len().max(1) - 1)) / 5;
-        if let Some(f) = frames.get(idx) {
-            draw_frame(tile, f)?;
-        }
-    }
-    sheet.present()?;
+    draw_animation(&out, &frames)?;
+    draw_contact_sheet(&out, &frames)?;
     let trajectories: Vec<serde_json::Value> = frames
         .iter()
         .map(|f| serde_json::json!({"time": f.time, "particles": f.particles, "places": f.places}))
@@ -140,6 +100,62 @@ fn main() -> AppResult {
     });
     nnddp::fsio::write_atomic(out.join("summary.json"), result.to_string().as_bytes())?;
     println!("{result}");
+    Ok(())
+}
+
+/// The scene's configuration: the file's or the default, with the flags applied.
+fn configure(args: &Args) -> AppResult<PourConfig> {
+    let mut config = match &args.config {
+        Some(p) => PourConfig::from_json(&std::fs::read_to_string(p)?)?,
+        None => PourConfig::default(),
+    };
+    config.material.particles = args.particles;
+    if args.shake {
+        // Held at 1.35 rad, an 8 mm shake pours the target (55-57 particles, seeds 0-2).
+        config.flow = nnddp::pour::FlowControl::Shaking {
+            angle: 1.35,
+            amplitude: 0.008,
+            frequency: 4.0,
+            tilt_speed: 0.8,
+        };
+    }
+    if args.redundant {
+        config.states = StateLayout::Redundant;
+    }
+    Ok(config)
+}
+
+/// `pour.gif`, and every sixth frame as `frames/frame_NNNN.png`.
+fn draw_animation(out: &std::path::Path, frames: &[Frame]) -> AppResult {
+    let frames_dir = out.join("frames");
+    std::fs::create_dir_all(&frames_dir)?;
+    let gif = BitMapBackend::gif(out.join("pour.gif"), SIZE, 60)?.into_drawing_area();
+    for (i, f) in frames.iter().enumerate() {
+        draw_frame(&gif, f)?;
+        gif.present()?;
+        if i % 6 == 0 {
+            let path = frames_dir.join(format!("frame_{i:04}.png"));
+            let png = BitMapBackend::new(&path, SIZE).into_drawing_area();
+            draw_frame(&png, f)?;
+            png.present()?;
+        }
+    }
+    Ok(())
+}
+
+/// `contact_sheet.png`: six frames evenly spread over the episode.
+fn draw_contact_sheet(out: &std::path::Path, frames: &[Frame]) -> AppResult {
+    let sheet_path = out.join("contact_sheet.png");
+    let sheet = BitMapBackend::new(&sheet_path, (SIZE.0 * 2, SIZE.1 * 3)).into_drawing_area();
+    sheet.fill(&WHITE)?;
+    let tiles = sheet.split_evenly((3, 2));
+    for (k, tile) in tiles.iter().enumerate() {
+        let idx = (k * (frames.len().max(1) - 1)) / 5;
+        if let Some(f) = frames.get(idx) {
+            draw_frame(tile, f)?;
+        }
+    }
+    sheet.present()?;
     Ok(())
 }
 

@@ -85,6 +85,10 @@ pub struct Args {
     /// resuming then re-fits every logged episode).
     #[arg(long, default_value_t = 10)]
     checkpoint_every: usize,
+    /// Episodes of random actions at the start (default: the learner's preset, the
+    /// paper's 3).
+    #[arg(long)]
+    random_episodes: Option<usize>,
 }
 
 fn main() -> AppResult {
@@ -107,6 +111,7 @@ fn main() -> AppResult {
         updates: args.updates,
         quiet: args.quiet,
         checkpoint_every: args.checkpoint_every,
+        random_episodes: args.random_episodes,
     };
     if !args.merge {
         let trials: Vec<usize> = match args.trial {

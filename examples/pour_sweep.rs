@@ -9,7 +9,7 @@ use clap::Parser;
 use nnddp::fsio::write_csv;
 use nnddp::plot::{BLUE_, GREEN_, ORANGE_, Panel, Series, draw_panels, prepare_output as prepare};
 
-use nnddp::pour::sweep::{PourActions, SweepCell, summarise, sweep};
+use nnddp::pour::sweep::{PourActions, SweepCell, SweepEpisode, summarise, sweep};
 use nnddp::pour::{PourConfig, StateLayout};
 
 /// The result type of `main`.
@@ -71,6 +71,18 @@ fn main() -> AppResult {
         .collect();
     let episodes = sweep(&config, &actions, args.seeds, args.threads)?;
     let cells = summarise(&episodes);
+    write_episodes(&out.join("episodes.csv"), &episodes)?;
+    let target = config.task.target_particles() as f64;
+    nnddp::fsio::write_atomic(out.join("table.md"), table(&cells, target).as_bytes())?;
+    draw(&out.join("sweep.png"), &args.grasps, &cells, target)?;
+    let summary = key_figures(&args, &cells, target, &out);
+    nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
+    println!("{summary}");
+    Ok(())
+}
+
+/// `episodes.csv`: one row per episode.
+fn write_episodes(path: &std::path::Path, episodes: &[SweepEpisode]) -> AppResult {
     let rows: Vec<Vec<f64>> = episodes
         .iter()
         .map(|e| {
@@ -89,29 +101,19 @@ fn main() -> AppResult {
             ]
         })
         .collect();
-    write_csv(
-        &out.join("episodes.csv"),
-        &[
-            "grasp",
-            "x",
-            "y",
-            "seed",
-            "poured",
-            "spilled",
-            "most_in_flight",
-            "return",
-            "sim_s",
-            "wall_s",
-        ],
-        &rows,
-    )?;
-    let target = config.task.target_particles() as f64;
-    nnddp::fsio::write_atomic(out.join("table.md"), table(&cells, target).as_bytes())?;
-    draw(&out.join("sweep.png"), &args.grasps, &cells, target)?;
-    let summary = key_figures(&args, &cells, target, &out);
-    nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
-    println!("{summary}");
-    Ok(())
+    let header = [
+        "grasp",
+        "x",
+        "y",
+        "seed",
+        "poured",
+        "spilled",
+        "most_in_flight",
+        "return",
+        "sim_s",
+        "wall_s",
+    ];
+    Ok(write_csv(path, &header, &rows)?)
 }
 
 /// A markdown table: one row per action.

@@ -137,69 +137,25 @@ fn main() -> AppResult {
         return Err("--episodes needs one or more positive counts".into());
     }
     let out = prepare(&args.out)?;
-    let mut robot_hours = 0.0;
-    let runs: Vec<Vec<EpisodeRecord>> = if let Some(addr) = &args.remote {
-        let token = args
-            .token
-            .as_deref()
-            .ok_or("--remote needs the bridge's token (--token or NNDDP_ROBOT_TOKEN)")?;
-        let robot = RemotePr2::connect(
-            addr.as_str(),
-            SafetyBounds::default(),
-            token,
-            Duration::from_secs(10),
-            Duration::from_secs(120),
-        )?;
-        let setup = serde_json::json!({ "remote": addr });
-        vec![run(robot, setup, &args, 0, &out.join("run_0"))?.0]
-    } else {
-        let results: Vec<Result<(Vec<EpisodeRecord>, f64), String>> = std::thread::scope(|s| {
-            let handles: Vec<_> = (0..args.episodes.len())
-                .map(|k| {
-                    let args = &args;
-                    let out = &out;
-                    s.spawn(move || -> Result<(Vec<EpisodeRecord>, f64), String> {
-                        let mut config = SimPr2Config::default();
-                        config.scene.material.particles = args.particles;
-                        let setup = serde_json::json!({ "sim": config });
-                        let robot = SimPr2::new(config).map_err(|e| e.to_string())?;
-                        let dir = out.join(format!("run_{k}"));
-                        let (records, task) = run(robot, setup, args, k, &dir)
-                            .map_err(|e| format!("run {k}: {e}"))?;
-                        Ok((records, task.robot().robot_seconds()))
-                    })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| {
-                    h.join()
-                        .unwrap_or_else(|_| Err("a run panicked".to_string()))
-                })
-                .collect()
-        });
-        let mut all = Vec::new();
-        for r in results {
-            let (records, seconds) = r?;
-            robot_hours += seconds / 3600.0;
-            all.push(records);
-        }
-        all
+    let (runs, robot_hours) = match &args.remote {
+        Some(addr) => (vec![run_remote(addr, &args, &out)?], 0.0),
+        None => run_simulated(&args, &out)?,
     };
     curves::draw(&out.join("learning_curves.png"), &runs)?;
+    let mean = |v: Vec<f64>| v.iter().sum::<f64>() / v.len().max(1) as f64;
     let last = |f: &dyn Fn(&EpisodeRecord) -> f64| -> f64 {
-        let v: Vec<f64> = runs
-            .iter()
-            .flat_map(|r| r[r.len().saturating_sub(10)..].iter().map(f))
-            .collect();
-        v.iter().sum::<f64>() / v.len().max(1) as f64
+        mean(
+            runs.iter()
+                .flat_map(|r| r[r.len().saturating_sub(10)..].iter().map(f))
+                .collect(),
+        )
     };
     let first = |f: &dyn Fn(&EpisodeRecord) -> f64| -> f64 {
-        let v: Vec<f64> = runs
-            .iter()
-            .flat_map(|r| r[..r.len().min(10)].iter().map(f))
-            .collect();
-        v.iter().sum::<f64>() / v.len().max(1) as f64
+        mean(
+            runs.iter()
+                .flat_map(|r| r[..r.len().min(10)].iter().map(f))
+                .collect(),
+        )
     };
     let summary = serde_json::json!({
         "example": "pr2_pour",
@@ -215,4 +171,55 @@ fn main() -> AppResult {
     nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
     println!("{summary}");
     Ok(())
+}
+
+/// One run on a robot behind the bridge at `addr` (docs/pr2-protocol.md).
+fn run_remote(addr: &str, args: &Args, out: &std::path::Path) -> AppResult<Vec<EpisodeRecord>> {
+    let token = args
+        .token
+        .as_deref()
+        .ok_or("--remote needs the bridge's token (--token or NNDDP_ROBOT_TOKEN)")?;
+    let robot = RemotePr2::connect(
+        addr,
+        SafetyBounds::default(),
+        token,
+        Duration::from_secs(10),
+        Duration::from_secs(120),
+    )?;
+    let setup = serde_json::json!({ "remote": addr });
+    Ok(run(robot, setup, args, 0, &out.join("run_0"))?.0)
+}
+
+/// One run per `--episodes` count on simulated robots, in parallel, and the robot hours
+/// they took.
+fn run_simulated(args: &Args, out: &std::path::Path) -> AppResult<(Vec<Vec<EpisodeRecord>>, f64)> {
+    let one = |k: usize| -> Result<(Vec<EpisodeRecord>, f64), String> {
+        let mut config = SimPr2Config::default();
+        config.scene.material.particles = args.particles;
+        let setup = serde_json::json!({ "sim": config });
+        let robot = SimPr2::new(config).map_err(|e| e.to_string())?;
+        let dir = out.join(format!("run_{k}"));
+        let (records, task) =
+            run(robot, setup, args, k, &dir).map_err(|e| format!("run {k}: {e}"))?;
+        Ok((records, task.robot().robot_seconds()))
+    };
+    let results: Vec<Result<(Vec<EpisodeRecord>, f64), String>> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..args.episodes.len())
+            .map(|k| s.spawn(move || one(k)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err("a run panicked".to_string()))
+            })
+            .collect()
+    });
+    let (mut all, mut robot_hours) = (Vec::new(), 0.0);
+    for r in results {
+        let (records, seconds) = r?;
+        robot_hours += seconds / 3600.0;
+        all.push(records);
+    }
+    Ok((all, robot_hours))
 }

@@ -39,15 +39,40 @@ fn main() -> AppResult {
     }
     let out = prepare(&args.out)?;
     let s = args.sigma * args.sigma;
-    let grid: Vec<f64> = (0..=300).map(|i| -3.0 + 0.02 * i as f64).collect();
-    let analytic: Vec<(f64, f64, f64)> = grid
-        .iter()
-        .map(|&mu| {
+    let analytic: Vec<(f64, f64, f64)> = (0..=300)
+        .map(|i| {
+            let mu = -3.0 + 0.02 * i as f64;
             let m = rectified_moments(mu, s);
             (mu, m.mean, m.var.sqrt())
         })
         .collect();
+    let (mc_rows, worst_se) = monte_carlo(&args)?;
+    let rows: Vec<Vec<f64>> = analytic
+        .iter()
+        .map(|&(mu, e, sd)| vec![mu, mu.max(0.0), e, sd])
+        .collect();
+    let header = ["mu", "relu", "erelu", "sqrt_vrelu"];
+    write_csv(&out.join("relu_moments.csv"), &header, &rows)?;
+    let header = ["mu", "mc_mean", "mc_std", "erelu", "sqrt_vrelu"];
+    write_csv(&out.join("monte_carlo.csv"), &header, &mc_rows)?;
+    let panel = moments_panel(args.sigma, &analytic, &mc_rows);
+    draw_panels(&out.join("relu_moments.png"), 900, 560, &[panel])?;
+    let summary = serde_json::json!({
+        "example": "relu_moments",
+        "sigma": args.sigma,
+        "samples_per_mu": args.samples,
+        "worst_mean_error_in_standard_errors": worst_se,
+        "out": out.display().to_string(),
+    });
+    nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
+    println!("{summary}");
+    Ok(())
+}
 
+/// Monte Carlo moments of `relu(p)` at 25 means, `[μ, mean, std, Erelu, √Vrelu]` each,
+/// and the worst mean error in standard errors.
+fn monte_carlo(args: &Args) -> AppResult<(Vec<Vec<f64>>, f64)> {
+    let s = args.sigma * args.sigma;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(args.seed);
     let mut mc_rows = Vec::new();
     let mut worst_se: f64 = 0.0;
@@ -66,23 +91,13 @@ fn main() -> AppResult {
         }
         mc_rows.push(vec![mu, mean, var.sqrt(), m.mean, m.var.sqrt()]);
     }
+    Ok((mc_rows, worst_se))
+}
 
-    let rows: Vec<Vec<f64>> = analytic
-        .iter()
-        .map(|&(mu, e, sd)| vec![mu, mu.max(0.0), e, sd])
-        .collect();
-    write_csv(
-        &out.join("relu_moments.csv"),
-        &["mu", "relu", "erelu", "sqrt_vrelu"],
-        &rows,
-    )?;
-    write_csv(
-        &out.join("monte_carlo.csv"),
-        &["mu", "mc_mean", "mc_std", "erelu", "sqrt_vrelu"],
-        &mc_rows,
-    )?;
-    let panel = Panel {
-        title: format!("ReLU of p ~ N(μ, {}²): expectation ± std-dev", args.sigma),
+/// `Erelu ± √Vrelu` against `relu(μ)` and the Monte Carlo moments.
+fn moments_panel(sigma: f64, analytic: &[(f64, f64, f64)], mc_rows: &[Vec<f64>]) -> Panel {
+    Panel {
+        title: format!("ReLU of p ~ N(μ, {sigma}²): expectation ± std-dev"),
         x_label: "μ".into(),
         y_label: "relu(p)".into(),
         x_range: (-3.0, 3.0),
@@ -95,7 +110,10 @@ fn main() -> AppResult {
                 label: "Erelu ± √Vrelu".into(),
             },
             Series::Dashed {
-                points: grid.iter().map(|&mu| (mu, mu.max(0.0))).collect(),
+                points: analytic
+                    .iter()
+                    .map(|&(mu, _, _)| (mu, mu.max(0.0)))
+                    .collect(),
                 color: GREY_,
                 label: "relu(μ)".into(),
             },
@@ -118,16 +136,5 @@ fn main() -> AppResult {
                 label: "Monte Carlo mean ± std".into(),
             },
         ],
-    };
-    draw_panels(&out.join("relu_moments.png"), 900, 560, &[panel])?;
-    let summary = serde_json::json!({
-        "example": "relu_moments",
-        "sigma": args.sigma,
-        "samples_per_mu": args.samples,
-        "worst_mean_error_in_standard_errors": worst_se,
-        "out": out.display().to_string(),
-    });
-    nnddp::fsio::write_atomic(out.join("summary.json"), summary.to_string().as_bytes())?;
-    println!("{summary}");
-    Ok(())
+    }
 }

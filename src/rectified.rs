@@ -338,7 +338,7 @@ impl MomentColumns {
 pub fn rectified_moments_batch(mu: &[f64], s: &[f64], out: &mut MomentColumns) {
     assert_eq!(mu.len(), s.len(), "rectified_moments_batch: lengths differ");
     out.resize(mu.len());
-    core_kernel(mu, s, out);
+    crate::linalg::vectorized(crate::linalg::Isa::detect(), || core_kernel(mu, s, out));
     for (i, (&m, &v)) in mu.iter().zip(s).enumerate() {
         if !in_core_range(m, v) {
             out.set(i, rectified_moments(m, v));
@@ -346,12 +346,8 @@ pub fn rectified_moments_batch(mu: &[f64], s: &[f64], out: &mut MomentColumns) {
     }
 }
 
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx2+fma",
-    "x86_64+avx2+fma",
-    "x86_64+avx",
-    "aarch64+neon"
-))]
+/// The common range's loop, vectorised for the CPU by [`crate::linalg::vectorized`].
+#[inline(always)]
 fn core_kernel(mu: &[f64], s: &[f64], out: &mut MomentColumns) {
     let n = mu.len();
     let (mean, var) = (&mut out.mean[..n], &mut out.var[..n]);

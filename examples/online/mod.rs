@@ -36,6 +36,9 @@ pub struct StudyArgs {
     /// Checkpoint the models every this many episodes (0: never).
     #[serde(default)]
     pub checkpoint_every: usize,
+    /// Episodes of random actions at the start (`None`: the learner's preset, 3).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub random_episodes: Option<usize>,
 }
 
 /// A merged study's key figures.

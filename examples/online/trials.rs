@@ -59,10 +59,12 @@ pub fn run_trials(out: &Path, args: &StudyArgs, trials: &[usize], jobs: usize) -
 fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppResult {
     let mut task = PourTask::new(pour_config(args))?;
     let (planner, planner_setup) = planner(args)?;
+    let preset = LearnerConfig::default();
     let config = LearnerConfig {
         seed: args.seed + k as u64,
         calibration: (!args.uncalibrated).then(Calibration::default),
-        ..LearnerConfig::default()
+        random_episodes: args.random_episodes.unwrap_or(preset.random_episodes),
+        ..preset
     };
     let kind = model_kind(args)?;
     let mut learner = OnlineLearner::new(&task, &kind, config)?;

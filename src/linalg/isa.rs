@@ -28,7 +28,11 @@ const VECTOR: [Kind; 0] = [];
 fn supported(kind: Kind) -> bool {
     match kind {
         #[cfg(target_arch = "x86_64")]
-        Kind::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+        Kind::Avx512 => {
+            std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+        }
         #[cfg(target_arch = "x86_64")]
         Kind::Avx2 => {
             std::arch::is_x86_feature_detected!("avx2")

@@ -20,12 +20,14 @@ mod gemm;
 mod isa;
 mod optim;
 mod thin;
+mod vectorized;
 #[cfg(target_arch = "x86_64")]
 mod x86;
 
 pub(crate) use gemm::{Op, gemm};
 pub(crate) use optim::{AdaDeltaStep, AdamStep, adadelta_update, adam_update};
 pub(crate) use thin::{add_w_x, set_wt_e};
+pub(crate) use vectorized::vectorized;
 
 /// Rows of every column of a [`Packed`] matrix are padded to a multiple of this.
 pub(crate) const PAD: usize = 8;

@@ -77,13 +77,15 @@ pub(crate) fn adam_update(
         Kind::Avx512 => unsafe { x86::adam(x, g, m, v, k) },
         _ => 0,
     };
-    adam_exact(
-        &mut x[done..],
-        &g[done..],
-        &mut m[done..],
-        &mut v[done..],
-        k,
-    );
+    super::vectorized(isa, || {
+        adam_exact(
+            &mut x[done..],
+            &g[done..],
+            &mut m[done..],
+            &mut v[done..],
+            k,
+        )
+    });
 }
 
 /// One AdaDelta update of `x` along `g`, with the running averages `eg2 = E[g²]` and
@@ -106,22 +108,20 @@ pub(crate) fn adadelta_update(
         Kind::Avx512 => unsafe { x86::adadelta(x, g, eg2, edx2, k) },
         _ => 0,
     };
-    adadelta_exact(
-        &mut x[done..],
-        &g[done..],
-        &mut eg2[done..],
-        &mut edx2[done..],
-        k,
-    );
+    super::vectorized(isa, || {
+        adadelta_exact(
+            &mut x[done..],
+            &g[done..],
+            &mut eg2[done..],
+            &mut edx2[done..],
+            k,
+        )
+    });
 }
 
-/// Adam with an exact square root and division, vectorised by the compiler.
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512vl",
-    "x86_64+avx2+fma",
-    "x86_64+avx",
-    "aarch64+neon"
-))]
+/// Adam with an exact square root and division, vectorised by the compiler
+/// ([`super::vectorized`]).
+#[inline(always)]
 fn adam_exact(x: &mut [f64], g: &[f64], m: &mut [f64], v: &mut [f64], k: &AdamStep) {
     let (beta1, beta2) = k.betas;
     for (((x, &g), m), v) in x.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
@@ -132,13 +132,9 @@ fn adam_exact(x: &mut [f64], g: &[f64], m: &mut [f64], v: &mut [f64], k: &AdamSt
     }
 }
 
-/// AdaDelta with an exact square root and division, vectorised by the compiler.
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512vl",
-    "x86_64+avx2+fma",
-    "x86_64+avx",
-    "aarch64+neon"
-))]
+/// AdaDelta with an exact square root and division, vectorised by the compiler
+/// ([`super::vectorized`]).
+#[inline(always)]
 fn adadelta_exact(x: &mut [f64], g: &[f64], eg2: &mut [f64], edx2: &mut [f64], k: &AdaDeltaStep) {
     let (rho, eps) = (k.rho, k.eps);
     for (((x, &g), eg2), edx2) in x.iter_mut().zip(g).zip(eg2.iter_mut()).zip(edx2.iter_mut()) {

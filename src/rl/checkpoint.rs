@@ -1,8 +1,9 @@
 //! Checkpoints of the on-line learner: every process model with its whole training state
 //! (networks, optimiser moments, cross-fitting copies, data, fit counters), so that a
 //! resumed run continues bit for bit where the checkpoint was taken instead of re-fitting
-//! every past episode ([`OnlineLearner::resume`](crate::rl::OnlineLearner::resume) costs one re-fit per episode, about a
-//! second each on the pouring task).
+//! every past episode (replaying costs one re-fit per episode, about a second each on the
+//! pouring task). [`OnlineLearner::restore`](crate::rl::OnlineLearner::restore) takes
+//! checkpoints.
 //!
 //! The file is MessagePack (`rmp-serde`, named fields): a network model is about 1.5 M
 //! numbers with its training state, 12 MB as 8-byte floats against 30 MB as JSON, and

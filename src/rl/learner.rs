@@ -104,35 +104,9 @@ impl OnlineLearner {
         &self.history
     }
 
-    /// Replays logged episodes: adds their samples and re-trains exactly as the loop did, so
-    /// that continuing gives the same run as one that was never interrupted. Costs one
-    /// re-fit per episode; [`Self::resume_from_checkpoint`] skips the episodes a checkpoint
-    /// covers.
-    ///
-    /// # Errors
-    /// Records that do not fit the task's dimensions or do not continue the history; model
-    /// errors (the learner then holds the episodes replayed before the failing one).
-    pub fn resume(&mut self, records: &[EpisodeRecord]) -> Result<()> {
-        let replayed = self.replay(records);
-        // The noise scales do not enter training, so setting them once from the history
-        // replayed so far is the same as after every episode.
-        self.recalibrate()?;
-        replayed
-    }
-
-    fn replay(&mut self, records: &[EpisodeRecord]) -> Result<()> {
-        for r in records {
-            self.check_record(self.history.len(), r)?;
-            self.models
-                .learn_episode(&r.states, &r.actions, self.config.refit_every)?;
-            self.history.push(r.clone());
-        }
-        Ok(())
-    }
-
     /// Sets every model's noise scale from the history ([`Calibration::noise_scale_of`],
     /// over the processes each model learns).
-    fn recalibrate(&mut self) -> Result<()> {
+    pub(crate) fn recalibrate(&mut self) -> Result<()> {
         let scales = self.noise_scales();
         self.set_noise_scales(scales)
     }
@@ -181,80 +155,6 @@ impl OnlineLearner {
             &self.history,
             self.models.models(),
         )
-    }
-
-    /// Resumes a fresh learner from the checkpoint at `path` and the run's log `records`:
-    /// takes the checkpoint's models for the episodes it covers and replays only the rest
-    /// ([`Self::resume`]), so the result equals [`Self::resume`] of all records, and a run
-    /// that was never interrupted, in a time that does not grow with the covered episodes.
-    /// Returns the number of episodes taken from the checkpoint.
-    ///
-    /// # Errors
-    /// [`Error::InvalidState`] if the learner has already run episodes, or the
-    /// checkpoint was taken with another configuration, other model settings or episodes
-    /// other than the log's first ones (the learner is then unchanged, and a caller may fall
-    /// back to [`Self::resume`]); [`Error::Serialization`] or [`Error::Malformed`] for an
-    /// invalid file; I/O errors;
-    /// errors of [`Self::resume`] for the remaining records.
-    pub fn resume_from_checkpoint(
-        &mut self,
-        path: impl AsRef<Path>,
-        records: &[EpisodeRecord],
-    ) -> Result<usize> {
-        if !self.history.is_empty() {
-            return Err(Error::state(
-                "learner",
-                "resume_from_checkpoint needs a learner that has not run or replayed episodes",
-            ));
-        }
-        let model_of: Vec<usize> = (0..self.bounds.len())
-            .map(|n| self.models.model_of(n))
-            .collect();
-        let loaded = checkpoint::load(
-            path.as_ref(),
-            &self.config,
-            self.models.models(),
-            &model_of,
-            records,
-        )?;
-        let covered = &records[..loaded.covered];
-        for (i, r) in covered.iter().enumerate() {
-            self.check_record(i, r)?;
-        }
-        self.models.replace(loaded.models);
-        self.history = covered.to_vec();
-        self.resume(&records[loaded.covered..])?;
-        Ok(loaded.covered)
-    }
-
-    /// Checks that `r` is episode `expected` and has the task's numbers of stages.
-    fn check_record(&self, expected: usize, r: &EpisodeRecord) -> Result<()> {
-        if r.episode != expected {
-            return Err(Error::state(
-                "log",
-                format!("a record is episode {}, expected {expected}", r.episode),
-            ));
-        }
-        // An episode that ended early has fewer stages.
-        let stages = r.actions.len();
-        if stages > self.bounds.len() || r.states.len() != stages + 1 {
-            return Err(Error::state(
-                "log",
-                format!(
-                    "episode {} has {} states and {stages} actions; the task has {} stages",
-                    r.episode,
-                    r.states.len(),
-                    self.bounds.len()
-                ),
-            ));
-        }
-        for (k, x) in r.states.iter().enumerate() {
-            crate::error::check_dim(&format!("logged state {k}"), self.state_dims[k], x.len())?;
-        }
-        for (k, a) in r.actions.iter().enumerate() {
-            crate::error::check_dim(&format!("logged action {k}"), self.bounds[k].dim(), a.len())?;
-        }
-        Ok(())
     }
 
     /// Runs one episode: plan (or act randomly) and execute at every stage until the last

@@ -11,8 +11,9 @@
 //! * [`OnlineLearner`]: the loop, generic over any [`DecomposedTask`](crate::task::DecomposedTask),
 //!   any [`Planner`](crate::ddp::Planner) and the models of [`ModelKind`] (or custom ones);
 //! * [`EpisodeLog`]: JSON lines, one [`EpisodeRecord`] per episode, flushed as it ends;
-//!   [`OnlineLearner::resume`] replays a log so a resumed run equals an uninterrupted one,
-//!   and [`EpisodeLog::with_setup`] refuses to resume a log under other settings;
+//!   [`OnlineLearner::restore`] (the one way back to a logged state: checkpoint, replay,
+//!   calibration) makes a resumed run equal an uninterrupted one, and
+//!   [`EpisodeLog::with_setup`] refuses to resume a log under other settings;
 //! * [`Trial`]: a resumable run in its own folder — log, lock, setup and model
 //!   checkpoints ([`checkpoint`]), so resuming re-fits only the episodes the checkpoint
 //!   lacks;
@@ -31,6 +32,7 @@ mod log;
 mod model;
 mod models;
 mod planning;
+mod restore;
 mod trial;
 
 pub mod checkpoint;
@@ -48,4 +50,5 @@ pub use log::{
     check_episode_sequence,
 };
 pub use model::{FixedModel, ModelKind, OnlineModel, UserModel};
+pub use restore::Restored;
 pub use trial::{Trial, TrialEvent, TrialOptions, TrialReport, load_trials};

@@ -177,35 +177,27 @@ impl Trial {
         Ok(report)
     }
 
-    /// Restores `records` into `learner`: from the checkpoint when it fits, else by replay.
+    /// Restores `records` into `learner` ([`OnlineLearner::restore`]) and reports it.
     fn restore(
         &self,
         learner: &mut OnlineLearner,
         records: &[EpisodeRecord],
         on_event: &mut dyn FnMut(TrialEvent<'_>),
     ) -> Result<TrialReport> {
-        let mut report = TrialReport::default();
-        let checkpoint = self.checkpoint_path();
-        if !records.is_empty() && learner.can_checkpoint() && checkpoint.exists() {
-            match learner.resume_from_checkpoint(&checkpoint, records) {
-                Ok(n) => report.from_checkpoint = n,
-                // Refused before anything was restored: replay the whole log instead.
-                Err(e) if learner.history().is_empty() => {
-                    on_event(TrialEvent::CheckpointIgnored(&e));
-                    report.checkpoint_ignored = Some(e.to_string());
-                }
-                Err(e) => return Err(e),
-            }
+        let restored = learner.restore(records, Some(&self.checkpoint_path()))?;
+        if let Some(e) = &restored.checkpoint_ignored {
+            on_event(TrialEvent::CheckpointIgnored(e));
         }
-        if learner.history().is_empty() {
-            learner.resume(records)?;
-        }
-        report.replayed = records.len() - report.from_checkpoint;
         on_event(TrialEvent::Resumed {
-            from_checkpoint: report.from_checkpoint,
-            replayed: report.replayed,
+            from_checkpoint: restored.from_checkpoint,
+            replayed: restored.replayed,
         });
-        Ok(report)
+        Ok(TrialReport {
+            from_checkpoint: restored.from_checkpoint,
+            replayed: restored.replayed,
+            ran: 0,
+            checkpoint_ignored: restored.checkpoint_ignored.map(|e| e.to_string()),
+        })
     }
 }
 

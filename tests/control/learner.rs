@@ -337,7 +337,7 @@ fn refits_within_an_episode_are_replayed_exactly() {
         );
     }
     let mut again = OnlineLearner::new(&task, &small_nn(), config).unwrap();
-    again.resume(learner.history()).unwrap();
+    again.restore(learner.history(), None).unwrap();
     let probe = Gaussian::point(dvector![0.3, 0.9, 1.0, 0.5]).unwrap();
     assert_eq!(
         learner.models()[0].predict(&probe, true).unwrap(),

@@ -231,7 +231,7 @@ fn the_loop_predicts_with_the_scale_of_the_episodes_before() {
     }
     // A learner resumed from the log calibrates as the loop did, and runs on the same.
     let mut resumed = OnlineLearner::new(&task, &ModelKind::lwr(), config).unwrap();
-    resumed.resume(history).unwrap();
+    resumed.restore(history, None).unwrap();
     for (a, b) in learner.models().iter().zip(resumed.models()) {
         assert_eq!(a.noise_scale(), b.noise_scale());
     }

@@ -178,7 +178,7 @@ fn logs_round_trip_and_resuming_equals_running_on() {
         },
     )
     .unwrap();
-    learner.resume(&loaded).unwrap();
+    learner.restore(&loaded, None).unwrap();
     let rest: Vec<EpisodeRecord> = (0..2)
         .map(|_| learner.run_episode(&mut task, &planner).unwrap())
         .collect();
@@ -194,7 +194,7 @@ fn logs_round_trip_and_resuming_equals_running_on() {
     // Records out of order are refused.
     let mut learner = OnlineLearner::new(&task, &kind, LearnerConfig::default()).unwrap();
     assert!(matches!(
-        learner.resume(&whole[1..2]),
+        learner.restore(&whole[1..2], None),
         Err(Error::InvalidState { .. })
     ));
     let _ = std::fs::remove_dir_all(&dir);

@@ -186,29 +186,31 @@ fn resuming_from_a_checkpoint_needs_a_fresh_learner_and_matching_settings() {
     let (_, done, _) = run_trial(&dir, &kind, 2, 4, 4);
     let checkpoint = dir.join(Trial::CHECKPOINT);
     let records = done.history().to_vec();
-    // A learner that has run episodes is refused.
+    // A learner that has run episodes cannot take it: the log does not continue its
+    // history.
     let mut used = learner(&kind, 2);
-    used.resume(&records[..1]).unwrap();
+    used.restore(&records[..1], None).unwrap();
     assert!(matches!(
-        used.resume_from_checkpoint(&checkpoint, &records),
+        used.restore(&records, Some(&checkpoint)),
         Err(Error::InvalidState { .. })
     ));
-    // Other model settings are refused and leave the learner fresh.
+    // Other model settings: the checkpoint is set aside and the log replayed.
     let other = ModelKind::Nn(Box::new(NnParams::default().with_hidden(&[12, 13])));
     let mut fresh = learner(&other, 2);
-    match fresh.resume_from_checkpoint(&checkpoint, &records) {
-        Err(Error::InvalidState { reason, .. }) => {
+    let restored = fresh.restore(&records, Some(&checkpoint)).unwrap();
+    match &restored.checkpoint_ignored {
+        Some(Error::InvalidState { reason, .. }) => {
             assert!(reason.contains("other settings"), "{reason}")
         }
         other => panic!("{other:?}"),
     }
-    assert!(fresh.history().is_empty());
+    assert_eq!((restored.from_checkpoint, restored.replayed), (0, 4));
+    assert_eq!(fresh.history().len(), 4);
     // The same settings take it whole.
     let mut fresh = learner(&kind, 2);
-    assert_eq!(
-        fresh.resume_from_checkpoint(&checkpoint, &records).unwrap(),
-        4
-    );
+    let restored = fresh.restore(&records, Some(&checkpoint)).unwrap();
+    assert_eq!((restored.from_checkpoint, restored.replayed), (4, 0));
+    assert!(restored.checkpoint_ignored.is_none());
     same_models(&fresh, &done);
     let _ = std::fs::remove_dir_all(&dir);
 }
