@@ -338,7 +338,7 @@ impl MomentColumns {
 pub fn rectified_moments_batch(mu: &[f64], s: &[f64], out: &mut MomentColumns) {
     assert_eq!(mu.len(), s.len(), "rectified_moments_batch: lengths differ");
     out.resize(mu.len());
-    crate::linalg::vectorized(crate::linalg::Isa::detect(), || core_kernel(mu, s, out));
+    crate::linalg::vectorized(crate::linalg::Isa::detect(), CoreKernel { mu, s, out });
     for (i, (&m, &v)) in mu.iter().zip(s).enumerate() {
         if !in_core_range(m, v) {
             out.set(i, rectified_moments(m, v));
@@ -347,24 +347,35 @@ pub fn rectified_moments_batch(mu: &[f64], s: &[f64], out: &mut MomentColumns) {
 }
 
 /// The common range's loop, vectorised for the CPU by [`crate::linalg::vectorized`].
-#[inline(always)]
-fn core_kernel(mu: &[f64], s: &[f64], out: &mut MomentColumns) {
-    let n = mu.len();
-    let (mean, var) = (&mut out.mean[..n], &mut out.var[..n]);
-    let (dmu, dms) = (&mut out.dmean_dmu[..n], &mut out.dmean_ds[..n]);
-    let (dvm, dvs) = (&mut out.dvar_dmu[..n], &mut out.dvar_ds[..n]);
-    for i in 0..n {
-        // Out-of-range units get harmless arguments here and are overwritten afterwards.
-        let v = if s[i] > 0.0 { s[i] } else { 1.0 };
-        let m = core_moments(mu[i], v);
-        (mean[i], var[i], dmu[i], dms[i], dvm[i], dvs[i]) = (
-            m.mean,
-            m.var,
-            m.dmean_dmu,
-            m.dmean_ds,
-            m.dvar_dmu,
-            m.dvar_ds,
-        );
+struct CoreKernel<'a> {
+    mu: &'a [f64],
+    s: &'a [f64],
+    out: &'a mut MomentColumns,
+}
+
+impl crate::linalg::Kernel for CoreKernel<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        let CoreKernel { mu, s, out } = self;
+        let n = mu.len();
+        let (mean, var) = (&mut out.mean[..n], &mut out.var[..n]);
+        let (dmu, dms) = (&mut out.dmean_dmu[..n], &mut out.dmean_ds[..n]);
+        let (dvm, dvs) = (&mut out.dvar_dmu[..n], &mut out.dvar_ds[..n]);
+        for i in 0..n {
+            // Out-of-range units get harmless arguments here and are overwritten afterwards.
+            let v = if s[i] > 0.0 { s[i] } else { 1.0 };
+            let m = core_moments(mu[i], v);
+            (mean[i], var[i], dmu[i], dms[i], dvm[i], dvs[i]) = (
+                m.mean,
+                m.var,
+                m.dmean_dmu,
+                m.dmean_ds,
+                m.dvar_dmu,
+                m.dvar_ds,
+            );
+        }
     }
 }
 

@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use nnddp::plot::plotters::style::RGBColor;
+use nnddp::pour::spilled_particles;
 use nnddp::rl::stats::MeanCi;
 use nnddp::rl::study::{compare_arms, moving_average, smoothed_curve, summarise_arm};
 
@@ -150,7 +151,7 @@ pub fn compare(out: &Path, dirs: &[PathBuf], labels: &[String]) -> AppResult<ser
     )?;
     let arms = studies
         .iter()
-        .map(|(n, t)| summarise_arm(n, &t.records, LAST))
+        .map(|(n, t)| summarise_arm(n, &t.records, LAST, &spilled_particles))
         .collect::<Result<Vec<_>, _>>()?;
     let tests = arms
         .iter()

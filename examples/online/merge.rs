@@ -4,7 +4,8 @@ use std::path::Path;
 
 use nnddp::fsio::write_csv;
 use nnddp::plot::draw_grid;
-use nnddp::rl::study::{spilled_particles, tail_mean};
+use nnddp::pour::spilled_particles;
+use nnddp::rl::study::tail_mean;
 use nnddp::rl::{EpisodeRecord, model_health};
 
 use super::{LAST, ModelChoice, PlannerChoice, Study, StudyArgs, curves, health, spill_penalty};

@@ -27,7 +27,7 @@ mod x86;
 pub(crate) use gemm::{Op, gemm};
 pub(crate) use optim::{AdaDeltaStep, AdamStep, adadelta_update, adam_update};
 pub(crate) use thin::{add_w_x, set_wt_e};
-pub(crate) use vectorized::vectorized;
+pub(crate) use vectorized::{Kernel, vectorized};
 
 /// Rows of every column of a [`Packed`] matrix are padded to a multiple of this.
 pub(crate) const PAD: usize = 8;

@@ -18,6 +18,7 @@
 //! exact loop, bit for bit. Other CPUs, and the lanes left over at a slice's end, use the
 //! exact formulas.
 
+use super::vectorized::Kernel;
 use super::{Isa, Kind};
 
 /// The constants of one Adam step.
@@ -77,15 +78,16 @@ pub(crate) fn adam_update(
         Kind::Avx512 => unsafe { x86::adam(x, g, m, v, k) },
         _ => 0,
     };
-    super::vectorized(isa, || {
-        adam_exact(
-            &mut x[done..],
-            &g[done..],
-            &mut m[done..],
-            &mut v[done..],
+    super::vectorized(
+        isa,
+        AdamExact {
+            x: &mut x[done..],
+            g: &g[done..],
+            m: &mut m[done..],
+            v: &mut v[done..],
             k,
-        )
-    });
+        },
+    );
 }
 
 /// One AdaDelta update of `x` along `g`, with the running averages `eg2 = E[g²]` and
@@ -108,41 +110,70 @@ pub(crate) fn adadelta_update(
         Kind::Avx512 => unsafe { x86::adadelta(x, g, eg2, edx2, k) },
         _ => 0,
     };
-    super::vectorized(isa, || {
-        adadelta_exact(
-            &mut x[done..],
-            &g[done..],
-            &mut eg2[done..],
-            &mut edx2[done..],
+    super::vectorized(
+        isa,
+        AdaDeltaExact {
+            x: &mut x[done..],
+            g: &g[done..],
+            eg2: &mut eg2[done..],
+            edx2: &mut edx2[done..],
             k,
-        )
-    });
+        },
+    );
 }
 
 /// Adam with an exact square root and division, vectorised by the compiler
 /// ([`super::vectorized`]).
-#[inline(always)]
-fn adam_exact(x: &mut [f64], g: &[f64], m: &mut [f64], v: &mut [f64], k: &AdamStep) {
-    let (beta1, beta2) = k.betas;
-    for (((x, &g), m), v) in x.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-        let g = g + k.decay * *x;
-        *m = beta1 * *m + (1.0 - beta1) * g;
-        *v = beta2 * *v + (1.0 - beta2) * g * g;
-        *x -= k.step * *m / ((*v * k.inv_c2).sqrt() + k.eps);
+struct AdamExact<'a> {
+    x: &'a mut [f64],
+    g: &'a [f64],
+    m: &'a mut [f64],
+    v: &'a mut [f64],
+    k: &'a AdamStep,
+}
+
+impl Kernel for AdamExact<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        let k = self.k;
+        let (beta1, beta2) = k.betas;
+        let params = self.x.iter_mut().zip(self.g).zip(self.m.iter_mut());
+        for (((x, &g), m), v) in params.zip(self.v.iter_mut()) {
+            let g = g + k.decay * *x;
+            *m = beta1 * *m + (1.0 - beta1) * g;
+            *v = beta2 * *v + (1.0 - beta2) * g * g;
+            *x -= k.step * *m / ((*v * k.inv_c2).sqrt() + k.eps);
+        }
     }
 }
 
 /// AdaDelta with an exact square root and division, vectorised by the compiler
 /// ([`super::vectorized`]).
-#[inline(always)]
-fn adadelta_exact(x: &mut [f64], g: &[f64], eg2: &mut [f64], edx2: &mut [f64], k: &AdaDeltaStep) {
-    let (rho, eps) = (k.rho, k.eps);
-    for (((x, &g), eg2), edx2) in x.iter_mut().zip(g).zip(eg2.iter_mut()).zip(edx2.iter_mut()) {
-        let g = g + k.decay * *x;
-        *eg2 = rho * *eg2 + (1.0 - rho) * g * g;
-        let dx = -((*edx2 + eps) / (*eg2 + eps)).sqrt() * g * k.scale;
-        *edx2 = rho * *edx2 + (1.0 - rho) * dx * dx;
-        *x += dx;
+struct AdaDeltaExact<'a> {
+    x: &'a mut [f64],
+    g: &'a [f64],
+    eg2: &'a mut [f64],
+    edx2: &'a mut [f64],
+    k: &'a AdaDeltaStep,
+}
+
+impl Kernel for AdaDeltaExact<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        let k = self.k;
+        let (rho, eps) = (k.rho, k.eps);
+        let params = self.x.iter_mut().zip(self.g).zip(self.eg2.iter_mut());
+        for (((x, &g), eg2), edx2) in params.zip(self.edx2.iter_mut()) {
+            let g = g + k.decay * *x;
+            *eg2 = rho * *eg2 + (1.0 - rho) * g * g;
+            let dx = -((*edx2 + eps) / (*eg2 + eps)).sqrt() * g * k.scale;
+            *edx2 = rho * *edx2 + (1.0 - rho) * dx * dx;
+            *x += dx;
+        }
     }
 }
 
@@ -341,7 +372,14 @@ mod tests {
             let k = step(decay);
             let [x0, g, m0, v0] = inputs(1003);
             let (mut xe, mut me, mut ve) = (x0.clone(), m0.clone(), v0.clone());
-            adam_exact(&mut xe, &g, &mut me, &mut ve, &k);
+            AdamExact {
+                x: &mut xe,
+                g: &g,
+                m: &mut me,
+                v: &mut ve,
+                k: &k,
+            }
+            .run();
             for isa in crate::linalg::available() {
                 let (mut x, mut m, mut v) = (x0.clone(), m0.clone(), v0.clone());
                 adam_update(isa, &mut x, &g, &mut m, &mut v, &k);
@@ -385,7 +423,14 @@ mod tests {
                 v.iter().rev().copied().collect(),
             );
             let (mut xe, mut ege, mut edxe) = (x0.clone(), eg0.clone(), edx0.clone());
-            adadelta_exact(&mut xe, &g, &mut ege, &mut edxe, &k);
+            AdaDeltaExact {
+                x: &mut xe,
+                g: &g,
+                eg2: &mut ege,
+                edx2: &mut edxe,
+                k: &k,
+            }
+            .run();
             for isa in crate::linalg::available() {
                 let (mut x, mut eg, mut edx) = (x0.clone(), eg0.clone(), edx0.clone());
                 adadelta_update(isa, &mut x, &g, &mut eg, &mut edx, &k);

@@ -67,6 +67,7 @@ pub use config::{
 };
 pub use error::SimulationError;
 pub use machine::{FlowStatus, FlowStop, GripperPose, Phase, StateMachine};
+pub use outcome::{SPILLED_PARTICLES, spilled_particles};
 pub use record::{EpisodeSummary, Frame};
 pub use scene::Place;
 pub use task::PourTask;

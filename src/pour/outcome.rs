@@ -25,6 +25,17 @@ use crate::error::{Error, Result};
 use crate::pour::config::StateLayout;
 use crate::task::{ClosureReward, QuadraticReward};
 
+/// The name of the pouring task's spilled-particle count among an episode's outcomes
+/// ([`crate::task::DecomposedTask::outcome`]).
+pub const SPILLED_PARTICLES: &str = "spilled_particles";
+
+/// Particles an episode of the pouring task spilled, from its record: the failure count
+/// its studies report ([`crate::rl::study::summarise_arm`]). `None` for a record of another
+/// task.
+pub fn spilled_particles(r: &crate::rl::EpisodeRecord) -> Option<f64> {
+    r.outcome(SPILLED_PARTICLES)
+}
+
 /// The reward on the outcome `x4 = (a_rcv, a_spill)`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub enum OutcomeReward {

@@ -1,6 +1,7 @@
-//! Summaries of on-line learning studies (RESULTS.md): per arm, the trials'
-//! late-episode return and spill with bootstrap confidence intervals and the share of
-//! spill-free episodes; between arms whose trial `k` ran on the same seed, paired tests
+//! Summaries of on-line learning studies (RESULTS.md), for any task: per arm, the trials'
+//! late-episode return and failures (a count per episode the caller names, e.g. the
+//! pouring task's spilled particles, `nnddp::pour::spilled_particles`) with bootstrap
+//! confidence intervals and the share of failure-free episodes; between arms whose trial `k` ran on the same seed, paired tests
 //! ([`crate::rl::stats`]); and the learning curves of the paper's Figs. 7 and 8 (a trailing
 //! moving average per trial, then the mean over trials with its interval).
 
@@ -24,21 +25,16 @@ pub struct ArmSummary {
     pub episodes: usize,
     /// Per trial, the mean return over its last `last` episodes.
     pub last_returns: Vec<f64>,
-    /// Per trial, the mean number of spilled particles over its last `last` episodes.
-    pub last_spills: Vec<f64>,
+    /// Per trial, the mean failure count over its last `last` episodes.
+    pub last_failures: Vec<f64>,
     /// Mean over trials of `last_returns`, with its 95 % bootstrap interval.
     pub last_return: MeanCi,
-    /// Mean over trials of `last_spills`, with its 95 % bootstrap interval.
-    pub last_spill: MeanCi,
-    /// Share of the last `last` episodes (all trials) without spill.
-    pub spill_free_share: f64,
+    /// Mean over trials of `last_failures`, with its 95 % bootstrap interval.
+    pub last_failure: MeanCi,
+    /// Share of the last `last` episodes (all trials) without failure.
+    pub failure_free_share: f64,
     /// Mean return of the random-action episodes.
     pub random_return: f64,
-}
-
-/// Spilled particles of an episode (the task's `spilled_particles` outcome).
-pub fn spilled_particles(r: &EpisodeRecord) -> Option<f64> {
-    r.outcome("spilled_particles")
 }
 
 /// The mean of the last `last` values (of all of them when there are fewer; 0 for none).
@@ -47,15 +43,16 @@ pub fn tail_mean(values: &[f64], last: usize) -> f64 {
     tail.iter().sum::<f64>() / tail.len().max(1) as f64
 }
 
-/// Summarises an arm's trials over their last `last` episodes.
+/// Summarises an arm's trials over their last `last` episodes, counting an episode's
+/// failures with `failures` (`None`: the episode lacks the measure).
 ///
 /// # Errors
-/// Fewer than 2 trials, an empty trial, or episodes without the `spilled_particles`
-/// outcome.
+/// Fewer than 2 trials, an empty trial, or an episode without the failure measure.
 pub fn summarise_arm(
     label: &str,
     trials: &[Vec<EpisodeRecord>],
     last: usize,
+    failures: &dyn Fn(&EpisodeRecord) -> Option<f64>,
 ) -> Result<ArmSummary> {
     if trials.len() < 2 || trials.iter().any(|t| t.is_empty()) {
         return Err(Error::invalid(
@@ -63,24 +60,27 @@ pub fn summarise_arm(
             format!("{label}: needs at least 2 trials with episodes"),
         ));
     }
-    let spills = |t: &[EpisodeRecord]| -> Result<Vec<f64>> {
+    let count = |t: &[EpisodeRecord]| -> Result<Vec<f64>> {
         t.iter()
             .map(|r| {
-                spilled_particles(r).ok_or_else(|| {
-                    Error::invalid("episode log", "an episode has no spilled_particles outcome")
+                failures(r).ok_or_else(|| {
+                    Error::invalid(
+                        "episode log",
+                        format!("{label}: episode {} lacks the failure measure", r.episode),
+                    )
                 })
             })
             .collect()
     };
     let mut last_returns = Vec::new();
-    let mut last_spills = Vec::new();
+    let mut last_failures = Vec::new();
     let (mut free, mut late) = (0usize, 0usize);
     for t in trials {
         let returns: Vec<f64> = t.iter().map(|r| r.total_reward).collect();
-        let spilled = spills(t)?;
+        let failed = count(t)?;
         last_returns.push(tail_mean(&returns, last));
-        last_spills.push(tail_mean(&spilled, last));
-        let tail = &spilled[spilled.len().saturating_sub(last)..];
+        last_failures.push(tail_mean(&failed, last));
+        let tail = &failed[failed.len().saturating_sub(last)..];
         free += tail.iter().filter(|s| **s == 0.0).count();
         late += tail.len();
     }
@@ -95,10 +95,10 @@ pub fn summarise_arm(
         trials: trials.len(),
         episodes: trials.iter().map(|t| t.len()).min().unwrap_or(0),
         last_return: bootstrap_mean_ci(&last_returns, 0.95, RESAMPLES, 1)?,
-        last_spill: bootstrap_mean_ci(&last_spills, 0.95, RESAMPLES, 2)?,
+        last_failure: bootstrap_mean_ci(&last_failures, 0.95, RESAMPLES, 2)?,
         last_returns,
-        last_spills,
-        spill_free_share: free as f64 / late.max(1) as f64,
+        last_failures,
+        failure_free_share: free as f64 / late.max(1) as f64,
         random_return: random.iter().sum::<f64>() / random.len().max(1) as f64,
     })
 }
@@ -112,8 +112,8 @@ pub struct ArmComparison {
     pub b: String,
     /// Late-episode return, `a − b`.
     pub last_return: PairedComparison,
-    /// Late-episode spilled particles, `a − b`.
-    pub last_spill: PairedComparison,
+    /// Late-episode failure count, `a − b`.
+    pub last_failure: PairedComparison,
 }
 
 /// Compares two arms trial by trial (trial `k` of each ran on the same seed).
@@ -125,7 +125,7 @@ pub fn compare_arms(a: &ArmSummary, b: &ArmSummary) -> Result<ArmComparison> {
         a: a.label.clone(),
         b: b.label.clone(),
         last_return: paired_comparison(&a.last_returns, &b.last_returns)?,
-        last_spill: paired_comparison(&a.last_spills, &b.last_spills)?,
+        last_failure: paired_comparison(&a.last_failures, &b.last_failures)?,
     })
 }
 

@@ -12,6 +12,7 @@ use crate::error::{Error, Result};
 use crate::pour::config::PourConfig;
 use crate::pour::error::SimulationError;
 use crate::pour::machine::{FlowStatus, GripperPose, Phase, StateMachine};
+use crate::pour::outcome::SPILLED_PARTICLES;
 use crate::pour::record::{EpisodeSummary, Frame, FrameContent};
 use crate::pour::scene::{Place, Scene, Snapshot};
 use crate::task::{ActionBounds, ClosureReward, QuadraticReward, Reward};
@@ -412,7 +413,7 @@ impl DecomposedTask for PourTask {
             ("spilled".into(), spilled),
             ("spill_penalty".into(), t.spill_penalty(spilled)),
             ("poured_particles".into(), s.poured as f64),
-            ("spilled_particles".into(), s.spilled as f64),
+            (SPILLED_PARTICLES.into(), s.spilled as f64),
             ("bounced_particles".into(), s.bounced as f64),
             (
                 "receiver_movement".into(),
