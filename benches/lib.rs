@@ -264,9 +264,18 @@ fn planning(c: &mut Criterion) {
         group.bench_function(format!("ddp_pour_chain_{kind}"), |b| {
             b.iter(|| black_box(ddp.plan(&chain, &request).expect("plan")))
         });
-        group.bench_function(format!("cem_pour_chain_{kind}"), |b| {
-            b.iter(|| black_box(cem.plan(&chain, &request).expect("plan")))
-        });
+        // CEM evaluates its population on rayon's pool (feature `parallel`): one thread,
+        // the serial figure, and two, this machine's cores.
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a thread pool");
+            let name = format!("cem_pour_chain_{kind}_{threads}_threads");
+            group.bench_function(name, |b| {
+                b.iter(|| pool.install(|| black_box(cem.plan(&chain, &request).expect("plan"))))
+            });
+        }
     }
     group.finish();
 }

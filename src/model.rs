@@ -33,7 +33,10 @@ pub struct Prediction {
 }
 
 /// A model of one process `y = F(x) + ξ(x)` that can predict for a Gaussian input.
-pub trait ProcessModel {
+///
+/// Models are `Send + Sync`: planners may evaluate them from several threads at once
+/// (feature `parallel`), and learners run in parallel trials.
+pub trait ProcessModel: Send + Sync {
     /// The input dimension `D_x`.
     fn input_dim(&self) -> usize;
 

@@ -61,7 +61,7 @@ impl CemConfig {
     /// Checks every setting.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] naming the first bad setting.
+    /// [`Error::InvalidParameter`](crate::Error::InvalidParameter) naming the first bad setting.
     pub fn validate(&self) -> Result<()> {
         self.criterion.validate_at("criterion")?;
         at_least("population", self.population, 1)?;
@@ -124,14 +124,12 @@ impl Planner for CemPlanner {
         let n = request.stage;
         let procs = &chain.processes()[n..];
         let mut report = PlanReport::new(self.name(), StopReason::IterationLimit);
-        let evaluate = |a: &Actions, report: &mut PlanReport| -> Result<f64> {
-            report.evaluations += 1;
-            let r = chain.rollout(n, &request.state, a, false)?;
-            Ok(chain.value(c.criterion, &r))
-        };
         let mut best = (f64::NEG_INFINITY, guesses[0].clone());
-        for g in &guesses {
-            let v = evaluate(g, &mut report)?;
+        report.evaluations += guesses.len();
+        for (v, g) in evaluate_all(chain, request, c.criterion, &guesses)?
+            .into_iter()
+            .zip(&guesses)
+        {
             report.initial_values.push(v);
             if v > best.0 {
                 best = (v, g.clone());
@@ -151,19 +149,15 @@ impl Planner for CemPlanner {
         };
         for _ in 0..c.iterations {
             report.iterations += 1;
+            // Drawn in order from the request's generator, then evaluated (possibly in
+            // parallel) and taken in order: the plan does not depend on the threads.
+            let population: Vec<Actions> = (0..c.population)
+                .map(|_| sample(&mean, &std, chain, n, &mut rng))
+                .collect();
+            report.evaluations += population.len();
+            let values = evaluate_all(chain, request, c.criterion, &population)?;
             let mut scored = Vec::with_capacity(c.population);
-            for _ in 0..c.population {
-                let a: Actions = (0..mean.len())
-                    .map(|k| {
-                        let mut a = DVector::from_fn(mean[k].len(), |i, _| {
-                            let z: f64 = StandardNormal.sample(&mut rng);
-                            mean[k][i] + std[k][i] * z
-                        });
-                        procs[k].bounds.clip_fitted(&mut a);
-                        a
-                    })
-                    .collect();
-                let v = evaluate(&a, &mut report)?;
+            for (v, a) in values.into_iter().zip(population) {
                 if v > best.0 {
                     best = (v, a.clone());
                 }
@@ -185,6 +179,50 @@ impl Planner for CemPlanner {
         report.phases.push(phase);
         finish(n, best, report).checked()
     }
+}
+
+/// One candidate from the per-component Gaussians, clipped to the bounds.
+fn sample(
+    mean: &Actions,
+    std: &Actions,
+    chain: &Chain<'_>,
+    n: usize,
+    rng: &mut rand::rngs::Xoshiro256PlusPlus,
+) -> Actions {
+    let procs = &chain.processes()[n..];
+    (0..mean.len())
+        .map(|k| {
+            let mut a = DVector::from_fn(mean[k].len(), |i, _| {
+                let z: f64 = StandardNormal.sample(rng);
+                mean[k][i] + std[k][i] * z
+            });
+            procs[k].bounds.clip_fitted(&mut a);
+            a
+        })
+        .collect()
+}
+
+/// The criterion of every candidate, in order. With the feature `parallel` the candidates
+/// are evaluated on rayon's thread pool; the values, and the error returned (the first in
+/// candidate order), are the same for any number of threads.
+fn evaluate_all(
+    chain: &Chain<'_>,
+    request: &PlanRequest,
+    criterion: Criterion,
+    candidates: &[Actions],
+) -> Result<Vec<f64>> {
+    let one = |a: &Actions| -> Result<f64> {
+        let r = chain.rollout(request.stage, &request.state, a, false)?;
+        Ok(chain.value(criterion, &r))
+    };
+    #[cfg(feature = "parallel")]
+    let values: Vec<Result<f64>> = {
+        use rayon::prelude::*;
+        candidates.par_iter().map(one).collect()
+    };
+    #[cfg(not(feature = "parallel"))]
+    let values: Vec<Result<f64>> = candidates.iter().map(one).collect();
+    values.into_iter().collect()
 }
 
 fn finish(stage: usize, best: (f64, Actions), report: PlanReport) -> Plan {

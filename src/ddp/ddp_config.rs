@@ -150,7 +150,7 @@ impl DdpConfig {
     /// Checks every setting.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] naming the first bad setting.
+    /// [`Error::InvalidParameter`](crate::Error::InvalidParameter) naming the first bad setting.
     pub fn validate(&self) -> Result<()> {
         self.criterion.validate_at("criterion")?;
         match self.step {

@@ -3,22 +3,6 @@
 //!
 //! Receding horizon: `plan` at stage `n` returns actions for `n … N−1`; the caller
 //! executes only `a_n`, observes `x_{n+1}` and plans again.
-//!
-//! # The planner rules
-//! Every planner of the crate follows them, and a user's planner can with the same public
-//! calls (tests/ddp/rules.rs checks them for every planner, one written outside the crate
-//! among them):
-//! 1. It starts from [`PlanRequest::starting_guesses`]: the request is checked against the
-//!    chain (typed errors for a bad stage, state, guess or reference), the caller's
-//!    guesses are clipped to the bounds and topped up with random ones.
-//! 2. When a model from stage `n` on cannot predict yet, it answers [`Plan::random`]:
-//!    uniform random actions inside the bounds ([`StopReason::ModelsNotReady`]), as the
-//!    paper does for its first episodes.
-//! 3. Every random choice comes from [`PlanRequest::rng`]: the same request gives the same
-//!    plan.
-//! 4. Its actions lie inside the bounds, one per remaining stage; its value is at least the
-//!    best of its starting guesses' values ([`PlanReport::initial_values`]).
-//! 5. It returns through [`Plan::checked`]: never a non-finite plan as `Ok`.
 
 use nalgebra::DVector;
 use rand::SeedableRng;
@@ -31,6 +15,22 @@ use crate::error::{Result, check_dim, check_finite};
 use crate::gaussian::Gaussian;
 
 /// A planner over a [`Chain`].
+///
+/// # The planner rules
+/// Every planner of the crate follows them, and a user's planner can with the same public
+/// calls (tests/ddp/rules.rs checks them for every planner, one written outside the crate
+/// among them):
+/// 1. It starts from [`PlanRequest::starting_guesses`]: the request is checked against the
+///    chain (typed errors for a bad stage, state, guess or reference), the caller's
+///    guesses are clipped to the bounds and topped up with random ones.
+/// 2. When a model from stage `n` on cannot predict yet, it answers [`Plan::random`]:
+///    uniform random actions inside the bounds ([`StopReason::ModelsNotReady`]), as the
+///    paper does for its first episodes.
+/// 3. Every random choice comes from [`PlanRequest::rng`]: the same request gives the same
+///    plan.
+/// 4. Its actions lie inside the bounds, one per remaining stage; its value is at least the
+///    best of its starting guesses' values ([`PlanReport::initial_values`]).
+/// 5. It returns through [`Plan::checked`]: never a non-finite plan as `Ok`.
 pub trait Planner {
     /// A short name for reports ("ddp", "cem").
     fn name(&self) -> &'static str;
@@ -106,7 +106,7 @@ impl PlanRequest {
     /// uniform random ones to `count`, drawn from `rng`; `None` when a model from the stage
     /// on cannot predict yet (the planner then answers [`Plan::random`]).
     ///
-    /// Every planner starts here (the planner rules, [module docs](self)).
+    /// Every planner starts here (the rules of [`Planner`]).
     ///
     /// # Errors
     /// A stage beyond the chain, a state, guess or reference of the wrong dimension, or a

@@ -30,7 +30,7 @@ use crate::task::{ClosureReward, QuadraticReward};
 pub const SPILLED_PARTICLES: &str = "spilled_particles";
 
 /// Particles an episode of the pouring task spilled, from its record: the failure count
-/// its studies report ([`crate::rl::study::summarise_arm`]). `None` for a record of another
+/// its studies report (`rl::study::summarise_arm`, feature `stats`). `None` for a record of another
 /// task.
 pub fn spilled_particles(r: &crate::rl::EpisodeRecord) -> Option<f64> {
     r.outcome(SPILLED_PARTICLES)

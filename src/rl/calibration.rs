@@ -75,7 +75,7 @@ impl Calibration {
     /// Checks the settings.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for a zero window or a coverage outside `(0, 1)`.
+    /// [`Error::InvalidParameter`](crate::Error::InvalidParameter) for a zero window or a coverage outside `(0, 1)`.
     pub fn validate(&self) -> Result<()> {
         at_least("calibration.window", self.window, 1)?;
         in_range("calibration.coverage", self.coverage, UNIT_OPEN)?;

@@ -11,7 +11,7 @@ use crate::error::Result;
 use crate::gaussian::Gaussian;
 use crate::model::ProcessModel;
 use crate::rl::learner::{OnlineLearner, Rewards, derive_seed};
-use crate::rl::log::{EpisodeRecord, PredictionRecord, Timings};
+use crate::rl::log::{EpisodeRecord, PredictionRecord, Timings, stage_input};
 use crate::rl::planning::Current;
 use crate::task::DecomposedTask;
 
@@ -145,20 +145,14 @@ impl OnlineLearner {
         let rewards = (0..states.len())
             .map(|k| {
                 task.reward(k)
-                    .map(|r| r.value(&DVector::from_row_slice(&states[k])))
+                    .map(|r| r.value(&stage_input(&states[k], &[])))
                     .transpose()
             })
             .collect::<Result<_>>()?;
         let stage_rewards = (0..actions.len())
             .map(|k| {
                 task.stage_reward(k)
-                    .map(|r| {
-                        let (x, a) = (&states[k], &actions[k]);
-                        r.value(&DVector::from_iterator(
-                            x.len() + a.len(),
-                            x.iter().chain(a).copied(),
-                        ))
-                    })
+                    .map(|r| r.value(&stage_input(&states[k], &actions[k])))
                     .transpose()
             })
             .collect::<Result<_>>()?;
@@ -175,7 +169,7 @@ impl OnlineLearner {
         if !m.can_predict() {
             return Ok(None);
         }
-        let input = DVector::from_iterator(x.len() + a.len(), x.iter().chain(a.iter()).copied());
+        let input = stage_input(x.as_slice(), a.as_slice());
         let p = m.predict(&Gaussian::point(input)?, false)?;
         Ok(Some(PredictionRecord {
             mean: p.mean.as_slice().to_vec(),

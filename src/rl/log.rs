@@ -150,6 +150,12 @@ pub struct EpisodeRecord {
     pub timings: Timings,
 }
 
+/// `[x; a]` from a record's rows: the input of a stage's model and of its stage reward
+/// (the one place a record's numbers become a vector again).
+pub(crate) fn stage_input(x: &[f64], a: &[f64]) -> nalgebra::DVector<f64> {
+    nalgebra::DVector::from_iterator(x.len() + a.len(), x.iter().chain(a).copied())
+}
+
 impl EpisodeRecord {
     /// The one-step check of process `n`'s model in this episode: the observed next state
     /// against the prediction made before the stage ran (`None` where the model could not

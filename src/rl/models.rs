@@ -3,11 +3,10 @@
 //! steps of a time-stepped task), optionally on the change of the state
 //! ([`StateChange`]), and re-trained after an episode all or nothing.
 
-use nalgebra::DVector;
-
 use crate::error::{Result, check_dim};
 use crate::gaussian::Gaussian;
 use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
+use crate::rl::log::stage_input;
 use crate::rl::model::OnlineModel;
 use crate::state_change::{StateChange, change_target};
 use crate::task::DecomposedTask;
@@ -184,8 +183,8 @@ impl ModelSet {
         for n in steps {
             let a = &actions[n];
             let (x, y) = (&states[n], &states[n + 1]);
-            let input = DVector::from_iterator(x.len() + a.len(), x.iter().chain(a).copied());
-            let mut target = DVector::from_row_slice(y);
+            let input = stage_input(x, a);
+            let mut target = stage_input(y, &[]);
             if self.predict_change {
                 target = change_target(&input, &target)?;
             }

@@ -561,3 +561,30 @@ fn the_default_planner_finds_the_optimum_at_every_bound_width() {
     println!("the paper's step rule misses by {misses:?} at ±1e3, ±1e4");
     assert!(misses.iter().all(|&m| m > 0.02), "{misses:?}");
 }
+
+/// CEM evaluates its population on rayon's pool: the plan is the same for any number of
+/// threads (and the same as the serial build's: candidates are drawn in order and taken in
+/// order).
+#[cfg(feature = "parallel")]
+#[test]
+fn cem_plans_the_same_on_any_number_of_threads() {
+    let models = nn_models(8);
+    let b = bounds();
+    let (q, c) = rewards();
+    let chain = chain(&models, &b, &q, &c);
+    let planner = CemPlanner::new(CemConfig::default()).unwrap();
+    let x0 = Gaussian::diagonal(dvector![0.5, -0.5], &dvector![0.01, 0.01]).unwrap();
+    let request = PlanRequest::new(0, x0).with_seed(11);
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| planner.plan(&chain, &request).unwrap())
+    };
+    let one = on(1);
+    assert!(one.report.evaluations > 100);
+    for threads in [2, 3, 8] {
+        assert_eq!(on(threads), one, "{threads} threads");
+    }
+}

@@ -1,4 +1,4 @@
-//! The planner rules (`nnddp::ddp::plan`'s module docs), checked for every planner of the
+//! The planner rules (the `nnddp::ddp::Planner` trait's docs), checked for every planner of the
 //! crate and for one written here, outside the crate, with the public API only.
 
 use nalgebra::{DVector, dvector};
