@@ -33,8 +33,8 @@ if [[ -z "${SLURM_ARRAY_TASK_ID:-}" ]]; then
     exit 2
 fi
 
-if [[ "${SLURM_ARRAY_TASK_ID}" == "0" && -z "${MERGE_QUEUED:-}" ]]; then
-    # Queue the merge once, after the whole array.
+if [[ "${SLURM_ARRAY_TASK_ID}" == "0" && -z "$(squeue -h -n "pour-merge-${ARM}" -o %i)" ]]; then
+    # Queue the merge once, after the whole array (not again when task 0 is requeued).
     sbatch --dependency="afterok:${SLURM_ARRAY_JOB_ID}" --job-name="pour-merge-${ARM}" \
         --cpus-per-task=1 --time=00:10:00 --output="out/study/slurm-merge-${ARM}-%j.out" \
         --wrap="${BIN} ${FLAGS} --episodes ${EPISODES} --merge --quiet --out out/study/${ARM}"
