@@ -40,6 +40,8 @@ pub mod checkpoint;
 pub mod stats;
 #[cfg(feature = "stats")]
 pub mod study;
+#[cfg(feature = "stats")]
+mod tost;
 
 pub use calibration::{Calibration, MAX_NOISE_SCALE, MIN_NOISE_SCALE};
 pub use config::LearnerConfig;

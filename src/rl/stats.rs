@@ -2,7 +2,8 @@
 //! bootstrap confidence intervals, and paired tests between two arms whose trials ran on
 //! the same seeds — Student's paired t (the t distribution from `statrs`) and the Wilcoxon
 //! signed-rank test (exact null distribution, written here because no dependency has it),
-//! with the paired effect size `d_z = mean(d) / sd(d)`.
+//! with the paired effect size `d_z = mean(d) / sd(d)`; Holm's correction of a family of
+//! tests and the paired TOST of equivalence ([`holm_adjust`], [`paired_tost`]).
 
 use rand::RngExt;
 use rand::SeedableRng;
@@ -11,6 +12,8 @@ use serde::{Deserialize, Serialize};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
 use crate::error::{Error, Result, check_finite};
+
+pub use crate::rl::tost::{Equivalence, holm_adjust, paired_tost};
 
 /// Mean and sample standard deviation (`n − 1`; 0 for one value).
 ///

@@ -131,3 +131,50 @@ fn bad_samples_give_typed_errors() {
     ));
     assert_eq!(zero_share(&[0.0, 1.0, 0.0, 2.0]), 0.5);
 }
+
+/// Holm's step-down adjustment against statsmodels 0.14 (`multipletests(p, method="holm")`).
+#[test]
+fn holm_adjusts_as_statsmodels_does() {
+    use nnddp::rl::stats::holm_adjust;
+    let adjusted = holm_adjust(&[0.01, 0.04, 0.03, 0.005, 0.2]).unwrap();
+    let expected = [0.04, 0.09, 0.09, 0.025, 0.2];
+    for (a, e) in adjusted.iter().zip(expected) {
+        assert!((a - e).abs() < 1e-15, "{adjusted:?}");
+    }
+    assert_eq!(holm_adjust(&[0.7]).unwrap(), vec![0.7]);
+    assert_eq!(
+        holm_adjust(&[0.6, 0.6]).unwrap(),
+        vec![1.0, 1.0],
+        "capped at 1"
+    );
+    assert!(holm_adjust(&[]).is_err());
+    assert!(holm_adjust(&[0.1, 1.5]).is_err());
+    assert!(holm_adjust(&[f64::NAN]).is_err());
+}
+
+/// The paired TOST against statsmodels 0.14 (`ttost_paired(a, b, -0.05, 0.05)`) and the 90 %
+/// interval against scipy's t quantile.
+#[test]
+fn paired_tost_matches_statsmodels() {
+    use nnddp::rl::stats::paired_tost;
+    let a = [
+        -0.0021, -0.0011, -0.0001, -0.30, -0.0001, -0.0001, 0.0, -0.0001, -0.0016, -0.05,
+    ];
+    let b = [
+        -0.0006, -0.09, -0.0005, -0.0051, -0.0005, -0.0006, -0.0006, -0.0001, -0.0046, -0.0022,
+    ];
+    let e = paired_tost(&a, &b, 0.05).unwrap();
+    assert_eq!(e.n, 10);
+    assert!((e.p - 0.22619817552603072).abs() < 1e-10, "{e:?}");
+    assert!((e.ci90.0 + 0.08329603033789776).abs() < 1e-10, "{e:?}");
+    assert!((e.ci90.1 - 0.03321603033789776).abs() < 1e-10, "{e:?}");
+    // A wider margin shows equivalence; identical arms are equivalent for any margin.
+    assert!(paired_tost(&a, &b, 0.5).unwrap().p < 0.05);
+    assert_eq!(paired_tost(&a, &a, 1e-6).unwrap().p, 0.0);
+    // A constant shift outside the margin is certainly not equivalent.
+    let shifted: Vec<f64> = a.iter().map(|v| v + 1.0).collect();
+    assert_eq!(paired_tost(&shifted, &a, 0.5).unwrap().p, 1.0);
+    assert!(paired_tost(&a, &b[..9], 0.05).is_err());
+    assert!(paired_tost(&a, &b, 0.0).is_err());
+    assert!(paired_tost(&[1.0], &[1.0], 0.1).is_err());
+}
