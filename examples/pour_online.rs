@@ -89,6 +89,10 @@ pub struct Args {
     /// paper's 3).
     #[arg(long)]
     random_episodes: Option<usize>,
+    /// Plan on the optimistic criterion `Ucb { kappa }` (mean plus kappa standard
+    /// deviations of the return) instead of the paper's `Sum`.
+    #[arg(long)]
+    ucb: Option<f64>,
 }
 
 fn main() -> AppResult {
@@ -112,6 +116,7 @@ fn main() -> AppResult {
         quiet: args.quiet,
         checkpoint_every: args.checkpoint_every,
         random_episodes: args.random_episodes,
+        ucb: args.ucb,
     };
     if !args.merge {
         let trials: Vec<usize> = match args.trial {

@@ -10,7 +10,7 @@ pub use curves::compare;
 pub use merge::merge;
 pub use trials::run_trials;
 
-use nnddp::ddp::{CemConfig, CemPlanner, DdpConfig, DdpPlanner, Planner};
+use nnddp::ddp::{CemConfig, CemPlanner, Criterion, DdpConfig, DdpPlanner, Planner};
 use nnddp::nn::{MeanGradient, NnParams, Propagation};
 use nnddp::pour::{PourConfig, StateLayout};
 use nnddp::rl::{EpisodeRecord, ModelKind};
@@ -39,6 +39,9 @@ pub struct StudyArgs {
     /// Episodes of random actions at the start (`None`: the learner's preset, 3).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub random_episodes: Option<usize>,
+    /// Plan on the optimistic `Ucb { kappa }` criterion instead of `Sum` (`None`: `Sum`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ucb: Option<f64>,
 }
 
 /// A merged study's key figures.
@@ -110,14 +113,20 @@ fn model_kind(args: &StudyArgs) -> AppResult<ModelKind> {
 fn planner(args: &StudyArgs) -> AppResult<(Box<dyn Planner + Send + Sync>, serde_json::Value)> {
     Ok(match args.planner {
         PlannerChoice::Ddp => {
-            let c = DdpConfig::paper();
+            let mut c = DdpConfig::paper();
+            if let Some(kappa) = args.ucb {
+                c.criterion = Criterion::Ucb { kappa };
+            }
             (
                 Box::new(DdpPlanner::new(c)?),
                 serde_json::json!({ "ddp": c }),
             )
         }
         PlannerChoice::Cem => {
-            let c = CemConfig::default();
+            let mut c = CemConfig::default();
+            if let Some(kappa) = args.ucb {
+                c.criterion = Criterion::Ucb { kappa };
+            }
             (
                 Box::new(CemPlanner::new(c)?),
                 serde_json::json!({ "cem": c }),
