@@ -93,6 +93,10 @@ pub struct Args {
     /// deviations of the return) instead of the paper's `Sum`.
     #[arg(long)]
     ucb: Option<f64>,
+    /// Fail (after writing the summary) when a trial does not end at the optimum (last-20
+    /// return ≤ −0.05): the check of a study before its results are released.
+    #[arg(long)]
+    require_optimum: bool,
 }
 
 fn main() -> AppResult {
@@ -135,5 +139,9 @@ fn main() -> AppResult {
     }
     let study: Study = merge(&out, &study_args)?;
     println!("{}", study.summary);
+    let stuck = &study.summary["stuck_trials"];
+    if args.require_optimum && stuck.as_array().is_some_and(|s| !s.is_empty()) {
+        return Err(format!("trials {stuck} do not end at the optimum").into());
+    }
     Ok(())
 }

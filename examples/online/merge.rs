@@ -19,13 +19,13 @@ pub(crate) struct Trials {
     /// The spill term of the reward per episode.
     pub penalty: Vec<Vec<f64>>,
     pub records: Vec<Vec<EpisodeRecord>>,
+    /// The trials' numbers `K` (folders `trial_K`, seed `--seed + K`).
+    pub numbers: Vec<usize>,
 }
 
 pub(crate) fn load_trials(dir: &Path) -> AppResult<Trials> {
-    let records: Vec<Vec<EpisodeRecord>> = nnddp::rl::load_trials(dir)?
-        .into_iter()
-        .map(|(_, r)| r)
-        .collect();
+    let (numbers, records): (Vec<usize>, Vec<Vec<EpisodeRecord>>) =
+        nnddp::rl::load_trials(dir)?.into_iter().unzip();
     if records.is_empty() {
         return Err(format!("no trials with episodes in {}", dir.display()).into());
     }
@@ -37,6 +37,7 @@ pub(crate) fn load_trials(dir: &Path) -> AppResult<Trials> {
         penalty: series(&spill_penalty),
         spill: series(&|r| spilled_particles(r).unwrap_or(f64::NAN)),
         records,
+        numbers,
     })
 }
 
@@ -111,9 +112,18 @@ pub fn merge(out: &Path, args: &StudyArgs) -> AppResult<Study> {
         .filter(|r| r.outcome("spilled").is_some_and(|s| s == 0.0))
         .count() as f64
         / late.len().max(1) as f64;
+    // A trial "at the optimum" ends within 0.05 of the best return, 0 (RESULTS.md).
+    let stuck: Vec<usize> = last_means(&t.returns)
+        .iter()
+        .zip(&t.numbers)
+        .filter(|(r, _)| **r <= -0.05)
+        .map(|(_, k)| *k)
+        .collect();
     let summary = serde_json::json!({
         "example": "pour_online",
         "method": label,
+        "trials_at_optimum": t.records.len() - stuck.len(),
+        "stuck_trials": stuck,
         "last20_spill_free_share": spill_free,
         "last20_model_health": health,
         "trials": t.records.len(),
