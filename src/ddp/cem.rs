@@ -13,7 +13,7 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use crate::check::{Interval, at_least, at_most, in_range, non_negative, positive};
-use crate::ddp::chain::{Actions, Chain};
+use crate::ddp::chain::{Actions, Chain, Process};
 use crate::ddp::criterion::Criterion;
 use crate::ddp::plan::{
     PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason,
@@ -152,7 +152,7 @@ impl Planner for CemPlanner {
             // Drawn in order from the request's generator, then evaluated (possibly in
             // parallel) and taken in order: the plan does not depend on the threads.
             let population: Vec<Actions> = (0..c.population)
-                .map(|_| sample(&mean, &std, chain, n, &mut rng))
+                .map(|_| sample(&mean, &std, procs, &mut rng))
                 .collect();
             report.evaluations += population.len();
             let values = evaluate_all(chain, request, c.criterion, &population)?;
@@ -185,11 +185,9 @@ impl Planner for CemPlanner {
 fn sample(
     mean: &Actions,
     std: &Actions,
-    chain: &Chain<'_>,
-    n: usize,
+    procs: &[Process<'_>],
     rng: &mut rand::rngs::Xoshiro256PlusPlus,
 ) -> Actions {
-    let procs = &chain.processes()[n..];
     (0..mean.len())
         .map(|k| {
             let mut a = DVector::from_fn(mean[k].len(), |i, _| {

@@ -145,7 +145,7 @@ impl OnlineLearner {
         let rewards = (0..states.len())
             .map(|k| {
                 task.reward(k)
-                    .map(|r| r.value(&stage_input(&states[k], &[])))
+                    .map(|r| r.value(&DVector::from_row_slice(&states[k])))
                     .transpose()
             })
             .collect::<Result<_>>()?;

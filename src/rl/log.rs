@@ -150,8 +150,7 @@ pub struct EpisodeRecord {
     pub timings: Timings,
 }
 
-/// `[x; a]` from a record's rows: the input of a stage's model and of its stage reward
-/// (the one place a record's numbers become a vector again).
+/// `[x; a]` from a record's rows: the input of a stage's model and of its stage reward.
 pub(crate) fn stage_input(x: &[f64], a: &[f64]) -> nalgebra::DVector<f64> {
     nalgebra::DVector::from_iterator(x.len() + a.len(), x.iter().chain(a).copied())
 }

@@ -184,7 +184,7 @@ impl ModelSet {
             let a = &actions[n];
             let (x, y) = (&states[n], &states[n + 1]);
             let input = stage_input(x, a);
-            let mut target = stage_input(y, &[]);
+            let mut target = nalgebra::DVector::from_row_slice(y);
             if self.predict_change {
                 target = change_target(&input, &target)?;
             }
