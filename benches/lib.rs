@@ -201,6 +201,50 @@ fn peak(c: &mut Criterion) {
     g.finish();
 }
 
+/// One gradient of the pouring chain from stage 0: the paper's `Sum` on the mean path
+/// (a rollout with Jacobians and its backward pass), the total derivative of `ESum` (a
+/// rollout and the adjoints' backward pass) and its central differences.
+fn gradients(
+    group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    kind: &str,
+    chain: &Chain<'_>,
+    x0: &Gaussian,
+) {
+    let a = vec![
+        DVector::from_row_slice(&[0.6]),
+        DVector::from_row_slice(&[0.1, -0.2]),
+        DVector::zeros(0),
+        DVector::zeros(0),
+    ];
+    group.bench_function(format!("gradient_sum_mean_path_{kind}"), |b| {
+        b.iter(|| {
+            let roll = chain.rollout(0, x0, &a, true).expect("rollout");
+            black_box(
+                chain
+                    .gradient(nnddp::ddp::Criterion::Sum, &roll, None)
+                    .expect("grad"),
+            )
+        })
+    });
+    group.bench_function(format!("gradient_esum_total_{kind}"), |b| {
+        b.iter(|| {
+            let roll = chain.rollout(0, x0, &a, false).expect("rollout");
+            let c = nnddp::ddp::Criterion::ESum;
+            black_box(chain.total_gradient(c, &roll, None).expect("grad"))
+        })
+    });
+    group.bench_function(format!("gradient_esum_differenced_{kind}"), |b| {
+        b.iter(|| {
+            let c = nnddp::ddp::Criterion::ESum;
+            black_box(
+                chain
+                    .differenced_gradient(c, 0, x0, &a, None, 1e-4)
+                    .expect("grad"),
+            )
+        })
+    });
+}
+
 /// The pouring chain's models: NN (3×200, random) or LWR (100 random samples of a smooth map).
 fn pour_models(kind: &str) -> Vec<Box<dyn ProcessModel>> {
     let dims = [(3, 3), (5, 5), (5, 4), (4, 2)];
@@ -261,6 +305,7 @@ fn planning(c: &mut Criterion) {
             vec![None, None, Some(&movement), None, Some(&outcome)];
         let chain = Chain::new(&[2, 3, 5, 4, 2], procs, rewards).expect("chain");
         let request = PlanRequest::new(0, x0.clone()).with_seed(7);
+        gradients(&mut group, kind, &chain, &x0);
         group.bench_function(format!("ddp_pour_chain_{kind}"), |b| {
             b.iter(|| black_box(ddp.plan(&chain, &request).expect("plan")))
         });

@@ -7,12 +7,18 @@
 //!
 //! [`FnModel`]: `y = f(x) + ξ`, propagated by the first-order expansion
 //! `E[y] ≈ f(μ)`, `cov[y] ≈ J Σ Jᵀ + Q` with `J = ∂f/∂x (μ)`, the extended-Kalman-filter rule.
+//!
+//! Both report the sensitivities of their moments ([`ProcessModel::adjoint`]): for output
+//! sensitivities `(g, G)`, the linear model's are exactly `(Aᵀ g, Aᵀ G A)`; the function
+//! model's are `(Jᵀ g + ∇_μ⟨2 G J Σ, J(μ)⟩, Jᵀ G J)`, where the curvature term is the
+//! central difference of the Jacobian you gave (step `1e-5 · max(1, |μ_i|)`), since the
+//! model has no second derivatives of `f`.
 
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Error, Result, check_dim, check_finite};
 use crate::gaussian::Gaussian;
-use crate::model::{Prediction, ProcessModel};
+use crate::model::{MomentAdjoint, Prediction, ProcessModel};
 
 /// `y = A x + b + ξ`, `ξ ~ N(0, Q)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -70,6 +76,27 @@ impl ProcessModel for LinearModel {
             cov,
             jacobian: with_jacobian.then(|| self.a.clone()),
         })
+    }
+
+    fn has_adjoint(&self) -> bool {
+        true
+    }
+
+    fn adjoint(&self, x: &Gaussian, output: &MomentAdjoint) -> Result<MomentAdjoint> {
+        check_dim("model input", self.input_dim(), x.dim())?;
+        output.check("output sensitivities", self.output_dim())?;
+        Ok(MomentAdjoint {
+            mean: self.a.tr_mul(&output.mean),
+            cov: crate::adjoint::symmetric(self.a.tr_mul(&(&output.cov * &self.a))),
+        })
+    }
+
+    /// Zero: the Jacobian `A` does not move.
+    fn jacobian_adjoint(&self, x: &Gaussian, weight: &DMatrix<f64>) -> Result<MomentAdjoint> {
+        check_dim("model input", self.input_dim(), x.dim())?;
+        check_dim("Jacobian weight rows", self.output_dim(), weight.nrows())?;
+        check_dim("Jacobian weight columns", self.input_dim(), weight.ncols())?;
+        Ok(MomentAdjoint::zeros(x.dim()))
     }
 }
 
@@ -153,11 +180,7 @@ impl ProcessModel for FnModel {
         check_finite("model output", mean.iter())?;
         let needs_jacobian = with_jacobian || x.structure() != crate::CovStructure::Zero;
         let jacobian = if needs_jacobian {
-            let j = (self.jacobian)(x.mean());
-            check_dim("Jacobian rows", self.output_dim, j.nrows())?;
-            check_dim("Jacobian columns", self.input_dim, j.ncols())?;
-            check_finite("Jacobian", j.iter())?;
-            Some(j)
+            Some(self.jacobian_at(x.mean())?)
         } else {
             None
         };
@@ -173,5 +196,72 @@ impl ProcessModel for FnModel {
             cov,
             jacobian: jacobian.filter(|_| with_jacobian),
         })
+    }
+
+    fn has_adjoint(&self) -> bool {
+        true
+    }
+
+    fn adjoint(&self, x: &Gaussian, output: &MomentAdjoint) -> Result<MomentAdjoint> {
+        output.check("output sensitivities", self.output_dim)?;
+        let j = self.checked_jacobian(x)?;
+        let g = crate::adjoint::symmetric(output.cov.clone());
+        let mut mean = j.tr_mul(&output.mean);
+        if x.structure() != crate::CovStructure::Zero {
+            let weight = &g * &j * x.cov() * 2.0;
+            mean += self.jacobian_weight_gradient(x.mean(), &weight)?;
+        }
+        Ok(MomentAdjoint {
+            mean,
+            cov: crate::adjoint::symmetric(j.tr_mul(&(&g * &j))),
+        })
+    }
+
+    /// `∇_μ⟨M, J(μ)⟩` by central differences of the Jacobian; nothing through `Σ`.
+    fn jacobian_adjoint(&self, x: &Gaussian, weight: &DMatrix<f64>) -> Result<MomentAdjoint> {
+        self.checked_jacobian(x)?;
+        check_dim("Jacobian weight rows", self.output_dim, weight.nrows())?;
+        check_dim("Jacobian weight columns", self.input_dim, weight.ncols())?;
+        Ok(MomentAdjoint {
+            mean: self.jacobian_weight_gradient(x.mean(), weight)?,
+            cov: DMatrix::zeros(x.dim(), x.dim()),
+        })
+    }
+}
+
+impl FnModel {
+    /// The Jacobian at the input's mean, after the input and the Jacobian are checked.
+    fn checked_jacobian(&self, x: &Gaussian) -> Result<DMatrix<f64>> {
+        check_dim("model input", self.input_dim, x.dim())?;
+        crate::gaussian::check_input("function model input", x)?;
+        self.jacobian_at(x.mean())
+    }
+
+    fn jacobian_at(&self, mu: &DVector<f64>) -> Result<DMatrix<f64>> {
+        let j = (self.jacobian)(mu);
+        check_dim("Jacobian rows", self.output_dim, j.nrows())?;
+        check_dim("Jacobian columns", self.input_dim, j.ncols())?;
+        check_finite("Jacobian", j.iter())?;
+        Ok(j)
+    }
+
+    /// `∇_μ⟨M, J(μ)⟩`, central differences of the Jacobian (step `1e-5 · max(1, |μ_i|)`).
+    fn jacobian_weight_gradient(
+        &self,
+        mu: &DVector<f64>,
+        weight: &DMatrix<f64>,
+    ) -> Result<DVector<f64>> {
+        let mut out = DVector::zeros(mu.len());
+        let mut at = mu.clone();
+        for i in 0..mu.len() {
+            let h = 1e-5 * mu[i].abs().max(1.0);
+            at[i] = mu[i] + h;
+            let plus = self.jacobian_at(&at)?.dot(weight);
+            at[i] = mu[i] - h;
+            let minus = self.jacobian_at(&at)?.dot(weight);
+            at[i] = mu[i];
+            out[i] = (plus - minus) / (2.0 * h);
+        }
+        Ok(out)
     }
 }

@@ -52,6 +52,7 @@
 //! and bounded file access). [`prelude`] imports the common names at once.
 //!
 
+mod adjoint;
 pub mod analytic;
 mod check;
 pub mod control;
@@ -91,7 +92,7 @@ pub use rand_distr;
 
 pub use error::{Error, Result};
 pub use gaussian::{CovStructure, Gaussian, MAX_MAGNITUDE};
-pub use model::{FitReport, FitStopReason, LearningModel, Prediction, ProcessModel};
+pub use model::{FitReport, FitStopReason, LearningModel, MomentAdjoint, Prediction, ProcessModel};
 pub use state_change::StateChange;
 
 /// The README's code samples, compiled and run as doctests.

@@ -10,6 +10,13 @@
 //! * on request, the Jacobian `∂E[y]/∂μ`, a `D_y × D_x` matrix (Eq. 17-22). Note that the
 //!   authors' code returns the transpose; nnddp always uses rows = outputs.
 //!
+//! Models that can also report how their moments move with the input's moments implement
+//! [`ProcessModel::adjoint`]: given the sensitivity of a scalar `J` to the output moments,
+//! `(∂J/∂E[y], ∂J/∂cov[y])`, it returns `(∂J/∂μ, ∂J/∂Σ)` (reverse mode through the
+//! propagation, the total derivative that [`crate::ddp::Chain::total_gradient`] chains
+//! through a plan). Matrix sensitivities are symmetric: `dJ = ⟨G, dΣ⟩ = Σ_ij G_ij dΣ_ij`
+//! for every symmetric perturbation `dΣ`.
+//!
 //! Models that learn on-line also implement [`LearningModel`]: samples are added one at a
 //! time and [`LearningModel::fit`] re-trains warm-started from the current parameters.
 //! Both the neural-network model ([`crate::nn::NnModel`]) and the LWR baseline implement
@@ -30,6 +37,49 @@ pub struct Prediction {
     pub cov: DMatrix<f64>,
     /// `∂E[y]/∂μ`, `D_y × D_x`, when it was requested.
     pub jacobian: Option<DMatrix<f64>>,
+}
+
+/// Sensitivities of a scalar to the moments of a Gaussian: `∂J/∂mean` and the symmetric
+/// `∂J/∂cov` (see the module docs for the convention).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MomentAdjoint {
+    /// `∂J/∂mean`.
+    pub mean: DVector<f64>,
+    /// `∂J/∂cov`, symmetric.
+    pub cov: DMatrix<f64>,
+}
+
+impl MomentAdjoint {
+    /// Zero sensitivities for a Gaussian of dimension `n`.
+    pub fn zeros(n: usize) -> Self {
+        MomentAdjoint {
+            mean: DVector::zeros(n),
+            cov: DMatrix::zeros(n, n),
+        }
+    }
+
+    /// Checks the shapes against dimension `n` and that every entry is finite.
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`](crate::Error::DimensionMismatch) or
+    /// [`Error::NonFinite`](crate::Error::NonFinite) naming `what`.
+    pub fn check(&self, what: &str, n: usize) -> Result<()> {
+        crate::error::check_dim(&format!("{what} (mean)"), n, self.mean.len())?;
+        crate::error::check_dim(&format!("{what} (covariance rows)"), n, self.cov.nrows())?;
+        crate::error::check_dim(&format!("{what} (covariance columns)"), n, self.cov.ncols())?;
+        crate::error::check_finite(what, self.mean.iter().chain(self.cov.iter()))
+    }
+}
+
+/// The error of a model without [`ProcessModel::adjoint`].
+pub(crate) fn no_adjoint(model: &str) -> crate::Error {
+    crate::Error::invalid(
+        "gradient",
+        format!(
+            "{model} does not report the sensitivities of its moments \
+             (ProcessModel::adjoint); use the mean-path or the differenced gradient"
+        ),
+    )
 }
 
 /// A model of one process `y = F(x) + ξ(x)` that can predict for a Gaussian input.
@@ -56,6 +106,41 @@ pub trait ProcessModel: Send + Sync {
     /// input_dim()`, [`Error::NotEnoughSamples`](crate::Error::NotEnoughSamples) when the
     /// model cannot predict yet.
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction>;
+
+    /// Whether [`Self::adjoint`] is implemented (by default it is not).
+    fn has_adjoint(&self) -> bool {
+        false
+    }
+
+    /// Reverse mode through [`Self::predict`]: from the sensitivities of a scalar `J` to the
+    /// output moments, `output = (∂J/∂E[y], ∂J/∂cov[y])`, the sensitivities to the input's
+    /// `(μ, Σ)`, every path included (the covariance's dependence on `μ`, the mean's on `Σ`).
+    /// Implement it together with [`Self::has_adjoint`].
+    ///
+    /// # Errors
+    /// By default [`Error::InvalidParameter`](crate::Error::InvalidParameter) (not
+    /// supported); otherwise as [`Self::predict`], and output sensitivities of the wrong
+    /// shape.
+    fn adjoint(&self, x: &Gaussian, output: &MomentAdjoint) -> Result<MomentAdjoint> {
+        let _ = (x, output);
+        Err(no_adjoint("this model"))
+    }
+
+    /// The sensitivities to `(μ, Σ)` of `⟨M, ∂E[y]/∂μ⟩ = Σ_rc M_rc ∂E[y_r]/∂μ_c` for a
+    /// `D_y × D_x` weight `M`: what a model built on this one needs when its covariance holds
+    /// this one's Jacobian (a state-change model's `cov(x, Δ) = Σ Jᵀ`, Stein's lemma).
+    ///
+    /// By default, central differences of [`Self::adjoint`] along the singular directions
+    /// of `M` (`⟨M, J⟩ = Σ_k σ_k u_kᵀ J v_k`, so `2 rank(M)` adjoints, step `1e-4 √(v_kᵀ Σ
+    /// v_k)` or `1e-6` for a point input): valid for a model whose reported Jacobian is the
+    /// exact derivative of its mean, accurate to about `1e-8` relative. Models override it
+    /// with a closed form where they have one.
+    ///
+    /// # Errors
+    /// As [`Self::adjoint`]; a weight of the wrong shape.
+    fn jacobian_adjoint(&self, x: &Gaussian, weight: &DMatrix<f64>) -> Result<MomentAdjoint> {
+        crate::adjoint::differenced_jacobian_adjoint(self, x, weight)
+    }
 }
 
 /// Why a fit ended.
@@ -143,6 +228,30 @@ pub trait LearningModel: ProcessModel {
     fn num_samples(&self) -> usize;
 }
 
+/// The adjoint methods of a [`ProcessModel`] that wraps another (`$s => inner expression`).
+macro_rules! forward_adjoint {
+    ($s:ident => $inner:expr) => {
+        fn has_adjoint(&$s) -> bool {
+            $inner.has_adjoint()
+        }
+        fn adjoint(
+            &$s,
+            x: &$crate::Gaussian,
+            output: &$crate::MomentAdjoint,
+        ) -> $crate::Result<$crate::MomentAdjoint> {
+            $inner.adjoint(x, output)
+        }
+        fn jacobian_adjoint(
+            &$s,
+            x: &$crate::Gaussian,
+            weight: &nalgebra::DMatrix<f64>,
+        ) -> $crate::Result<$crate::MomentAdjoint> {
+            $inner.jacobian_adjoint(x, weight)
+        }
+    };
+}
+pub(crate) use forward_adjoint;
+
 /// Forwards [`ProcessModel`] through a smart pointer or reference.
 macro_rules! forward_process_model {
     ($($ptr:ty),*) => {$(
@@ -159,6 +268,7 @@ macro_rules! forward_process_model {
             fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
                 (**self).predict(x, with_jacobian)
             }
+            forward_adjoint!(self => (**self));
         }
     )*};
 }

@@ -19,12 +19,19 @@
 //! can have small negative eigenvalues; they are set to 0 (the nearest PSD matrix). For a
 //! point input `C = 0` and the inner model is asked for a Jacobian only when the caller
 //! wants one.
+//!
+//! Adjoint ([`ProcessModel::adjoint`]), for output sensitivities `(g, G)` and `Ĝ` the
+//! PSD projection's adjoint of `G`: the inner model's adjoint of `(g, Ĝ)`, plus `g` on
+//! `μ_x`, `Ĝ` on `Σ_xx`, `Ĝ J + Jᵀ Ĝ` on the rows `x` of `Σ` (through `C`), and the inner
+//! model's [`jacobian_adjoint`](ProcessModel::jacobian_adjoint) of `2 Ĝ Σ_{x·}` (`J` moves
+//! with the input too). It needs the inner model's adjoint, and a Jacobian that is the
+//! exact derivative of its mean.
 
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Error, Result, check_dim};
 use crate::gaussian::{CovStructure, Gaussian};
-use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
+use crate::model::{FitReport, LearningModel, MomentAdjoint, Prediction, ProcessModel};
 
 /// A model of `x' = x + Δ(x, a)` around an inner model of `Δ` (module docs).
 #[derive(Debug, Clone)]
@@ -103,13 +110,8 @@ impl<M: ProcessModel> ProcessModel for StateChange<M> {
         mean += x.mean().rows(0, dy);
         let mut cov = p.cov;
         if uncertain {
-            let j = p.jacobian.as_ref().ok_or_else(|| {
-                Error::state("state-change model", "the inner model returned no Jacobian")
-            })?;
-            let c: DMatrix<f64> = x.cov().rows(0, dy) * j.transpose();
-            cov += x.cov().view((0, 0), (dy, dy));
-            cov += &c + c.transpose();
-            cov = crate::gaussian::nearest_psd((&cov + cov.transpose()) * 0.5);
+            let j = inner_jacobian(p.jacobian.as_ref())?;
+            cov = crate::gaussian::nearest_psd(combined_cov(x, cov, j));
         }
         let jacobian = if with_jacobian {
             p.jacobian.map(|mut j| {
@@ -127,6 +129,81 @@ impl<M: ProcessModel> ProcessModel for StateChange<M> {
             jacobian,
         })
     }
+
+    fn has_adjoint(&self) -> bool {
+        self.inner.has_adjoint()
+    }
+
+    fn adjoint(&self, x: &Gaussian, output: &MomentAdjoint) -> Result<MomentAdjoint> {
+        check_dim("state-change model input", self.input_dim(), x.dim())?;
+        let dy = self.output_dim();
+        output.check("output sensitivities", dy)?;
+        let g = crate::adjoint::symmetric(output.cov.clone());
+        if x.structure() == CovStructure::Zero {
+            let mut total = self.inner.adjoint(
+                x,
+                &MomentAdjoint {
+                    mean: output.mean.clone(),
+                    cov: g.clone(),
+                },
+            )?;
+            let j = inner_jacobian(self.inner.predict(x, true)?.jacobian.as_ref())?.clone();
+            add_state_terms(&mut total, &output.mean, &g, &j);
+            return Ok(total);
+        }
+        let p = self.inner.predict(x, true)?;
+        let j = inner_jacobian(p.jacobian.as_ref())?;
+        let pre = combined_cov(x, p.cov, j);
+        let seed = crate::adjoint::nearest_psd_adjoint(&pre, &g);
+        let weight = &seed * x.cov().rows(0, dy) * 2.0;
+        let mut total = self.inner.adjoint(
+            x,
+            &MomentAdjoint {
+                mean: output.mean.clone(),
+                cov: seed.clone(),
+            },
+        )?;
+        let curvature = self.inner.jacobian_adjoint(x, &weight)?;
+        total.mean += curvature.mean;
+        total.cov += curvature.cov;
+        add_state_terms(&mut total, &output.mean, &seed, j);
+        Ok(total)
+    }
+}
+
+/// The inner model's Jacobian, which an uncertain input needs.
+fn inner_jacobian(j: Option<&DMatrix<f64>>) -> Result<&DMatrix<f64>> {
+    j.ok_or_else(|| Error::state("state-change model", "the inner model returned no Jacobian"))
+}
+
+/// `S + Σ_xx + C + Cᵀ`, `C = Σ_{x·} Jᵀ`, symmetrised (before the PSD projection).
+fn combined_cov(x: &Gaussian, inner_cov: DMatrix<f64>, j: &DMatrix<f64>) -> DMatrix<f64> {
+    let dy = inner_cov.nrows();
+    let c: DMatrix<f64> = x.cov().rows(0, dy) * j.transpose();
+    let mut cov = inner_cov;
+    cov += x.cov().view((0, 0), (dy, dy));
+    cov += &c + c.transpose();
+    (&cov + cov.transpose()) * 0.5
+}
+
+/// The sensitivities through `x` itself: `g` on `μ_x`, `Ĝ` on `Σ_xx` and, through `C`,
+/// `Ĝ J` on the rows `x` of `Σ` (with its mirror on the columns).
+fn add_state_terms(
+    total: &mut MomentAdjoint,
+    g: &DVector<f64>,
+    seed: &DMatrix<f64>,
+    j: &DMatrix<f64>,
+) {
+    let dy = g.len();
+    let mut mean = total.mean.rows_mut(0, dy);
+    mean += g;
+    let mut block = total.cov.view_mut((0, 0), (dy, dy));
+    block += seed;
+    let gj = seed * j; // dy × dx
+    let mut rows = total.cov.rows_mut(0, dy);
+    rows += &gj;
+    let mut cols = total.cov.columns_mut(0, dy);
+    cols += gj.transpose();
 }
 
 impl<M: LearningModel> LearningModel for StateChange<M> {

@@ -10,11 +10,13 @@
 //! | [`Criterion::Ucb`] | `E[R_k] + κ · std[R_k]` |
 //! | [`Criterion::Lcb`] | `E[R_k] − κ · std[R_k]` |
 //!
-//! with the moments of [`Reward::expected`]. Their gradients w.r.t. `μ_k` hold `Σ_k`
-//! fixed (see [`crate::ddp::chain`]). Where `std[R_k] = 0` the bound terms are not
-//! differentiable; their gradient there is taken as that of `E[R_k]`.
+//! with the moments of [`Reward::expected`]. Each term's gradient is split into its part
+//! w.r.t. `μ_k` (with `Σ_k` held) and w.r.t. `Σ_k` (with `μ_k` held): the mean-path
+//! gradient uses the first, the total derivative both (see [`crate::ddp::chain`]). Where
+//! `std[R_k] = 0` the bound terms are not differentiable; their gradient there is taken as
+//! that of `E[R_k]`.
 
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use crate::check::{join, non_negative};
@@ -90,6 +92,25 @@ impl Criterion {
             return reward.gradient(x.mean());
         }
         let (d_mean, d_var) = reward.expected_gradient(x)?;
+        let std = moments.map_or(0.0, |m| m.variance.sqrt());
+        let w = self.std_weight();
+        if w == 0.0 || std <= 1e-300 {
+            return Ok(d_mean);
+        }
+        Ok(d_mean + d_var * (w / (2.0 * std)))
+    }
+
+    /// `∂c_k/∂Σ_k` with `μ_k` fixed (zero for [`Criterion::Sum`]).
+    pub(crate) fn stage_cov_gradient(
+        &self,
+        reward: &dyn Reward,
+        x: &Gaussian,
+        moments: Option<&RewardMoments>,
+    ) -> Result<DMatrix<f64>> {
+        if *self == Criterion::Sum {
+            return Ok(DMatrix::zeros(x.dim(), x.dim()));
+        }
+        let (d_mean, d_var) = reward.expected_cov_gradient(x)?;
         let std = moments.map_or(0.0, |m| m.variance.sqrt());
         let w = self.std_weight();
         if w == 0.0 || std <= 1e-300 {

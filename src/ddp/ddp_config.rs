@@ -46,15 +46,46 @@ pub enum GradientMode {
     /// The backward pass through the model Jacobians with the covariances held fixed
     /// ([`Chain::gradient`](crate::ddp::Chain::gradient)): the paper's gradient, one forward pass with Jacobians.
     MeanPath,
-    /// Central differences of the full forward pass ([`Chain::differenced_gradient`](crate::ddp::Chain::differenced_gradient),
-    /// step `1e-4 · range`): includes how the covariances move with the actions, two
-    /// forward passes per action component.
+    /// The total derivative, covariance paths included: reverse mode through the models'
+    /// adjoints ([`Chain::total_gradient`](crate::ddp::Chain::total_gradient), about one
+    /// forward and one backward pass) when every model has one, otherwise as
+    /// [`GradientMode::Differenced`].
     Total,
+    /// Central differences of the full forward pass
+    /// ([`Chain::differenced_gradient`](crate::ddp::Chain::differenced_gradient), step
+    /// `1e-4 · range`): two forward passes per action component, for any model.
+    Differenced,
     /// `MeanPath` for `Sum` (whose value only sees the covariances through the models'
     /// means; within a few per cent of the total derivative in the tests) and `Total` for
     /// the criteria that weigh the covariances directly.
     #[default]
     Auto,
+}
+
+/// The gradient a [`GradientMode`] resolves to for a criterion and a chain.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Differentiation {
+    MeanPath,
+    Adjoint,
+    Differenced,
+}
+
+impl GradientMode {
+    /// What this mode computes for `criterion` when the models from the stage on have
+    /// adjoints (`adjoints`) or not.
+    pub(crate) fn resolve(self, criterion: Criterion, adjoints: bool) -> Differentiation {
+        let total = match self {
+            GradientMode::MeanPath => return Differentiation::MeanPath,
+            GradientMode::Differenced => return Differentiation::Differenced,
+            GradientMode::Total => true,
+            GradientMode::Auto => criterion != Criterion::Sum,
+        };
+        match (total, adjoints) {
+            (false, _) => Differentiation::MeanPath,
+            (true, true) => Differentiation::Adjoint,
+            (true, false) => Differentiation::Differenced,
+        }
+    }
 }
 
 /// The multi-criteria scheme's settings.

@@ -24,7 +24,7 @@ use rand_distr::{Distribution, Normal};
 
 use crate::ddp::chain::{Actions, Chain, Rollout};
 use crate::ddp::criterion::Criterion;
-use crate::ddp::ddp_config::{DdpConfig, GradientMode, MultiCriteria, StepRule};
+use crate::ddp::ddp_config::{DdpConfig, Differentiation, MultiCriteria, StepRule};
 use crate::ddp::plan::{
     PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason,
 };
@@ -259,24 +259,33 @@ impl<'c, 'a> Search<'c, 'a> {
         pull: Option<(f64, &[DVector<f64>])>,
     ) -> Result<Actions> {
         let criterion = self.config.criterion;
-        let total = match self.config.gradient {
-            GradientMode::MeanPath => false,
-            GradientMode::Total => true,
-            GradientMode::Auto => criterion != Criterion::Sum,
-        };
-        if !total {
-            return self.chain.gradient(criterion, roll, pull);
+        match self.differentiation() {
+            Differentiation::MeanPath => self.chain.gradient(criterion, roll, pull),
+            Differentiation::Adjoint => {
+                self.report.evaluations += 1;
+                self.chain.total_gradient(criterion, roll, pull)
+            }
+            Differentiation::Differenced => {
+                let (g, passes) = self.chain.differenced_gradient(
+                    criterion,
+                    self.request.stage,
+                    &self.request.state,
+                    a,
+                    pull,
+                    1e-4,
+                )?;
+                self.report.evaluations += passes;
+                Ok(g)
+            }
         }
-        let (g, passes) = self.chain.differenced_gradient(
-            criterion,
-            self.request.stage,
-            &self.request.state,
-            a,
-            pull,
-            1e-4,
-        )?;
-        self.report.evaluations += passes;
-        Ok(g)
+    }
+
+    /// The gradient the configured mode computes on this chain.
+    fn differentiation(&self) -> Differentiation {
+        let adjoints = self.chain.has_adjoints_from(self.request.stage);
+        self.config
+            .gradient
+            .resolve(self.config.criterion, adjoints)
     }
 
     fn phase(
@@ -376,11 +385,7 @@ impl<'c, 'a> Search<'c, 'a> {
 
     /// Whether the configured gradient needs the models' Jacobians.
     fn needs_jacobians(&self) -> bool {
-        match self.config.gradient {
-            GradientMode::MeanPath => true,
-            GradientMode::Total => false,
-            GradientMode::Auto => self.config.criterion == Criterion::Sum,
-        }
+        self.differentiation() == Differentiation::MeanPath
     }
 
     /// `u = range ∘ g` with components against an active bound removed, and `‖u‖`.

@@ -14,7 +14,9 @@
 //!
 //! * [`Chain`]: the process models with their action bounds and the rewards, its forward
 //!   pass (moment propagation with deterministic actions) and backward pass
-//!   (`λ_k = ∂c_k/∂μ_k + F_{k,x}ᵀ λ_{k+1}`, `∂J/∂a_k = F_{k,a}ᵀ λ_{k+1}`);
+//!   (`λ_k = ∂c_k/∂μ_k + F_{k,x}ᵀ λ_{k+1}`, `∂J/∂a_k = F_{k,a}ᵀ λ_{k+1}`, the paper's mean
+//!   path) and the total derivative through the covariances as well
+//!   ([`Chain::total_gradient`], reverse mode through the models' adjoints);
 //! * [`Criterion`]: `Sum` (the paper's), `ESum`, `Ucb`, `Lcb`;
 //! * [`Planner`]: the trait of a planner, with its [`PlanRequest`]s, [`Plan`]s and their
 //!   [`PlanReport`]s (receding horizon);
@@ -56,6 +58,7 @@ mod ilqr;
 mod plan;
 mod reference;
 mod refine;
+mod total;
 
 pub use cem::{CemConfig, CemPlanner};
 pub use chain::{Actions, Chain, Process, Rollout};

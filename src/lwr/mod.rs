@@ -39,6 +39,7 @@ use crate::error::{Error, Result, check_dim, check_finite};
 use crate::gaussian::Gaussian;
 use repr::LwrRepr;
 
+mod adjoint;
 mod fit;
 mod repr;
 use crate::model::{LearningModel, Prediction, ProcessModel};
@@ -216,24 +217,7 @@ impl Lwr {
     /// # Errors
     /// As [`ProcessModel::predict`].
     pub fn predict_with(&self, x: &Gaussian, gradient: Option<LwrGradient>) -> Result<Prediction> {
-        check_dim("LWR input", self.input_dim, x.dim())?;
-        crate::gaussian::check_input("LWR input", x)?;
-        if let Some(failure) = &self.fit_failure {
-            return Err(Error::state(
-                "LWR model",
-                format!(
-                    "{} samples but no usable fit: its last fit failed ({failure})",
-                    self.num_samples()
-                ),
-            ));
-        }
-        if !self.can_predict() {
-            return Err(Error::NotEnoughSamples {
-                what: "LWR prediction".into(),
-                needed: self.params.min_samples,
-                got: self.num_samples(),
-            });
-        }
+        self.check_query(x)?;
         let var = x.variances();
         let fit = self.local_fit(x.mean(), &var)?;
         let d = self.input_dim;
@@ -260,6 +244,29 @@ impl Lwr {
             cov,
             jacobian,
         })
+    }
+
+    /// The checks of a prediction: the input, and a model that can predict.
+    fn check_query(&self, x: &Gaussian) -> Result<()> {
+        check_dim("LWR input", self.input_dim, x.dim())?;
+        crate::gaussian::check_input("LWR input", x)?;
+        if let Some(failure) = &self.fit_failure {
+            return Err(Error::state(
+                "LWR model",
+                format!(
+                    "{} samples but no usable fit: its last fit failed ({failure})",
+                    self.num_samples()
+                ),
+            ));
+        }
+        if !self.can_predict() {
+            return Err(Error::NotEnoughSamples {
+                what: "LWR prediction".into(),
+                needed: self.params.min_samples,
+                got: self.num_samples(),
+            });
+        }
+        Ok(())
     }
 
     /// Weighted ridge fit at `mu` with input variances `var`.
@@ -405,5 +412,21 @@ impl ProcessModel for Lwr {
 
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
         self.predict_with(x, with_jacobian.then_some(self.params.gradient))
+    }
+
+    fn has_adjoint(&self) -> bool {
+        true
+    }
+
+    fn adjoint(&self, x: &Gaussian, output: &crate::MomentAdjoint) -> Result<crate::MomentAdjoint> {
+        self.moment_adjoint(x, output)
+    }
+
+    fn jacobian_adjoint(
+        &self,
+        x: &Gaussian,
+        weight: &DMatrix<f64>,
+    ) -> Result<crate::MomentAdjoint> {
+        self.slope_adjoint(x, weight)
     }
 }

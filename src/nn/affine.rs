@@ -84,23 +84,32 @@ impl Affine {
     ) {
         moments.mean += &self.a * mu + &self.c;
         if sigma.iter().any(|&v| v != 0.0) {
-            let a_sigma = &self.a * sigma;
-            let mut cov = &moments.cov + &a_sigma * self.a.transpose();
-            if let Some(j) = cross_jacobian {
-                let cross = &a_sigma * j.transpose();
-                cov += &cross + cross.transpose();
-            }
-            moments.cov = psd_part(cov);
+            moments.cov = psd_part(self.combined_cov(sigma, &moments.cov, cross_jacobian));
         }
         if let Some(j) = moments.jacobian.as_mut() {
             *j += &self.a;
         }
     }
+
+    /// `cov[MLP] + A Σ Aᵀ + A Σ Jᵀ + J Σ Aᵀ` before the PSD projection, symmetrised.
+    pub(crate) fn combined_cov(
+        &self,
+        sigma: &DMatrix<f64>,
+        net_cov: &DMatrix<f64>,
+        cross_jacobian: Option<&DMatrix<f64>>,
+    ) -> DMatrix<f64> {
+        let a_sigma = &self.a * sigma;
+        let mut cov = net_cov + &a_sigma * self.a.transpose();
+        if let Some(j) = cross_jacobian {
+            let cross = &a_sigma * j.transpose();
+            cov += &cross + cross.transpose();
+        }
+        (&cov + cov.transpose()) * 0.5
+    }
 }
 
 /// The nearest PSD matrix of a symmetric one (negative eigenvalues set to zero).
-fn psd_part(m: DMatrix<f64>) -> DMatrix<f64> {
-    let sym = (&m + m.transpose()) * 0.5;
+pub(crate) fn psd_part(sym: DMatrix<f64>) -> DMatrix<f64> {
     let eig = sym.clone().symmetric_eigen();
     if eig.eigenvalues.iter().all(|&l| l >= 0.0) {
         return sym;
@@ -127,7 +136,7 @@ mod tests {
         assert!((fit.a - &truth.a).abs().max() < 1e-9);
         assert!((fit.c - &truth.c).abs().max() < 1e-9);
         let m = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
-        let p = psd_part(m);
+        let p = psd_part((&m + m.transpose()) * 0.5);
         assert!(p.symmetric_eigen().eigenvalues.iter().all(|&l| l > -1e-12));
     }
 }

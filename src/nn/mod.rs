@@ -72,6 +72,7 @@
 //! dimension error. A bare network ([`Mlp`]) serialises as its `{"layers": [...]}` object,
 //! which is also the way to import weights trained elsewhere.
 
+mod adjoint;
 mod affine;
 mod backprop;
 mod batch;

@@ -281,7 +281,7 @@ fn affine_moments(out: &Layer, x: &Gaussian, with_jacobian: bool) -> Moments {
 }
 
 /// `s_1 = diag(W_1 Σ W_1ᵀ)`, using `(W ∘ W) σ²` for a diagonal `Σ`.
-fn first_layer_variances(first: &Layer, x: &Gaussian) -> Vec<f64> {
+pub(crate) fn first_layer_variances(first: &Layer, x: &Gaussian) -> Vec<f64> {
     match x.structure() {
         CovStructure::Zero => vec![0.0; first.n_out()],
         CovStructure::Diagonal => {
@@ -301,7 +301,7 @@ fn first_layer_variances(first: &Layer, x: &Gaussian) -> Vec<f64> {
 
 /// The diagonal recursion through the hidden layers for one input: the moments of the top
 /// hidden layer, and those of the layers below it (for the Jacobian).
-fn diagonal_hidden_single(
+pub(crate) fn diagonal_hidden_single(
     hidden: &[Layer],
     m0: &[f64],
     s1: Vec<f64>,

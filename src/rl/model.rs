@@ -163,6 +163,7 @@ impl ProcessModel for OnlineModel {
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
         self.inner().predict(x, with_jacobian)
     }
+    crate::model::forward_adjoint!(self => self.inner());
 }
 
 impl LearningModel for OnlineModel {
@@ -259,6 +260,7 @@ impl<M: ProcessModel> ProcessModel for FixedModel<M> {
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
         self.model.predict(x, with_jacobian)
     }
+    crate::model::forward_adjoint!(self => self.model);
 }
 
 impl<M: ProcessModel> LearningModel for FixedModel<M> {

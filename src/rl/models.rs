@@ -38,6 +38,7 @@ impl ProcessModel for ModelView<'_> {
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
         self.get().predict(x, with_jacobian)
     }
+    crate::model::forward_adjoint!(self => self.get());
 }
 
 impl ModelView<'_> {

@@ -96,6 +96,23 @@ pub trait Reward: Send + Sync {
         }
         differenced_moments_gradient(self, x)
     }
+
+    /// `∂E[R(x)]/∂Σ` and `∂var[R(x)]/∂Σ` (symmetric `D × D`, `μ` fixed), for the total
+    /// derivative of the `ESum`, `Ucb` and `Lcb` criteria through the covariances. By
+    /// default the derivatives of the second-order expansion of [`Reward::expected`]'s
+    /// default: `½ H` and `g gᵀ + H Σ H`. A reward that overrides `expected` must override
+    /// this too.
+    ///
+    /// # Errors
+    /// Wrong dimension or non-finite state.
+    fn expected_cov_gradient(&self, x: &Gaussian) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
+        check_dim("reward state", self.dim(), x.dim())?;
+        let mu = x.mean();
+        let (g, h) = (self.gradient(mu)?, self.hessian(mu)?);
+        let h = (&h + h.transpose()) * 0.5;
+        let d_var = &g * g.transpose() + &h * x.cov() * &h;
+        Ok((h * 0.5, d_var))
+    }
 }
 
 /// Central differences of [`Reward::expected`] over the mean, `Σ` held fixed.
@@ -360,6 +377,21 @@ impl<M: crate::ProcessModel + Send + Sync> ModelReward<M> {
         &self.model
     }
 
+    /// The model's adjoints of `E[y]` and of `var[y]` at `x`.
+    fn moment_adjoints(
+        &self,
+        x: &Gaussian,
+    ) -> Result<(crate::MomentAdjoint, crate::MomentAdjoint)> {
+        check_dim("reward state", self.dim(), x.dim())?;
+        let seed = |mean: f64, var: f64| crate::MomentAdjoint {
+            mean: DVector::from_element(1, mean),
+            cov: DMatrix::from_element(1, 1, var),
+        };
+        let of_mean = self.model.adjoint(x, &seed(1.0, 0.0))?;
+        let of_var = self.model.adjoint(x, &seed(0.0, 1.0))?;
+        Ok((of_mean, of_var))
+    }
+
     fn at_point(&self, x: &DVector<f64>, jacobian: bool) -> Result<crate::Prediction> {
         check_state(self.model.input_dim(), x)?;
         self.model.predict(&Gaussian::point(x.clone())?, jacobian)
@@ -381,6 +413,26 @@ impl<M: crate::ProcessModel + Send + Sync> Reward for ModelReward<M> {
             .jacobian
             .ok_or_else(|| Error::invalid("reward model", "returned no Jacobian"))?;
         Ok(j.row(0).transpose())
+    }
+
+    /// Through the model's [`adjoint`](crate::ProcessModel::adjoint) when it has one,
+    /// otherwise central differences of [`Reward::expected`] (step `1e-5 · max(1, |μ_i|)`).
+    fn expected_gradient(&self, x: &Gaussian) -> Result<(DVector<f64>, DVector<f64>)> {
+        if !self.model.has_adjoint() {
+            return differenced_moments_gradient(self, x);
+        }
+        let (mean, var) = self.moment_adjoints(x)?;
+        Ok((mean.mean, var.mean))
+    }
+
+    /// The model's [`adjoint`](crate::ProcessModel::adjoint) of its output's mean and
+    /// variance; an error for a model without one.
+    fn expected_cov_gradient(&self, x: &Gaussian) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
+        if !self.model.has_adjoint() {
+            return Err(crate::model::no_adjoint("the reward model"));
+        }
+        let (mean, var) = self.moment_adjoints(x)?;
+        Ok((mean.cov, var.cov))
     }
 
     fn expected(&self, x: &Gaussian) -> Result<RewardMoments> {

@@ -1,5 +1,7 @@
+mod adjoint;
 mod chain;
 mod ilqr;
 mod planner;
 mod reward;
 mod rules;
+mod total;

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result, check_dim, check_finite};
 use crate::gaussian::Gaussian;
-use crate::model::{Prediction, ProcessModel};
+use crate::model::{MomentAdjoint, Prediction, ProcessModel};
 use crate::nn::affine::Affine;
 use crate::nn::crossfit::{FoldNet, fold_copies};
 use crate::nn::mlp::Mlp;
@@ -18,6 +18,7 @@ use crate::nn::propagate::{MeanGradient, Propagation};
 pub use crate::nn::scaling::Scaling;
 use repr::NnModelRepr;
 
+mod adjoint;
 mod fit;
 mod repr;
 use crate::nn::scaling::{scale_gaussian, scale_vector};
@@ -178,41 +179,31 @@ impl NnModel {
         mode: Propagation,
         gradient: Option<MeanGradient>,
     ) -> Result<Prediction> {
-        check_dim("model input", self.input_dim(), x.dim())?;
-        crate::gaussian::check_input("network model input", x)?;
-        if !self.can_predict() {
-            if self.inputs.len() >= self.params.min_samples {
-                // Enough samples, but no fit that succeeded.
-                let why = match &self.fit_failure {
-                    Some(f) => format!("its last fit failed ({f})"),
-                    None => "it has not been fitted yet".into(),
-                };
-                return Err(Error::state(
-                    "network model",
-                    format!("{} samples but no usable fit: {why}", self.inputs.len()),
-                ));
-            }
-            return Err(Error::NotEnoughSamples {
-                what: "prediction".into(),
-                needed: self.params.min_samples,
-                got: self.inputs.len(),
-            });
-        }
+        self.check_query(x)?;
         let (sx, sy) = (&self.input_scaling, &self.output_scaling);
         let normalised = scale_gaussian(x, sx)?;
         let uncertain = normalised.cov().iter().any(|&v| v != 0.0);
-        // The affine part's cross-covariance needs the network's Jacobian.
+        // The affine part's cross-covariance holds the gradient of the network's mean
+        // (Stein's lemma): always the same one for a mode, whatever Jacobian was asked for,
+        // so that the covariance does not depend on the request.
+        let cross_kind = cross_gradient(mode);
         let net_gradient = match (&self.affine, gradient) {
-            (Some(_), None) if uncertain => Some(MeanGradient::Paper),
+            (Some(_), _) if uncertain => Some(cross_kind),
             _ => gradient,
         };
         let mut m = self.mean_net.propagate(&normalised, mode, net_gradient)?;
         if let Some(affine) = &self.affine {
-            let j = m.jacobian.take();
-            if gradient.is_some() {
-                m.jacobian = j.clone();
-            }
-            affine.add_to_moments(normalised.mean(), normalised.cov(), &mut m, j.as_ref());
+            let cross = m.jacobian.take();
+            m.jacobian = match gradient {
+                Some(kind) if uncertain && kind != cross_kind => {
+                    self.mean_net
+                        .propagate(&normalised, mode, Some(kind))?
+                        .jacobian
+                }
+                Some(_) => cross.clone(),
+                None => None,
+            };
+            affine.add_to_moments(normalised.mean(), normalised.cov(), &mut m, cross.as_ref());
         }
         let err = self.error_net.forward(normalised.mean())? * self.noise_scale;
         let dy = self.output_dim();
@@ -236,6 +227,32 @@ impl NnModel {
             cov,
             jacobian,
         })
+    }
+
+    /// The checks of a prediction: the input's dimension and magnitude, and a model that
+    /// can predict.
+    pub(crate) fn check_query(&self, x: &Gaussian) -> Result<()> {
+        check_dim("model input", self.input_dim(), x.dim())?;
+        crate::gaussian::check_input("network model input", x)?;
+        if !self.can_predict() {
+            if self.inputs.len() >= self.params.min_samples {
+                // Enough samples, but no fit that succeeded.
+                let why = match &self.fit_failure {
+                    Some(f) => format!("its last fit failed ({f})"),
+                    None => "it has not been fitted yet".into(),
+                };
+                return Err(Error::state(
+                    "network model",
+                    format!("{} samples but no usable fit: {why}", self.inputs.len()),
+                ));
+            }
+            return Err(Error::NotEnoughSamples {
+                what: "prediction".into(),
+                needed: self.params.min_samples,
+                got: self.inputs.len(),
+            });
+        }
+        Ok(())
     }
 
     /// `F(x)` in raw units (deterministic, no dropout).
@@ -310,6 +327,15 @@ impl NnModel {
     }
 }
 
+/// The gradient of the network's mean that the affine part's cross-covariance uses: the
+/// exact one in the diagonal mode, the `W A_n` chain in the correlated mode (its only one).
+fn cross_gradient(mode: Propagation) -> MeanGradient {
+    match mode {
+        Propagation::Diagonal => MeanGradient::Exact,
+        Propagation::Correlated => MeanGradient::Paper,
+    }
+}
+
 /// With an affine part, the network starts as the zero function (its output layer zeroed):
 /// it models what the affine part leaves, and for an affine process that is nothing.
 fn residual_start(mut net: Mlp, params: &NnParams) -> Mlp {
@@ -342,5 +368,20 @@ impl ProcessModel for NnModel {
             self.params.propagation,
             with_jacobian.then_some(self.params.gradient),
         )
+    }
+
+    /// In the diagonal mode (the default); see [`NnModel::moment_adjoint`].
+    fn has_adjoint(&self) -> bool {
+        self.params.propagation == Propagation::Diagonal
+    }
+
+    fn adjoint(&self, x: &Gaussian, output: &MomentAdjoint) -> Result<MomentAdjoint> {
+        self.moment_adjoint(x, output)
+    }
+
+    /// The default, when the reported Jacobian is [`MeanGradient::Exact`] (the derivative
+    /// of the mean); an error for the paper's gradient.
+    fn jacobian_adjoint(&self, x: &Gaussian, weight: &DMatrix<f64>) -> Result<MomentAdjoint> {
+        self.checked_jacobian_adjoint(x, weight)
     }
 }
