@@ -168,6 +168,12 @@ fn rectified(c: &mut Criterion) {
     g.bench_function("moments_600_units_batch", |b| {
         b.iter(|| nnddp::rectified::rectified_moments_batch(black_box(&mus), &vars, &mut out))
     });
+    let (mut mean, mut var) = (Vec::new(), Vec::new());
+    g.bench_function("values_600_units_batch", |b| {
+        b.iter(|| {
+            nnddp::rectified::rectified_values_batch(black_box(&mus), &vars, &mut mean, &mut var)
+        })
+    });
     g.finish();
 }
 

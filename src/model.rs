@@ -107,6 +107,17 @@ pub trait ProcessModel: Send + Sync {
     /// model cannot predict yet.
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction>;
 
+    /// The predictions (without Jacobians) of several inputs, in order: what a planner
+    /// evaluating a population calls. By default one [`Self::predict`] per input; models
+    /// with batch kernels override it (the networks: matrix-matrix products through the
+    /// layers) and must return the same as one call per input, to rounding.
+    ///
+    /// # Errors
+    /// As [`Self::predict`]: the error of the first input that fails.
+    fn predict_batch(&self, inputs: &[Gaussian]) -> Result<Vec<Prediction>> {
+        inputs.iter().map(|x| self.predict(x, false)).collect()
+    }
+
     /// Whether [`Self::adjoint`] is implemented (by default it is not).
     fn has_adjoint(&self) -> bool {
         false
@@ -228,9 +239,15 @@ pub trait LearningModel: ProcessModel {
     fn num_samples(&self) -> usize;
 }
 
-/// The adjoint methods of a [`ProcessModel`] that wraps another (`$s => inner expression`).
+/// The batch and adjoint methods of a [`ProcessModel`] that wraps another (`$s => inner expression`).
 macro_rules! forward_adjoint {
     ($s:ident => $inner:expr) => {
+        fn predict_batch(
+            &$s,
+            inputs: &[$crate::Gaussian],
+        ) -> $crate::Result<Vec<$crate::Prediction>> {
+            $inner.predict_batch(inputs)
+        }
         fn has_adjoint(&$s) -> bool {
             $inner.has_adjoint()
         }

@@ -346,6 +346,53 @@ pub fn rectified_moments_batch(mu: &[f64], s: &[f64], out: &mut MomentColumns) {
     }
 }
 
+/// The means and variances only of [`rectified_moments_batch`] (what a forward pass
+/// without derivatives needs), bit-identical to it; `mean` and `var` are resized to
+/// `mu.len()`.
+///
+/// # Panics
+/// If `mu` and `s` differ in length (an internal invariant of the callers).
+pub fn rectified_values_batch(mu: &[f64], s: &[f64], mean: &mut Vec<f64>, var: &mut Vec<f64>) {
+    assert_eq!(mu.len(), s.len(), "rectified_values_batch: lengths differ");
+    mean.resize(mu.len(), 0.0);
+    var.resize(mu.len(), 0.0);
+    let (mean, var) = (mean.as_mut_slice(), var.as_mut_slice());
+    crate::linalg::vectorized(
+        crate::linalg::Isa::detect(),
+        ValuesKernel { mu, s, mean, var },
+    );
+    for (i, (&m, &v)) in mu.iter().zip(s).enumerate() {
+        if !in_core_range(m, v) {
+            let r = rectified_moments(m, v);
+            (mean[i], var[i]) = (r.mean, r.var);
+        }
+    }
+}
+
+/// The common range's loop of [`rectified_values_batch`].
+struct ValuesKernel<'a> {
+    mu: &'a [f64],
+    s: &'a [f64],
+    mean: &'a mut [f64],
+    var: &'a mut [f64],
+}
+
+impl crate::linalg::Kernel for ValuesKernel<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        let ValuesKernel { mu, s, mean, var } = self;
+        let n = mu.len();
+        let (mean, var) = (&mut mean[..n], &mut var[..n]);
+        for i in 0..n {
+            let v = if s[i] > 0.0 { s[i] } else { 1.0 };
+            let m = core_moments(mu[i], v);
+            (mean[i], var[i]) = (m.mean, m.var);
+        }
+    }
+}
+
 /// The common range's loop, vectorised for the CPU by [`crate::linalg::vectorized`].
 struct CoreKernel<'a> {
     mu: &'a [f64],

@@ -200,27 +200,34 @@ fn sample(
         .collect()
 }
 
-/// The criterion of every candidate, in order. With the feature `parallel` the candidates
-/// are evaluated on rayon's thread pool; the values, and the error returned (the first in
-/// candidate order), are the same for any number of threads.
+/// Candidates per batch of model evaluations: half the default population, so that two
+/// threads share it evenly. Fixed, so that the batches, and the plan, do not depend on the
+/// number of threads.
+const BATCH: usize = 20;
+
+/// The criterion of every candidate, in order, in batches of [`BATCH`]
+/// ([`Chain::values`]). With the feature `parallel` the batches are evaluated on rayon's
+/// thread pool; the values, and the error returned (the first in candidate order), are the
+/// same for any number of threads.
 fn evaluate_all(
     chain: &Chain<'_>,
     request: &PlanRequest,
     criterion: Criterion,
     candidates: &[Actions],
 ) -> Result<Vec<f64>> {
-    let one = |a: &Actions| -> Result<f64> {
-        let r = chain.rollout(request.stage, &request.state, a, false)?;
-        Ok(chain.value(criterion, &r))
-    };
+    let one = |batch: &[Actions]| chain.values(criterion, request.stage, &request.state, batch);
     #[cfg(feature = "parallel")]
-    let values: Vec<Result<f64>> = {
+    let values: Vec<Result<Vec<f64>>> = {
         use rayon::prelude::*;
-        candidates.par_iter().map(one).collect()
+        candidates.par_chunks(BATCH).map(one).collect()
     };
     #[cfg(not(feature = "parallel"))]
-    let values: Vec<Result<f64>> = candidates.iter().map(one).collect();
-    values.into_iter().collect()
+    let values: Vec<Result<Vec<f64>>> = candidates.chunks(BATCH).map(one).collect();
+    let mut out = Vec::with_capacity(candidates.len());
+    for v in values {
+        out.extend(v?);
+    }
+    Ok(out)
 }
 
 fn finish(stage: usize, best: (f64, Actions), report: PlanReport) -> Plan {

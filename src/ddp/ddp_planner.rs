@@ -122,9 +122,15 @@ impl<'c, 'a> Search<'c, 'a> {
 
     fn run(mut self, guesses: Vec<Actions>, mut rng: Xoshiro256PlusPlus) -> Result<Plan> {
         let n = self.request.stage;
+        // The guesses in one batch of model evaluations (`Chain::rollouts`).
+        let rollouts = self.chain.rollouts(n, &self.request.state, &guesses)?;
         let mut evaluated = Vec::with_capacity(guesses.len());
-        for g in guesses {
-            let (v, r) = self.rollout(&g, false)?;
+        for (g, r) in guesses.into_iter().zip(rollouts) {
+            self.report.evaluations += 1;
+            let v = self.chain.value(self.config.criterion, &r);
+            if v > self.best.0 {
+                self.best = (v, g.clone());
+            }
             self.report.initial_values.push(v);
             evaluated.push((v, g, r));
         }

@@ -49,6 +49,7 @@
 //! ```
 
 mod backward;
+mod batch;
 mod cem;
 mod chain;
 mod criterion;

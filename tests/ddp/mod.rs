@@ -1,4 +1,5 @@
 mod adjoint;
+mod batch;
 mod chain;
 mod ilqr;
 mod planner;

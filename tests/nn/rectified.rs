@@ -116,3 +116,19 @@ fn extremes_never_give_nan_or_negative_variance() {
         }
     }
 }
+
+#[test]
+fn values_batch_equals_the_moments_batch_bit_for_bit() {
+    use nnddp::rectified::{MomentColumns, rectified_moments_batch, rectified_values_batch};
+    // Every range: the core, the series tails, saturation and s = 0.
+    let mu: Vec<f64> = (0..400).map(|i| (i as f64 - 200.0) * 0.37).collect();
+    let s: Vec<f64> = (0..400)
+        .map(|i| [0.0, 1e-6, 0.3, 4.0, 50.0][i % 5])
+        .collect();
+    let mut all = MomentColumns::default();
+    rectified_moments_batch(&mu, &s, &mut all);
+    let (mut mean, mut var) = (Vec::new(), Vec::new());
+    rectified_values_batch(&mu, &s, &mut mean, &mut var);
+    assert_eq!(mean, all.mean);
+    assert_eq!(var, all.var);
+}

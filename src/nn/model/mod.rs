@@ -19,6 +19,7 @@ pub use crate::nn::scaling::Scaling;
 use repr::NnModelRepr;
 
 mod adjoint;
+mod batch;
 mod fit;
 mod repr;
 use crate::nn::scaling::{scale_gaussian, scale_vector};
@@ -180,7 +181,7 @@ impl NnModel {
         gradient: Option<MeanGradient>,
     ) -> Result<Prediction> {
         self.check_query(x)?;
-        let (sx, sy) = (&self.input_scaling, &self.output_scaling);
+        let sx = &self.input_scaling;
         let normalised = scale_gaussian(x, sx)?;
         let uncertain = normalised.cov().iter().any(|&v| v != 0.0);
         // The affine part's cross-covariance holds the gradient of the network's mean
@@ -205,7 +206,19 @@ impl NnModel {
             };
             affine.add_to_moments(normalised.mean(), normalised.cov(), &mut m, cross.as_ref());
         }
-        let err = self.error_net.forward(normalised.mean())? * self.noise_scale;
+        let err = self.error_net.forward(normalised.mean())?;
+        self.raw_prediction(m, &err)
+    }
+
+    /// The prediction in raw units from the standardised moments `m` (the affine part
+    /// included) and the error network's output `ΔF(μ̃)` (before the noise scale).
+    pub(crate) fn raw_prediction(
+        &self,
+        m: crate::nn::Moments,
+        err: &DVector<f64>,
+    ) -> Result<Prediction> {
+        let (sx, sy) = (&self.input_scaling, &self.output_scaling);
+        let err = err * self.noise_scale;
         let dy = self.output_dim();
         let mean = DVector::from_fn(dy, |i, _| m.mean[i] * sy.scale[i] + sy.shift[i]);
         let cov = DMatrix::from_fn(dy, dy, |i, j| {
@@ -368,6 +381,11 @@ impl ProcessModel for NnModel {
             self.params.propagation,
             with_jacobian.then_some(self.params.gradient),
         )
+    }
+
+    /// Through the batch kernels ([`NnModel::predict_many`]).
+    fn predict_batch(&self, inputs: &[Gaussian]) -> Result<Vec<Prediction>> {
+        self.predict_many(inputs)
     }
 
     /// In the diagonal mode (the default); see [`NnModel::moment_adjoint`].

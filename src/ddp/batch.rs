@@ -1,0 +1,105 @@
+//! The forward passes and criterion values of many candidate plans at once
+//! ([`Chain::rollouts`], [`Chain::values`]): every
+//! candidate's stage input goes to the model in one
+//! [`ProcessModel::predict_batch`](crate::ProcessModel::predict_batch) call per stage, so
+//! the networks run matrix-matrix products instead of one matrix-vector product per
+//! candidate. The values are those of [`Chain::rollout`] and [`Chain::value`] per
+//! candidate, to rounding.
+
+use nalgebra::DMatrix;
+
+use crate::ddp::chain::{Actions, Chain, Rollout, stage_input};
+use crate::ddp::criterion::Criterion;
+use crate::error::{Result, check_finite};
+use crate::gaussian::Gaussian;
+
+impl Chain<'_> {
+    /// The value of `criterion` for each candidate action sequence `a_n … a_{N−1}` from
+    /// stage `n` and state `x`, in order.
+    ///
+    /// # Errors
+    /// As [`Chain::rollout`]: the error of the first candidate (in order) that fails.
+    pub fn values(
+        &self,
+        criterion: Criterion,
+        n: usize,
+        x: &Gaussian,
+        candidates: &[Actions],
+    ) -> Result<Vec<f64>> {
+        Ok(self
+            .rollouts(n, x, candidates)?
+            .iter()
+            .map(|r| self.value(criterion, r))
+            .collect())
+    }
+
+    /// The forward passes (without Jacobians) of every candidate action sequence from stage
+    /// `n` and state `x`, in order, each stage's model called once for all of them.
+    ///
+    /// # Errors
+    /// As [`Chain::rollout`]: the error of the first candidate (in order) that fails.
+    pub fn rollouts(&self, n: usize, x: &Gaussian, candidates: &[Actions]) -> Result<Vec<Rollout>> {
+        for a in candidates {
+            self.check_request(n, x, a)?;
+        }
+        match self.batched_rollouts(n, x, candidates) {
+            Ok(rollouts) => Ok(rollouts),
+            // One candidate at a time, for the first failing candidate's own error.
+            Err(_) => candidates
+                .iter()
+                .map(|a| self.propagate(n, x, a, false, None))
+                .collect(),
+        }
+    }
+
+    fn batched_rollouts(
+        &self,
+        n: usize,
+        x: &Gaussian,
+        candidates: &[Actions],
+    ) -> Result<Vec<Rollout>> {
+        let mut rollouts: Vec<Rollout> = candidates
+            .iter()
+            .map(|a| Rollout {
+                start: n,
+                states: vec![x.clone()],
+                jacobians: Vec::new(),
+                actions: a.clone(),
+                rewards: Vec::with_capacity(self.len() - n),
+                stage_rewards: Vec::with_capacity(self.len() - n),
+            })
+            .collect();
+        for k in n..self.len() {
+            let inputs: Vec<Gaussian> = rollouts
+                .iter()
+                .map(|r| {
+                    let s = r.states.last().expect("the start state is pushed first");
+                    stage_input(s.mean(), s.cov(), &r.actions[k - n])
+                })
+                .collect();
+            for (r, input) in rollouts.iter_mut().zip(&inputs) {
+                r.stage_rewards.push(match self.stage_reward(k) {
+                    Some(reward) => Some(reward.expected(input)?),
+                    None => None,
+                });
+            }
+            let predictions = self.processes()[k].model.predict_batch(&inputs)?;
+            for (r, p) in rollouts.iter_mut().zip(predictions) {
+                check_finite(&format!("prediction of process {k}"), p.mean.iter())?;
+                let d = p.mean.len();
+                let cov = if self.mean_propagation() {
+                    DMatrix::zeros(d, d)
+                } else {
+                    p.cov
+                };
+                let next = Gaussian::trusted(p.mean, cov);
+                r.rewards.push(match self.reward(k + 1) {
+                    Some(reward) => Some(reward.expected(&next)?),
+                    None => None,
+                });
+                r.states.push(next);
+            }
+        }
+        Ok(rollouts)
+    }
+}
