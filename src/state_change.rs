@@ -130,6 +130,30 @@ impl<M: ProcessModel> ProcessModel for StateChange<M> {
         })
     }
 
+    /// Points (the inputs of a chain on the models' means) through the inner model's
+    /// batch; anything else one input at a time (an uncertain input needs the inner
+    /// model's Jacobian).
+    fn predict_batch(&self, inputs: &[Gaussian]) -> Result<Vec<Prediction>> {
+        if !inputs.iter().all(|x| x.structure() == CovStructure::Zero) {
+            return inputs.iter().map(|x| self.predict(x, false)).collect();
+        }
+        for x in inputs {
+            check_dim("state-change model input", self.input_dim(), x.dim())?;
+            crate::gaussian::check_input("state-change model input", x)?;
+        }
+        let dy = self.output_dim();
+        let predictions = self.inner.predict_batch(inputs)?;
+        Ok(predictions
+            .into_iter()
+            .zip(inputs)
+            .map(|(mut p, x)| {
+                p.mean += x.mean().rows(0, dy);
+                p.jacobian = None;
+                p
+            })
+            .collect())
+    }
+
     fn has_adjoint(&self) -> bool {
         self.inner.has_adjoint()
     }

@@ -74,6 +74,20 @@ fn network_batches_equal_single_predictions() {
             .collect();
         assert_same(&batch, &single);
     }
+    // A state-change model: points through the inner batch, the rest one at a time.
+    let change = nnddp::StateChange::new(trained_nn(3, 2, 12)).unwrap();
+    let points: Vec<Gaussian> = inputs(3, 12, 4)
+        .into_iter()
+        .map(|x| Gaussian::point(x.mean().clone()).unwrap())
+        .collect();
+    for xs in [points, inputs(3, 12, 5)] {
+        let batch = change.predict_batch(&xs).unwrap();
+        let single: Vec<Prediction> = xs
+            .iter()
+            .map(|x| change.predict(x, false).unwrap())
+            .collect();
+        assert_same(&batch, &single);
+    }
     // One bad input fails the batch with that input's error.
     let mut xs = inputs(3, 4, 2);
     xs[2] = Gaussian::point(dvector![1.0, 2.0]).unwrap();
