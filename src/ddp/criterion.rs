@@ -72,6 +72,14 @@ impl Criterion {
         }
     }
 
+    /// `∂c_k/∂var[R_k] = ±κ / (2 std[R_k])` for the bounds; `None` for `ESum` and where
+    /// the std is 0 (the bound's gradient is then taken as that of `E[R_k]`).
+    fn variance_weight(&self, moments: Option<&RewardMoments>) -> Option<f64> {
+        let std = moments.map_or(0.0, |m| m.variance.sqrt());
+        let w = self.std_weight();
+        (w != 0.0 && std > 1e-300).then(|| w / (2.0 * std))
+    }
+
     /// `c_k` from the stage's reward moments.
     pub(crate) fn stage_value(&self, m: &RewardMoments) -> f64 {
         match self {
@@ -92,12 +100,10 @@ impl Criterion {
             return reward.gradient(x.mean());
         }
         let (d_mean, d_var) = reward.expected_gradient(x)?;
-        let std = moments.map_or(0.0, |m| m.variance.sqrt());
-        let w = self.std_weight();
-        if w == 0.0 || std <= 1e-300 {
-            return Ok(d_mean);
-        }
-        Ok(d_mean + d_var * (w / (2.0 * std)))
+        Ok(match self.variance_weight(moments) {
+            Some(k) => d_mean + d_var * k,
+            None => d_mean,
+        })
     }
 
     /// `∂c_k/∂Σ_k` with `μ_k` fixed (zero for [`Criterion::Sum`]).
@@ -111,11 +117,9 @@ impl Criterion {
             return Ok(DMatrix::zeros(x.dim(), x.dim()));
         }
         let (d_mean, d_var) = reward.expected_cov_gradient(x)?;
-        let std = moments.map_or(0.0, |m| m.variance.sqrt());
-        let w = self.std_weight();
-        if w == 0.0 || std <= 1e-300 {
-            return Ok(d_mean);
-        }
-        Ok(d_mean + d_var * (w / (2.0 * std)))
+        Ok(match self.variance_weight(moments) {
+            Some(k) => d_mean + d_var * k,
+            None => d_mean,
+        })
     }
 }

@@ -7,10 +7,10 @@
 use nalgebra::{DMatrix, DVector, dmatrix, dvector};
 use nnddp::analytic::FnModel;
 use nnddp::ddp::{
-    Actions, Chain, Criterion, DdpConfig, DdpPlanner, GradientMode, PlanRequest, Planner, Process,
+    Actions, Chain, Criterion, DdpConfig, DdpPlanner, GradientMode, PlanRequest, Planner,
 };
 use nnddp::lwr::LwrGradient;
-use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward, Reward};
+use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward};
 use nnddp::{Gaussian, ProcessModel};
 
 use crate::ddp::adjoint::{trained_lwr, trained_nn};
@@ -105,22 +105,7 @@ fn full_chain<'a, M: ProcessModel>(
     c: &'a ClosureReward,
     s: &'a QuadraticReward,
 ) -> Chain<'a> {
-    let processes = models
-        .iter()
-        .zip(b)
-        .map(|(m, b)| Process {
-            model: m as &dyn ProcessModel,
-            bounds: b,
-        })
-        .collect();
-    Chain::new(
-        &STATE_DIMS,
-        processes,
-        vec![None, Some(q as &dyn Reward), None, Some(c as &dyn Reward)],
-    )
-    .unwrap()
-    .with_stage_reward(0, s)
-    .unwrap()
+    chain(models, b, q, c).with_stage_reward(0, s).unwrap()
 }
 
 #[test]
