@@ -1,7 +1,8 @@
 //! The backward pass of a [`Chain`]: the gradient of a criterion w.r.t. every action,
 //! through the model Jacobians ([`Chain::gradient`], the paper's mean path, Eq. 24 with the
 //! covariances held) or by central differences of the full forward pass
-//! ([`Chain::differenced_gradient`], the total derivative).
+//! ([`Chain::differenced_gradient`], the total derivative for any model; the models'
+//! adjoints give it in one backward pass, [`Chain::total_gradient`]).
 //!
 //! With `c_k` the criterion's term on state `k` and `s_k` its term on the stage reward of
 //! process `k` (on `[x_k; a_k]`):

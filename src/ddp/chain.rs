@@ -11,11 +11,12 @@
 //! λ_N = ∂c_N/∂μ_N,   λ_k = ∂c_k/∂μ_k + F_{k,x}ᵀ λ_{k+1},   ∂J/∂a_k = F_{k,a}ᵀ λ_{k+1}
 //! ```
 //!
-//! The gradient is exact for the criterion with the stage covariances `Σ_k` held at their
-//! current values (the models report `∂E[y]/∂μ`, not how `E[y]` and `cov[y]` move with the
-//! input covariance); [`Chain::rollout_with_covariances`] evaluates exactly that function,
-//! so finite differences of it check the backward pass to rounding. The paper's planner
-//! uses the same mean-path gradient.
+//! This gradient ([`Chain::gradient`]) is exact for the criterion with the stage
+//! covariances `Σ_k` held at their current values; [`Chain::rollout_with_covariances`]
+//! evaluates exactly that function, so finite differences of it check the backward pass to
+//! rounding. The paper's planner uses the same mean-path gradient. The total derivative,
+//! with the covariances moving too, is [`Chain::total_gradient`] (reverse mode through the
+//! models' adjoints).
 
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
