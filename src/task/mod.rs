@@ -22,11 +22,13 @@ use nalgebra::DVector;
 use crate::error::Result;
 
 mod bounds;
+mod model_reward;
 mod reward;
 mod step;
 
 pub use bounds::{ActionBounds, MAX_ACTION_MAGNITUDE};
-pub use reward::{ClosureReward, ModelReward, QuadraticReward, Reward, RewardMoments};
+pub use model_reward::ModelReward;
+pub use reward::{ClosureReward, QuadraticReward, Reward, RewardMoments};
 pub(crate) use reward::{clip_unit, unit_slope};
 pub use step::{Step, StepTask, Stepwise};
 
