@@ -42,6 +42,33 @@ impl Chain<'_> {
     /// rollout (with or without Jacobians), covariance paths included (module docs);
     /// `pull = Some((w, r))` with `r` the reference means of states `n+1 … N`.
     ///
+    /// ```
+    /// use nalgebra::{dmatrix, dvector};
+    /// use nnddp::analytic::FnModel;
+    /// use nnddp::ddp::{Chain, Criterion, Process};
+    /// use nnddp::task::{ActionBounds, QuadraticReward};
+    /// use nnddp::Gaussian;
+    ///
+    /// # fn main() -> nnddp::Result<()> {
+    /// // x1 = a + x0 a from x0 ~ N(0, 1): μ1 = a, Σ1 = a²; ESum = −(a − 1)² − a².
+    /// let model = FnModel::new(2, 1, |z| dvector![z[1] + z[0] * z[1]], |z| dmatrix![z[1], 1.0 + z[0]])?;
+    /// let bounds = ActionBounds::from_pairs(&[(-2.0, 2.0)])?;
+    /// let reward = QuadraticReward::target(dvector![1.0], &dvector![1.0])?;
+    /// let chain = Chain::from_processes(vec![Process { model: &model, bounds: &bounds }])?
+    ///     .with_reward(1, &reward)?;
+    /// let x0 = Gaussian::new(dvector![0.0], dmatrix![1.0])?;
+    /// let a = 0.3;
+    /// let rollout = chain.rollout(0, &x0, &[dvector![a]], false)?;
+    /// let total = chain.total_gradient(Criterion::ESum, &rollout, None)?;
+    /// assert!((total[0][0] - (-2.0 * (a - 1.0) - 2.0 * a)).abs() < 1e-8);
+    /// // The mean path holds Σ1 and misses the −2a.
+    /// let with_jacobians = chain.rollout(0, &x0, &[dvector![a]], true)?;
+    /// let mean_path = chain.gradient(Criterion::ESum, &with_jacobians, None)?;
+    /// assert!((mean_path[0][0] - (-2.0 * (a - 1.0))).abs() < 1e-8);
+    /// # Ok(())
+    /// # }
+    /// ```
+    ///
     /// # Errors
     /// A model without [`ProcessModel::adjoint`](crate::ProcessModel::adjoint), a rollout
     /// or references of the wrong length, and model or reward errors.
