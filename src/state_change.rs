@@ -163,33 +163,27 @@ impl<M: ProcessModel> ProcessModel for StateChange<M> {
         let dy = self.output_dim();
         output.check("output sensitivities", dy)?;
         let g = crate::adjoint::symmetric(output.cov.clone());
-        if x.structure() == CovStructure::Zero {
-            let mut total = self.inner.adjoint(
-                x,
-                &MomentAdjoint {
-                    mean: output.mean.clone(),
-                    cov: g.clone(),
-                },
-            )?;
-            let j = inner_jacobian(self.inner.predict(x, true)?.jacobian.as_ref())?.clone();
-            add_state_terms(&mut total, &output.mean, &g, &j);
-            return Ok(total);
-        }
         let p = self.inner.predict(x, true)?;
         let j = inner_jacobian(p.jacobian.as_ref())?;
-        let pre = combined_cov(x, p.cov, j);
-        let seed = crate::adjoint::nearest_psd_adjoint(&pre, &g);
-        let weight = &seed * x.cov().rows(0, dy) * 2.0;
-        let mut total = self.inner.adjoint(
-            x,
-            &MomentAdjoint {
-                mean: output.mean.clone(),
-                cov: seed.clone(),
-            },
-        )?;
-        let curvature = self.inner.jacobian_adjoint(x, &weight)?;
-        total.mean += curvature.mean;
-        total.cov += curvature.cov;
+        // A point's covariance is the inner one alone: no projection, no curvature term
+        // (its weight `2 Ĝ Σ_x·` is zero).
+        let uncertain = x.structure() != CovStructure::Zero;
+        let seed = if uncertain {
+            crate::adjoint::nearest_psd_adjoint(&combined_cov(x, p.cov, j), &g)
+        } else {
+            g
+        };
+        let inner_seed = MomentAdjoint {
+            mean: output.mean.clone(),
+            cov: seed.clone(),
+        };
+        let mut total = self.inner.adjoint(x, &inner_seed)?;
+        if uncertain {
+            let weight = &seed * x.cov().rows(0, dy) * 2.0;
+            let curvature = self.inner.jacobian_adjoint(x, &weight)?;
+            total.mean += curvature.mean;
+            total.cov += curvature.cov;
+        }
         add_state_terms(&mut total, &output.mean, &seed, j);
         Ok(total)
     }

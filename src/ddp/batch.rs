@@ -6,11 +6,9 @@
 //! candidate. The values are those of [`Chain::rollout`] and [`Chain::value`] per
 //! candidate, to rounding.
 
-use nalgebra::DMatrix;
-
 use crate::ddp::chain::{Actions, Chain, Rollout, stage_input};
 use crate::ddp::criterion::Criterion;
-use crate::error::{Result, check_finite};
+use crate::error::Result;
 use crate::gaussian::Gaussian;
 
 impl Chain<'_> {
@@ -78,25 +76,12 @@ impl Chain<'_> {
                 })
                 .collect();
             for (r, input) in rollouts.iter_mut().zip(&inputs) {
-                r.stage_rewards.push(match self.stage_reward(k) {
-                    Some(reward) => Some(reward.expected(input)?),
-                    None => None,
-                });
+                r.stage_rewards.push(self.stage_reward_moments(k, input)?);
             }
             let predictions = self.processes()[k].model.predict_batch(&inputs)?;
             for (r, p) in rollouts.iter_mut().zip(predictions) {
-                check_finite(&format!("prediction of process {k}"), p.mean.iter())?;
-                let d = p.mean.len();
-                let cov = if self.mean_propagation() {
-                    DMatrix::zeros(d, d)
-                } else {
-                    p.cov
-                };
-                let next = Gaussian::trusted(p.mean, cov);
-                r.rewards.push(match self.reward(k + 1) {
-                    Some(reward) => Some(reward.expected(&next)?),
-                    None => None,
-                });
+                let (next, reward) = self.next_state(k, p, None)?;
+                r.rewards.push(reward);
                 r.states.push(next);
             }
         }

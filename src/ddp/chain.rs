@@ -345,25 +345,13 @@ impl<'a> Chain<'a> {
             let k = n + i;
             let current = states.last().expect("the start state is pushed first");
             let input = stage_input(current.mean(), current.cov(), a);
-            stage_rewards.push(match self.stage_rewards[k] {
-                Some(r) => Some(r.expected(&input)?),
-                None => None,
-            });
-            let p = self.processes[k].model.predict(&input, with_jacobians)?;
-            check_finite(&format!("prediction of process {k}"), p.mean.iter())?;
-            if let Some(j) = p.jacobian {
+            stage_rewards.push(self.stage_reward_moments(k, &input)?);
+            let mut p = self.processes[k].model.predict(&input, with_jacobians)?;
+            if let Some(j) = p.jacobian.take() {
                 jacobians.push(j);
             }
-            let cov = match frozen {
-                Some(covs) => covs[i].clone(),
-                None if self.mean_only => DMatrix::zeros(p.mean.len(), p.mean.len()),
-                None => p.cov,
-            };
-            let next = Gaussian::trusted(p.mean, cov);
-            rewards.push(match self.rewards[k + 1] {
-                Some(r) => Some(r.expected(&next)?),
-                None => None,
-            });
+            let (next, reward) = self.next_state(k, p, frozen.map(|c| &c[i]))?;
+            rewards.push(reward);
             states.push(next);
         }
         Ok(Rollout {
@@ -374,6 +362,34 @@ impl<'a> Chain<'a> {
             rewards,
             stage_rewards,
         })
+    }
+
+    /// The moments of process `k`'s stage reward on its input, if it has one.
+    pub(crate) fn stage_reward_moments(
+        &self,
+        k: usize,
+        input: &Gaussian,
+    ) -> Result<Option<RewardMoments>> {
+        self.stage_rewards[k].map(|r| r.expected(input)).transpose()
+    }
+
+    /// State `k + 1` from process `k`'s prediction (checked finite; its covariance replaced
+    /// by `frozen`, or dropped under mean propagation) and the moments of its reward.
+    pub(crate) fn next_state(
+        &self,
+        k: usize,
+        p: crate::model::Prediction,
+        frozen: Option<&DMatrix<f64>>,
+    ) -> Result<(Gaussian, Option<RewardMoments>)> {
+        check_finite(&format!("prediction of process {k}"), p.mean.iter())?;
+        let cov = match frozen {
+            Some(c) => c.clone(),
+            None if self.mean_only => DMatrix::zeros(p.mean.len(), p.mean.len()),
+            None => p.cov,
+        };
+        let next = Gaussian::trusted(p.mean, cov);
+        let reward = self.rewards[k + 1].map(|r| r.expected(&next)).transpose()?;
+        Ok((next, reward))
     }
 
     /// The criterion value of a rollout: the sum of the criterion's terms on states

@@ -123,15 +123,8 @@ impl Lwr {
         total: &mut MomentAdjoint,
     ) {
         let d = self.input_dim;
-        let exponents: Vec<f64> = (0..self.num_samples())
-            .map(|i| self.exponent(mu, var, i))
-            .collect();
-        let rescaled = !exponents.iter().any(|e| e.exp() >= f64::MIN_POSITIVE);
         let mut d_e: Vec<f64> = d_w.iter().zip(&fit.weights).map(|(a, w)| a * w).collect();
-        if rescaled {
-            let top = (0..exponents.len())
-                .max_by(|&a, &b| exponents[a].total_cmp(&exponents[b]))
-                .expect("a model that predicts has samples");
+        if let Some(top) = fit.rescaled_by {
             let sum: f64 = d_e.iter().sum();
             d_e[top] -= sum;
         }
@@ -147,14 +140,5 @@ impl Lwr {
                 total.cov[(dim, dim)] += de * 0.5 * diff * diff / (wide * wide);
             }
         }
-    }
-
-    /// `e_n = −½ Σ_i (μ_i − x_ni)² / (c_n² + σ²_i)`.
-    fn exponent(&self, mu: &DVector<f64>, var: &DVector<f64>, i: usize) -> f64 {
-        let x = self.design.column(i);
-        let c2 = self.width_of(self.nearest[i]).powi(2);
-        -0.5 * (0..self.input_dim)
-            .map(|k| (mu[k] - x[k]).powi(2) / (c2 + var[k]))
-            .sum::<f64>()
     }
 }

@@ -140,6 +140,8 @@ pub const LWR_FORMAT: &str = "nnddp.lwr-model.v1";
 /// The weighted fit at one query: everything the prediction and its Jacobian need.
 struct LocalFit {
     weights: Vec<f64>,
+    /// The sample whose exponent rescaled the weights, when all of them underflowed.
+    rescaled_by: Option<usize>,
     /// `X̃ᵀ W X̃ + λ I`, Cholesky-factored.
     gram: nalgebra::Cholesky<f64, nalgebra::Dyn>,
     /// `(D + 1) × D_y`.
@@ -271,7 +273,7 @@ impl Lwr {
 
     /// Weighted ridge fit at `mu` with input variances `var`.
     fn local_fit(&self, mu: &DVector<f64>, var: &DVector<f64>) -> Result<LocalFit> {
-        let weights = self.weights(mu, var);
+        let (weights, rescaled_by) = self.weights(mu, var);
         let d = self.input_dim;
         let mut weighted = self.design.clone();
         for (mut col, &w) in weighted.column_iter_mut().zip(&weights) {
@@ -290,31 +292,41 @@ impl Lwr {
         check_finite("LWR fit", beta.iter())?;
         Ok(LocalFit {
             weights,
+            rescaled_by,
             gram: chol,
             beta,
             residuals,
         })
     }
 
-    /// Kernel weights, rescaled by the largest exponent only if all of them underflow.
-    fn weights(&self, mu: &DVector<f64>, var: &DVector<f64>) -> Vec<f64> {
-        let d = self.input_dim;
-        let exponents: Vec<f64> = self
-            .design
-            .column_iter()
-            .zip(&self.nearest)
-            .map(|(x, &nearest)| {
-                let c2 = self.width_of(nearest).powi(2);
-                let sq: f64 = (0..d).map(|i| (mu[i] - x[i]).powi(2) / (c2 + var[i])).sum();
-                -0.5 * sq
-            })
+    /// Kernel weights, rescaled by the largest exponent only if all of them underflow;
+    /// with the index of that exponent when they were.
+    fn weights(&self, mu: &DVector<f64>, var: &DVector<f64>) -> (Vec<f64>, Option<usize>) {
+        let exponents: Vec<f64> = (0..self.design.ncols())
+            .map(|i| self.exponent(mu, var, i))
             .collect();
         let weights: Vec<f64> = exponents.iter().map(|e| e.exp()).collect();
         if weights.iter().any(|&w| w >= f64::MIN_POSITIVE) {
-            return weights;
+            return (weights, None);
         }
-        let top = exponents.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        exponents.iter().map(|e| (e - top).exp()).collect()
+        let top = (0..exponents.len())
+            .max_by(|&a, &b| exponents[a].total_cmp(&exponents[b]))
+            .expect("a model that predicts has samples");
+        let shift = exponents[top];
+        (
+            exponents.iter().map(|e| (e - shift).exp()).collect(),
+            Some(top),
+        )
+    }
+
+    /// `e_n = −½ Σ_i (μ_i − x_ni)² / (c_n² + σ²_i)`, the log of sample `n`'s weight.
+    fn exponent(&self, mu: &DVector<f64>, var: &DVector<f64>, n: usize) -> f64 {
+        let x = self.design.column(n);
+        let c2 = self.width_of(self.nearest[n]).powi(2);
+        let sq: f64 = (0..self.input_dim)
+            .map(|i| (mu[i] - x[i]).powi(2) / (c2 + var[i]))
+            .sum();
+        -0.5 * sq
     }
 
     fn exact_jacobian(

@@ -108,15 +108,10 @@ impl Affine {
     }
 }
 
-/// The nearest PSD matrix of a symmetric one (negative eigenvalues set to zero).
+/// The nearest PSD matrix of a symmetric one ([`crate::gaussian::nearest_psd`]),
+/// symmetrised to rounding.
 pub(crate) fn psd_part(sym: DMatrix<f64>) -> DMatrix<f64> {
-    let eig = sym.clone().symmetric_eigen();
-    if eig.eigenvalues.iter().all(|&l| l >= 0.0) {
-        return sym;
-    }
-    let clipped = eig.eigenvalues.map(|l| l.max(0.0));
-    let v = &eig.eigenvectors;
-    let out = v * DMatrix::from_diagonal(&clipped) * v.transpose();
+    let out = crate::gaussian::nearest_psd(sym);
     (&out + out.transpose()) * 0.5
 }
 

@@ -44,15 +44,7 @@ impl Mlp {
         };
         let s1 = &first.w_sq * variances;
         let trace = diagonal_trace(hidden, means, s1, false);
-        let top = trace.last().expect("at least one hidden layer");
-        let mu = DMatrix::from_column_slice(top.len() / means.ncols(), means.ncols(), &top.mean);
-        let var = DMatrix::from_column_slice(mu.nrows(), mu.ncols(), &top.var);
-        let mean = out.affine(&mu);
-        let covs = var
-            .column_iter()
-            .map(|v| scaled_gram(&out.w, v.as_slice()))
-            .collect();
-        Ok((mean, covs))
+        Ok(output_moments(out, &trace, means.ncols()))
     }
 }
 
@@ -103,20 +95,31 @@ impl Mlp {
             s1.column_mut(k).copy_from_slice(&s);
         }
         let trace = diagonal_trace(hidden, &means, s1, jacobians);
-        let top = trace.last().expect("at least one hidden layer");
-        let n = top.len() / b;
-        let mu = DMatrix::from_column_slice(n, b, &top.mean);
-        let covs = top
-            .var
-            .chunks_exact(n)
-            .map(|v| scaled_gram(&out.w, v))
-            .collect();
+        let (mean, covs) = output_moments(out, &trace, b);
         BatchMoments {
-            mean: out.affine(&mu),
+            mean,
             covs,
             jacobians: jacobians.then(|| exact_gradients(self, &trace, b)),
         }
     }
+}
+
+/// `E[y] = W μ_n + b` (`D_y × B`) and each `cov[y] = W diag(v_n) Wᵀ` from the top hidden
+/// layer's moments of a batch of `b` inputs.
+fn output_moments(
+    out: &Layer,
+    trace: &[MomentColumns],
+    b: usize,
+) -> (DMatrix<f64>, Vec<DMatrix<f64>>) {
+    let top = trace.last().expect("at least one hidden layer");
+    let n = top.len() / b;
+    let mu = DMatrix::from_column_slice(n, b, &top.mean);
+    let covs = top
+        .var
+        .chunks_exact(n)
+        .map(|v| scaled_gram(&out.w, v))
+        .collect();
+    (out.affine(&mu), covs)
 }
 
 /// The diagonal recursion for a batch, keeping every hidden layer's moments, and their
