@@ -16,24 +16,32 @@
 //! (`ℓ` the stage reward's cost on `[x_k; u_k]`, `c` state `k`'s own cost; the model's
 //! second derivatives are dropped, the Gauss-Newton form, and of each cost's Hessian only
 //! its positive semi-definite part is kept, so that a non-convex cost does not make `Q_uu`
-//! indefinite). The forward pass applies
+//! indefinite). The action bounds enter the backward pass as in Tassa, Mansard & Todorov
+//! (2014): `k` minimises `½ kᵀ (Q_uu + μI) k + kᵀ Q_u` over `lo − ū ≤ k ≤ hi − ū` (a small
+//! box QP solved by projected Newton), and the rows of `K` of the controls clamped at a
+//! bound are zero (a bound holds them whatever the state does); the value update above
+//! holds for any `k`, `K`. The forward pass applies
 //! `u_k = clip(ū_k + α k_k + K_k (μ_k − μ̄_k))` to the models, halving `α` from 1 until the
-//! criterion improves; `μ` (Levenberg-Marquardt) grows ×10 when `Q_uu` is not positive
-//! definite or no step improves, and shrinks ×10 after a success. It starts from the best
-//! of the request's guesses and random ones, and stops when an iteration gains less than
-//! the tolerance or after `max_iterations`.
+//! criterion improves; only the first try computes the models' Jacobians as it goes, a
+//! later accepted one gets them in one more pass. `μ` (Levenberg-Marquardt) follows Tassa,
+//! Erez & Todorov's (2012) schedule: it grows by a factor that doubles through a run of
+//! failures (`Q_uu + μI` not positive definite, or no step improves), and shrinks likewise
+//! after successes. It starts from the best of the request's guesses and random ones, and
+//! stops when an iteration gains less than the tolerance, when the quadratic model's
+//! expected gain `−Σ (kᵀ Q_u + ½ kᵀ Q_uu k)` is below it (a constrained optimum: the line
+//! search would only fail), or after `max_iterations`.
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use crate::check::{at_least, non_negative, positive};
+use crate::ddp::box_qp::BoxQp;
 use crate::ddp::chain::{Chain, Rollout, stage_input};
 use crate::ddp::criterion::Criterion;
 use crate::ddp::plan::{
     PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason,
 };
 use crate::error::{Error, Result};
-use crate::gaussian::Gaussian;
 
 /// Settings of [`IlqrPlanner`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -45,7 +53,7 @@ pub struct IlqrConfig {
     /// Starting guesses evaluated (the request's, then random ones); iLQR starts from the
     /// best.
     pub initial_guesses: usize,
-    /// The first regularisation `μ`.
+    /// The first and smallest non-zero regularisation `μ` (below it `μ` drops to 0).
     pub regularization: f64,
     /// Halvings of the step `α` tried per iteration.
     pub line_search_steps: usize,
@@ -100,12 +108,54 @@ impl IlqrPlanner {
 }
 
 /// The feedback law of one backward pass: the feed-forward `k` and the gain `K` per stage.
+/// `expected` is the cost decrease the quadratic model predicts for the full step,
+/// `−Σ (kᵀ Q_u + ½ kᵀ Q_uu k)`.
 struct Gains {
     ff: Vec<DVector<f64>>,
     fb: Vec<DMatrix<f64>>,
+    expected: f64,
 }
 
 const MAX_REGULARIZATION: f64 = 1e10;
+
+/// The Levenberg-Marquardt term `μ` with Tassa, Erez & Todorov's (2012) schedule: after a
+/// failure `Δ ← max(Δ₀, Δ·Δ₀)`, `μ ← max(μ_min, μ·Δ)`; after a success
+/// `Δ ← min(1/Δ₀, Δ/Δ₀)`, `μ ← μ·Δ` (0 below `μ_min`), with `Δ₀ = 2`: it grows fast
+/// through a run of failures and falls back quickly once steps succeed.
+struct Regularization {
+    mu: f64,
+    delta: f64,
+    min: f64,
+}
+
+const DELTA0: f64 = 2.0;
+
+impl Regularization {
+    fn new(min: f64) -> Self {
+        Regularization {
+            mu: min,
+            delta: 1.0,
+            min,
+        }
+    }
+
+    fn value(&self) -> f64 {
+        self.mu
+    }
+
+    /// Raises `μ`; false once it is beyond [`MAX_REGULARIZATION`].
+    fn increase(&mut self) -> bool {
+        self.delta = (self.delta * DELTA0).max(DELTA0);
+        self.mu = (self.mu * self.delta).max(self.min);
+        self.mu <= MAX_REGULARIZATION
+    }
+
+    fn decrease(&mut self) {
+        self.delta = (self.delta / DELTA0).min(1.0 / DELTA0);
+        let mu = self.mu * self.delta;
+        self.mu = if mu > self.min { mu } else { 0.0 };
+    }
+}
 
 impl Planner for IlqrPlanner {
     fn name(&self) -> &'static str {
@@ -144,30 +194,25 @@ impl Planner for IlqrPlanner {
             values: vec![value],
             converged: false,
         };
-        let mut mu = c.regularization;
+        let mut mu = Regularization::new(c.regularization);
         while report.iterations < c.max_iterations {
             report.iterations += 1;
             let Some(gains) = backward(chain, &roll, &mut mu)? else {
                 break; // Q_uu could not be made positive definite
             };
-            let mut improved = None;
-            let mut alpha = 1.0;
-            for _ in 0..=c.line_search_steps {
-                let r = forward(chain, request, &roll, &gains, alpha)?;
-                report.evaluations += 1;
-                let v = chain.value(Criterion::Sum, &r);
-                if v.is_finite() && v > value {
-                    improved = Some((v, r));
-                    break;
-                }
-                alpha *= 0.5;
+            if gains.expected < c.tolerance {
+                // The quadratic model sees nothing left to gain: a (constrained) optimum.
+                phase.converged = true;
+                report.stop = StopReason::Converged;
+                break;
             }
-            match improved {
-                Some((v, r)) => {
+            match line_search(chain, request, &roll, &gains, value, c.line_search_steps)? {
+                Some((v, r, tried)) => {
+                    report.evaluations += tried;
                     let gain = v - value;
                     (value, roll) = (v, r);
                     phase.values.push(value);
-                    mu = (mu * 0.1).max(c.regularization);
+                    mu.decrease();
                     if gain < c.tolerance {
                         phase.converged = true;
                         report.stop = StopReason::Converged;
@@ -175,8 +220,8 @@ impl Planner for IlqrPlanner {
                     }
                 }
                 None => {
-                    mu *= 10.0;
-                    if mu > MAX_REGULARIZATION {
+                    report.evaluations += c.line_search_steps + 1;
+                    if !mu.increase() {
                         phase.converged = true;
                         report.stop = StopReason::Converged;
                         break;
@@ -212,12 +257,29 @@ fn cost_terms(
     }
 }
 
+/// The feedback gain of the box QP's solution: `−H_ff⁻¹ Q_ux,f` on the free controls, zero
+/// on the clamped ones (the bound holds them whatever the state does).
+fn clamped_gain(
+    free: &[bool],
+    factor: Option<&nalgebra::Cholesky<f64, nalgebra::Dyn>>,
+    qux: &DMatrix<f64>,
+) -> DMatrix<f64> {
+    let mut gain = DMatrix::zeros(qux.nrows(), qux.ncols());
+    let Some(factor) = factor else {
+        return gain;
+    };
+    let rows: Vec<usize> = (0..free.len()).filter(|&i| free[i]).collect();
+    let q = DMatrix::from_fn(rows.len(), qux.ncols(), |r, c| qux[(rows[r], c)]);
+    let solved = -factor.solve(&q);
+    for (r, &row) in rows.iter().enumerate() {
+        gain.row_mut(row).copy_from(&solved.row(r));
+    }
+    gain
+}
+
 /// The backward pass; `None` when `μ` outgrew its bound without a positive definite `Q_uu`.
-fn backward(chain: &Chain<'_>, roll: &Rollout, mu: &mut f64) -> Result<Option<Gains>> {
+fn backward(chain: &Chain<'_>, roll: &Rollout, mu: &mut Regularization) -> Result<Option<Gains>> {
     'retry: loop {
-        if *mu > MAX_REGULARIZATION {
-            return Ok(None);
-        }
         let steps = roll.actions.len();
         let n = roll.start;
         let last = roll.states[steps].mean();
@@ -226,6 +288,7 @@ fn backward(chain: &Chain<'_>, roll: &Rollout, mu: &mut f64) -> Result<Option<Ga
             vec![DVector::zeros(0); steps],
             vec![DMatrix::zeros(0, 0); steps],
         );
+        let mut expected = 0.0;
         for i in (0..steps).rev() {
             let k = n + i;
             let (dx, du) = (chain.state_dims()[k], roll.actions[i].len());
@@ -240,13 +303,27 @@ fn backward(chain: &Chain<'_>, roll: &Rollout, mu: &mut f64) -> Result<Option<Ga
             let qxx = lh.view((0, 0), (dx, dx)) + fx.transpose() * &vf;
             let qux = lh.view((dx, 0), (du, dx)) + fu.transpose() * &vf;
             let quu = lh.view((dx, dx), (du, du)) + fu.transpose() * (&vxx * fu);
-            let reg = &quu + DMatrix::identity(du, du) * *mu;
-            let Some(chol) = reg.clone().cholesky() else {
-                *mu *= 10.0;
+            let reg = &quu + DMatrix::identity(du, du) * mu.value();
+            let bounds = chain.processes()[k].bounds;
+            let (lo, hi) = (
+                bounds.lower() - &roll.actions[i],
+                bounds.upper() - &roll.actions[i],
+            );
+            let qp = BoxQp {
+                h: &reg,
+                g: &qu,
+                lo: &lo,
+                hi: &hi,
+            };
+            let Some(step) = qp.solve(&DVector::zeros(du)) else {
+                if !mu.increase() {
+                    return Ok(None);
+                }
                 continue 'retry;
             };
-            let kf = -chol.solve(&qu);
-            let kb = -chol.solve(&qux);
+            let kf = step.step;
+            let kb = clamped_gain(&step.free, step.free_factor.as_ref(), &qux);
+            expected -= kf.dot(&qu) + 0.5 * kf.dot(&(&quu * &kf));
             let (cx, cxx) = if i > 0 {
                 cost_terms(chain.reward(k), s.mean())?
             } else {
@@ -265,18 +342,47 @@ fn backward(chain: &Chain<'_>, roll: &Rollout, mu: &mut f64) -> Result<Option<Ga
             ff[i] = kf;
             fb[i] = kb;
         }
-        return Ok(Some(Gains { ff, fb }));
+        return Ok(Some(Gains { ff, fb, expected }));
     }
 }
 
+/// The line search over `α = 1, ½, ¼, …` (`steps` halvings): the first rollout of the
+/// feedback law whose value beats `value`, with its Jacobians, and the rollouts tried.
+/// Only the first try computes Jacobians as it goes (it is usually accepted); a later one
+/// gets them in one more pass once accepted.
+fn line_search(
+    chain: &Chain<'_>,
+    request: &PlanRequest,
+    nominal: &Rollout,
+    gains: &Gains,
+    value: f64,
+    steps: usize,
+) -> Result<Option<(f64, Rollout, usize)>> {
+    let mut alpha = 1.0;
+    for tried in 1..=steps + 1 {
+        let r = forward(chain, request, nominal, gains, alpha, tried == 1)?;
+        let v = chain.value(Criterion::Sum, &r);
+        if v.is_finite() && v > value {
+            let r = match tried {
+                1 => r,
+                _ => chain.propagate(r.start, &request.state, &r.actions, true, None)?,
+            };
+            return Ok(Some((v, r, tried)));
+        }
+        alpha *= 0.5;
+    }
+    Ok(None)
+}
+
 /// The forward pass of the feedback law with step `α`, from the request's state: the
-/// rollout (with Jacobians) of the actions it applies.
+/// rollout (with Jacobians when asked) of the actions it applies.
 fn forward(
     chain: &Chain<'_>,
     request: &PlanRequest,
     nominal: &Rollout,
     gains: &Gains,
     alpha: f64,
+    with_jacobians: bool,
 ) -> Result<Rollout> {
     let n = nominal.start;
     let steps = nominal.actions.len();
@@ -296,25 +402,16 @@ fn forward(
             a + &gains.ff[i] * alpha + &gains.fb[i] * (state.mean() - nominal.states[i].mean());
         p.bounds.clip_fitted(&mut u);
         let input = stage_input(state.mean(), state.cov(), &u);
-        roll.stage_rewards.push(
-            chain
-                .stage_reward(k)
-                .map(|r| r.expected(&input))
-                .transpose()?,
-        );
-        let pred = p.model.predict(&input, true)?;
-        crate::error::check_finite(&format!("prediction of process {k}"), pred.mean.iter())?;
-        roll.jacobians.push(pred.jacobian.ok_or_else(|| {
-            Error::state(format!("model of process {k}"), "returned no Jacobian")
-        })?);
-        let cov = if chain.mean_propagation() {
-            nalgebra::DMatrix::zeros(pred.mean.len(), pred.mean.len())
-        } else {
-            pred.cov
-        };
-        let next = Gaussian::trusted(pred.mean, cov);
-        roll.rewards
-            .push(chain.reward(k + 1).map(|r| r.expected(&next)).transpose()?);
+        roll.stage_rewards
+            .push(chain.stage_reward_moments(k, &input)?);
+        let mut pred = p.model.predict(&input, with_jacobians)?;
+        if with_jacobians {
+            roll.jacobians.push(pred.jacobian.take().ok_or_else(|| {
+                Error::state(format!("model of process {k}"), "returned no Jacobian")
+            })?);
+        }
+        let (next, reward) = chain.next_state(k, pred, None)?;
+        roll.rewards.push(reward);
         roll.states.push(next);
         roll.actions.push(u);
     }

@@ -50,6 +50,7 @@
 
 mod backward;
 mod batch;
+mod box_qp;
 mod cem;
 mod chain;
 mod criterion;

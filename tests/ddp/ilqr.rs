@@ -1,5 +1,7 @@
 //! iLQR against problems with known optima: a linear-quadratic chain (solved in closed form
-//! by its first iteration), and the cart-pole balanced from near upright on its true model.
+//! by its first iteration), the same under an active action bound (the box-constrained
+//! optimum by projected gradient ascent), and the cart-pole balanced from near upright on
+//! its true model.
 
 use nalgebra::{DMatrix, DVector, dmatrix, dvector};
 use nnddp::Gaussian;
@@ -8,12 +10,15 @@ use nnddp::control::{CartPoleConfig, CartPoleReward, CartPoleSwingUp};
 use nnddp::ddp::{Chain, Criterion, IlqrConfig, IlqrPlanner, PlanRequest, Planner, Process};
 use nnddp::task::{ActionBounds, QuadraticReward, StepTask};
 
-#[test]
-fn ilqr_solves_a_linear_quadratic_chain_exactly() {
-    // x' = A x + B u (2-D state, 1-D action), stage reward −(xᵀx + 0.1 u²), terminal −10 xᵀx.
+/// The LQ chain `x' = A x + B u` (2-D state, 1-D action in `±limit`), stage reward
+/// `−(xᵀx + 0.1 u²)`, terminal `−10 xᵀx`, over 8 steps, and its optimum by a dense solve:
+/// the value is the concave quadratic `−uᵀ H u / 2 − gᵀ u + c`, whose `H` and `g` are
+/// taken by central differences, maximised over the box by projected gradient ascent
+/// (the plain Newton step when the box is not active).
+fn lq_chain_optimum(limit: f64) -> (nnddp::ddp::Plan, DVector<f64>) {
     let ab = dmatrix![1.0, 0.1, 0.0; 0.0, 1.0, 0.1];
     let model = LinearModel::new(ab, dvector![0.0, 0.0]).unwrap();
-    let bounds = ActionBounds::from_pairs(&[(-100.0, 100.0)]).unwrap();
+    let bounds = ActionBounds::from_pairs(&[(-limit, limit)]).unwrap();
     let stage = QuadraticReward::target(DVector::zeros(3), &dvector![1.0, 1.0, 0.1]).unwrap();
     let terminal = QuadraticReward::target(DVector::zeros(2), &dvector![10.0, 10.0]).unwrap();
     let p = Process {
@@ -29,15 +34,17 @@ fn ilqr_solves_a_linear_quadratic_chain_exactly() {
         chain = chain.with_stage_reward(k, &stage).unwrap();
     }
     let x0 = Gaussian::point(dvector![1.0, -0.5]).unwrap();
+    // A tolerance far below the default's 1e-6: the first step is exact but for the bias
+    // of `μ = 1e-6` on a step of size 100, which the second removes.
     let planner = IlqrPlanner::new(IlqrConfig {
-        max_iterations: 5,
+        max_iterations: 10,
+        tolerance: 1e-12,
         ..IlqrConfig::default()
     })
     .unwrap();
     let plan = planner
         .plan(&chain, &PlanRequest::new(0, x0.clone()).with_seed(3))
         .unwrap();
-    // The optimum by a dense solve: J(u) = −uᵀ H u / 2 + gᵀ u + c is quadratic.
     let value = |u: &DVector<f64>| {
         let a: Vec<DVector<f64>> = (0..steps).map(|k| dvector![u[k]]).collect();
         let r = chain.rollout(0, &x0, &a, false).unwrap();
@@ -57,8 +64,21 @@ fn ilqr_solves_a_linear_quadratic_chain_exactly() {
                 / (4.0 * h * h);
         }
     }
-    let best = -hess.clone().lu().solve(&grad).unwrap();
-    for k in 0..steps {
+    let mut best = -hess.clone().lu().solve(&grad).unwrap();
+    if best.amax() > limit {
+        let rate = 1.0 / hess.symmetric_eigenvalues().amax();
+        best = DVector::zeros(steps);
+        for _ in 0..200_000 {
+            best = (&best + (&grad + &hess * &best) * rate).map(|u| u.clamp(-limit, limit));
+        }
+    }
+    (plan, best)
+}
+
+#[test]
+fn ilqr_solves_a_linear_quadratic_chain_exactly() {
+    let (plan, best) = lq_chain_optimum(100.0);
+    for k in 0..best.len() {
         assert!(
             (plan.actions[k][0] - best[k]).abs() < 1e-6,
             "{k}: {} vs {}",
@@ -67,6 +87,26 @@ fn ilqr_solves_a_linear_quadratic_chain_exactly() {
         );
     }
     assert!(plan.report.iterations <= 3, "{:?}", plan.report);
+}
+
+#[test]
+fn ilqr_reaches_the_box_constrained_optimum_of_a_linear_quadratic_chain() {
+    // The unconstrained optimum pushes harder than ±0.5 at the start: the box is active.
+    let (plan, best) = lq_chain_optimum(0.5);
+    assert!(
+        best.iter().filter(|u| u.abs() >= 0.5 - 1e-9).count() >= 1,
+        "{best}"
+    );
+    for k in 0..best.len() {
+        assert!(
+            (plan.actions[k][0] - best[k]).abs() < 1e-6,
+            "{k}: {} vs {}",
+            plan.actions[k][0],
+            best[k]
+        );
+    }
+    // Clamped controls get no feedback: iLQR settles in a few iterations, not the limit.
+    assert!(plan.report.iterations <= 6, "{:?}", plan.report);
 }
 
 #[test]
