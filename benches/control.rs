@@ -5,9 +5,11 @@
 //! * `pendulum_ddp_nn`: Pendulum-v1, 20 steps, gradient ascent with a line search, 5
 //!   iterations, 3 starting guesses (the `pendulum` example's defaults);
 //! * `pendulum_ddp_true`: the same on the true model;
-//! * `cartpole_cem_ilqr_nn`: the swing-up, 12 steps of 0.1 s, CEM (24 × 4) refined by
-//!   iLQR (10 iterations), 3 guesses, on the models' means (the `cartpole` example's
-//!   defaults); `cartpole_cem_ilqr_nn_gaussian`: the same with Gaussian propagation.
+//! * `cartpole_cem_ilqr_nn`: the swing-up, 15 steps of 0.1 s, CEM (24 × 4) refined by
+//!   iLQR (10 iterations at most), 3 guesses, on the models' means (the `cartpole`
+//!   example's defaults); `cartpole_cem_ilqr_nn_h12`: the same over 12 steps (the
+//!   previous default); `cartpole_cem_ilqr_nn_gaussian`: 15 steps with Gaussian
+//!   propagation.
 
 use criterion::Criterion;
 use nalgebra::DVector;
@@ -124,8 +126,10 @@ pub fn control(c: &mut Criterion) {
         IlqrPlanner::new(ilqr).expect("config"),
     );
     let x = cartpole.reset_to([0.0, 0.0, 2.0, 1.0]).expect("reset");
-    let case = ("cartpole_cem_ilqr_nn", 12, true);
+    let case = ("cartpole_cem_ilqr_nn", 15, true);
     plan_step(c, case, &cartpole, &model, &planner, x.clone());
-    let case = ("cartpole_cem_ilqr_nn_gaussian", 12, false);
+    let case = ("cartpole_cem_ilqr_nn_h12", 12, true);
+    plan_step(c, case, &cartpole, &model, &planner, x.clone());
+    let case = ("cartpole_cem_ilqr_nn_gaussian", 15, false);
     plan_step(c, case, &cartpole, &model, &planner, x);
 }

@@ -26,7 +26,7 @@ struct Args {
     #[arg(long, default_value_t = 15)]
     episodes: usize,
     /// Planning horizon in control steps of 0.1 s.
-    #[arg(long, default_value_t = 12)]
+    #[arg(long, default_value_t = 15)]
     horizon: usize,
     /// Gradient iterations per plan.
     #[arg(long, default_value_t = 10)]
@@ -54,13 +54,22 @@ struct Args {
     /// CEM's samples per iteration.
     #[arg(long, default_value_t = 24)]
     population: usize,
+    /// The planner's extra cost per step beyond the track (`CartPoleConfig::track_penalty`;
+    /// not part of the episode's cost).
+    #[arg(long, default_value_t = CartPoleConfig::default().track_penalty)]
+    track_penalty: f64,
     /// Arms to run (of nn, lwr, true, random).
     #[arg(long, value_delimiter = ',', default_values_t = ARMS.map(String::from))]
     arms: Vec<String>,
 }
 
-fn swing_up() -> CartPoleSwingUp {
-    CartPoleSwingUp::new(CartPoleConfig::default()).expect("the default constants are valid")
+fn swing_up(track_penalty: f64) -> AppResult<impl Fn() -> CartPoleSwingUp + Sync> {
+    let config = CartPoleConfig {
+        track_penalty,
+        ..CartPoleConfig::default()
+    };
+    CartPoleSwingUp::new(config)?; // the constants are checked here, once
+    Ok(move || CartPoleSwingUp::new(config).expect("checked above"))
 }
 
 fn main() -> AppResult {
@@ -68,7 +77,7 @@ fn main() -> AppResult {
     let out = nnddp::plot::prepare_output(&args.out)?;
     let bench = Bench {
         name: "cartpole",
-        make_task: swing_up,
+        make_task: Box::new(swing_up(args.track_penalty)?),
         true_model: |c: &CartPoleSwingUp| c.true_model(),
         nn: NnParams::default().with_hidden(&args.hidden),
         learner: LearnerConfig {

@@ -51,7 +51,7 @@ fn main() -> AppResult {
     let out = nnddp::plot::prepare_output(&args.out)?;
     let bench = Bench {
         name: "pendulum",
-        make_task: Pendulum::gymnasium,
+        make_task: Box::new(Pendulum::gymnasium),
         true_model: |p: &Pendulum| p.true_model(),
         nn: NnParams::default().with_hidden(&[64, 64]),
         learner: LearnerConfig {

@@ -33,7 +33,7 @@ pub struct Bench<T> {
     /// The example's name.
     pub name: &'static str,
     /// A fresh task.
-    pub make_task: fn() -> T,
+    pub make_task: Box<dyn Fn() -> T + Sync>,
     /// The task's exact step as a model.
     pub true_model: fn(&T) -> FnModel,
     /// The network model's settings.

@@ -20,10 +20,16 @@
 //! its upright position, `1 − exp(−d² / (2 · 0.25²))`, with the full pole length
 //! `l = 2L = 1` m: `d² = (x + l sin θ)² + (l cos θ − l)²`, charged on the state before
 //! every step and on the final state (the terminal reward), so at most 41 per episode.
-//! The planner's reward folds the track's end into it (by default,
-//! [`CartPoleConfig::track_barrier`]): beyond `±2.4` m a step costs 1, as the evaluation
-//! charges the steps an episode that left the track does not run; inside, the cost is
-//! PILCO's but for the last few centimetres (`1 − e (1 − b)`, `b = 0.12` at 2.3 m).
+//! The reward folds the track's end into it (by default, [`CartPoleConfig::track_barrier`]):
+//! beyond `±2.4` m a step costs 1, as the evaluation charges the steps an episode that
+//! left the track does not run; inside, the cost is PILCO's but for the last few
+//! centimetres (`1 − e (1 − b)`, `b = 0.12` at 2.3 m). With the pole hanging `e ≈ 0` and
+//! PILCO's cost is 1 on the track and off it, so a plan that sees no swing-up is
+//! indifferent to leaving the track, and early episodes used to end after 15-20 steps
+//! pushed off it, with that little data. The planner's reward therefore adds
+//! [`CartPoleConfig::track_penalty`]` · b` (1 by default: a step beyond the track costs 2),
+//! which says what the evaluation means, that leaving forfeits the rest of the episode;
+//! the episode's cost does not include it.
 //! The planner's state is `[x, ẋ, cos θ, sin θ, θ̇]`.
 
 use std::f64::consts::PI;
@@ -62,10 +68,16 @@ pub struct CartPoleConfig {
     pub track_limit: f64,
     /// Width `σ_c` of the saturating cost (0.25 m).
     pub cost_width: f64,
-    /// Width of the track's end in the cost (0.05 m; 0 for PILCO's cost alone), see
-    /// [`CartPoleReward::with_track`].
+    /// Width of the track's end in the cost (0.05 m; 0, with `track_penalty` 0, for
+    /// PILCO's cost alone), see [`CartPoleReward::with_track`].
     #[serde(default)]
     pub track_barrier: f64,
+    /// The planner's extra cost per step beyond the track (1: such a step costs 2, so
+    /// that a plan that sees no swing-up keeps the cart on the track; 0 for the
+    /// evaluation's cost alone), see [`CartPoleReward::with_track_penalty`]. The episode's
+    /// cost does not include it.
+    #[serde(default)]
+    pub track_penalty: f64,
 }
 
 impl Default for CartPoleConfig {
@@ -82,6 +94,7 @@ impl Default for CartPoleConfig {
             track_limit: 2.4,
             cost_width: 0.25,
             track_barrier: 0.05,
+            track_penalty: 1.0,
         }
     }
 }
@@ -104,6 +117,13 @@ impl CartPoleConfig {
             ("cartpole.cost_width", self.cost_width),
         ])?;
         non_negative("cartpole.track_barrier", self.track_barrier)?;
+        non_negative("cartpole.track_penalty", self.track_penalty)?;
+        if self.track_penalty > 0.0 && self.track_barrier == 0.0 {
+            return Err(Error::invalid(
+                "cartpole.track_penalty",
+                "needs the track in the reward (track_barrier > 0)",
+            ));
+        }
         at_least("cartpole.steps", self.steps, 1)?;
         at_least("cartpole.substeps", self.substeps, 1)
     }
@@ -145,8 +165,12 @@ impl CartPoleConfig {
 pub struct CartPoleSwingUp {
     config: CartPoleConfig,
     bounds: ActionBounds,
+    /// The evaluation's step and terminal rewards, and the planner's (with the track
+    /// penalty).
     reward: CartPoleReward,
     terminal: CartPoleReward,
+    planned: CartPoleReward,
+    planned_terminal: CartPoleReward,
     state: [f64; 4],
     step: usize,
     cost: f64,
@@ -174,10 +198,13 @@ impl CartPoleSwingUp {
         if config.track_barrier > 0.0 {
             reward = reward.with_track(config.track_limit, config.track_barrier)?;
         }
+        let planned = reward.with_track_penalty(config.track_penalty)?;
         Ok(CartPoleSwingUp {
             bounds: ActionBounds::from_pairs(&[(-f, f)])?,
             reward,
             terminal: reward.on_state(),
+            planned,
+            planned_terminal: planned.on_state(),
             config,
             state: [0.0; 4],
             step: 0,
@@ -247,11 +274,11 @@ impl StepTask for CartPoleSwingUp {
     }
 
     fn step_reward(&self) -> &dyn Reward {
-        &self.reward
+        &self.planned
     }
 
     fn terminal_reward(&self) -> Option<&dyn Reward> {
-        Some(&self.terminal)
+        Some(&self.planned_terminal)
     }
 
     fn reset(&mut self, seed: u64) -> Result<DVector<f64>> {
@@ -325,6 +352,7 @@ pub struct CartPoleReward {
     width: f64,
     dim: usize,
     track: Option<(f64, f64)>,
+    penalty: f64,
 }
 
 impl CartPoleReward {
@@ -340,6 +368,7 @@ impl CartPoleReward {
             width,
             dim: 6,
             track: None,
+            penalty: 0.0,
         })
     }
 
@@ -356,13 +385,27 @@ impl CartPoleReward {
         })
     }
 
+    /// The same with `penalty · b(x)` more cost (a step beyond the track costs
+    /// `1 + penalty`): the planner's reward, which must prefer a hanging pole on the track
+    /// to leaving it, where PILCO's cost is 1 either way (module docs).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a negative or non-finite penalty, or no track.
+    pub fn with_track_penalty(self, penalty: f64) -> Result<Self> {
+        non_negative("track penalty", penalty)?;
+        if self.track.is_none() && penalty > 0.0 {
+            return Err(Error::invalid("track penalty", "the reward has no track"));
+        }
+        Ok(CartPoleReward { penalty, ..self })
+    }
+
     /// The same cost on the state alone, `[x, ẋ, cos θ, sin θ, θ̇]`: the terminal reward.
     pub fn on_state(self) -> Self {
         CartPoleReward { dim: 5, ..self }
     }
 
-    /// `f = e g` (the reward is `f − 1`) with `e = exp(q d²)` and `g = 1 − b(x)`: `f`, its
-    /// gradient and Hessian over `(x, cos θ, sin θ)`.
+    /// `f = e g + p (g − 1)` (the reward is `f − 1`) with `e = exp(q d²)`, `g = 1 − b(x)`
+    /// and `p` the track penalty: `f`, its gradient and Hessian over `(x, cos θ, sin θ)`.
     fn terms(&self, x: &DVector<f64>) -> Result<(f64, [f64; 3], [[f64; 3]; 3])> {
         check_dim("cart-pole reward input", self.dim, x.len())?;
         check_finite("cart-pole reward input", x.iter())?;
@@ -393,15 +436,15 @@ impl CartPoleReward {
             }
             None => (1.0, 0.0, 0.0),
         };
-        let dg = [gx, 0.0, 0.0];
-        let grad = std::array::from_fn(|i| g * ge[i] + e * dg[i]);
+        let (dg, p) = ([gx, 0.0, 0.0], self.penalty);
+        let grad = std::array::from_fn(|i| g * ge[i] + (e + p) * dg[i]);
         let hess = std::array::from_fn(|i| {
             std::array::from_fn(|j| {
-                let own = if i == 0 && j == 0 { e * gxx } else { 0.0 };
+                let own = if i == 0 && j == 0 { (e + p) * gxx } else { 0.0 };
                 g * he[i][j] + ge[i] * dg[j] + dg[i] * ge[j] + own
             })
         });
-        Ok((e * g, grad, hess))
+        Ok((e * g + p * (g - 1.0), grad, hess))
     }
 }
 

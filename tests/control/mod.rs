@@ -93,6 +93,35 @@ fn cartpole_ends_off_the_track_and_charges_the_rest() {
     assert!(c.step(&dvector![0.0]).is_err());
 }
 
+#[test]
+fn the_track_penalty_shapes_the_plan_not_the_episode_cost() {
+    let cost = |track_penalty: f64| {
+        let config = CartPoleConfig {
+            track_penalty,
+            ..CartPoleConfig::default()
+        };
+        let mut c = CartPoleSwingUp::new(config).unwrap();
+        c.reset_to([2.2, 1.5, 0.3, 0.0]).unwrap();
+        // Near the track's end: the step's reward has a barrier term, the plan's more.
+        let input = dvector![2.2, 1.5, 0.3f64.cos(), 0.3f64.sin(), 0.0, 5.0];
+        let planned = c.step_reward().value(&input).unwrap();
+        while !c.step(&dvector![5.0]).unwrap().done {}
+        (c.outcome()[0].1, planned)
+    };
+    let (plain, plain_planned) = cost(0.0);
+    let (penalised, penalised_planned) = cost(1.0);
+    assert_eq!(plain, penalised);
+    assert!(
+        penalised_planned < plain_planned,
+        "{penalised_planned} {plain_planned}"
+    );
+    let bad = CartPoleConfig {
+        track_barrier: 0.0,
+        ..CartPoleConfig::default()
+    };
+    assert!(CartPoleSwingUp::new(bad).is_err());
+}
+
 fn check_reward_derivatives(r: &dyn Reward, x: &DVector<f64>) {
     let g = r.gradient(x).unwrap();
     let value = |v: &DVector<f64>| dvector![r.value(v).unwrap()];
@@ -118,6 +147,7 @@ fn rewards_have_exact_gradients_and_hessians() {
     }
     let r = CartPoleReward::new(1.0, 0.25).unwrap();
     let tracked = r.with_track(2.4, 0.05).unwrap();
+    let penalised = tracked.with_track_penalty(1.0).unwrap();
     for x in [
         dvector![0.1, 0.5, 0.9, 0.2, -1.0, 3.0],
         dvector![-0.4, 0.0, -0.6, -0.8, 2.0, -9.0],
@@ -126,6 +156,7 @@ fn rewards_have_exact_gradients_and_hessians() {
     ] {
         check_reward_derivatives(&r, &x);
         check_reward_derivatives(&tracked, &x);
+        check_reward_derivatives(&penalised, &x);
     }
     // Beyond the track every step costs (nearly) the most; well inside, PILCO's cost.
     let off = tracked
@@ -141,6 +172,15 @@ fn rewards_have_exact_gradients_and_hessians() {
             .is_err()
     );
     assert!(CartPoleReward::new(0.0, 0.25).is_err());
+    // The planner's penalty: a step beyond the track costs 1 + penalty, so that leaving
+    // it is worse than a hanging pole on it; inside, nothing changes.
+    let hanging = dvector![0.0, 0.0, -1.0, 0.0, 0.0, 0.0];
+    let left = dvector![2.8, 0.0, -1.0, 0.0, 0.0, 0.0];
+    assert!((penalised.value(&left).unwrap() + 2.0).abs() < 1e-3);
+    assert!(penalised.value(&left).unwrap() < penalised.value(&hanging).unwrap() - 0.9);
+    assert!((penalised.value(&inside).unwrap() - r.value(&inside).unwrap()).abs() < 1e-12);
+    assert!(r.with_track_penalty(1.0).is_err());
+    assert!(tracked.with_track_penalty(-1.0).is_err());
 }
 
 #[test]

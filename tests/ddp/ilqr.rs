@@ -75,17 +75,18 @@ fn lq_chain_optimum(limit: f64) -> (nnddp::ddp::Plan, DVector<f64>) {
     (plan, best)
 }
 
+/// Every planned action within 1e-6 of the optimum's.
+fn assert_actions_near(plan: &nnddp::ddp::Plan, best: &DVector<f64>) {
+    for k in 0..best.len() {
+        let a = plan.actions[k][0];
+        assert!((a - best[k]).abs() < 1e-6, "{k}: {a} vs {}", best[k]);
+    }
+}
+
 #[test]
 fn ilqr_solves_a_linear_quadratic_chain_exactly() {
     let (plan, best) = lq_chain_optimum(100.0);
-    for k in 0..best.len() {
-        assert!(
-            (plan.actions[k][0] - best[k]).abs() < 1e-6,
-            "{k}: {} vs {}",
-            plan.actions[k][0],
-            best[k]
-        );
-    }
+    assert_actions_near(&plan, &best);
     assert!(plan.report.iterations <= 3, "{:?}", plan.report);
 }
 
@@ -97,14 +98,7 @@ fn ilqr_reaches_the_box_constrained_optimum_of_a_linear_quadratic_chain() {
         best.iter().filter(|u| u.abs() >= 0.5 - 1e-9).count() >= 1,
         "{best}"
     );
-    for k in 0..best.len() {
-        assert!(
-            (plan.actions[k][0] - best[k]).abs() < 1e-6,
-            "{k}: {} vs {}",
-            plan.actions[k][0],
-            best[k]
-        );
-    }
+    assert_actions_near(&plan, &best);
     // Clamped controls get no feedback: iLQR settles in a few iterations, not the limit.
     assert!(plan.report.iterations <= 6, "{:?}", plan.report);
 }
