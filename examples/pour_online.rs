@@ -93,6 +93,14 @@ pub struct Args {
     /// deviations of the return) instead of the paper's `Sum`.
     #[arg(long)]
     ucb: Option<f64>,
+    /// The exploration bonus' κ (`nnddp::rl::Exploration`; 0: none; default: the learner's
+    /// preset).
+    #[arg(long)]
+    explore: Option<f64>,
+    /// The exploration kernel's length scale, in units of the action's range (default: the
+    /// preset's).
+    #[arg(long)]
+    explore_length: Option<f64>,
     /// Fail (after writing the summary) when a trial does not end at the optimum (last-20
     /// return ≤ −0.05): the check of a study before its results are released.
     #[arg(long)]
@@ -121,6 +129,8 @@ fn main() -> AppResult {
         checkpoint_every: args.checkpoint_every,
         random_episodes: args.random_episodes,
         ucb: args.ucb,
+        explore: args.explore,
+        explore_length: args.explore_length,
     };
     if !args.merge {
         let trials: Vec<usize> = match args.trial {

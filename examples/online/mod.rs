@@ -42,6 +42,12 @@ pub struct StudyArgs {
     /// Plan on the optimistic `Ucb { kappa }` criterion instead of `Sum` (`None`: `Sum`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ucb: Option<f64>,
+    /// The exploration bonus' κ (`None`: the preset's; 0: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub explore: Option<f64>,
+    /// The exploration kernel's length scale (`None`: the preset's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub explore_length: Option<f64>,
 }
 
 /// A merged study's key figures.

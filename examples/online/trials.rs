@@ -8,7 +8,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use nnddp::fsio::write_csv;
 use nnddp::pour::PourTask;
-use nnddp::rl::{Calibration, LearnerConfig, OnlineLearner, Trial, TrialEvent, TrialOptions};
+use nnddp::rl::{
+    Calibration, Exploration, LearnerConfig, OnlineLearner, Trial, TrialEvent, TrialOptions,
+};
 
 use super::{COLUMNS, StudyArgs, WINDOW, episode_row, model_kind, planner, pour_config};
 use crate::AppResult;
@@ -55,6 +57,21 @@ pub fn run_trials(out: &Path, args: &StudyArgs, trials: &[usize], jobs: usize) -
     }
 }
 
+/// The learner's exploration: the preset's with `--explore` and `--explore-length` applied
+/// (`--explore 0`: none).
+fn exploration(args: &StudyArgs, preset: Option<Exploration>) -> Option<Exploration> {
+    let base = preset.unwrap_or_default();
+    match args.explore {
+        Some(0.0) => None,
+        Some(kappa) => Some(Exploration { kappa, ..base }),
+        None => preset,
+    }
+    .map(|e| Exploration {
+        length_scale: args.explore_length.unwrap_or(e.length_scale),
+        ..e
+    })
+}
+
 /// One trial: resumes from its log when there is one.
 fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppResult {
     let mut task = PourTask::new(pour_config(args))?;
@@ -64,6 +81,7 @@ fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppRe
         seed: args.seed + k as u64,
         calibration: (!args.uncalibrated).then(Calibration::default),
         random_episodes: args.random_episodes.unwrap_or(preset.random_episodes),
+        exploration: exploration(args, preset.exploration),
         ..preset
     };
     let kind = model_kind(args)?;

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::check::at_least;
 use crate::error::{Error, Result};
 use crate::rl::calibration::Calibration;
+use crate::rl::exploration::Exploration;
 
 /// Settings of the loop.
 ///
@@ -62,6 +63,10 @@ pub struct LearnerConfig {
     /// runs. `None`: after each episode (the paper's loop).
     #[serde(default)]
     pub refit_every: Option<usize>,
+    /// An optimism bonus for actions unlike the ones each stage has tried
+    /// ([`Exploration`]; paper: none). For decomposed tasks planned to their end.
+    #[serde(default)]
+    pub exploration: Option<Exploration>,
 }
 
 fn one() -> usize {
@@ -93,6 +98,7 @@ impl LearnerConfig {
             plan_past_end: false,
             mean_propagation: false,
             refit_every: None,
+            exploration: None,
         }
     }
 
@@ -118,7 +124,8 @@ impl LearnerConfig {
     /// Checks the settings.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for invalid calibration settings.
+    /// [`Error::InvalidParameter`] for invalid calibration or exploration settings, and
+    /// for exploration with a horizon.
     pub fn validate(&self) -> Result<()> {
         if let Some(h) = self.horizon {
             at_least("horizon", h, 1)?;
@@ -133,6 +140,16 @@ impl LearnerConfig {
             at_least("refit_every", r, 1)?;
         }
         at_least("replan_every", self.replan_every, 1)?;
+        if let Some(e) = &self.exploration {
+            if self.horizon.is_some() {
+                return Err(Error::invalid(
+                    "exploration",
+                    "is for decomposed tasks planned to their end (no horizon): a time-stepped \
+                     task's actions are not comparable across steps",
+                ));
+            }
+            e.validate()?;
+        }
         self.calibration
             .as_ref()
             .map_or(Ok(()), Calibration::validate)

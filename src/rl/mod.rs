@@ -26,6 +26,7 @@
 mod calibration;
 mod config;
 mod episode;
+mod exploration;
 mod health;
 mod learner;
 mod log;
@@ -45,6 +46,7 @@ mod tost;
 
 pub use calibration::{Calibration, MAX_NOISE_SCALE, MIN_NOISE_SCALE};
 pub use config::LearnerConfig;
+pub use exploration::{Exploration, NoveltyBonus};
 pub use health::{ProcessHealth, model_health, shared_model_health};
 pub use learner::OnlineLearner;
 pub use log::{

@@ -10,9 +10,10 @@ use crate::ddp::{Chain, PlanRequest, Planner, Process};
 use crate::error::Result;
 use crate::gaussian::Gaussian;
 use crate::model::ProcessModel;
+use crate::rl::exploration::NoveltyBonus;
 use crate::rl::learner::OnlineLearner;
 use crate::rl::log::EpisodeRecord;
-use crate::task::DecomposedTask;
+use crate::task::{DecomposedTask, Reward};
 
 /// The plan being executed within an episode: its first stage and its actions.
 pub(crate) struct Current {
@@ -52,6 +53,44 @@ impl OnlineLearner {
         }
         actions.truncate(end - n);
         Some(actions)
+    }
+
+    /// The exploration bonus of each stage `first … end−1` with an action (over the
+    /// stage's actions in the history, weighted by `κ` times the recent regret), holding the task's stage reward; `None` elsewhere or without
+    /// [`LearnerConfig::exploration`](crate::rl::LearnerConfig::exploration).
+    fn exploration_bonuses<'t>(
+        &self,
+        task: &'t dyn DecomposedTask,
+        first: usize,
+        end: usize,
+    ) -> Result<Vec<Option<NoveltyBonus<'t>>>> {
+        let Some(exploration) = self.config.exploration else {
+            return Ok((first..end).map(|_| None).collect());
+        };
+        let returns: Vec<f64> = self.history.iter().map(|r| r.total_reward).collect();
+        let weight = exploration.weight(&returns);
+        (first..end)
+            .map(|k| {
+                if self.bounds[k].dim() == 0 {
+                    return Ok(None);
+                }
+                let tried: Vec<&[f64]> = self
+                    .history
+                    .iter()
+                    .filter_map(|r| r.actions.get(k).map(Vec::as_slice))
+                    .filter(|a| !a.is_empty())
+                    .collect();
+                exploration
+                    .bonus(
+                        &self.bounds[k],
+                        self.state_dims[k],
+                        &tried,
+                        weight,
+                        task.stage_reward(k),
+                    )
+                    .map(Some)
+            })
+            .collect()
     }
 
     /// Plans from stage `n` in state `x`: the actions from `n` on (only `a_n` in a random
@@ -103,8 +142,13 @@ impl OnlineLearner {
         if self.config.mean_propagation {
             chain = chain.with_mean_propagation();
         }
-        for k in first..end {
-            if let Some(r) = task.stage_reward(process(k)) {
+        let bonuses = self.exploration_bonuses(task, first, end)?;
+        for (k, bonus) in (first..end).zip(&bonuses) {
+            let reward = match bonus {
+                Some(b) => Some(b as &dyn Reward),
+                None => task.stage_reward(process(k)),
+            };
+            if let Some(r) = reward {
                 chain = chain.with_stage_reward(k - first, r)?;
             }
         }

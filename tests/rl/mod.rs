@@ -359,6 +359,7 @@ fn the_loop_drives_the_pouring_simulation() {
     assert_eq!(learner.models()[1].input_dim(), 5);
 }
 mod calibration;
+mod exploration;
 mod reliability;
 mod stats;
 mod trial;

@@ -1,0 +1,285 @@
+//! Directed exploration: an optimism bonus for the actions a stage has never tried.
+//!
+//! The paper's planner maximises the models' prediction of the return (Eq. 24, the `Sum`
+//! criterion). Where the data say nothing, a model's prediction is an extrapolation, and a
+//! pessimistic one keeps the planner away for good: a trial whose random episodes pour
+//! nothing has flat models and plans into a corner of the bounds; a trial that found a
+//! partial pour creeps along it and settles in a local optimum (`docs/model-learning.md`,
+//! "Stuck trials"). The models' error bars do not help: `ΔF` (Eq. 23) is the size of the
+//! error where there is data, not what the models do not know.
+//!
+//! [`Exploration`] adds to each stage `k` with an action a bonus that is large where the
+//! stage's past actions are far and vanishes where they are dense. With the action scaled
+//! to the unit box, `u = (a − lower) / (upper − lower)`, and the stage's past actions
+//! `u_1 … u_m`, it is the posterior standard deviation of a Gaussian process with a
+//! unit-variance squared-exponential prior and noise variance `λ` (the nugget):
+//!
+//! ```text
+//! k_i(u) = exp(−‖u − u_i‖² / (2 ℓ²)),   K_ij = k_i(u_j),   M = (K + λ I)⁻¹
+//! σ_k(u) = √(1 − k(u)ᵀ M k(u))   (1 far from every u_i, about √(λ / (c + λ)) at c repeats)
+//! bonus_k(a) = κ G σ_k(u(a)),     G = max(0, R* − mean of the last W episodes' returns)
+//! ```
+//!
+//! and the planner maximises `J + Σ_k bonus_k(a_k)` (GP-UCB's optimism in the face of
+//! uncertainty, Srinivas et al. 2010, with the uncertainty of where the data are rather
+//! than of the reward's values). `R*` is the return of a perfect episode, which a task
+//! whose rewards are penalties knows (pouring: 0), so `G` is the recent regret, in the
+//! return's units: a trial far from `R*` explores hard, one that gets `R*` stops exploring
+//! and exploits. (A constant scale, the standard deviation of the past returns, kept a
+//! healthy trial exploring to its end: on the tuning seeds 200 and 201 its last 20
+//! episodes scored −3.4 and −1.3 against −0.004 and −0.002 without it.) The bonus needs
+//! no model internals, so it serves LWR and the networks alike; `σ_k` does not depend on
+//! the observed returns, so a flat model gets the same push as a misleading one. It is for
+//! decomposed tasks planned to their end, whose stages each choose one action per episode;
+//! a time-stepped task's actions are not comparable across steps and states.
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::check::{Interval, at_least, in_range, non_negative, positive};
+use crate::error::{Error, Result, check_dim, check_finite};
+use crate::task::{ActionBounds, Reward};
+
+/// Settings of the exploration bonus (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Exploration {
+    /// The bonus far from every tried action, in standard deviations of the past returns
+    /// (`κ`).
+    pub kappa: f64,
+    /// The length scale `ℓ` of the kernel, in units of the action's range.
+    pub length_scale: f64,
+    /// The noise variance `λ` of the Gaussian process (how much one trial of an action
+    /// counts; keeps `K + λI` well conditioned when actions repeat).
+    pub nugget: f64,
+    /// The return `R*` of a perfect episode (0 when the rewards are penalties).
+    pub best_return: f64,
+    /// How many of the latest episodes' returns set the regret `G` (`W`).
+    pub window: usize,
+}
+
+impl Default for Exploration {
+    fn default() -> Self {
+        Exploration {
+            kappa: 1.0,
+            length_scale: 0.15,
+            nugget: 0.01,
+            best_return: 0.0,
+            window: 5,
+        }
+    }
+}
+
+impl Exploration {
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a negative or non-finite `kappa`, a length scale
+    /// outside `(0, 10]`, a nugget outside `[1e-8, 1]`, a non-finite best return or a zero
+    /// window.
+    pub fn validate(&self) -> Result<()> {
+        non_negative("exploration.kappa", self.kappa)?;
+        check_finite("exploration.best_return", [self.best_return].iter())?;
+        at_least("exploration.window", self.window, 1)?;
+        positive("exploration.length_scale", self.length_scale)?;
+        in_range(
+            "exploration.length_scale",
+            self.length_scale,
+            Interval::closed(0.0, 10.0),
+        )?;
+        in_range(
+            "exploration.nugget",
+            self.nugget,
+            Interval::closed(1e-8, 1.0),
+        )
+    }
+
+    /// The bonus' weight `κ G` after episodes with `returns` (0 before the first).
+    pub fn weight(&self, returns: &[f64]) -> f64 {
+        let recent = &returns[returns.len().saturating_sub(self.window)..];
+        if recent.is_empty() {
+            return 0.0;
+        }
+        let mean = recent.iter().sum::<f64>() / recent.len() as f64;
+        self.kappa * (self.best_return - mean).max(0.0)
+    }
+
+    /// The bonus of one stage: `weight σ(u(a))` over the stage's `tried` actions (inside or
+    /// outside `bounds`), added to `inner` (the task's stage reward, if any) on the stage's
+    /// input `[x; a]` of dimension `state_dim + bounds.dim()`.
+    ///
+    /// # Errors
+    /// An action of the wrong dimension or not finite, a negative weight.
+    pub fn bonus<'a>(
+        &self,
+        bounds: &ActionBounds,
+        state_dim: usize,
+        tried: &[&[f64]],
+        weight: f64,
+        inner: Option<&'a dyn Reward>,
+    ) -> Result<NoveltyBonus<'a>> {
+        non_negative("exploration bonus weight", weight)?;
+        let range = bounds.upper() - bounds.lower();
+        let scale = range.map(|r| if r > 0.0 { 1.0 / r } else { 0.0 });
+        let unit = |a: &[f64]| -> Result<DVector<f64>> {
+            check_dim("tried action", bounds.dim(), a.len())?;
+            check_finite("tried action", a)?;
+            Ok((DVector::from_row_slice(a) - bounds.lower()).component_mul(&scale))
+        };
+        let points = tried.iter().map(|a| unit(a)).collect::<Result<Vec<_>>>()?;
+        let ell2 = self.length_scale * self.length_scale;
+        let m = points.len();
+        let gram = DMatrix::from_fn(m, m, |i, j| {
+            let k = kernel(&points[i], &points[j], ell2);
+            if i == j { k + self.nugget } else { k }
+        });
+        let inverse = gram
+            .cholesky()
+            .map(|c| c.inverse())
+            .ok_or_else(|| Error::state("exploration", "K + λI is not positive definite"))?;
+        Ok(NoveltyBonus {
+            inner,
+            state_dim,
+            lower: bounds.lower().clone(),
+            scale,
+            points,
+            inverse,
+            ell2,
+            weight,
+        })
+    }
+}
+
+fn kernel(u: &DVector<f64>, v: &DVector<f64>, ell2: f64) -> f64 {
+    (-(u - v).norm_squared() / (2.0 * ell2)).exp()
+}
+
+/// A stage's reward plus its exploration bonus (made by [`Exploration::bonus`]).
+pub struct NoveltyBonus<'a> {
+    inner: Option<&'a dyn Reward>,
+    state_dim: usize,
+    lower: DVector<f64>,
+    scale: DVector<f64>,
+    points: Vec<DVector<f64>>,
+    inverse: DMatrix<f64>,
+    ell2: f64,
+    weight: f64,
+}
+
+/// `σ²(u)`, its gradient and Hessian in `u`.
+struct Variance {
+    value: f64,
+    gradient: DVector<f64>,
+    hessian: DMatrix<f64>,
+}
+
+impl NoveltyBonus<'_> {
+    /// The posterior standard deviation `σ(u(a))` at the action `a` (1 with no tried
+    /// actions).
+    pub fn sigma(&self, action: &DVector<f64>) -> f64 {
+        self.variance(&self.unit(action), false)
+            .value
+            .max(0.0)
+            .sqrt()
+    }
+
+    fn unit(&self, action: &DVector<f64>) -> DVector<f64> {
+        (action - &self.lower).component_mul(&self.scale)
+    }
+
+    fn variance(&self, u: &DVector<f64>, curvature: bool) -> Variance {
+        let d = u.len();
+        let k = DVector::from_iterator(
+            self.points.len(),
+            self.points.iter().map(|p| kernel(u, p, self.ell2)),
+        );
+        let mk = &self.inverse * &k;
+        // ∂k_i/∂u = −k_i δ_i / ℓ², δ_i = u − u_i.
+        let deltas: Vec<DVector<f64>> = self.points.iter().map(|p| u - p).collect();
+        let jac = DMatrix::from_fn(self.points.len(), d, |i, j| {
+            -k[i] * deltas[i][j] / self.ell2
+        });
+        let value = 1.0 - k.dot(&mk);
+        let gradient = -2.0 * jac.transpose() * &mk;
+        let mut hessian = DMatrix::zeros(d, d);
+        if curvature {
+            hessian = -2.0 * jac.transpose() * &self.inverse * &jac;
+            for (i, delta) in deltas.iter().enumerate() {
+                let second = (delta * delta.transpose() / self.ell2 - DMatrix::identity(d, d))
+                    * (k[i] / self.ell2);
+                hessian -= second * (2.0 * mk[i]);
+            }
+        }
+        Variance {
+            value,
+            gradient,
+            hessian,
+        }
+    }
+
+    fn split<'v>(&self, x: &'v DVector<f64>) -> Result<nalgebra::DVectorView<'v, f64>> {
+        check_dim("stage input", self.dim(), x.len())?;
+        check_finite("stage input", x.iter())?;
+        Ok(x.rows(self.state_dim, self.scale.len()))
+    }
+
+    /// `w σ`, `∇_u(w σ)` and `∇²_u(w σ)` (σ floored at 1e-12 in the derivatives).
+    fn bonus_parts(&self, action: &DVector<f64>, curvature: bool) -> (f64, Variance) {
+        let v = self.variance(&self.unit(action), curvature);
+        let s2 = v.value.max(1e-24);
+        let s = s2.sqrt();
+        let gradient = &v.gradient * (self.weight / (2.0 * s));
+        let hessian = if curvature {
+            (&v.hessian / (2.0 * s) - &v.gradient * v.gradient.transpose() / (4.0 * s2 * s))
+                * self.weight
+        } else {
+            v.hessian
+        };
+        (
+            self.weight * v.value.max(0.0).sqrt(),
+            Variance {
+                value: s2,
+                gradient,
+                hessian,
+            },
+        )
+    }
+}
+
+impl Reward for NoveltyBonus<'_> {
+    fn dim(&self) -> usize {
+        self.state_dim + self.scale.len()
+    }
+
+    fn value(&self, x: &DVector<f64>) -> Result<f64> {
+        let action = self.split(x)?.into_owned();
+        let inner = self.inner.map_or(Ok(0.0), |r| r.value(x))?;
+        Ok(inner + self.bonus_parts(&action, false).0)
+    }
+
+    fn gradient(&self, x: &DVector<f64>) -> Result<DVector<f64>> {
+        let action = self.split(x)?.into_owned();
+        let mut g = self
+            .inner
+            .map_or_else(|| Ok(DVector::zeros(self.dim())), |r| r.gradient(x))?;
+        let (_, parts) = self.bonus_parts(&action, false);
+        let du = parts.gradient.component_mul(&self.scale);
+        let mut tail = g.rows_mut(self.state_dim, self.scale.len());
+        tail += du;
+        Ok(g)
+    }
+
+    fn hessian(&self, x: &DVector<f64>) -> Result<DMatrix<f64>> {
+        let action = self.split(x)?.into_owned();
+        let mut h = self.inner.map_or_else(
+            || Ok(DMatrix::zeros(self.dim(), self.dim())),
+            |r| r.hessian(x),
+        )?;
+        let (_, parts) = self.bonus_parts(&action, true);
+        let s = DMatrix::from_diagonal(&self.scale);
+        let da = &s * parts.hessian * &s;
+        let (n, m) = (self.state_dim, self.scale.len());
+        let mut block = h.view_mut((n, n), (m, m));
+        block += da;
+        Ok(h)
+    }
+}

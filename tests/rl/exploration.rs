@@ -1,0 +1,208 @@
+//! The exploration bonus: its closed forms, its derivatives against central differences,
+//! its errors, and a needle in a flat task that the loop finds only with it.
+
+use nalgebra::{DMatrix, DVector};
+use nnddp::Error;
+use nnddp::ddp::{DdpConfig, DdpPlanner};
+use nnddp::rl::{EpisodeRecord, Exploration, LearnerConfig, ModelKind, OnlineLearner};
+use nnddp::task::{ActionBounds, DecomposedTask, QuadraticReward, Reward};
+
+use crate::support::finite_difference;
+
+fn bounds() -> ActionBounds {
+    ActionBounds::from_pairs(&[(-0.2, 0.6), (1.0, 3.0)]).unwrap()
+}
+
+#[test]
+fn the_bonus_is_one_far_from_every_tried_action_and_shrinks_with_repeats() {
+    let e = Exploration::default();
+    let none = e.bonus(&bounds(), 1, &[], 1.0, None).unwrap();
+    assert_eq!(none.sigma(&DVector::from_vec(vec![0.1, 2.0])), 1.0);
+    let far = [0.6, 3.0];
+    let bonus = e.bonus(&bounds(), 1, &[&far], 1.0, None).unwrap();
+    let sigma = bonus.sigma(&DVector::from_vec(vec![-0.2, 1.0]));
+    assert!((sigma - 1.0).abs() < 1e-12, "{sigma}");
+    // c repeats of one action: kᵀ(K + λI)⁻¹k = c / (c + λ), so σ² = λ / (c + λ).
+    let a = [0.3, 1.5];
+    for c in [1, 2, 5] {
+        let tried = vec![&a[..]; c];
+        let bonus = e.bonus(&bounds(), 1, &tried, 1.0, None).unwrap();
+        let s = bonus.sigma(&DVector::from_row_slice(&a));
+        let exact = (e.nugget / (c as f64 + e.nugget)).sqrt();
+        assert!((s - exact).abs() < 1e-9, "c = {c}: {s} vs {exact}");
+    }
+}
+
+#[test]
+fn the_bonus_gradient_and_hessian_match_central_differences() {
+    let e = Exploration {
+        length_scale: 0.3,
+        nugget: 0.05,
+        ..Exploration::default()
+    };
+    let tried = [[0.0, 1.2], [0.1, 2.5], [0.4, 1.9], [0.4, 1.9], [0.55, 2.9]];
+    let tried: Vec<&[f64]> = tried.iter().map(|a| &a[..]).collect();
+    let inner = QuadraticReward::target(
+        DVector::from_vec(vec![0.5, -1.0, 0.2, 2.0]),
+        &DVector::from_vec(vec![1.0, 2.0, 0.5, 0.1]),
+    )
+    .unwrap();
+    let bonus = e.bonus(&bounds(), 2, &tried, 2.5, Some(&inner)).unwrap();
+    for x in [
+        [0.1, 0.3, 0.2, 2.2],
+        [-0.4, 1.0, 0.05, 1.4],
+        [0.0, 0.0, 0.45, 2.6],
+    ] {
+        let x = DVector::from_row_slice(&x);
+        let g = bonus.gradient(&x).unwrap();
+        let value = |y: &DVector<f64>| DVector::from_element(1, bonus.value(y).unwrap());
+        let fd = finite_difference(value, &x, 1e-6).transpose();
+        assert!((&g - fd.column(0)).amax() < 1e-6, "{g} vs {fd}");
+        let h = bonus.hessian(&x).unwrap();
+        let fd: DMatrix<f64> = finite_difference(|y| bonus.gradient(y).unwrap(), &x, 1e-6);
+        assert!((&h - &fd).amax() < 1e-5, "{h} vs {fd}");
+    }
+}
+
+#[test]
+fn the_weight_is_kappa_times_the_recent_regret() {
+    let e = Exploration {
+        kappa: 2.0,
+        best_return: 1.0,
+        window: 2,
+        ..Exploration::default()
+    };
+    assert_eq!(e.weight(&[]), 0.0);
+    assert_eq!(e.weight(&[-9.0]), 20.0);
+    // Only the last two returns count; a return above R* does not make the weight negative.
+    assert_eq!(e.weight(&[-100.0, -1.0, 0.0]), 2.0 * 1.5);
+    assert_eq!(e.weight(&[-100.0, 3.0, 2.0]), 0.0);
+}
+
+#[test]
+fn bad_exploration_input_is_an_error() {
+    let e = Exploration::default();
+    let wrong = [0.1];
+    assert!(matches!(
+        e.bonus(&bounds(), 1, &[&wrong], 1.0, None),
+        Err(Error::DimensionMismatch { .. })
+    ));
+    let nan = [f64::NAN, 2.0];
+    assert!(matches!(
+        e.bonus(&bounds(), 1, &[&nan], 1.0, None),
+        Err(Error::NonFinite { .. })
+    ));
+    let bonus = e.bonus(&bounds(), 1, &[], 1.0, None).unwrap();
+    assert!(matches!(
+        bonus.value(&DVector::zeros(2)),
+        Err(Error::DimensionMismatch { .. })
+    ));
+    for bad in [
+        Exploration { kappa: -1.0, ..e },
+        Exploration {
+            length_scale: 0.0,
+            ..e
+        },
+        Exploration { nugget: 0.0, ..e },
+        Exploration { window: 0, ..e },
+        Exploration {
+            best_return: f64::NAN,
+            ..e
+        },
+    ] {
+        assert!(bad.validate().is_err(), "{bad:?}");
+    }
+    let with_horizon = LearnerConfig {
+        exploration: Some(e),
+        ..LearnerConfig::receding_horizon(10, 1, 2)
+    };
+    assert!(matches!(
+        with_horizon.validate(),
+        Err(Error::InvalidParameter { .. })
+    ));
+}
+
+/// One process, x0 = 0, x1 = exp(−(a − 0.85)² / (2 · 0.06²)) and R = −(x1 − 1)²: a
+/// narrow peak in a flat task (return −1 except near a = 0.85).
+struct Needle {
+    bounds: Vec<ActionBounds>,
+    reward: QuadraticReward,
+}
+
+impl Needle {
+    fn new() -> Self {
+        Needle {
+            bounds: vec![ActionBounds::from_pairs(&[(0.0, 1.0)]).unwrap()],
+            reward: QuadraticReward::target(
+                DVector::from_element(1, 1.0),
+                &DVector::from_element(1, 1.0),
+            )
+            .unwrap(),
+        }
+    }
+}
+
+impl DecomposedTask for Needle {
+    fn state_dims(&self) -> &[usize] {
+        &[1, 1]
+    }
+    fn action_bounds(&self) -> &[ActionBounds] {
+        &self.bounds
+    }
+    fn reward(&self, k: usize) -> Option<&dyn Reward> {
+        (k == 1).then_some(&self.reward as &dyn Reward)
+    }
+    fn reset(&mut self, _seed: u64) -> nnddp::Result<DVector<f64>> {
+        Ok(DVector::zeros(1))
+    }
+    fn execute(&mut self, a: &DVector<f64>) -> nnddp::Result<DVector<f64>> {
+        nnddp::task::check_action(0, &self.bounds[0], a)?;
+        let d = (a[0] - 0.85) / 0.06;
+        Ok(DVector::from_element(1, (-0.5 * d * d).exp()))
+    }
+}
+
+fn needle_run(exploration: Option<Exploration>, seed: u64) -> Vec<EpisodeRecord> {
+    let mut task = Needle::new();
+    let config = LearnerConfig {
+        seed,
+        exploration,
+        ..LearnerConfig::default()
+    };
+    let mut learner = OnlineLearner::new(&task, &ModelKind::lwr(), config).unwrap();
+    let planner = DdpPlanner::new(DdpConfig::default()).unwrap();
+    (0..25)
+        .map(|_| learner.run_episode(&mut task, &planner).unwrap())
+        .collect()
+}
+
+#[test]
+fn exploration_finds_a_needle_that_flat_models_never_point_to() {
+    // Seeds 1-8 whose three random episodes miss the needle (on the others they hit it).
+    for seed in [1, 3, 6, 7, 8] {
+        let records = needle_run(Some(Exploration::default()), seed);
+        assert!(
+            records[..3].iter().all(|r| r.total_reward < -0.99),
+            "seed {seed}: a random episode hit the needle"
+        );
+        let found = records.iter().position(|r| r.total_reward > -0.5);
+        assert!(found.is_some(), "seed {seed}: never found the needle");
+        // Once found, the loop climbs it and stays: the last five episodes score near 0.
+        let last = records[20..].iter().map(|r| r.total_reward).sum::<f64>() / 5.0;
+        assert!(
+            last > -0.2,
+            "seed {seed}: found at {found:?}, last five {last}"
+        );
+    }
+    // Without the bonus the same loop takes longer on two of these seeds (on seed 3 it
+    // never finds the needle): its models are flat, the planner has nothing to climb.
+    let first = |r: &[EpisodeRecord]| r.iter().position(|r| r.total_reward > -0.5);
+    for seed in [3, 6] {
+        let explored = first(&needle_run(Some(Exploration::default()), seed)).unwrap();
+        let plain = first(&needle_run(None, seed)).unwrap_or(usize::MAX);
+        assert!(
+            plain > explored,
+            "seed {seed}: plain {plain}, explored {explored}"
+        );
+    }
+}
