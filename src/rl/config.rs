@@ -74,10 +74,12 @@ fn one() -> usize {
 }
 
 impl Default for LearnerConfig {
-    /// The paper's loop with calibrated error bars ([`Calibration::default`]).
+    /// The paper's loop with calibrated error bars ([`Calibration::default`]) and the
+    /// exploration bonus ([`Exploration::default`], for tasks whose best return is 0).
     fn default() -> Self {
         LearnerConfig {
             calibration: Some(Calibration::default()),
+            exploration: Some(Exploration::default()),
             ..LearnerConfig::paper()
         }
     }
@@ -106,8 +108,9 @@ impl LearnerConfig {
     /// over `horizon` steps (also near the episode's end, [`Self::plan_past_end`])
     /// warm-started from the previous plan, re-planning every
     /// `replan_every` steps, one model of the state change shared by all steps, calibrated
-    /// error bars, `random_episodes` episodes of random actions first and no past
-    /// episodes' actions as guesses (their states differ from step to step).
+    /// error bars, `random_episodes` episodes of random actions first, no past episodes'
+    /// actions as guesses (their states differ from step to step) and no exploration bonus
+    /// (a step's actions are not comparable across states).
     pub fn receding_horizon(horizon: usize, replan_every: usize, random_episodes: usize) -> Self {
         LearnerConfig {
             random_episodes,
@@ -117,6 +120,7 @@ impl LearnerConfig {
             warm_start: true,
             predict_change: true,
             plan_past_end: true,
+            exploration: None,
             ..LearnerConfig::default()
         }
     }

@@ -201,8 +201,13 @@ fn the_noise_scale_is_validated_and_saved() {
 #[test]
 fn the_loop_predicts_with_the_scale_of_the_episodes_before() {
     let mut task = ToyTask::new();
+    // Without the exploration bonus: it sends the planner where the recent window's checks
+    // say little (they are less exchangeable), and on this toy process 0's calibrated ±2σ
+    // then covers 0.81 of episodes 20-45. The pouring runs with it stay in [0.85, 0.995]
+    // (docs/model-learning.md, "Exploration").
     let config = LearnerConfig {
         calibration: Some(two_sided()),
+        exploration: None,
         ..LearnerConfig::default()
     };
     let planner = DdpPlanner::new(DdpConfig::default()).unwrap();
