@@ -36,7 +36,7 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::check::{Interval, at_least, in_range, non_negative, positive};
+use crate::check::{Interval, at_least, in_range, non_negative};
 use crate::error::{Error, Result, check_dim, check_finite};
 use crate::task::{ActionBounds, Reward};
 
@@ -80,11 +80,10 @@ impl Exploration {
         non_negative("exploration.kappa", self.kappa)?;
         check_finite("exploration.best_return", [self.best_return].iter())?;
         at_least("exploration.window", self.window, 1)?;
-        positive("exploration.length_scale", self.length_scale)?;
         in_range(
             "exploration.length_scale",
             self.length_scale,
-            Interval::closed(0.0, 10.0),
+            Interval::open_closed(0.0, 10.0),
         )?;
         in_range(
             "exploration.nugget",
@@ -165,8 +164,16 @@ pub struct NoveltyBonus<'a> {
     weight: f64,
 }
 
-/// `σ²(u)`, its gradient and Hessian in `u`.
-struct Variance {
+/// How many derivatives to compute.
+#[derive(Clone, Copy, PartialEq)]
+enum Order {
+    Value,
+    Gradient,
+    Hessian,
+}
+
+/// A value with its gradient and Hessian (zero where not asked for).
+struct Derivatives {
     value: f64,
     gradient: DVector<f64>,
     hessian: DMatrix<f64>,
@@ -176,7 +183,7 @@ impl NoveltyBonus<'_> {
     /// The posterior standard deviation `σ(u(a))` at the action `a` (1 with no tried
     /// actions).
     pub fn sigma(&self, action: &DVector<f64>) -> f64 {
-        self.variance(&self.unit(action), false)
+        self.variance(&self.unit(action), Order::Value)
             .value
             .max(0.0)
             .sqrt()
@@ -186,62 +193,60 @@ impl NoveltyBonus<'_> {
         (action - &self.lower).component_mul(&self.scale)
     }
 
-    fn variance(&self, u: &DVector<f64>, curvature: bool) -> Variance {
-        let d = u.len();
-        let k = DVector::from_iterator(
-            self.points.len(),
-            self.points.iter().map(|p| kernel(u, p, self.ell2)),
-        );
+    /// `σ²(u) = 1 − kᵀ M k` and, as asked, its gradient and Hessian in `u`.
+    fn variance(&self, u: &DVector<f64>, order: Order) -> Derivatives {
+        let (m, d) = (self.points.len(), u.len());
+        let k = DVector::from_iterator(m, self.points.iter().map(|p| kernel(u, p, self.ell2)));
         let mk = &self.inverse * &k;
-        // ∂k_i/∂u = −k_i δ_i / ℓ², δ_i = u − u_i.
-        let deltas: Vec<DVector<f64>> = self.points.iter().map(|p| u - p).collect();
-        let jac = DMatrix::from_fn(self.points.len(), d, |i, j| {
-            -k[i] * deltas[i][j] / self.ell2
-        });
-        let value = 1.0 - k.dot(&mk);
-        let gradient = -2.0 * jac.transpose() * &mk;
-        let mut hessian = DMatrix::zeros(d, d);
-        if curvature {
-            hessian = -2.0 * jac.transpose() * &self.inverse * &jac;
-            for (i, delta) in deltas.iter().enumerate() {
-                let second = (delta * delta.transpose() / self.ell2 - DMatrix::identity(d, d))
-                    * (k[i] / self.ell2);
-                hessian -= second * (2.0 * mk[i]);
-            }
+        let mut out = Derivatives {
+            value: 1.0 - k.dot(&mk),
+            gradient: DVector::zeros(d),
+            hessian: DMatrix::zeros(d, d),
+        };
+        if order == Order::Value {
+            return out;
         }
-        Variance {
-            value,
-            gradient,
-            hessian,
+        // ∂k_i/∂u = −k_i δ_i / ℓ², δ_i = u − u_i (one row per tried action).
+        let deltas = DMatrix::from_fn(m, d, |i, j| u[j] - self.points[i][j]);
+        let jac = DMatrix::from_fn(m, d, |i, j| -k[i] * deltas[(i, j)] / self.ell2);
+        out.gradient = -2.0 * jac.transpose() * &mk;
+        if order == Order::Hessian {
+            // ∂²k_i/∂u² = k_i (δ_i δ_iᵀ / ℓ² − I) / ℓ².
+            let c = DVector::from_iterator(m, (0..m).map(|i| 2.0 * mk[i] * k[i] / self.ell2));
+            let weighted = DMatrix::from_fn(m, d, |i, j| c[i] * deltas[(i, j)] / self.ell2);
+            out.hessian = -2.0 * jac.transpose() * &self.inverse * &jac
+                - weighted.transpose() * &deltas
+                + DMatrix::identity(d, d) * c.sum();
         }
+        out
     }
 
-    fn split<'v>(&self, x: &'v DVector<f64>) -> Result<nalgebra::DVectorView<'v, f64>> {
-        check_dim("stage input", self.dim(), x.len())?;
-        check_finite("stage input", x.iter())?;
-        Ok(x.rows(self.state_dim, self.scale.len()))
-    }
-
-    /// `w σ`, `∇_u(w σ)` and `∇²_u(w σ)` (σ floored at 1e-12 in the derivatives).
-    fn bonus_parts(&self, action: &DVector<f64>, curvature: bool) -> (f64, Variance) {
-        let v = self.variance(&self.unit(action), curvature);
+    /// `w σ` at the action and, as asked, its gradient and Hessian in the action (σ
+    /// floored at 1e-12 in the derivatives).
+    fn bonus(&self, action: &DVector<f64>, order: Order) -> Derivatives {
+        let v = self.variance(&self.unit(action), order);
         let s2 = v.value.max(1e-24);
         let s = s2.sqrt();
-        let gradient = &v.gradient * (self.weight / (2.0 * s));
-        let hessian = if curvature {
-            (&v.hessian / (2.0 * s) - &v.gradient * v.gradient.transpose() / (4.0 * s2 * s))
-                * self.weight
-        } else {
-            v.hessian
+        let mut out = Derivatives {
+            value: self.weight * v.value.max(0.0).sqrt(),
+            gradient: (&v.gradient * (self.weight / (2.0 * s))).component_mul(&self.scale),
+            hessian: v.hessian,
         };
-        (
-            self.weight * v.value.max(0.0).sqrt(),
-            Variance {
-                value: s2,
-                gradient,
-                hessian,
-            },
-        )
+        if order == Order::Hessian {
+            let in_u = (&out.hessian / (2.0 * s)
+                - &v.gradient * v.gradient.transpose() / (4.0 * s2 * s))
+                * self.weight;
+            let scale = DMatrix::from_diagonal(&self.scale);
+            out.hessian = &scale * in_u * &scale;
+        }
+        out
+    }
+
+    /// The action part of the stage input `[x; a]`, checked.
+    fn action(&self, x: &DVector<f64>) -> Result<DVector<f64>> {
+        check_dim("stage input", self.dim(), x.len())?;
+        check_finite("stage input", x.iter())?;
+        Ok(x.rows(self.state_dim, self.scale.len()).into_owned())
     }
 }
 
@@ -251,35 +256,30 @@ impl Reward for NoveltyBonus<'_> {
     }
 
     fn value(&self, x: &DVector<f64>) -> Result<f64> {
-        let action = self.split(x)?.into_owned();
+        let action = self.action(x)?;
         let inner = self.inner.map_or(Ok(0.0), |r| r.value(x))?;
-        Ok(inner + self.bonus_parts(&action, false).0)
+        Ok(inner + self.bonus(&action, Order::Value).value)
     }
 
     fn gradient(&self, x: &DVector<f64>) -> Result<DVector<f64>> {
-        let action = self.split(x)?.into_owned();
+        let action = self.action(x)?;
         let mut g = self
             .inner
             .map_or_else(|| Ok(DVector::zeros(self.dim())), |r| r.gradient(x))?;
-        let (_, parts) = self.bonus_parts(&action, false);
-        let du = parts.gradient.component_mul(&self.scale);
         let mut tail = g.rows_mut(self.state_dim, self.scale.len());
-        tail += du;
+        tail += self.bonus(&action, Order::Gradient).gradient;
         Ok(g)
     }
 
     fn hessian(&self, x: &DVector<f64>) -> Result<DMatrix<f64>> {
-        let action = self.split(x)?.into_owned();
+        let action = self.action(x)?;
         let mut h = self.inner.map_or_else(
             || Ok(DMatrix::zeros(self.dim(), self.dim())),
             |r| r.hessian(x),
         )?;
-        let (_, parts) = self.bonus_parts(&action, true);
-        let s = DMatrix::from_diagonal(&self.scale);
-        let da = &s * parts.hessian * &s;
         let (n, m) = (self.state_dim, self.scale.len());
         let mut block = h.view_mut((n, n), (m, m));
-        block += da;
+        block += self.bonus(&action, Order::Hessian).hessian;
         Ok(h)
     }
 }
