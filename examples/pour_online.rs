@@ -101,6 +101,10 @@ pub struct Args {
     /// preset's).
     #[arg(long)]
     explore_length: Option<f64>,
+    /// The exploration's caution ρ: below a recent regret of ρ/κ the bonus becomes a
+    /// penalty on untried actions (default: the preset's; 0: none).
+    #[arg(long)]
+    caution: Option<f64>,
     /// Fail (after writing the summary) when a trial does not end at the optimum (last-20
     /// return ≤ −0.05): the check of a study before its results are released.
     #[arg(long)]
@@ -131,6 +135,7 @@ fn main() -> AppResult {
         ucb: args.ucb,
         explore: args.explore,
         explore_length: args.explore_length,
+        caution: args.caution,
     };
     if !args.merge {
         let trials: Vec<usize> = match args.trial {

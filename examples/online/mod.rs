@@ -48,6 +48,9 @@ pub struct StudyArgs {
     /// The exploration kernel's length scale (`None`: the preset's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub explore_length: Option<f64>,
+    /// The exploration's caution ρ (`None`: the preset's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub caution: Option<f64>,
 }
 
 /// A merged study's key figures.

@@ -57,8 +57,8 @@ pub fn run_trials(out: &Path, args: &StudyArgs, trials: &[usize], jobs: usize) -
     }
 }
 
-/// The learner's exploration: the preset's with `--explore` and `--explore-length` applied
-/// (`--explore 0`: none).
+/// The learner's exploration: the preset's with `--explore`, `--explore-length` and
+/// `--caution` applied (`--explore 0`: none).
 fn exploration(args: &StudyArgs, preset: Option<Exploration>) -> Option<Exploration> {
     let base = preset.unwrap_or_default();
     match args.explore {
@@ -68,6 +68,7 @@ fn exploration(args: &StudyArgs, preset: Option<Exploration>) -> Option<Explorat
     }
     .map(|e| Exploration {
         length_scale: args.explore_length.unwrap_or(e.length_scale),
+        caution: args.caution.unwrap_or(e.caution),
         ..e
     })
 }

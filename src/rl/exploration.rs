@@ -17,7 +17,7 @@
 //! ```text
 //! k_i(u) = exp(−‖u − u_i‖² / (2 ℓ²)),   K_ij = k_i(u_j),   M = (K + λ I)⁻¹
 //! σ_k(u) = √(1 − k(u)ᵀ M k(u))   (1 far from every u_i, about √(λ / (c + λ)) at c repeats)
-//! bonus_k(a) = κ G σ_k(u(a)),     G = max(0, R* − mean of the last W episodes' returns)
+//! bonus_k(a) = (κ G − ρ) σ_k(u(a)),   G = max(0, R* − mean of the last W episodes' returns)
 //! ```
 //!
 //! and the planner maximises `J + Σ_k bonus_k(a_k)` (GP-UCB's optimism in the face of
@@ -25,7 +25,13 @@
 //! than of the reward's values). `R*` is the return of a perfect episode, which a task
 //! whose rewards are penalties knows (pouring: 0), so `G` is the recent regret, in the
 //! return's units: a trial far from `R*` explores hard, one that gets `R*` stops exploring
-//! and exploits. (A constant scale, the standard deviation of the past returns, kept a
+//! and exploits. The caution `ρ` makes the weight negative once `G < ρ / κ`: a trial at
+//! `R*` then pays for leaving its tried actions, a trust region around them. Without it
+//! the planner of a healthy trial would leave the incumbent for any untried action the
+//! models rate a hair better; on issue 24's test seed 517 one such corner plan, rated
+//! −0.046 against −0.049 at the incumbent (which had poured spill-free for 50 episodes),
+//! spilled 8 particles (`docs/model-learning.md`, "Exploration where the data are thin").
+//! (A constant scale, the standard deviation of the past returns, kept a
 //! healthy trial exploring to its end: on the tuning seeds 200 and 201 its last 20
 //! episodes scored −3.4 and −1.3 against −0.004 and −0.002 without it.) The bonus needs
 //! no model internals, so it serves LWR and the networks alike; `σ_k` does not depend on
@@ -55,6 +61,12 @@ pub struct Exploration {
     pub best_return: f64,
     /// How many of the latest episodes' returns set the regret `G` (`W`).
     pub window: usize,
+    /// The caution `ρ` subtracted from the weight, `w = κ G − ρ`: once the recent regret
+    /// is below `ρ / κ` the bonus turns into a penalty on untried actions, a trust region
+    /// around the tried ones (0: none, the behaviour before it existed; files written
+    /// before it read as 0).
+    #[serde(default)]
+    pub caution: f64,
 }
 
 impl Default for Exploration {
@@ -65,19 +77,24 @@ impl Default for Exploration {
             nugget: 0.01,
             best_return: 0.0,
             window: 5,
+            caution: CAUTION,
         }
     }
 }
+
+/// The default caution `ρ` (module docs).
+const CAUTION: f64 = 0.1;
 
 impl Exploration {
     /// Checks the settings.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for a negative or non-finite `kappa`, a length scale
+    /// [`Error::InvalidParameter`] for a negative or non-finite `kappa` or `caution`, a length scale
     /// outside `(0, 10]`, a nugget outside `[1e-8, 1]`, a non-finite best return or a zero
     /// window.
     pub fn validate(&self) -> Result<()> {
         non_negative("exploration.kappa", self.kappa)?;
+        non_negative("exploration.caution", self.caution)?;
         check_finite("exploration.best_return", [self.best_return].iter())?;
         at_least("exploration.window", self.window, 1)?;
         in_range(
@@ -92,14 +109,15 @@ impl Exploration {
         )
     }
 
-    /// The bonus' weight `κ G` after episodes with `returns` (0 before the first).
+    /// The bonus' weight `κ G − ρ` after episodes with `returns` (0 before the first;
+    /// negative, a penalty on novelty, once the regret is below `ρ / κ`).
     pub fn weight(&self, returns: &[f64]) -> f64 {
         let recent = &returns[returns.len().saturating_sub(self.window)..];
         if recent.is_empty() {
             return 0.0;
         }
         let mean = recent.iter().sum::<f64>() / recent.len() as f64;
-        self.kappa * (self.best_return - mean).max(0.0)
+        self.kappa * (self.best_return - mean).max(0.0) - self.caution
     }
 
     /// The bonus of one stage: `weight σ(u(a))` over the stage's `tried` actions (inside or
@@ -107,7 +125,7 @@ impl Exploration {
     /// input `[x; a]` of dimension `state_dim + bounds.dim()`.
     ///
     /// # Errors
-    /// An action of the wrong dimension or not finite, a negative weight.
+    /// An action of the wrong dimension or not finite, a weight that is not finite.
     pub fn bonus<'a>(
         &self,
         bounds: &ActionBounds,
@@ -116,7 +134,7 @@ impl Exploration {
         weight: f64,
         inner: Option<&'a dyn Reward>,
     ) -> Result<NoveltyBonus<'a>> {
-        non_negative("exploration bonus weight", weight)?;
+        check_finite("exploration bonus weight", [weight].iter())?;
         let range = bounds.upper() - bounds.lower();
         let scale = range.map(|r| if r > 0.0 { 1.0 / r } else { 0.0 });
         let unit = |a: &[f64]| -> Result<DVector<f64>> {

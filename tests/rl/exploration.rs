@@ -3,7 +3,9 @@
 
 use nalgebra::{DMatrix, DVector};
 use nnddp::Error;
-use nnddp::ddp::{DdpConfig, DdpPlanner};
+use nnddp::ddp::{Chain, DdpConfig, DdpPlanner, PlanRequest, Planner, Process};
+use nnddp::Gaussian;
+use nnddp::analytic::FnModel;
 use nnddp::rl::{EpisodeRecord, Exploration, LearnerConfig, ModelKind, OnlineLearner};
 use nnddp::task::{ActionBounds, DecomposedTask, QuadraticReward, Reward};
 
@@ -47,7 +49,13 @@ fn the_bonus_gradient_and_hessian_match_central_differences() {
         &DVector::from_vec(vec![1.0, 2.0, 0.5, 0.1]),
     )
     .unwrap();
-    let bonus = e.bonus(&bounds(), 2, &tried, 2.5, Some(&inner)).unwrap();
+    // A positive weight (a bonus) and a negative one (the caution's penalty).
+    for weight in [2.5, -0.7] {
+        check_bonus_derivatives(&e.bonus(&bounds(), 2, &tried, weight, Some(&inner)).unwrap());
+    }
+}
+
+fn check_bonus_derivatives(bonus: &dyn Reward) {
     for x in [
         [0.1, 0.3, 0.2, 2.2],
         [-0.4, 1.0, 0.05, 1.4],
@@ -65,18 +73,95 @@ fn the_bonus_gradient_and_hessian_match_central_differences() {
 }
 
 #[test]
-fn the_weight_is_kappa_times_the_recent_regret() {
+fn the_weight_is_kappa_times_the_recent_regret_less_the_caution() {
     let e = Exploration {
         kappa: 2.0,
         best_return: 1.0,
         window: 2,
+        caution: 0.0,
         ..Exploration::default()
     };
     assert_eq!(e.weight(&[]), 0.0);
     assert_eq!(e.weight(&[-9.0]), 20.0);
-    // Only the last two returns count; a return above R* does not make the weight negative.
+    // Only the last two returns count; a return above R* does not make the regret negative.
     assert_eq!(e.weight(&[-100.0, -1.0, 0.0]), 2.0 * 1.5);
     assert_eq!(e.weight(&[-100.0, 3.0, 2.0]), 0.0);
+    // The caution: a penalty once the regret is below ρ / κ.
+    let cautious = Exploration { caution: 0.5, ..e };
+    assert_eq!(cautious.weight(&[-9.0]), 19.5);
+    assert!((cautious.weight(&[1.0, 0.9]) - (2.0 * 0.05 - 0.5)).abs() < 1e-15);
+    assert_eq!(cautious.weight(&[-100.0, 3.0, 2.0]), -0.5);
+}
+
+/// One stage, `y = f(a)` on `a ∈ [0, 1]²` and `R = −(y − 1)²`: the model's value at the
+/// tried incumbent `(0.3, 0.5)` is `−0.0486` (a narrow peak), at the untried corner
+/// `(1, 0)` `−0.0459` (a broad one), a hair better (as seed 517's corner plan at episode 99 of
+/// issue 24's test seeds, where the models were wrong and the pour spilled).
+fn two_peaks(a: &DVector<f64>) -> f64 {
+    let bump = |c: [f64; 2], h: f64, w: f64| {
+        let d2 = (a[0] - c[0]).powi(2) + (a[1] - c[1]).powi(2);
+        h * (-d2 / (2.0 * w * w)).exp()
+    };
+    -0.05 + bump([0.3, 0.5], 0.0014, 0.1) + bump([1.0, 0.0], 0.0041, 0.3)
+}
+
+fn plan_two_peaks(weight: f64) -> DVector<f64> {
+    let model = FnModel::new(
+        3,
+        1,
+        |x| DVector::from_element(1, two_peaks(&x.rows(1, 2).into_owned())),
+        |x| {
+            let a = x.rows(1, 2).into_owned();
+            let mut j = DMatrix::zeros(1, 3);
+            for i in 0..2 {
+                let mut p = a.clone();
+                let mut m = a.clone();
+                p[i] += 1e-6;
+                m[i] -= 1e-6;
+                j[(0, i + 1)] = (two_peaks(&p) - two_peaks(&m)) / 2e-6;
+            }
+            j
+        },
+    )
+    .unwrap();
+    let bounds = ActionBounds::from_pairs(&[(0.0, 1.0), (0.0, 1.0)]).unwrap();
+    let reward = QuadraticReward::target(
+        DVector::from_element(1, 1.0),
+        &DVector::from_element(1, 1.0),
+    )
+    .unwrap();
+    // Thirty episodes at the incumbent and a few spread over the box, none at the corner.
+    let mut tried = vec![vec![0.3, 0.5]; 30];
+    tried.extend([[0.1, 0.9], [0.6, 0.8], [0.5, 0.2], [0.8, 0.5]].map(|a| a.to_vec()));
+    let tried: Vec<&[f64]> = tried.iter().map(Vec::as_slice).collect();
+    let bonus = Exploration::default()
+        .bonus(&bounds, 1, &tried, weight, None)
+        .unwrap();
+    let process = Process {
+        model: &model,
+        bounds: &bounds,
+    };
+    let chain = Chain::new(&[1, 1], vec![process], vec![None, Some(&reward)])
+        .unwrap()
+        .with_stage_reward(0, &bonus)
+        .unwrap();
+    let request = PlanRequest::new(0, Gaussian::point(DVector::zeros(1)).unwrap())
+        .with_seed(3)
+        .with_guesses(vec![vec![DVector::from_vec(vec![0.3, 0.5])]]);
+    let planner = DdpPlanner::new(DdpConfig::default()).unwrap();
+    planner.plan(&chain, &request).unwrap().first().clone()
+}
+
+#[test]
+fn the_caution_keeps_a_healthy_trial_at_its_incumbent() {
+    // Regret 0: without the caution the planner leaves the incumbent for the corner the
+    // model rates a hair better; with the default caution (weight −ρ) it stays.
+    let corner = DVector::from_vec(vec![1.0, 0.0]);
+    let incumbent = DVector::from_vec(vec![0.3, 0.5]);
+    let bold = plan_two_peaks(0.0);
+    assert!((&bold - &corner).norm() < 0.05, "no caution: {bold}");
+    let cautious = plan_two_peaks(-Exploration::default().caution);
+    assert!((&cautious - &incumbent).norm() < 0.05, "caution: {cautious}");
 }
 
 #[test]
@@ -92,6 +177,10 @@ fn bad_exploration_input_is_an_error() {
         e.bonus(&bounds(), 1, &[&nan], 1.0, None),
         Err(Error::NonFinite { .. })
     ));
+    assert!(matches!(
+        e.bonus(&bounds(), 1, &[], f64::NAN, None),
+        Err(Error::NonFinite { .. })
+    ));
     let bonus = e.bonus(&bounds(), 1, &[], 1.0, None).unwrap();
     assert!(matches!(
         bonus.value(&DVector::zeros(2)),
@@ -105,6 +194,11 @@ fn bad_exploration_input_is_an_error() {
         },
         Exploration { nugget: 0.0, ..e },
         Exploration { window: 0, ..e },
+        Exploration { caution: -0.1, ..e },
+        Exploration {
+            caution: f64::INFINITY,
+            ..e
+        },
         Exploration {
             best_return: f64::NAN,
             ..e
