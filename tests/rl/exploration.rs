@@ -3,9 +3,9 @@
 
 use nalgebra::{DMatrix, DVector};
 use nnddp::Error;
-use nnddp::ddp::{Chain, DdpConfig, DdpPlanner, PlanRequest, Planner, Process};
 use nnddp::Gaussian;
 use nnddp::analytic::FnModel;
+use nnddp::ddp::{Chain, DdpConfig, DdpPlanner, PlanRequest, Planner, Process};
 use nnddp::rl::{EpisodeRecord, Exploration, LearnerConfig, ModelKind, OnlineLearner};
 use nnddp::task::{ActionBounds, DecomposedTask, QuadraticReward, Reward};
 
@@ -161,7 +161,10 @@ fn the_caution_keeps_a_healthy_trial_at_its_incumbent() {
     let bold = plan_two_peaks(0.0);
     assert!((&bold - &corner).norm() < 0.05, "no caution: {bold}");
     let cautious = plan_two_peaks(-Exploration::default().caution);
-    assert!((&cautious - &incumbent).norm() < 0.05, "caution: {cautious}");
+    assert!(
+        (&cautious - &incumbent).norm() < 0.05,
+        "caution: {cautious}"
+    );
 }
 
 #[test]
