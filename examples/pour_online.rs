@@ -17,7 +17,9 @@ mod online;
 use clap::Parser;
 use nnddp::plot::prepare_output as prepare;
 
-use online::{ModelChoice, PlannerChoice, Study, StudyArgs, compare, merge, run_trials};
+use online::{
+    ModelChoice, PlannerChoice, RegretChoice, Study, StudyArgs, compare, merge, run_trials,
+};
 
 /// The result type of `main`.
 type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
@@ -105,6 +107,10 @@ pub struct Args {
     /// penalty on untried actions (default: the preset's; 0: none).
     #[arg(long)]
     caution: Option<f64>,
+    /// The statistic of the last returns behind the exploration's regret: mean or median
+    /// (default: the preset's).
+    #[arg(long, value_enum)]
+    regret: Option<RegretChoice>,
     /// Fail (after writing the summary) when a trial does not end at the optimum (last-20
     /// return ≤ −0.05): the check of a study before its results are released.
     #[arg(long)]
@@ -136,6 +142,7 @@ fn main() -> AppResult {
         explore: args.explore,
         explore_length: args.explore_length,
         caution: args.caution,
+        regret: args.regret,
     };
     if !args.merge {
         let trials: Vec<usize> = match args.trial {

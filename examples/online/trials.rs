@@ -9,10 +9,12 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use nnddp::fsio::write_csv;
 use nnddp::pour::PourTask;
 use nnddp::rl::{
-    Calibration, Exploration, LearnerConfig, OnlineLearner, Trial, TrialEvent, TrialOptions,
+    Calibration, Exploration, LearnerConfig, OnlineLearner, Regret, Trial, TrialEvent, TrialOptions,
 };
 
-use super::{COLUMNS, StudyArgs, WINDOW, episode_row, model_kind, planner, pour_config};
+use super::{
+    COLUMNS, RegretChoice, StudyArgs, WINDOW, episode_row, model_kind, planner, pour_config,
+};
 use crate::AppResult;
 
 /// Runs the given trials on `jobs` worker threads.
@@ -57,8 +59,8 @@ pub fn run_trials(out: &Path, args: &StudyArgs, trials: &[usize], jobs: usize) -
     }
 }
 
-/// The learner's exploration: the preset's with `--explore`, `--explore-length` and
-/// `--caution` applied (`--explore 0`: none).
+/// The learner's exploration: the preset's with `--explore`, `--explore-length`,
+/// `--caution` and `--regret` applied (`--explore 0`: none).
 fn exploration(args: &StudyArgs, preset: Option<Exploration>) -> Option<Exploration> {
     let base = preset.unwrap_or_default();
     match args.explore {
@@ -69,6 +71,11 @@ fn exploration(args: &StudyArgs, preset: Option<Exploration>) -> Option<Explorat
     .map(|e| Exploration {
         length_scale: args.explore_length.unwrap_or(e.length_scale),
         caution: args.caution.unwrap_or(e.caution),
+        regret: match args.regret {
+            Some(RegretChoice::Mean) => Regret::Mean,
+            Some(RegretChoice::Median) => Regret::Median,
+            None => e.regret,
+        },
         ..e
     })
 }

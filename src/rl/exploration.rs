@@ -17,7 +17,7 @@
 //! ```text
 //! k_i(u) = exp(−‖u − u_i‖² / (2 ℓ²)),   K_ij = k_i(u_j),   M = (K + λ I)⁻¹
 //! σ_k(u) = √(1 − k(u)ᵀ M k(u))   (1 far from every u_i, about √(λ / (c + λ)) at c repeats)
-//! bonus_k(a) = (κ G − ρ) σ_k(u(a)),   G = max(0, R* − mean of the last W episodes' returns)
+//! bonus_k(a) = (κ G − ρ) σ_k(u(a)),   G = max(0, R* − mean (or median) of the last W returns)
 //! ```
 //!
 //! and the planner maximises `J + Σ_k bonus_k(a_k)` (GP-UCB's optimism in the face of
@@ -67,6 +67,41 @@ pub struct Exploration {
     /// before it read as 0).
     #[serde(default)]
     pub caution: f64,
+    /// Which statistic of the last `W` returns sets `G` (files written before it read as
+    /// [`Regret::Mean`]).
+    #[serde(default)]
+    pub regret: Regret,
+}
+
+/// The statistic of the latest returns that sets the regret `G = max(0, R* − stat)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Regret {
+    /// Their mean: one failed episode among `W` raises `G` by its loss over `W`.
+    #[default]
+    Mean,
+    /// Their median (the mean of the two middle ones for even `W`): `G` rises only when
+    /// most of the last `W` episodes fall short, so an isolated failure of a trial at the
+    /// optimum does not start exploring again.
+    Median,
+}
+
+impl Regret {
+    /// The statistic of `returns` (not empty, finite).
+    fn of(self, returns: &[f64]) -> f64 {
+        match self {
+            Regret::Mean => returns.iter().sum::<f64>() / returns.len() as f64,
+            Regret::Median => {
+                let mut v = returns.to_vec();
+                v.sort_by(f64::total_cmp);
+                let n = v.len();
+                if n % 2 == 1 {
+                    v[n / 2]
+                } else {
+                    0.5 * (v[n / 2 - 1] + v[n / 2])
+                }
+            }
+        }
+    }
 }
 
 impl Default for Exploration {
@@ -78,6 +113,7 @@ impl Default for Exploration {
             best_return: 0.0,
             window: 5,
             caution: CAUTION,
+            regret: Regret::Mean,
         }
     }
 }
@@ -116,8 +152,8 @@ impl Exploration {
         if recent.is_empty() {
             return 0.0;
         }
-        let mean = recent.iter().sum::<f64>() / recent.len() as f64;
-        self.kappa * (self.best_return - mean).max(0.0) - self.caution
+        let stat = self.regret.of(recent);
+        self.kappa * (self.best_return - stat).max(0.0) - self.caution
     }
 
     /// The bonus of one stage: `weight σ(u(a))` over the stage's `tried` actions (inside or

@@ -6,7 +6,7 @@ use nnddp::Error;
 use nnddp::Gaussian;
 use nnddp::analytic::FnModel;
 use nnddp::ddp::{Chain, DdpConfig, DdpPlanner, PlanRequest, Planner, Process};
-use nnddp::rl::{EpisodeRecord, Exploration, LearnerConfig, ModelKind, OnlineLearner};
+use nnddp::rl::{EpisodeRecord, Exploration, LearnerConfig, ModelKind, OnlineLearner, Regret};
 use nnddp::task::{ActionBounds, DecomposedTask, QuadraticReward, Reward};
 
 use crate::support::finite_difference;
@@ -91,6 +91,19 @@ fn the_weight_is_kappa_times_the_recent_regret_less_the_caution() {
     assert_eq!(cautious.weight(&[-9.0]), 19.5);
     assert!((cautious.weight(&[1.0, 0.9]) - (2.0 * 0.05 - 0.5)).abs() < 1e-15);
     assert_eq!(cautious.weight(&[-100.0, 3.0, 2.0]), -0.5);
+    // The median: one failure among the last three does not raise the regret; two do.
+    let median = Exploration {
+        window: 3,
+        regret: Regret::Median,
+        ..e
+    };
+    assert_eq!(median.weight(&[0.5, -9.0, 1.0]), 2.0 * 0.5);
+    assert_eq!(median.weight(&[1.0, -9.0, -3.0]), 2.0 * 4.0);
+    let even = Exploration {
+        window: 2,
+        ..median
+    };
+    assert_eq!(even.weight(&[7.0, -9.0, 1.0]), 2.0 * 5.0);
 }
 
 /// One stage, `y = f(a)` on `a ∈ [0, 1]²` and `R = −(y − 1)²`: the model's value at the
