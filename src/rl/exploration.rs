@@ -76,12 +76,14 @@ pub struct Exploration {
 /// The statistic of the latest returns that sets the regret `G = max(0, R* − stat)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum Regret {
-    /// Their mean: one failed episode among `W` raises `G` by its loss over `W`.
+    /// Their mean: one failed episode among `W` raises `G` by its loss over `W` (what
+    /// files written before this choice existed used).
     #[default]
     Mean,
-    /// Their median (the mean of the two middle ones for even `W`): `G` rises only when
-    /// most of the last `W` episodes fall short, so an isolated failure of a trial at the
-    /// optimum does not start exploring again.
+    /// Their median (the mean of the two middle ones for even `W`; the default of
+    /// [`Exploration::default`]): `G` rises only when most of the last `W` episodes fall
+    /// short, so an isolated failure of a trial at the optimum does not start exploring
+    /// again.
     Median,
 }
 
@@ -113,7 +115,7 @@ impl Default for Exploration {
             best_return: 0.0,
             window: 5,
             caution: CAUTION,
-            regret: Regret::Mean,
+            regret: Regret::Median,
         }
     }
 }

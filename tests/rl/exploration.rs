@@ -79,6 +79,7 @@ fn the_weight_is_kappa_times_the_recent_regret_less_the_caution() {
         best_return: 1.0,
         window: 2,
         caution: 0.0,
+        regret: Regret::Mean,
         ..Exploration::default()
     };
     assert_eq!(e.weight(&[]), 0.0);
