@@ -21,16 +21,6 @@ const FLOW_Y: usize = 5;
 const VAR_Y: usize = 6;
 const CELLS: usize = 40;
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 /// One panel: a value over two inputs.
 struct Map {
     title: String,
@@ -53,7 +43,10 @@ pub fn draw(
         return Err("Fig. 11 needs at least 3 episodes".into());
     }
     let medians: Vec<f64> = (0..samples[0].len())
-        .map(|i| median(samples.iter().map(|s| s[i]).collect()))
+        .map(|i| {
+            let column: Vec<f64> = samples.iter().map(|s| s[i]).collect();
+            nnddp::rl::median(&column).unwrap_or(f64::NAN)
+        })
         .collect();
     let references: Vec<Vec<f64>> = records
         .iter()

@@ -92,17 +92,21 @@ impl Regret {
     fn of(self, returns: &[f64]) -> f64 {
         match self {
             Regret::Mean => returns.iter().sum::<f64>() / returns.len() as f64,
-            Regret::Median => {
-                let mut v = returns.to_vec();
-                v.sort_by(f64::total_cmp);
-                let n = v.len();
-                if n % 2 == 1 {
-                    v[n / 2]
-                } else {
-                    0.5 * (v[n / 2 - 1] + v[n / 2])
-                }
-            }
+            Regret::Median => median(returns).unwrap_or(f64::NAN),
         }
+    }
+}
+
+/// The median of `values` (the mean of the two middle ones for an even count; NaNs sort
+/// last, by `f64::total_cmp`); `None` for no values.
+pub fn median(values: &[f64]) -> Option<f64> {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(v[n / 2]),
+        _ => Some(0.5 * (v[n / 2 - 1] + v[n / 2])),
     }
 }
 

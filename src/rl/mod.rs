@@ -46,7 +46,7 @@ mod tost;
 
 pub use calibration::{Calibration, MAX_NOISE_SCALE, MIN_NOISE_SCALE};
 pub use config::LearnerConfig;
-pub use exploration::{Exploration, NoveltyBonus, Regret};
+pub use exploration::{Exploration, NoveltyBonus, Regret, median};
 pub use health::{ProcessHealth, model_health, shared_model_health};
 pub use learner::OnlineLearner;
 pub use log::{
