@@ -17,9 +17,7 @@ mod online;
 use clap::Parser;
 use nnddp::plot::prepare_output as prepare;
 
-use online::{
-    ModelChoice, PlannerChoice, RegretChoice, Study, StudyArgs, compare, merge, run_trials,
-};
+use online::{ModelChoice, PlannerChoice, Study, StudyArgs, compare, merge, run_trials};
 
 /// The result type of `main`.
 type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
@@ -109,8 +107,8 @@ pub struct Args {
     caution: Option<f64>,
     /// The statistic of the last returns behind the exploration's regret: mean or median
     /// (default: the preset's).
-    #[arg(long, value_enum)]
-    regret: Option<RegretChoice>,
+    #[arg(long)]
+    regret: Option<nnddp::rl::Regret>,
     /// Fail (after writing the summary) when a trial does not end at the optimum (last-20
     /// return ≤ −0.05): the check of a study before its results are released.
     #[arg(long)]

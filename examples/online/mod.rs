@@ -53,7 +53,7 @@ pub struct StudyArgs {
     pub caution: Option<f64>,
     /// The statistic of the recent returns behind the regret (`None`: the preset's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub regret: Option<RegretChoice>,
+    pub regret: Option<nnddp::rl::Regret>,
 }
 
 /// A merged study's key figures.
@@ -85,17 +85,6 @@ pub enum ModelChoice {
     DnnPaper,
     /// Locally weighted regression.
     Lwr,
-}
-
-/// The statistic of the recent returns behind the exploration's regret
-/// (`nnddp::rl::Regret`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum RegretChoice {
-    /// Their mean.
-    Mean,
-    /// Their median.
-    Median,
 }
 
 /// The planner of a study.

@@ -9,12 +9,10 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use nnddp::fsio::write_csv;
 use nnddp::pour::PourTask;
 use nnddp::rl::{
-    Calibration, Exploration, LearnerConfig, OnlineLearner, Regret, Trial, TrialEvent, TrialOptions,
+    Calibration, Exploration, LearnerConfig, OnlineLearner, Trial, TrialEvent, TrialOptions,
 };
 
-use super::{
-    COLUMNS, RegretChoice, StudyArgs, WINDOW, episode_row, model_kind, planner, pour_config,
-};
+use super::{COLUMNS, StudyArgs, WINDOW, episode_row, model_kind, planner, pour_config};
 use crate::AppResult;
 
 /// Runs the given trials on `jobs` worker threads.
@@ -71,11 +69,7 @@ fn exploration(args: &StudyArgs, preset: Option<Exploration>) -> Option<Explorat
     .map(|e| Exploration {
         length_scale: args.explore_length.unwrap_or(e.length_scale),
         caution: args.caution.unwrap_or(e.caution),
-        regret: match args.regret {
-            Some(RegretChoice::Mean) => Regret::Mean,
-            Some(RegretChoice::Median) => Regret::Median,
-            None => e.regret,
-        },
+        regret: args.regret.unwrap_or(e.regret),
         ..e
     })
 }

@@ -87,6 +87,19 @@ pub enum Regret {
     Median,
 }
 
+impl std::str::FromStr for Regret {
+    type Err = Error;
+
+    /// `mean` or `median` (what `pour_online --regret` takes).
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "mean" => Ok(Regret::Mean),
+            "median" => Ok(Regret::Median),
+            _ => Err(Error::invalid("regret", "expected mean or median")),
+        }
+    }
+}
+
 impl Regret {
     /// The statistic of `returns` (not empty, finite).
     fn of(self, returns: &[f64]) -> f64 {

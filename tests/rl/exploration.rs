@@ -100,6 +100,12 @@ fn the_weight_is_kappa_times_the_recent_regret_less_the_caution() {
     };
     assert_eq!(median.weight(&[0.5, -9.0, 1.0]), 2.0 * 0.5);
     assert_eq!(median.weight(&[1.0, -9.0, -3.0]), 2.0 * 4.0);
+    assert_eq!("median".parse::<Regret>().unwrap(), Regret::Median);
+    assert_eq!("mean".parse::<Regret>().unwrap(), Regret::Mean);
+    assert!(matches!(
+        "mode".parse::<Regret>(),
+        Err(Error::InvalidParameter { .. })
+    ));
     assert_eq!(nnddp::rl::median(&[]), None);
     assert_eq!(nnddp::rl::median(&[3.0, -1.0, 2.0]), Some(2.0));
     assert_eq!(nnddp::rl::median(&[4.0, -1.0, 2.0, 9.0]), Some(3.0));
