@@ -67,6 +67,19 @@ pub struct Args {
     /// against the run's one-step checks (`nnddp::rl::Calibration`).
     #[arg(long)]
     uncalibrated: bool,
+    /// Ablation: train the error network `ΔF` on `F`'s in-sample residuals (the paper)
+    /// instead of the preset's cross-fitted ones (`NnParams::error_folds` = 0).
+    #[arg(long)]
+    no_cross_fit: bool,
+    /// Ablation: train both networks with the authors' optimiser (AdaDelta,
+    /// `Optimizer::PAPER`) instead of the preset's Adam; the rest of the preset's training
+    /// (minibatch, plateau stop, weight decay) is kept.
+    #[arg(long)]
+    paper_optimizer: bool,
+    /// The plain spill stop of the authors' state machine: no ballistic prediction of
+    /// where the particles in the air land (`TaskSettings::landing_prediction` = false).
+    #[arg(long)]
+    plain_stop: bool,
     /// Particles in the source cup.
     #[arg(long, default_value_t = 100)]
     particles: usize,
@@ -131,6 +144,9 @@ fn main() -> AppResult {
         redundant: args.redundant,
         correlated: args.correlated,
         uncalibrated: args.uncalibrated,
+        no_cross_fit: args.no_cross_fit,
+        paper_optimizer: args.paper_optimizer,
+        plain_stop: args.plain_stop,
         particles: args.particles,
         updates: args.updates,
         quiet: args.quiet,

@@ -11,7 +11,7 @@ pub use merge::merge;
 pub use trials::run_trials;
 
 use nnddp::ddp::{CemConfig, CemPlanner, Criterion, DdpConfig, DdpPlanner, Planner};
-use nnddp::nn::{MeanGradient, NnParams, Propagation};
+use nnddp::nn::{MeanGradient, NnParams, Optimizer, Propagation};
 use nnddp::pour::{PourConfig, StateLayout};
 use nnddp::rl::{EpisodeRecord, ModelKind};
 use serde::{Deserialize, Serialize};
@@ -30,6 +30,15 @@ pub struct StudyArgs {
     /// No calibration of the models' error bars.
     #[serde(default)]
     pub uncalibrated: bool,
+    /// Ablation: `ΔF` on in-sample residuals (no cross-fitting).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub no_cross_fit: bool,
+    /// Ablation: the authors' optimiser (AdaDelta) in the preset's training.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub paper_optimizer: bool,
+    /// The plain spill stop (no landing prediction).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub plain_stop: bool,
     pub particles: usize,
     pub updates: Option<usize>,
     pub quiet: bool,
@@ -72,6 +81,7 @@ fn pour_config(args: &StudyArgs) -> PourConfig {
     if args.redundant {
         c.states = StateLayout::Redundant;
     }
+    c.task.landing_prediction = !args.plain_stop;
     c
 }
 
@@ -108,14 +118,26 @@ fn model_kind(args: &StudyArgs) -> AppResult<ModelKind> {
             if let Some(cap) = args.updates {
                 p.train.max_updates = cap;
             }
+            if args.no_cross_fit {
+                p.error_folds = 0;
+            }
+            if args.paper_optimizer {
+                p.train.optimizer = Optimizer::PAPER;
+                if let Some(e) = p.error_train.as_mut() {
+                    e.optimizer = Optimizer::PAPER;
+                }
+            }
             if args.correlated {
                 p.propagation = Propagation::Correlated;
                 p.gradient = MeanGradient::Paper;
             }
             ModelKind::Nn(Box::new(p))
         }
-        ModelChoice::Lwr if args.correlated => {
-            return Err("--correlated applies to the network models only".into());
+        ModelChoice::Lwr if args.correlated || args.no_cross_fit || args.paper_optimizer => {
+            return Err(
+                "--correlated, --no-cross-fit and --paper-optimizer apply to the network models only"
+                    .into(),
+            );
         }
         ModelChoice::Lwr => ModelKind::lwr(),
     })

@@ -78,6 +78,7 @@ pub struct StateMachine {
     target_count: usize,
     hold_count: usize,
     spill_limit: usize,
+    landing_prediction: bool,
     timeout: f64,
     phase: Phase,
     time_in_phase: f64,
@@ -109,6 +110,7 @@ impl StateMachine {
                 FlowControl::Shaking { .. } => 0,
             },
             spill_limit: task.spill_limit,
+            landing_prediction: task.landing_prediction,
             timeout: task.timeout,
             phase: Phase::Grasped,
             time_in_phase: 0.0,
@@ -227,11 +229,15 @@ impl StateMachine {
         arrived
     }
 
-    fn flow_step(&mut self, dt: f64, status: FlowStatus) {
+    fn flow_step(&mut self, dt: f64, mut status: FlowStatus) {
+        if !self.landing_prediction {
+            status.missing = 0;
+        }
         // Particles in the air count where they will land (ballistic prediction): into the
         // receiver towards the target, outside it towards the spill limit. Counting only
         // what has landed stops the flow too late: by the time the limit's particles are on
-        // the ground, the ones behind them are already in the air.
+        // the ground, the ones behind them are already in the air. Without the prediction
+        // (`TaskSettings::landing_prediction`), nothing in the air counts as missing.
         let landing_in = status.flowing.saturating_sub(status.missing);
         match self.flow {
             FlowControl::Tipping {

@@ -72,6 +72,12 @@ pub struct TaskSettings {
     pub displacement_weight: f64,
     /// `w_v` of the movement reward at `x2`, per (m/s)² of the receiver's peak speed.
     pub speed_weight: f64,
+    /// Whether the flow control classifies the particles in the air by where they will land
+    /// (ballistic prediction, the default): those predicted to miss count towards the spill
+    /// limit and make the cup tip back, the others towards the target. `false` is the plain
+    /// stop of the authors' state machine: only particles on the ground count as spilled,
+    /// and every particle in the air counts as on its way into the receiver.
+    pub landing_prediction: bool,
 }
 
 impl Default for TaskSettings {
@@ -85,6 +91,7 @@ impl Default for TaskSettings {
             outcome_reward: OutcomeReward::Authors,
             displacement_weight: 200.0,
             speed_weight: 1.0,
+            landing_prediction: true,
         }
     }
 }
@@ -103,6 +110,7 @@ impl TaskSettings {
             outcome_reward: OutcomeReward::Normalised { spill_weight: 8.0 },
             displacement_weight: 250.0,
             speed_weight: 10.0,
+            landing_prediction: true,
         }
     }
 

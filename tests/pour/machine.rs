@@ -7,17 +7,15 @@ use nnddp::pour::{
 const DT: f64 = 1.0 / 240.0;
 
 fn machine(flow: FlowControl) -> StateMachine {
+    machine_with(flow, &TaskSettings::default())
+}
+
+fn machine_with(flow: FlowControl, task: &TaskSettings) -> StateMachine {
     let start = GripperPose {
         position: [-0.25, 0.0, 0.05],
         tilt: 0.0,
     };
-    StateMachine::new(
-        Motion::default(),
-        flow,
-        &TaskSettings::default(),
-        100,
-        start,
-    )
+    StateMachine::new(Motion::default(), flow, task, 100, start)
 }
 
 /// Runs until `phase` is left or `limit` steps pass, with `status` from the step count;
@@ -188,7 +186,11 @@ fn shaking_moves_along_the_cup_axis_within_the_amplitude() {
 
 /// The machine at the start of its flow phase, with the default flow control.
 fn flowing_machine() -> StateMachine {
-    let mut m = machine(FlowControl::default());
+    flowing_machine_with(&TaskSettings::default())
+}
+
+fn flowing_machine_with(task: &TaskSettings) -> StateMachine {
+    let mut m = machine_with(FlowControl::default(), task);
     m.start_move([0.0, 0.0, 0.10]);
     while m.phase() != Phase::Flow {
         m.advance(DT, FlowStatus::default());
@@ -274,6 +276,61 @@ fn stops_count_particles_where_they_will_land() {
         },
     );
     assert_eq!(m.stop_reason(), None, "51 counted in, 4 on their way out");
+}
+
+#[test]
+fn the_plain_stop_counts_only_landed_spill() {
+    let plain = TaskSettings {
+        landing_prediction: false,
+        ..TaskSettings::default()
+    };
+    // 5 in the air predicted to miss: the plain stop neither stops nor counts them as
+    // missing; they count as headed into the receiver (50 + 5 reaches the target of 55).
+    let mut m = flowing_machine_with(&plain);
+    m.advance(
+        DT,
+        FlowStatus {
+            poured: 40,
+            flowing: 5,
+            missing: 5,
+            ..FlowStatus::default()
+        },
+    );
+    assert_eq!(m.stop_reason(), None, "nothing landed outside yet");
+    let mut m = flowing_machine_with(&plain);
+    m.advance(
+        DT,
+        FlowStatus {
+            poured: 50,
+            flowing: 5,
+            missing: 5,
+            ..FlowStatus::default()
+        },
+    );
+    assert_eq!(m.stop_reason(), Some(FlowStop::TargetReached));
+    // 5 on the ground: the spill limit.
+    let mut m = flowing_machine_with(&plain);
+    m.advance(
+        DT,
+        FlowStatus {
+            poured: 20,
+            spilled: 5,
+            ..FlowStatus::default()
+        },
+    );
+    assert_eq!(m.stop_reason(), Some(FlowStop::SpillLimit));
+    // A predicted miss does not make the cup tip back: it keeps tipping.
+    let mut m = flowing_machine_with(&plain);
+    let last = m.pose().tilt;
+    m.advance(
+        DT,
+        FlowStatus {
+            flowing: 1,
+            missing: 1,
+            ..FlowStatus::default()
+        },
+    );
+    assert!(m.pose().tilt > last, "{} after {last}", m.pose().tilt);
 }
 
 #[test]
