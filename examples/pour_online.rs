@@ -17,7 +17,10 @@ mod online;
 use clap::Parser;
 use nnddp::plot::prepare_output as prepare;
 
-use online::{ModelChoice, PlannerChoice, Study, StudyArgs, compare, merge, run_trials};
+use nnddp::rl::report::{POURING, render_blocks};
+use online::{
+    ArchiveTarget, ModelChoice, PlannerChoice, Study, StudyArgs, compare, merge, run_trials,
+};
 
 /// The result type of `main`.
 type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
@@ -50,9 +53,23 @@ pub struct Args {
     /// Draw merged studies (comma-separated folders) together and test their difference.
     #[arg(long, value_delimiter = ',')]
     compare: Vec<std::path::PathBuf>,
-    /// Labels for --compare (comma-separated).
+    /// Labels for --compare (comma-separated); with --archive, the arm's label.
     #[arg(long, value_delimiter = ',')]
     labels: Vec<String>,
+    /// Also write the merged study's compact archive (`nnddp::rl::archive`) to this file
+    /// (the study folder always gets `archive.csv`).
+    #[arg(long)]
+    archive: Option<std::path::PathBuf>,
+    /// The commit of the binary that ran the study, recorded in the --archive file.
+    #[arg(long, default_value = "")]
+    commit: String,
+    /// Recompute the archive tables of a Markdown file in place (`nnddp::rl::report`; the
+    /// arms are read under --archive-root) and exit.
+    #[arg(long)]
+    report: Option<std::path::PathBuf>,
+    /// The folder the --report tables' arms are read from.
+    #[arg(long, default_value = "results/archive")]
+    archive_root: std::path::PathBuf,
     /// Base seed; trial K uses seed + K.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -130,6 +147,18 @@ pub struct Args {
 
 fn main() -> AppResult {
     let args = Args::parse();
+    if let Some(doc) = &args.report {
+        let text = nnddp::fsio::read_bounded(doc, 16 << 20)?;
+        let rendered = render_blocks(&text, &args.archive_root, &POURING)?;
+        let changed = rendered != text;
+        if changed {
+            nnddp::fsio::write_atomic(doc, rendered.as_bytes())?;
+        }
+        let summary =
+            serde_json::json!({"example": "pour_online", "report": doc, "changed": changed});
+        println!("{summary}");
+        return Ok(());
+    }
     let out = prepare(&args.out)?;
     if !args.compare.is_empty() {
         let summary = compare(&out, &args.compare, &args.labels)?;
@@ -173,7 +202,12 @@ fn main() -> AppResult {
             return Ok(());
         }
     }
-    let study: Study = merge(&out, &study_args)?;
+    let target = args.archive.as_ref().map(|path| ArchiveTarget {
+        path: path.clone(),
+        label: args.labels.first().cloned(),
+        commit: args.commit.clone(),
+    });
+    let study: Study = merge(&out, &study_args, target.as_ref())?;
     println!("{}", study.summary);
     let stuck = &study.summary["stuck_trials"];
     if args.require_optimum && stuck.as_array().is_some_and(|s| !s.is_empty()) {

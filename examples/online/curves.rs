@@ -5,12 +5,13 @@
 use std::path::{Path, PathBuf};
 
 use nnddp::plot::plotters::style::RGBColor;
-use nnddp::pour::spilled_particles;
+use nnddp::rl::archive::ArmArchive;
+use nnddp::rl::report::{POURING, arm_figures, arms_table, family, family_table};
 use nnddp::rl::stats::MeanCi;
-use nnddp::rl::study::{compare_arms, moving_average, smoothed_curve, summarise_arm};
+use nnddp::rl::study::{moving_average, smoothed_curve};
 
-use super::merge::{Trials, load_trials};
-use super::{LAST, WINDOW};
+use super::WINDOW;
+use super::merge::archive_of;
 use crate::AppResult;
 use nnddp::plot::{BLUE_, GREEN_, ORANGE_, Panel, RED_, Series, draw_grid, padded_range};
 
@@ -63,8 +64,8 @@ fn level(value: f64, len: f64, color: RGBColor, label: String) -> Series {
     }
 }
 
-/// The return and spill panels of one or more studies.
-pub fn curve_panels(studies: &[(String, &Trials)]) -> AppResult<Vec<Panel>> {
+/// The return and spill panels of one or more archived studies.
+pub fn curve_panels(studies: &[(String, &ArmArchive)]) -> AppResult<Vec<Panel>> {
     let colors = [BLUE_, ORANGE_, GREEN_, RED_, RGBColor(148, 103, 189)];
     let grey = RGBColor(120, 120, 120);
     let mut panels = Vec::new();
@@ -73,8 +74,13 @@ pub fn curve_panels(studies: &[(String, &Trials)]) -> AppResult<Vec<Panel>> {
         let mut values = Vec::new();
         let mut len = 1.0f64;
         for ((label, t), color) in studies.iter().zip(colors.iter().cycle()) {
-            let raw = if return_panel { &t.returns } else { &t.spill };
-            let c = curve(raw)?;
+            let raw = if return_panel {
+                t.series(|e| e.total_reward)
+            } else {
+                let spill = t.outcome_index(POURING.failure)?;
+                t.series(|e| e.outcomes[spill])
+            };
+            let c = curve(&raw)?;
             values.extend(c.iter().flat_map(|m| [m.lower, m.upper]));
             len = len.max(c.len() as f64 - 1.0);
             series.extend(ci_band(&c, *color, label));
@@ -82,9 +88,9 @@ pub fn curve_panels(studies: &[(String, &Trials)]) -> AppResult<Vec<Panel>> {
         if return_panel {
             let random: Vec<f64> = studies
                 .iter()
-                .flat_map(|(_, t)| t.records.iter().flatten())
-                .filter(|r| r.random)
-                .map(|r| r.total_reward)
+                .flat_map(|(_, t)| t.trials.iter().flat_map(|t| &t.episodes))
+                .filter(|e| e.random)
+                .map(|e| e.total_reward)
                 .collect();
             let random = random.iter().sum::<f64>() / random.len().max(1) as f64;
             values.extend([random, 0.0]);
@@ -125,23 +131,30 @@ pub fn curve_panels(studies: &[(String, &Trials)]) -> AppResult<Vec<Panel>> {
     Ok(panels)
 }
 
-/// Draws merged studies together and tests each against the first on the same seeds.
-pub fn compare(out: &Path, dirs: &[PathBuf], labels: &[String]) -> AppResult<serde_json::Value> {
-    let loaded: Vec<Trials> = dirs
-        .iter()
-        .map(|d| load_trials(d))
-        .collect::<AppResult<_>>()?;
-    let names: Vec<String> = dirs
+/// An arm to compare: an archive file (`.csv`) or a study folder with trial logs.
+fn load_arm(path: &Path, label: Option<&String>) -> AppResult<ArmArchive> {
+    let mut arm = if path.extension().is_some_and(|e| e == "csv") {
+        ArmArchive::read(path)?
+    } else {
+        archive_of(path, &path.display().to_string(), None)?
+    };
+    if let Some(l) = label {
+        arm.meta.label = l.clone();
+    }
+    Ok(arm)
+}
+
+/// Draws studies (archives or folders) together and tests each against the first on the
+/// trials both ran: the pre-stated family (`nnddp::rl::report`: paired tests on return
+/// and spill, Holm-adjusted, paired TOST, verdicts), also written as `compare.md`.
+pub fn compare(out: &Path, paths: &[PathBuf], labels: &[String]) -> AppResult<serde_json::Value> {
+    let arms: Vec<ArmArchive> = paths
         .iter()
         .enumerate()
-        .map(|(i, d)| {
-            labels
-                .get(i)
-                .cloned()
-                .unwrap_or_else(|| d.display().to_string())
-        })
-        .collect();
-    let studies: Vec<(String, &Trials)> = names.iter().cloned().zip(loaded.iter()).collect();
+        .map(|(i, p)| load_arm(p, labels.get(i)))
+        .collect::<AppResult<_>>()?;
+    let studies: Vec<(String, &ArmArchive)> =
+        arms.iter().map(|a| (a.meta.label.clone(), a)).collect();
     draw_grid(
         &out.join("compare.png"),
         900,
@@ -149,20 +162,44 @@ pub fn compare(out: &Path, dirs: &[PathBuf], labels: &[String]) -> AppResult<ser
         1,
         &curve_panels(&studies)?,
     )?;
-    let arms = studies
+    let figures = arms
         .iter()
-        .map(|(n, t)| summarise_arm(n, &t.records, LAST, &spilled_particles))
+        .map(|a| arm_figures(a, &POURING))
         .collect::<Result<Vec<_>, _>>()?;
-    let tests = arms
+    let pairs: Vec<_> = figures.iter().skip(1).map(|b| (&figures[0], b)).collect();
+    let tests = family(&pairs, &POURING)?;
+    let table = format!(
+        "{}\n{}",
+        arms_table(&figures, &POURING),
+        family_table(&tests, &POURING)
+    );
+    nnddp::fsio::write_atomic(out.join("compare.md"), table.as_bytes())?;
+    let arm_json: Vec<serde_json::Value> = figures
         .iter()
-        .skip(1)
-        .map(|a| compare_arms(&arms[0], a))
-        .collect::<Result<Vec<_>, _>>()?;
+        .map(|f| {
+            serde_json::json!({
+                "summary": f.summary,
+                "trial_numbers": f.numbers,
+                "stuck_trials": f.stuck,
+                "late_rms_coverage_per_process": f.health,
+            })
+        })
+        .collect();
+    let test_json: Vec<serde_json::Value> = tests
+        .iter()
+        .map(|t| {
+            serde_json::json!({
+                "a": t.a, "b": t.b, "endpoint": format!("{:?}", t.endpoint),
+                "paired": t.paired, "holm_p": t.holm_p, "tost": t.tost,
+                "verdict": format!("{:?}", t.verdict),
+            })
+        })
+        .collect();
     let summary = serde_json::json!({
         "example": "pour_online",
-        "last_episodes": LAST,
-        "arms": arms,
-        "paired_against_first": tests,
+        "last_episodes": POURING.last,
+        "arms": arm_json,
+        "family_against_first": test_json,
         "out": out.display().to_string(),
     });
     nnddp::fsio::write_atomic(

@@ -5,10 +5,14 @@ use std::path::Path;
 use nnddp::fsio::write_csv;
 use nnddp::plot::draw_grid;
 use nnddp::pour::spilled_particles;
+use nnddp::rl::archive::{ArchiveMeta, ArmArchive};
 use nnddp::rl::study::tail_mean;
 use nnddp::rl::{EpisodeRecord, model_health};
 
-use super::{LAST, ModelChoice, PlannerChoice, Study, StudyArgs, curves, health, spill_penalty};
+use super::{
+    ArchiveTarget, LAST, ModelChoice, PlannerChoice, Study, StudyArgs, curves, health,
+    spill_penalty,
+};
 use crate::AppResult;
 
 /// Per-trial series of one quantity.
@@ -41,6 +45,43 @@ pub(crate) fn load_trials(dir: &Path) -> AppResult<Trials> {
     })
 }
 
+/// The outcomes archived per episode: the spill the studies test (first), then what the
+/// pouring figures also show.
+pub(crate) const ARCHIVED_OUTCOMES: [&str; 4] = [
+    nnddp::pour::SPILLED_PARTICLES,
+    "poured",
+    "spill_penalty",
+    "receiver_movement",
+];
+
+/// The archive of the trials in `dir` (`nnddp::rl::archive`). With `seed`, each trial `K`
+/// must have run on seed `seed + K` (its setup file says which).
+pub(crate) fn archive_of(dir: &Path, label: &str, seed: Option<u64>) -> AppResult<ArmArchive> {
+    let trials = nnddp::rl::load_trials(dir)?;
+    if let Some(base) = seed {
+        for (k, _) in &trials {
+            let setup = dir.join(format!("trial_{k}")).join("episodes.setup.json");
+            let text = nnddp::fsio::read_bounded(&setup, 1 << 20)?;
+            let ran: serde_json::Value = serde_json::from_str(&text)?;
+            if ran["learner"]["seed"].as_u64() != Some(base + *k as u64) {
+                return Err(format!(
+                    "{}: trial {k} ran on seed {}, not --seed {base} + {k}",
+                    dir.display(),
+                    ran["learner"]["seed"]
+                )
+                .into());
+            }
+        }
+    }
+    let meta = ArchiveMeta {
+        label: label.to_string(),
+        seed: seed.unwrap_or(0),
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        commit: String::new(),
+    };
+    Ok(ArmArchive::from_trials(meta, &ARCHIVED_OUTCOMES, &trials)?)
+}
+
 fn last_means(series: &[Vec<f64>]) -> Vec<f64> {
     series.iter().map(|s| tail_mean(s, LAST)).collect()
 }
@@ -51,7 +92,7 @@ pub(crate) fn stats(v: &[f64]) -> (f64, f64) {
 }
 
 /// Merges the trials in `out` into curves, a plot and the study's key figures.
-pub fn merge(out: &Path, args: &StudyArgs) -> AppResult<Study> {
+pub fn merge(out: &Path, args: &StudyArgs, target: Option<&ArchiveTarget>) -> AppResult<Study> {
     let t = load_trials(out)?;
     let label = format!(
         "{}-Sum/{}",
@@ -64,7 +105,14 @@ pub fn merge(out: &Path, args: &StudyArgs) -> AppResult<Study> {
             PlannerChoice::Cem => "CEM",
         }
     );
-    let mut panels = curves::curve_panels(&[(label.clone(), &t)])?;
+    let mut archive = archive_of(out, &label, Some(args.seed))?;
+    archive.write(out.join("archive.csv"))?;
+    if let Some(target) = target {
+        archive.meta.label = target.label.clone().unwrap_or(label.clone());
+        archive.meta.commit = target.commit.clone();
+        archive.write(&target.path)?;
+    }
+    let mut panels = curves::curve_panels(&[(label.clone(), &archive)])?;
     panels.extend(health::health_panels(&t));
     draw_grid(&out.join("learning_curves.png"), 900, 380, 1, &panels)?;
     let smooth_returns = curves::curve(&t.returns)?;

@@ -65,6 +65,17 @@ pub struct StudyArgs {
     pub regret: Option<nnddp::rl::Regret>,
 }
 
+/// Where `--merge` also writes the study's archive (`nnddp::rl::archive`), for the
+/// repository's `results/archive/`.
+pub struct ArchiveTarget {
+    /// The archive file.
+    pub path: std::path::PathBuf,
+    /// The arm's label in tables (default: the method's, e.g. `DNN-Sum/Grad`).
+    pub label: Option<String>,
+    /// The commit of the binary that ran the study.
+    pub commit: String,
+}
+
 /// A merged study's key figures.
 pub struct Study {
     pub summary: serde_json::Value,

@@ -36,7 +36,10 @@ mod planning;
 mod restore;
 mod trial;
 
+pub mod archive;
 pub mod checkpoint;
+#[cfg(feature = "stats")]
+pub mod report;
 #[cfg(feature = "stats")]
 pub mod stats;
 #[cfg(feature = "stats")]

@@ -72,34 +72,67 @@ pub fn summarise_arm(
             })
             .collect()
     };
-    let mut last_returns = Vec::new();
-    let mut last_failures = Vec::new();
-    let (mut free, mut late) = (0usize, 0usize);
-    for t in trials {
-        let returns: Vec<f64> = t.iter().map(|r| r.total_reward).collect();
-        let failed = count(t)?;
-        last_returns.push(tail_mean(&returns, last));
-        last_failures.push(tail_mean(&failed, last));
-        let tail = &failed[failed.len().saturating_sub(last)..];
-        free += tail.iter().filter(|s| **s == 0.0).count();
-        late += tail.len();
-    }
+    let returns: Vec<Vec<f64>> = trials
+        .iter()
+        .map(|t| t.iter().map(|r| r.total_reward).collect())
+        .collect();
+    let failed = trials
+        .iter()
+        .map(|t| count(t))
+        .collect::<Result<Vec<_>>>()?;
     let random: Vec<f64> = trials
         .iter()
         .flatten()
         .filter(|r| r.random)
         .map(|r| r.total_reward)
         .collect();
+    summarise_series(label, &returns, &failed, &random, last)
+}
+
+/// [`summarise_arm`] from the series themselves: per trial its returns and failure counts
+/// per episode, and the returns of all random-action episodes.
+///
+/// # Errors
+/// Fewer than 2 trials, an empty trial, series of different lengths or non-finite values.
+pub fn summarise_series(
+    label: &str,
+    returns: &[Vec<f64>],
+    failures: &[Vec<f64>],
+    random_returns: &[f64],
+    last: usize,
+) -> Result<ArmSummary> {
+    if returns.len() < 2
+        || returns.len() != failures.len()
+        || returns
+            .iter()
+            .zip(failures)
+            .any(|(r, f)| r.is_empty() || r.len() != f.len())
+    {
+        return Err(Error::invalid(
+            "trials",
+            format!("{label}: needs at least 2 trials with as many returns as failure counts"),
+        ));
+    }
+    let mut last_returns = Vec::new();
+    let mut last_failures = Vec::new();
+    let (mut free, mut late) = (0usize, 0usize);
+    for (r, failed) in returns.iter().zip(failures) {
+        last_returns.push(tail_mean(r, last));
+        last_failures.push(tail_mean(failed, last));
+        let tail = &failed[failed.len().saturating_sub(last)..];
+        free += tail.iter().filter(|s| **s == 0.0).count();
+        late += tail.len();
+    }
     Ok(ArmSummary {
         label: label.to_string(),
-        trials: trials.len(),
-        episodes: trials.iter().map(|t| t.len()).min().unwrap_or(0),
+        trials: returns.len(),
+        episodes: returns.iter().map(|t| t.len()).min().unwrap_or(0),
         last_return: bootstrap_mean_ci(&last_returns, 0.95, RESAMPLES, 1)?,
         last_failure: bootstrap_mean_ci(&last_failures, 0.95, RESAMPLES, 2)?,
         last_returns,
         last_failures,
         failure_free_share: free as f64 / late.max(1) as f64,
-        random_return: random.iter().sum::<f64>() / random.len().max(1) as f64,
+        random_return: random_returns.iter().sum::<f64>() / random_returns.len().max(1) as f64,
     })
 }
 

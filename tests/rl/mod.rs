@@ -358,6 +358,7 @@ fn the_loop_drives_the_pouring_simulation() {
     }
     assert_eq!(learner.models()[1].input_dim(), 5);
 }
+mod archive;
 mod calibration;
 mod exploration;
 mod reliability;
