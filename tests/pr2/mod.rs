@@ -408,3 +408,27 @@ fn a_hostile_robot_server_cannot_hold_flood_or_fool_the_client() {
         Some(RobotError::Protocol { .. })
     ));
 }
+
+/// Regression: the pouring height `SimPr2::move_to` plans (`PourTask::set_pour_height`)
+/// was ignored, the cup always moved at `motion.pour_height`, so the robot's height action
+/// changed nothing.
+#[cfg(feature = "sim")]
+#[test]
+fn the_pour_height_set_for_an_episode_is_where_the_cup_pours() {
+    use nnddp::pour::PourTask;
+    let mut scene = SimPr2Config::robot_scene();
+    scene.material.particles = 40;
+    let lip_z = |height: Option<f64>| {
+        let mut task = PourTask::new(scene.clone()).unwrap();
+        task.reset(1).unwrap();
+        task.execute(&DVector::from_element(1, 0.5)).unwrap();
+        if let Some(h) = height {
+            task.set_pour_height(h).unwrap();
+        }
+        task.execute(&DVector::from_vec(vec![-0.06, 0.0])).unwrap();
+        task.execute(&DVector::zeros(0)).unwrap()[3]
+    };
+    let (low, high) = (lip_z(Some(0.12)), lip_z(Some(0.17)));
+    assert!((high - low - 0.05).abs() < 0.005, "lip at {low} and {high}");
+    assert_eq!(lip_z(None), lip_z(Some(scene.motion.pour_height)));
+}

@@ -304,7 +304,7 @@ impl PourTask {
         let pivot = [
             ep.receiver_start[0] + target[0] - lip[0],
             ep.receiver_start[1] + target[1],
-            config.motion.pour_height,
+            ep.pour_height.unwrap_or(config.motion.pour_height),
         ];
         ep.machine
             .as_mut()
