@@ -133,8 +133,10 @@ impl Default for SafetyBounds {
         // the cup's bottom would hit the rim at any of these heights. Shaking below 3 mm moves
         // nothing on the simulated robot (0-2 mm pour 0-1 particles, 2.5 mm 3-8, 3 mm
         // 11-12), a region where every action looks alike and a learner can stay for good.
+        // Below a lip 7 cm above the rim the cup's bottom would be below the table (the
+        // simulated robot refuses such a pose, as a real one's planner would).
         SafetyBounds {
-            height: [0.02, 0.15],
+            height: [0.07, 0.15],
             distance: [0.045, 0.12],
             amplitude: [0.003, 0.012],
         }

@@ -2,7 +2,8 @@
 //!
 //! * Workspace: the shoulder stands at `shoulder` (robot frame = scene frame); the lip must
 //!   stay within `[reach_min, reach_max]` horizontally of it and below `max_lip_height`,
-//!   and the cup's bottom must clear the receiver's rim when the cup is over the receiver.
+//!   the cup's bottom must clear the table, and the receiver's rim when the cup is over
+//!   the receiver.
 //!   Anything else is [`RobotError::Unreachable`] with the reason.
 //! * Grasp: fixed at half the cup's height (the robot holds the cup from the start).
 //! * Cameras: camera 1 measures `x`, camera 2 `y`; each reports the receiver movement, the
@@ -104,6 +105,9 @@ pub struct SimPr2 {
 
 const GRASP: f64 = 0.5;
 
+/// The least height of the cup's bottom above the table when it arrives (m).
+const GROUND_CLEARANCE: f64 = 0.005;
+
 impl SimPr2 {
     /// Builds the scene (settles the filled cup once).
     ///
@@ -174,6 +178,14 @@ impl SimPr2 {
         let lip_local = self.config.scene.lip_tip(GRASP * height);
         let pivot_z = lip[2] - lip_local[2];
         let bottom = pivot_z - GRASP * height;
+        if bottom < GROUND_CLEARANCE {
+            return Err(RobotError::Unreachable {
+                reason: format!(
+                    "the cup's bottom ({bottom:.3} m) would be below the table (clearance {GROUND_CLEARANCE} m)"
+                ),
+            }
+            .into());
+        }
         let over_receiver = pose.distance < 0.5 * g.receiver_inner[0] + g.wall;
         if over_receiver && bottom < rim + 0.005 {
             return Err(RobotError::Unreachable {
