@@ -284,53 +284,36 @@ fn the_plain_stop_counts_only_landed_spill() {
         landing_prediction: false,
         ..TaskSettings::default()
     };
+    let after = |poured, spilled, flowing, missing| {
+        let mut m = flowing_machine_with(&plain);
+        m.advance(
+            DT,
+            FlowStatus {
+                poured,
+                spilled,
+                flowing,
+                missing,
+            },
+        );
+        m
+    };
     // 5 in the air predicted to miss: the plain stop neither stops nor counts them as
     // missing; they count as headed into the receiver (50 + 5 reaches the target of 55).
-    let mut m = flowing_machine_with(&plain);
-    m.advance(
-        DT,
-        FlowStatus {
-            poured: 40,
-            flowing: 5,
-            missing: 5,
-            ..FlowStatus::default()
-        },
+    assert_eq!(
+        after(40, 0, 5, 5).stop_reason(),
+        None,
+        "nothing landed outside"
     );
-    assert_eq!(m.stop_reason(), None, "nothing landed outside yet");
-    let mut m = flowing_machine_with(&plain);
-    m.advance(
-        DT,
-        FlowStatus {
-            poured: 50,
-            flowing: 5,
-            missing: 5,
-            ..FlowStatus::default()
-        },
+    assert_eq!(
+        after(50, 0, 5, 5).stop_reason(),
+        Some(FlowStop::TargetReached)
     );
-    assert_eq!(m.stop_reason(), Some(FlowStop::TargetReached));
     // 5 on the ground: the spill limit.
-    let mut m = flowing_machine_with(&plain);
-    m.advance(
-        DT,
-        FlowStatus {
-            poured: 20,
-            spilled: 5,
-            ..FlowStatus::default()
-        },
-    );
-    assert_eq!(m.stop_reason(), Some(FlowStop::SpillLimit));
+    assert_eq!(after(20, 5, 0, 0).stop_reason(), Some(FlowStop::SpillLimit));
     // A predicted miss does not make the cup tip back: it keeps tipping.
-    let mut m = flowing_machine_with(&plain);
-    let last = m.pose().tilt;
-    m.advance(
-        DT,
-        FlowStatus {
-            flowing: 1,
-            missing: 1,
-            ..FlowStatus::default()
-        },
-    );
-    assert!(m.pose().tilt > last, "{} after {last}", m.pose().tilt);
+    let last = flowing_machine_with(&plain).pose().tilt;
+    let tilt = after(0, 0, 1, 1).pose().tilt;
+    assert!(tilt > last, "{tilt} after {last}");
 }
 
 #[test]

@@ -267,7 +267,10 @@ fn the_results_tables_equal_the_archive() {
             }
         }
     }
-    assert!(bytes <= 20 << 20, "the archive is {bytes} bytes, over 20 MiB");
+    assert!(
+        bytes <= 20 << 20,
+        "the archive is {bytes} bytes, over 20 MiB"
+    );
     if rendered != doc {
         let first = doc
             .lines()
