@@ -62,7 +62,7 @@ fn unreachable_poses_are_rejected_with_the_reason() {
     let mut robot = sim();
     robot.wait_for_operator(1).unwrap();
     match robot.move_to(PourPose {
-        height: 0.03,
+        height: 0.09,
         distance: 0.0,
     }) {
         Err(e) => match e.task_error::<RobotError>() {
@@ -77,7 +77,7 @@ fn unreachable_poses_are_rejected_with_the_reason() {
     let mut robot = SimPr2::new(config).unwrap();
     robot.wait_for_operator(1).unwrap();
     match robot.move_to(PourPose {
-        height: 0.05,
+        height: 0.10,
         distance: 0.06,
     }) {
         Err(e) => match e.task_error::<RobotError>() {
@@ -221,7 +221,7 @@ fn connect(addr: &str) -> nnddp::Result<RemotePr2> {
 
 fn episode(task: &mut Pr2Task<RemotePr2>) -> nnddp::Result<Vec<DVector<f64>>> {
     let mut states = vec![task.reset(3)?];
-    for a in [vec![0.05, 0.06], vec![0.005], vec![]] {
+    for a in [vec![0.10, 0.06], vec![0.005], vec![]] {
         states.push(task.execute(&DVector::from_vec(a))?);
     }
     Ok(states)
@@ -233,7 +233,7 @@ fn remote_robot_runs_a_full_episode() {
     let mut task = Pr2Task::new(connect(&addr).unwrap(), SafetyBounds::default(), 100.0).unwrap();
     let s = episode(&mut task).unwrap();
     assert_eq!(s[0].as_slice(), &[0.03, 0.01]);
-    assert_eq!(s[1].as_slice(), &[0.05, 0.06, 0.03, 0.01]);
+    assert_eq!(s[1].as_slice(), &[0.10, 0.06, 0.03, 0.01]);
     assert_eq!(s[2].len(), 8);
     assert_eq!(s[3].as_slice(), &[0.09, 0.0]);
     let r3 = task.reward(3).unwrap().value(&s[3]).unwrap();
@@ -342,7 +342,7 @@ fn completed_episodes_survive_a_dropped_connection() {
 #[test]
 fn a_hostile_robot_server_cannot_hold_flood_or_fool_the_client() {
     let pose = PourPose {
-        height: 0.05,
+        height: 0.10,
         distance: 0.06,
     };
     // No token, no robot.
@@ -431,4 +431,33 @@ fn the_pour_height_set_for_an_episode_is_where_the_cup_pours() {
     let (low, high) = (lip_z(Some(0.12)), lip_z(Some(0.17)));
     assert!((high - low - 0.05).abs() < 0.005, "lip at {low} and {high}");
     assert_eq!(lip_z(None), lip_z(Some(scene.motion.pour_height)));
+}
+
+/// A pose whose cup would end below the table is refused with the reason (the planned
+/// height is in effect since the fix above).
+#[cfg(feature = "sim")]
+#[test]
+fn a_cup_below_the_table_is_unreachable() {
+    let mut robot = sim();
+    robot.wait_for_operator(1).unwrap();
+    let err = robot
+        .move_to(PourPose {
+            height: 0.03,
+            distance: 0.08,
+        })
+        .map(|_| ())
+        .unwrap_err();
+    match err.task_error::<RobotError>() {
+        Some(RobotError::Unreachable { reason }) => assert!(reason.contains("table"), "{reason}"),
+        _ => panic!("{err:?}"),
+    }
+    assert!(
+        robot
+            .move_to(PourPose {
+                height: SafetyBounds::default().height[0],
+                distance: 0.08,
+            })
+            .is_ok(),
+        "the lowest height of the safety bounds is reachable"
+    );
 }
