@@ -136,7 +136,7 @@ fn load_arm(path: &Path, label: Option<&String>) -> AppResult<ArmArchive> {
     let mut arm = if path.extension().is_some_and(|e| e == "csv") {
         ArmArchive::read(path)?
     } else {
-        archive_of(path, &path.display().to_string(), None)?
+        archive_of(path, &path.display().to_string())?
     };
     if let Some(l) = label {
         arm.meta.label = l.clone();

@@ -54,32 +54,42 @@ pub(crate) const ARCHIVED_OUTCOMES: [&str; 4] = [
     "receiver_movement",
 ];
 
-/// The archive of the trials in `dir` (`nnddp::rl::archive`). With `seed`, each trial `K`
-/// must have run on seed `seed + K` (its setup file says which).
-pub(crate) fn archive_of(dir: &Path, label: &str, seed: Option<u64>) -> AppResult<ArmArchive> {
-    let trials = nnddp::rl::load_trials(dir)?;
-    if let Some(base) = seed {
-        for (k, _) in &trials {
-            let setup = dir.join(format!("trial_{k}")).join("episodes.setup.json");
-            let text = nnddp::fsio::read_bounded(&setup, 1 << 20)?;
-            let ran: serde_json::Value = serde_json::from_str(&text)?;
-            if ran["learner"]["seed"].as_u64() != Some(base + *k as u64) {
-                return Err(format!(
-                    "{}: trial {k} ran on seed {}, not --seed {base} + {k}",
-                    dir.display(),
-                    ran["learner"]["seed"]
-                )
-                .into());
-            }
-        }
-    }
+/// The archive of the trials in `dir` (`nnddp::rl::archive`), loaded from their logs.
+pub(crate) fn archive_of(dir: &Path, label: &str) -> AppResult<ArmArchive> {
+    archive(label, 0, &nnddp::rl::load_trials(dir)?)
+}
+
+/// The archive of logged trials `(K, records)` that ran on seeds `seed + K`.
+fn archive(
+    label: &str,
+    seed: u64,
+    trials: &[(usize, impl AsRef<[EpisodeRecord]>)],
+) -> AppResult<ArmArchive> {
     let meta = ArchiveMeta {
         label: label.to_string(),
-        seed: seed.unwrap_or(0),
+        seed,
         command: std::env::args().collect::<Vec<_>>().join(" "),
         commit: String::new(),
     };
-    Ok(ArmArchive::from_trials(meta, &ARCHIVED_OUTCOMES, &trials)?)
+    Ok(ArmArchive::from_trials(meta, &ARCHIVED_OUTCOMES, trials)?)
+}
+
+/// Checks that each trial `K` in `dir` ran on seed `base + K` (its setup file says which).
+fn check_seeds(dir: &Path, numbers: &[usize], base: u64) -> AppResult {
+    for k in numbers {
+        let setup = dir.join(format!("trial_{k}")).join("episodes.setup.json");
+        let text = nnddp::fsio::read_bounded(&setup, 1 << 20)?;
+        let ran: serde_json::Value = serde_json::from_str(&text)?;
+        if ran["learner"]["seed"].as_u64() != Some(base + *k as u64) {
+            return Err(format!(
+                "{}: trial {k} ran on seed {}, not --seed {base} + {k}",
+                dir.display(),
+                ran["learner"]["seed"]
+            )
+            .into());
+        }
+    }
+    Ok(())
 }
 
 fn last_means(series: &[Vec<f64>]) -> Vec<f64> {
@@ -105,7 +115,14 @@ pub fn merge(out: &Path, args: &StudyArgs, target: Option<&ArchiveTarget>) -> Ap
             PlannerChoice::Cem => "CEM",
         }
     );
-    let mut archive = archive_of(out, &label, Some(args.seed))?;
+    check_seeds(out, &t.numbers, args.seed)?;
+    let logged: Vec<(usize, &[EpisodeRecord])> = t
+        .numbers
+        .iter()
+        .zip(&t.records)
+        .map(|(k, r)| (*k, r.as_slice()))
+        .collect();
+    let mut archive = archive(&label, args.seed, &logged)?;
     archive.write(out.join("archive.csv"))?;
     if let Some(target) = target {
         archive.meta.label = target.label.clone().unwrap_or(label.clone());

@@ -31,7 +31,7 @@ use crate::rl::archive::ArmArchive;
 use crate::rl::stats::{
     Equivalence, MeanCi, PairedComparison, holm_adjust, paired_comparison, paired_tost,
 };
-use crate::rl::study::{ArmSummary, summarise_series, tail_mean};
+use crate::rl::study::{ArmSummary, summarise_series};
 
 /// The design a report follows.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -156,16 +156,20 @@ pub struct FamilyTest {
     pub verdict: Verdict,
 }
 
+/// An arm's per-trial late values of `endpoint`.
+fn late_values(f: &ArmFigures, endpoint: Endpoint) -> &[f64] {
+    match endpoint {
+        Endpoint::Return => &f.summary.last_returns,
+        Endpoint::Failures => &f.summary.last_failures,
+    }
+}
+
 /// The late values of `a` and `b` on the trial numbers both ran.
 fn paired_values(a: &ArmFigures, b: &ArmFigures, endpoint: Endpoint) -> (Vec<f64>, Vec<f64>) {
-    let pick = |f: &ArmFigures| match endpoint {
-        Endpoint::Return => f.summary.last_returns.clone(),
-        Endpoint::Failures => f.summary.last_failures.clone(),
-    };
-    let (va, vb) = (pick(a), pick(b));
+    let vb = late_values(b, endpoint);
     a.numbers
         .iter()
-        .zip(&va)
+        .zip(late_values(a, endpoint))
         .filter_map(|(k, x)| {
             let j = b.numbers.iter().position(|m| m == k)?;
             Some((*x, vb[j]))
@@ -391,12 +395,4 @@ fn render_block(header: &str, root: &Path, spec: &ReportSpec) -> Result<String> 
             format!("unknown block kind `{other}`"),
         )),
     }
-}
-
-/// The late return of each trial of an archived arm (a convenience for checks).
-pub fn last_returns(arm: &ArmArchive, last: usize) -> Vec<f64> {
-    arm.series(|e| e.total_reward)
-        .iter()
-        .map(|s| tail_mean(s, last))
-        .collect()
 }

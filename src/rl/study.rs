@@ -1,15 +1,15 @@
 //! Summaries of on-line learning studies (RESULTS.md), for any task: per arm, the trials'
 //! late-episode return and failures (a count per episode the caller names, e.g. the
 //! pouring task's spilled particles, `nnddp::pour::spilled_particles`) with bootstrap
-//! confidence intervals and the share of failure-free episodes; between arms whose trial `k` ran on the same seed, paired tests
-//! ([`crate::rl::stats`]); and the learning curves of the paper's Figs. 7 and 8 (a trailing
+//! confidence intervals and the share of failure-free episodes (the paired tests between
+//! arms are [`crate::rl::report`]'s); and the learning curves of the paper's Figs. 7 and 8 (a trailing
 //! moving average per trial, then the mean over trials with its interval).
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::rl::EpisodeRecord;
-use crate::rl::stats::{MeanCi, PairedComparison, bootstrap_mean_ci, paired_comparison};
+use crate::rl::stats::{MeanCi, bootstrap_mean_ci};
 
 /// Bootstrap resamples of every interval.
 pub const RESAMPLES: usize = 4000;
@@ -133,32 +133,6 @@ pub fn summarise_series(
         last_failures,
         failure_free_share: free as f64 / late.max(1) as f64,
         random_return: random_returns.iter().sum::<f64>() / random_returns.len().max(1) as f64,
-    })
-}
-
-/// Paired tests of arm `a` against arm `b` on the same seeds.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ArmComparison {
-    /// `a`'s label.
-    pub a: String,
-    /// `b`'s label.
-    pub b: String,
-    /// Late-episode return, `a − b`.
-    pub last_return: PairedComparison,
-    /// Late-episode failure count, `a − b`.
-    pub last_failure: PairedComparison,
-}
-
-/// Compares two arms trial by trial (trial `k` of each ran on the same seed).
-///
-/// # Errors
-/// Different numbers of trials.
-pub fn compare_arms(a: &ArmSummary, b: &ArmSummary) -> Result<ArmComparison> {
-    Ok(ArmComparison {
-        a: a.label.clone(),
-        b: b.label.clone(),
-        last_return: paired_comparison(&a.last_returns, &b.last_returns)?,
-        last_failure: paired_comparison(&a.last_failures, &b.last_failures)?,
     })
 }
 

@@ -95,16 +95,16 @@ pub struct ArmArchive {
 
 impl ArmArchive {
     /// The archive of logged trials (`(K, records)`, as [`load_trials`](crate::rl::load_trials)
-    /// gives them), keeping the named outcomes.
+    /// gives them, or borrowed slices of them), keeping the named outcomes.
     ///
     /// # Errors
     /// No trials, or a trial without episodes.
     pub fn from_trials(
         meta: ArchiveMeta,
         outcomes: &[&str],
-        trials: &[(usize, Vec<EpisodeRecord>)],
+        trials: &[(usize, impl AsRef<[EpisodeRecord]>)],
     ) -> Result<Self> {
-        if trials.is_empty() || trials.iter().any(|(_, r)| r.is_empty()) {
+        if trials.is_empty() || trials.iter().any(|(_, r)| r.as_ref().is_empty()) {
             return Err(Error::invalid(
                 "trials",
                 format!("{}: needs trials with episodes", meta.label),
@@ -112,7 +112,7 @@ impl ArmArchive {
         }
         let processes = trials
             .iter()
-            .flat_map(|(_, r)| r.iter().map(|e| e.predictions.len()))
+            .flat_map(|(_, r)| r.as_ref().iter().map(|e| e.predictions.len()))
             .max()
             .unwrap_or(0);
         let mut sorted: Vec<ArchivedTrial> = trials
@@ -120,6 +120,7 @@ impl ArmArchive {
             .map(|(k, records)| ArchivedTrial {
                 number: *k,
                 episodes: records
+                    .as_ref()
                     .iter()
                     .map(|r| archive_episode(r, outcomes, processes))
                     .collect(),
