@@ -1,6 +1,7 @@
 //! The `control` group: one control step's plan (a re-plan from a warm start) over the
 //! benchmarks' receding horizon, with the examples' default planner and network (64×64,
-//! trained on 2000 random-action transitions of the state change):
+//! trained on 2000 random-action transitions of the state change, its angles kept on the
+//! unit circle as the learner does):
 //!
 //! * `pendulum_ddp_nn`: Pendulum-v1, 20 steps, gradient ascent with a line search, 5
 //!   iterations, 3 starting guesses (the `pendulum` example's defaults);
@@ -20,13 +21,14 @@ use nnddp::ddp::{
 };
 use nnddp::nn::{NnModel, NnParams};
 use nnddp::task::StepTask;
-use nnddp::{Gaussian, LearningModel, ProcessModel, StateChange};
+use nnddp::{Gaussian, LearningModel, ProcessModel, StateChange, UnitCircle};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 use std::hint::black_box;
 
-/// A 64×64 network of the state change trained on `samples` random-action transitions.
-fn trained<T: StepTask>(task: &mut T, samples: usize) -> StateChange<NnModel> {
+/// A 64×64 network of the state change trained on `samples` random-action transitions,
+/// the task's angles on the unit circle.
+fn trained<T: StepTask>(task: &mut T, samples: usize) -> UnitCircle<StateChange<NnModel>> {
     let (dx, du) = (task.state_dim(), task.action_bounds().dim());
     let params = NnParams::default().with_hidden(&[64, 64]).with_seed(3);
     let mut model =
@@ -44,7 +46,7 @@ fn trained<T: StepTask>(task: &mut T, samples: usize) -> StateChange<NnModel> {
         }
     }
     model.fit().expect("fit");
-    model
+    UnitCircle::new(model, task.angles()).expect("the task's angles fit its state")
 }
 
 /// The chain of `horizon` steps of `model` with the task's rewards, and a warm start.

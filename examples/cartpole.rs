@@ -22,6 +22,9 @@ struct Args {
     /// Seeds 0, 1, … (10 for the benchmark).
     #[arg(long, default_value_t = 3)]
     seeds: u64,
+    /// The first seed (seeds `first-seed … first-seed + seeds − 1`).
+    #[arg(long, default_value_t = 0)]
+    first_seed: u64,
     /// Episodes per seed.
     #[arg(long, default_value_t = 15)]
     episodes: usize,
@@ -47,6 +50,12 @@ struct Args {
     /// Hidden layer widths of the network model.
     #[arg(long, value_delimiter = ',', default_values_t = [64, 64])]
     hidden: Vec<usize>,
+    /// Weight decay of the mean network's training (`TrainParams::weight_decay`).
+    #[arg(long, default_value_t = nnddp::nn::TrainParams::default().weight_decay)]
+    weight_decay: f64,
+    /// Most updates per training call of the mean network (`TrainParams::max_updates`).
+    #[arg(long, default_value_t = nnddp::nn::TrainParams::default().max_updates)]
+    max_updates: usize,
     /// Re-fit the learned models every this many steps within an episode (default: after
     /// each episode).
     #[arg(long)]
@@ -58,6 +67,10 @@ struct Args {
     /// not part of the episode's cost).
     #[arg(long, default_value_t = CartPoleConfig::default().track_penalty)]
     track_penalty: f64,
+    /// Warm-start each re-plan from the previous plan rolled out through iLQR's feedback
+    /// law (`LearnerConfig::feedback_warm_start`) instead of its actions shifted.
+    #[arg(long)]
+    feedback_warm_start: bool,
     /// Arms to run (of nn, lwr, true, random).
     #[arg(long, value_delimiter = ',', default_values_t = ARMS.map(String::from))]
     arms: Vec<String>,
@@ -72,6 +85,14 @@ fn swing_up(track_penalty: f64) -> AppResult<impl Fn() -> CartPoleSwingUp + Sync
     Ok(move || CartPoleSwingUp::new(config).expect("checked above"))
 }
 
+/// The network model: the default settings with the widths and training budget asked for.
+fn network(args: &Args) -> NnParams {
+    let mut nn = NnParams::default().with_hidden(&args.hidden);
+    nn.train.weight_decay = args.weight_decay;
+    nn.train.max_updates = args.max_updates;
+    nn
+}
+
 fn main() -> AppResult {
     let args = Args::parse();
     let out = nnddp::plot::prepare_output(&args.out)?;
@@ -79,10 +100,11 @@ fn main() -> AppResult {
         name: "cartpole",
         make_task: Box::new(swing_up(args.track_penalty)?),
         true_model: |c: &CartPoleSwingUp| c.true_model(),
-        nn: NnParams::default().with_hidden(&args.hidden),
+        nn: network(&args),
         learner: LearnerConfig {
             mean_propagation: args.mean_propagation,
             refit_every: args.refit_every,
+            feedback_warm_start: args.feedback_warm_start,
             ..LearnerConfig::receding_horizon(args.horizon, 1, args.random_episodes)
         },
         planner: control::planner(control::PlannerChoice {
@@ -92,7 +114,7 @@ fn main() -> AppResult {
             population: args.population,
         })?,
         episodes: args.episodes,
-        seeds: (0..args.seeds).collect(),
+        seeds: (args.first_seed..args.first_seed + args.seeds).collect(),
         late: args.episodes.saturating_sub(5)..args.episodes,
         pose: Pose {
             angle: |x| x[3].atan2(x[2]),

@@ -21,6 +21,9 @@ struct Args {
     /// Seeds 0, 1, … (10 for the benchmark).
     #[arg(long, default_value_t = 3)]
     seeds: u64,
+    /// The first seed (seeds `first-seed … first-seed + seeds − 1`).
+    #[arg(long, default_value_t = 0)]
+    first_seed: u64,
     /// Episodes per seed.
     #[arg(long, default_value_t = 10)]
     episodes: usize,
@@ -66,7 +69,7 @@ fn main() -> AppResult {
             population: 24,
         })?,
         episodes: args.episodes,
-        seeds: (0..args.seeds).collect(),
+        seeds: (args.first_seed..args.first_seed + args.seeds).collect(),
         late: args.episodes / 2..args.episodes,
         pose: Pose {
             angle: |x| x[1].atan2(x[0]),

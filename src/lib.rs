@@ -46,7 +46,8 @@
 //! [`task`] (the [`DecomposedTask`](task::DecomposedTask) and [`StepTask`](task::StepTask)
 //! traits, action bounds, rewards on states and stages), [`control`] (Gymnasium's
 //! Pendulum-v1 and a cart-pole swing-up on CartPole-v1's equations, docs/control.md),
-//! [`StateChange`] (models of the state's change), `pour` (feature `sim`: the rapier3d pouring simulation,
+//! [`StateChange`] (models of the state's change), [`UnitCircle`] (angles kept on the unit
+//! circle), `pour` (feature `sim`: the rapier3d pouring simulation,
 //! Section IV), [`pr2`] (the robot task of Section V, simulated or over TCP), [`rl`] (the
 //! on-line learning loop, its episode log, checkpoints and studies), [`fsio`] (atomic
 //! and bounded file access). [`prelude`] imports the common names at once.
@@ -54,6 +55,7 @@
 
 mod adjoint;
 pub mod analytic;
+mod angles;
 mod check;
 pub mod control;
 pub mod ddp;
@@ -90,6 +92,7 @@ pub use rand;
 /// a user's own noise models and tasks.
 pub use rand_distr;
 
+pub use angles::{UnitCircle, check_angles, project_prediction};
 pub use error::{Error, Result};
 pub use gaussian::{CovStructure, Gaussian, MAX_MAGNITUDE};
 pub use model::{FitReport, FitStopReason, LearningModel, MomentAdjoint, Prediction, ProcessModel};

@@ -82,6 +82,7 @@ impl<T: StepTask + 'static> Bench<T> {
         let exact = LearnerConfig {
             random_episodes: if arm == "random" { self.episodes } else { 0 },
             predict_change: false,
+            project_angles: false, // the true model's angles are on the circle already
             calibration: None,
             ..config
         };

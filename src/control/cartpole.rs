@@ -265,6 +265,11 @@ impl StepTask for CartPoleSwingUp {
         5
     }
 
+    /// `(cos θ, sin θ)` at 2 and 3.
+    fn angles(&self) -> &[usize] {
+        &[2]
+    }
+
     fn action_bounds(&self) -> &ActionBounds {
         &self.bounds
     }

@@ -204,6 +204,11 @@ impl StepTask for Pendulum {
         3
     }
 
+    /// `(cos θ, sin θ)` at 0 and 1.
+    fn angles(&self) -> &[usize] {
+        &[0]
+    }
+
     fn action_bounds(&self) -> &ActionBounds {
         &self.bounds
     }

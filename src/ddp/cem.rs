@@ -236,6 +236,7 @@ fn finish(stage: usize, best: (f64, Actions), report: PlanReport) -> Plan {
         actions: best.1,
         value: Some(best.0),
         report,
+        feedback: None,
     }
 }
 

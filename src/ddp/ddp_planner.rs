@@ -184,6 +184,7 @@ impl<'c, 'a> Search<'c, 'a> {
             actions: self.best.1,
             value: Some(self.best.0),
             report: self.report,
+            feedback: None,
         }
     }
 

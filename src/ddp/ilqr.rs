@@ -38,6 +38,7 @@ use crate::check::{at_least, non_negative, positive};
 use crate::ddp::box_qp::BoxQp;
 use crate::ddp::chain::{Chain, Rollout, stage_input};
 use crate::ddp::criterion::Criterion;
+use crate::ddp::feedback::Feedback;
 use crate::ddp::plan::{
     PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason,
 };
@@ -139,6 +140,14 @@ impl Regularization {
         }
     }
 
+    /// `μ = 0` at first, `min` after the first failure.
+    fn unregularized(min: f64) -> Self {
+        Regularization {
+            mu: 0.0,
+            ..Regularization::new(min)
+        }
+    }
+
     fn value(&self) -> f64 {
         self.mu
     }
@@ -230,7 +239,10 @@ impl Planner for IlqrPlanner {
             }
         }
         report.phases.push(phase);
-        finish(n, value, roll, report).checked()
+        let feedback = feedback_at(chain, &roll, c.regularization)?;
+        let mut plan = finish(n, value, roll, report);
+        plan.feedback = feedback;
+        plan.checked()
     }
 }
 
@@ -240,7 +252,21 @@ fn finish(stage: usize, value: f64, roll: Rollout, report: PlanReport) -> Plan {
         actions: roll.actions,
         value: Some(value),
         report,
+        feedback: None,
     }
+}
+
+/// The feedback law around the final rollout, from one more backward pass at it, without
+/// regularization unless `Q_uu` needs it (`None` when it cannot be made positive definite).
+fn feedback_at(chain: &Chain<'_>, roll: &Rollout, regularization: f64) -> Result<Option<Feedback>> {
+    let mut mu = Regularization::unregularized(regularization);
+    Ok(backward(chain, roll, &mut mu)?.map(|gains| Feedback {
+        states: roll.states[..gains.fb.len()]
+            .iter()
+            .map(|s| s.mean().clone())
+            .collect(),
+        gains: gains.fb,
+    }))
 }
 
 /// The cost's gradient and Hessian of a reward at `x` (zero without one).

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::ddp::chain::{Actions, Chain};
 use crate::ddp::criterion::Criterion;
+use crate::ddp::feedback::Feedback;
 use crate::error::{Result, check_dim, check_finite};
 use crate::gaussian::Gaussian;
 
@@ -164,6 +165,10 @@ pub struct Plan {
     pub value: Option<f64>,
     /// What the planner did.
     pub report: PlanReport,
+    /// The feedback law around the plan, from planners that compute one (iLQR); a
+    /// receding-horizon loop warm-starts the next plan through it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feedback: Option<Feedback>,
 }
 
 impl Plan {
@@ -197,6 +202,7 @@ impl Plan {
             actions,
             value: None,
             report: PlanReport::new(planner, StopReason::ModelsNotReady),
+            feedback: None,
         }
     }
 }

@@ -42,11 +42,21 @@ pub struct LearnerConfig {
     /// last action repeated to fill the horizon), before the past episodes' actions.
     #[serde(default)]
     pub warm_start: bool,
+    /// With [`Self::warm_start`], roll the previous plan out from the state reached
+    /// through its feedback law when the planner gave one (iLQR's,
+    /// [`Feedback`](crate::ddp::Feedback)), instead of shifting its actions open-loop.
+    #[serde(default)]
+    pub feedback_warm_start: bool,
     /// Train each model on the change of the state, `x_{n+1} − x_n`, and predict
     /// `x_n + Δ` ([`StateChange`](crate::StateChange)); needs equal dimensions of
     /// consecutive states.
     #[serde(default)]
     pub predict_change: bool,
+    /// Keep the angles a task's states hold as `(cos θ, sin θ)` pairs
+    /// ([`DecomposedTask::angles`](crate::task::DecomposedTask::angles)) on the unit
+    /// circle in every prediction ([`UnitCircle`](crate::UnitCircle)).
+    #[serde(default)]
+    pub project_angles: bool,
     /// Keep the horizon's length near the end of the episode: the stages past the last
     /// repeat the last process (its model, bounds and stage reward) and the reward on the
     /// last state moves to the window's end, so a controller does not give up what it
@@ -96,7 +106,9 @@ impl LearnerConfig {
             horizon: None,
             replan_every: 1,
             warm_start: false,
+            feedback_warm_start: false,
             predict_change: false,
+            project_angles: false,
             plan_past_end: false,
             mean_propagation: false,
             refit_every: None,
@@ -107,8 +119,8 @@ impl LearnerConfig {
     /// Receding-horizon control of a time-stepped task ([`crate::task::Stepwise`]): plans
     /// over `horizon` steps (also near the episode's end, [`Self::plan_past_end`])
     /// warm-started from the previous plan, re-planning every
-    /// `replan_every` steps, one model of the state change shared by all steps, calibrated
-    /// error bars, `random_episodes` episodes of random actions first, no past episodes'
+    /// `replan_every` steps, one model of the state change shared by all steps, its angles
+    /// kept on the unit circle, calibrated error bars, `random_episodes` episodes of random actions first, no past episodes'
     /// actions as guesses (their states differ from step to step) and no exploration bonus
     /// (a step's actions are not comparable across states).
     pub fn receding_horizon(horizon: usize, replan_every: usize, random_episodes: usize) -> Self {
@@ -119,6 +131,7 @@ impl LearnerConfig {
             replan_every,
             warm_start: true,
             predict_change: true,
+            project_angles: true,
             plan_past_end: true,
             exploration: None,
             ..LearnerConfig::default()

@@ -50,11 +50,8 @@ impl OnlineLearner {
                     let (planned, report) =
                         self.choose(task, planner, n, &x, plan_seed, current.as_ref())?;
                     plans.push(report);
-                    let a = planned[0].clone();
-                    current = Some(Current {
-                        start: n,
-                        actions: planned,
-                    });
+                    let a = planned.actions[0].clone();
+                    current = Some(planned);
                     a
                 }
             };

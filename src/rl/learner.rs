@@ -73,7 +73,7 @@ impl OnlineLearner {
             config,
             state_dims: task.state_dims().to_vec(),
             bounds: task.action_bounds().to_vec(),
-            models: ModelSet::new(task, models, config.predict_change)?,
+            models: ModelSet::new(task, models, config.predict_change, config.project_angles)?,
             history: Vec::new(),
         })
     }

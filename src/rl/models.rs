@@ -1,8 +1,10 @@
 //! The learner's models: one per distinct [`DecomposedTask::model_index`], each trained on
 //! the transitions of every process that maps to it (a time-invariant model shared by the
 //! steps of a time-stepped task), optionally on the change of the state
-//! ([`StateChange`]), and re-trained after an episode all or nothing.
+//! ([`StateChange`]), with the angles of the states kept on the unit circle
+//! ([`UnitCircle`]), and re-trained after an episode all or nothing.
 
+use crate::angles::{UnitCircle, check_angles};
 use crate::error::{Result, check_dim};
 use crate::gaussian::Gaussian;
 use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
@@ -16,13 +18,21 @@ pub(crate) struct ModelSet {
     models: Vec<OnlineModel>,
     model_of: Vec<usize>,
     predict_change: bool,
+    /// Per process, the angles of its output state kept on the unit circle (empty: none).
+    angles: Vec<Vec<usize>>,
 }
 
-/// The model of one process as the planner sees it: the model itself, or `x + Δ` around
-/// a model of the change.
-pub(crate) enum ModelView<'a> {
+/// The model of one process: the model itself, or `x + Δ` around a model of the change.
+pub(crate) enum BaseView<'a> {
     Plain(&'a OnlineModel),
     Change(StateChange<&'a OnlineModel>),
+}
+
+/// The model of one process as the planner sees it: its [`BaseView`], with the angles of
+/// its output put back on the unit circle where the state has them.
+pub(crate) enum ModelView<'a> {
+    Base(BaseView<'a>),
+    Circle(UnitCircle<BaseView<'a>>),
 }
 
 impl ProcessModel for ModelView<'_> {
@@ -44,8 +54,33 @@ impl ProcessModel for ModelView<'_> {
 impl ModelView<'_> {
     fn get(&self) -> &dyn ProcessModel {
         match self {
-            ModelView::Plain(m) => *m,
-            ModelView::Change(m) => m,
+            ModelView::Base(m) => m,
+            ModelView::Circle(m) => m,
+        }
+    }
+}
+
+impl ProcessModel for BaseView<'_> {
+    fn input_dim(&self) -> usize {
+        self.get().input_dim()
+    }
+    fn output_dim(&self) -> usize {
+        self.get().output_dim()
+    }
+    fn can_predict(&self) -> bool {
+        self.get().can_predict()
+    }
+    fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
+        self.get().predict(x, with_jacobian)
+    }
+    crate::model::forward_adjoint!(self => self.get());
+}
+
+impl BaseView<'_> {
+    fn get(&self) -> &dyn ProcessModel {
+        match self {
+            BaseView::Plain(m) => *m,
+            BaseView::Change(m) => m,
         }
     }
 }
@@ -71,11 +106,13 @@ pub(crate) fn model_indices(task: &dyn DecomposedTask) -> Result<(Vec<usize>, us
 }
 
 impl ModelSet {
-    /// Checks `models` against the task's dimensions and its model indices.
+    /// Checks `models` against the task's dimensions and its model indices (and the
+    /// task's angles, with `project_angles`).
     pub(crate) fn new(
         task: &dyn DecomposedTask,
         models: Vec<OnlineModel>,
         predict_change: bool,
+        project_angles: bool,
     ) -> Result<Self> {
         let (model_of, count) = model_indices(task)?;
         check_dim("models (distinct model indices)", count, models.len())?;
@@ -93,10 +130,21 @@ impl ModelSet {
                 )?;
             }
         }
+        let angles = (0..model_of.len())
+            .map(|n| {
+                let a = if project_angles {
+                    task.angles(n + 1)
+                } else {
+                    &[]
+                };
+                check_angles(a, dims[n + 1]).map(|()| a.to_vec())
+            })
+            .collect::<Result<_>>()?;
         Ok(ModelSet {
             models,
             model_of,
             predict_change,
+            angles,
         })
     }
 
@@ -127,10 +175,16 @@ impl ModelSet {
     /// Process `n`'s model as the planner sees it.
     pub(crate) fn view(&self, n: usize) -> ModelView<'_> {
         let m = &self.models[self.model_of[n]];
-        if self.predict_change {
-            ModelView::Change(StateChange::new(m).expect("checked by ModelSet::new"))
+        let base = if self.predict_change {
+            BaseView::Change(StateChange::new(m).expect("checked by ModelSet::new"))
         } else {
-            ModelView::Plain(m)
+            BaseView::Plain(m)
+        };
+        match self.angles[n].as_slice() {
+            [] => ModelView::Base(base),
+            angles => {
+                ModelView::Circle(UnitCircle::new(base, angles).expect("checked by ModelSet::new"))
+            }
         }
     }
 

@@ -6,7 +6,7 @@ use nalgebra::DVector;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 
-use crate::ddp::{Chain, PlanRequest, Planner, Process};
+use crate::ddp::{Chain, Feedback, PlanRequest, Planner, Process};
 use crate::error::Result;
 use crate::gaussian::Gaussian;
 use crate::model::ProcessModel;
@@ -15,10 +15,12 @@ use crate::rl::learner::OnlineLearner;
 use crate::rl::log::EpisodeRecord;
 use crate::task::{DecomposedTask, Reward};
 
-/// The plan being executed within an episode: its first stage and its actions.
+/// The plan being executed within an episode: its first stage, its actions and the
+/// feedback law around them (from planners that give one).
 pub(crate) struct Current {
     pub(crate) start: usize,
     pub(crate) actions: crate::ddp::Actions,
+    pub(crate) feedback: Option<Feedback>,
 }
 
 impl OnlineLearner {
@@ -42,16 +44,44 @@ impl OnlineLearner {
         (guesses, references)
     }
 
-    /// The previous plan of the episode shifted to stage `n` and filled to `end` by
-    /// repeating its last action.
-    fn shifted(current: &Current, n: usize, end: usize) -> Option<crate::ddp::Actions> {
-        let skip = n.checked_sub(current.start)?;
+    /// The previous plan of the episode shifted to stage `n` (chain stage `stage`) and
+    /// filled to the chain's end by repeating its last action: rolled out from `x` through
+    /// its feedback law when it has one ([`Feedback`]) and the configuration asks for it,
+    /// its actions as they were otherwise.
+    fn shifted(
+        &self,
+        current: &Current,
+        chain: &Chain<'_>,
+        (n, stage): (usize, usize),
+        x: &Gaussian,
+    ) -> Result<Option<crate::ddp::Actions>> {
+        let Some(skip) = n.checked_sub(current.start) else {
+            return Ok(None);
+        };
+        match current
+            .feedback
+            .as_ref()
+            .filter(|_| self.config.feedback_warm_start)
+        {
+            Some(law) => law
+                .roll_out(chain, stage, x, &current.actions, skip)
+                .map(Some),
+            None => Ok(Self::shifted_open_loop(current, skip, chain.len() - stage)),
+        }
+    }
+
+    /// The previous plan's actions from `skip` on, `steps` of them (the last repeated).
+    fn shifted_open_loop(
+        current: &Current,
+        skip: usize,
+        steps: usize,
+    ) -> Option<crate::ddp::Actions> {
         let mut actions: crate::ddp::Actions = current.actions.iter().skip(skip).cloned().collect();
         let last = actions.last()?.clone();
-        while actions.len() < end - n {
+        while actions.len() < steps {
             actions.push(last.clone());
         }
-        actions.truncate(end - n);
+        actions.truncate(steps);
         Some(actions)
     }
 
@@ -93,7 +123,7 @@ impl OnlineLearner {
             .collect()
     }
 
-    /// Plans from stage `n` in state `x`: the actions from `n` on (only `a_n` in a random
+    /// Plans from stage `n` in state `x`: the plan from `n` on (only `a_n` in a random
     /// episode) and the planner's report (`None` for random actions).
     pub(crate) fn choose(
         &self,
@@ -103,11 +133,17 @@ impl OnlineLearner {
         x: &DVector<f64>,
         seed: u64,
         current: Option<&Current>,
-    ) -> Result<(crate::ddp::Actions, Option<crate::ddp::PlanReport>)> {
+    ) -> Result<(Current, Option<crate::ddp::PlanReport>)> {
         let episode = self.history.len();
         if episode < self.config.random_episodes {
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-            return Ok((vec![self.bounds[n].sample(&mut rng)], None));
+            let actions = vec![self.bounds[n].sample(&mut rng)];
+            let random = Current {
+                start: n,
+                actions,
+                feedback: None,
+            };
+            return Ok((random, None));
         }
         let n_proc = self.bounds.len();
         // The chain starts at stage 0 without a horizon (the paper's loop), at `n` with one.
@@ -153,17 +189,24 @@ impl OnlineLearner {
             }
         }
         let (mut guesses, references) = self.seeds_from_history(n, end);
+        let start = Gaussian::point(x.clone())?;
         if self.config.warm_start
-            && let Some(shifted) = current.and_then(|c| Self::shifted(c, n, end))
+            && let Some(c) = current
+            && let Some(shifted) = self.shifted(c, &chain, (n, n - first), &start)?
         {
             guesses.insert(0, shifted);
         }
-        let request = PlanRequest::new(n - first, Gaussian::point(x.clone())?)
+        let request = PlanRequest::new(n - first, start)
             .with_seed(seed)
             .with_guesses(guesses)
             .with_references(references);
         let plan = planner.plan(&chain, &request)?;
         let random = plan.value.is_none();
-        Ok((plan.actions, (!random).then_some(plan.report)))
+        let chosen = Current {
+            start: n,
+            actions: plan.actions,
+            feedback: plan.feedback,
+        };
+        Ok((chosen, (!random).then_some(plan.report)))
     }
 }

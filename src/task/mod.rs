@@ -83,6 +83,16 @@ pub trait DecomposedTask {
         n
     }
 
+    /// Where state `k` holds angles as `(cos θ, sin θ)` pairs: the position of each
+    /// cosine, its sine next to it. The learner keeps predicted pairs on the unit circle
+    /// ([`UnitCircle`](crate::UnitCircle), with
+    /// [`LearnerConfig::project_angles`](crate::rl::LearnerConfig::project_angles)). None
+    /// by default.
+    fn angles(&self, k: usize) -> &[usize] {
+        let _ = k;
+        &[]
+    }
+
     /// Whether the episode ended at the last [`DecomposedTask::execute`] before its last
     /// stage (a time-stepped task's terminal state); `false` by default.
     fn ended(&self) -> bool {

@@ -62,6 +62,12 @@ pub trait StepTask {
     /// [`StepTask::reset`] or after the episode ended; task-specific failures.
     fn step(&mut self, action: &DVector<f64>) -> Result<Step>;
 
+    /// Where the state holds angles as `(cos θ, sin θ)` pairs: the position of each
+    /// cosine, its sine next to it ([`DecomposedTask::angles`]). None by default.
+    fn angles(&self) -> &[usize] {
+        &[]
+    }
+
     /// Named scalar outcomes of the last episode (e.g. the time spent upright).
     fn outcome(&self) -> Vec<(String, f64)> {
         Vec::new()
@@ -162,6 +168,10 @@ impl<T: StepTask> DecomposedTask for Stepwise<T> {
 
     fn model_index(&self, _n: usize) -> usize {
         0
+    }
+
+    fn angles(&self, _k: usize) -> &[usize] {
+        self.task.angles()
     }
 
     fn ended(&self) -> bool {

@@ -1,8 +1,10 @@
 //! The control benchmarks against Gymnasium's own trajectories, their rewards' and true
 //! models' derivatives against central differences.
 
+mod angles;
 mod learner;
 mod user_model;
+mod warm_start;
 
 use nalgebra::{DMatrix, DVector, dvector};
 use nnddp::ProcessModel;

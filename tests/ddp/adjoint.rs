@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, DVector};
 use nnddp::analytic::{FnModel, LinearModel};
 use nnddp::lwr::{Lwr, LwrGradient, LwrParams};
 use nnddp::nn::{NnModel, NnParams};
-use nnddp::{Gaussian, LearningModel, MomentAdjoint, ProcessModel, StateChange};
+use nnddp::{Gaussian, LearningModel, MomentAdjoint, ProcessModel, StateChange, UnitCircle};
 use rand::RngExt;
 
 use crate::support::rng;
@@ -202,4 +202,22 @@ fn adjoints_reject_bad_sensitivities_and_unsupported_models() {
     )
     .unwrap();
     assert!(!correlated.has_adjoint());
+}
+
+#[test]
+fn unit_circle_adjoints_match_differences() {
+    // Outputs (cos, sin, ω) near the circle (radius about 1.1), so the projection's
+    // curvature enters through the mean's dependence of T.
+    let a = DMatrix::from_row_slice(3, 3, &[0.3, -0.2, 0.1, 0.2, 0.4, -0.3, 1.0, 0.5, 0.2]);
+    let linear = LinearModel::with_noise(
+        a,
+        DVector::from_vec(vec![0.9, 0.6, 0.0]),
+        DMatrix::identity(3, 3) * 0.01,
+    )
+    .unwrap();
+    let circle = UnitCircle::new(linear, &[0]).unwrap();
+    check_model(&circle, 0.1, 1e-6);
+    // Around a state-change network (outputs 0, 1 of the state `x + Δ`).
+    let nn = UnitCircle::new(StateChange::new(trained_nn(3, 2, 9)).unwrap(), &[0]).unwrap();
+    check_model(&nn, 0.05, 1e-6);
 }

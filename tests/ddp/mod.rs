@@ -1,6 +1,7 @@
 mod adjoint;
 mod batch;
 mod chain;
+mod feedback;
 mod ilqr;
 mod planner;
 mod reward;

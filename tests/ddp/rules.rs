@@ -55,6 +55,7 @@ impl Planner for RandomSearch {
             actions: best.1,
             value: Some(best.0),
             report,
+            feedback: None,
         }
         .checked()
     }
