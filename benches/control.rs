@@ -10,9 +10,13 @@
 //!   iLQR (10 iterations at most), 3 guesses, on the models' means (the `cartpole`
 //!   example's defaults); `cartpole_cem_ilqr_nn_h12`: the same over 12 steps (the
 //!   previous default); `cartpole_cem_ilqr_nn_gaussian`: 15 steps with Gaussian
-//!   propagation.
+//!   propagation;
+//! * `cartpole_cem_ilqr_nn_episode`: every re-plan of one 4 s episode (40 control steps
+//!   from the hanging start, the plans executed on the task), the figure per control step
+//!   as the throughput: one state's plan is not typical (near a swing-up iLQR runs to its
+//!   limit, near rest it converges in a few iterations).
 
-use criterion::Criterion;
+use criterion::{Criterion, Throughput};
 use nalgebra::DVector;
 use nnddp::control::{CartPoleConfig, CartPoleSwingUp, Pendulum};
 use nnddp::ddp::{
@@ -49,15 +53,13 @@ fn trained<T: StepTask>(task: &mut T, samples: usize) -> UnitCircle<StateChange<
     UnitCircle::new(model, task.angles()).expect("the task's angles fit its state")
 }
 
-/// The chain of `horizon` steps of `model` with the task's rewards, and a warm start.
-fn plan_step<T: StepTask>(
-    c: &mut Criterion,
-    (name, horizon, mean_only): (&str, usize, bool),
-    task: &T,
-    model: &dyn ProcessModel,
-    planner: &dyn Planner,
-    x: DVector<f64>,
-) {
+/// The chain of `horizon` steps of `model` with the task's rewards.
+fn chain_of<'a, T: StepTask>(
+    task: &'a T,
+    model: &'a dyn ProcessModel,
+    horizon: usize,
+    mean_only: bool,
+) -> Chain<'a> {
     let p = Process {
         model,
         bounds: task.action_bounds(),
@@ -74,19 +76,80 @@ fn plan_step<T: StepTask>(
     if let Some(r) = task.terminal_reward() {
         chain = chain.with_reward(horizon, r).expect("reward");
     }
+    chain
+}
+
+/// The previous plan shifted by one step, its last action repeated.
+fn shifted(actions: &[DVector<f64>]) -> Vec<DVector<f64>> {
+    let mut warm = actions[1..].to_vec();
+    warm.push(actions[actions.len() - 1].clone());
+    warm
+}
+
+/// One re-plan from `x` over `horizon` steps of `model`, from a warm start.
+fn plan_step<T: StepTask>(
+    c: &mut Criterion,
+    (name, horizon, mean_only): (&str, usize, bool),
+    task: &T,
+    model: &dyn ProcessModel,
+    planner: &dyn Planner,
+    x: DVector<f64>,
+) {
+    let chain = chain_of(task, model, horizon, mean_only);
     let state = Gaussian::point(x).expect("state");
     let first = planner
         .plan(&chain, &PlanRequest::new(0, state.clone()).with_seed(1))
         .expect("plan");
-    let mut warm = first.actions[1..].to_vec();
-    warm.push(first.actions[horizon - 1].clone());
     let request = PlanRequest::new(0, state)
         .with_seed(2)
-        .with_guesses(vec![warm]);
+        .with_guesses(vec![shifted(&first.actions)]);
     let mut group = c.benchmark_group("control");
     group.sample_size(20);
     group.bench_function(name, |b| {
         b.iter(|| black_box(planner.plan(&chain, &request).expect("plan")))
+    });
+    group.finish();
+}
+
+/// Every re-plan of one episode: the receding-horizon loop run once on the task itself
+/// (from `reset(seed)`, each plan's first action executed, the next plan warm-started
+/// from it), its requests recorded, then all of them planned again per iteration; the
+/// throughput is plans (control steps) per second.
+fn plan_episode<T: StepTask + Clone>(
+    c: &mut Criterion,
+    (name, horizon, seed): (&str, usize, u64),
+    task: &T,
+    model: &dyn ProcessModel,
+    planner: &dyn Planner,
+) {
+    let chain = chain_of(task, model, horizon, true);
+    let mut world = task.clone();
+    let mut x = world.reset(seed).expect("reset");
+    let mut requests = Vec::new();
+    let mut warm: Option<Vec<DVector<f64>>> = None;
+    for t in 0..task.steps() {
+        let state = Gaussian::point(x.clone()).expect("state");
+        let request = PlanRequest::new(0, state)
+            .with_seed(t as u64)
+            .with_guesses(warm.iter().cloned().collect());
+        let plan = planner.plan(&chain, &request).expect("plan");
+        requests.push(request);
+        let step = world.step(plan.first()).expect("step");
+        warm = Some(shifted(&plan.actions));
+        x = step.state;
+        if step.done {
+            break;
+        }
+    }
+    let mut group = c.benchmark_group("control");
+    group.sample_size(10);
+    group.throughput(Throughput::Elements(requests.len() as u64));
+    group.bench_function(name, |b| {
+        b.iter(|| {
+            for r in &requests {
+                black_box(planner.plan(&chain, r).expect("plan"));
+            }
+        })
     });
     group.finish();
 }
@@ -134,4 +197,6 @@ pub fn control(c: &mut Criterion) {
     plan_step(c, case, &cartpole, &model, &planner, x.clone());
     let case = ("cartpole_cem_ilqr_nn_gaussian", 15, false);
     plan_step(c, case, &cartpole, &model, &planner, x);
+    let case = ("cartpole_cem_ilqr_nn_episode", 15, 7);
+    plan_episode(c, case, &cartpole, &model, &planner);
 }

@@ -112,6 +112,7 @@ fn main() -> AppResult {
             iterations: args.iterations,
             guesses: args.guesses,
             population: args.population,
+            feedback_law: args.feedback_warm_start,
         })?,
         episodes: args.episodes,
         seeds: (args.first_seed..args.first_seed + args.seeds).collect(),

@@ -67,6 +67,7 @@ fn main() -> AppResult {
             iterations: args.iterations,
             guesses: 3,
             population: 24,
+            feedback_law: false,
         })?,
         episodes: args.episodes,
         seeds: (args.first_seed..args.first_seed + args.seeds).collect(),

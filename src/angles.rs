@@ -113,23 +113,54 @@ fn linearisation(m: &DVector<f64>, angles: &[usize]) -> Result<DMatrix<f64>> {
     Ok(t)
 }
 
-/// Projects a prediction's mean, covariance and Jacobian (module docs).
+/// Projects a prediction's mean, covariance and Jacobian (module docs), in place: `T`
+/// differs from `I` only in each pair's block, so `T S Tᵀ` and `T J` change only the pairs'
+/// rows and columns.
 ///
 /// # Errors
 /// [`Error::InvalidParameter`] for a pair of radius 0 or an output of the wrong size.
-pub fn project_prediction(mut p: Prediction, angles: &[usize]) -> Result<Prediction> {
+pub fn project_prediction(p: Prediction, angles: &[usize]) -> Result<Prediction> {
     check_angles(angles, p.mean.len())?;
-    let t = linearisation(&p.mean, angles)?;
+    project_checked(p, angles)
+}
+
+/// [`project_prediction`] for pairs checked already against the model's output (a
+/// prediction shorter than that is still an error, not a panic).
+fn project_checked(mut p: Prediction, angles: &[usize]) -> Result<Prediction> {
+    let needed = angles.iter().map(|a| a + 2).max().unwrap_or(0);
+    if p.mean.len() < needed {
+        return Err(Error::DimensionMismatch {
+            what: "prediction holding the angles".into(),
+            expected: needed,
+            got: p.mean.len(),
+        });
+    }
+    let has_cov = p.cov.iter().any(|&c| c != 0.0);
     for &a in angles {
-        let (v, r, _) = pair(&p.mean, a)?;
+        let (v, r, block) = pair(&p.mean, a)?;
         p.mean[a] = v[0] / r;
         p.mean[a + 1] = v[1] / r;
+        if has_cov {
+            let rows = block * p.cov.fixed_rows::<2>(a);
+            p.cov.fixed_rows_mut::<2>(a).copy_from(&rows);
+            let cols = p.cov.fixed_columns::<2>(a) * block.transpose();
+            p.cov.fixed_columns_mut::<2>(a).copy_from(&cols);
+        }
+        if let Some(j) = p.jacobian.as_mut() {
+            let rows = block * j.fixed_rows::<2>(a);
+            j.fixed_rows_mut::<2>(a).copy_from(&rows);
+        }
     }
-    if p.cov.iter().any(|&c| c != 0.0) {
-        p.cov = &t * &p.cov * t.transpose();
-        p.cov = (&p.cov + p.cov.transpose()) * 0.5;
+    if has_cov {
+        let n = p.cov.nrows();
+        for r in 0..n {
+            for c in r + 1..n {
+                let v = 0.5 * (p.cov[(r, c)] + p.cov[(c, r)]);
+                p.cov[(r, c)] = v;
+                p.cov[(c, r)] = v;
+            }
+        }
     }
-    p.jacobian = p.jacobian.map(|j| &t * j);
     Ok(p)
 }
 
@@ -147,14 +178,14 @@ impl<M: ProcessModel> ProcessModel for UnitCircle<M> {
     }
 
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
-        project_prediction(self.inner.predict(x, with_jacobian)?, &self.angles)
+        project_checked(self.inner.predict(x, with_jacobian)?, &self.angles)
     }
 
     fn predict_batch(&self, inputs: &[Gaussian]) -> Result<Vec<Prediction>> {
         self.inner
             .predict_batch(inputs)?
             .into_iter()
-            .map(|p| project_prediction(p, &self.angles))
+            .map(|p| project_checked(p, &self.angles))
             .collect()
     }
 

@@ -188,6 +188,8 @@ pub struct PlannerChoice<'a> {
     pub guesses: usize,
     /// CEM's samples per iteration.
     pub population: usize,
+    /// iLQR returns its feedback law (for `LearnerConfig::feedback_warm_start`).
+    pub feedback_law: bool,
 }
 
 /// The planner of the control benchmarks: iLQR (`ilqr`), the paper's gradient ascent with
@@ -200,10 +202,12 @@ pub fn planner(
         iterations,
         guesses,
         population,
+        feedback_law,
     } = choice;
     let ilqr = IlqrConfig {
         max_iterations: iterations,
         initial_guesses: guesses,
+        feedback_law,
         ..IlqrConfig::default()
     };
     let ddp = DdpConfig {

@@ -58,10 +58,15 @@ pub struct IlqrConfig {
     pub regularization: f64,
     /// Halvings of the step `α` tried per iteration.
     pub line_search_steps: usize,
+    /// Return the feedback law around the plan ([`Plan::feedback`]; one more backward
+    /// pass, about 8 % of a cart-pole re-plan).
+    #[serde(default)]
+    pub feedback_law: bool,
 }
 
 impl Default for IlqrConfig {
-    /// 10 iterations, tolerance 1e-6, 3 starting guesses, `μ = 1e-6`, 8 halvings.
+    /// 10 iterations, tolerance 1e-6, 3 starting guesses, `μ = 1e-6`, 8 halvings, no
+    /// feedback law.
     fn default() -> Self {
         IlqrConfig {
             max_iterations: 10,
@@ -69,6 +74,7 @@ impl Default for IlqrConfig {
             initial_guesses: 3,
             regularization: 1e-6,
             line_search_steps: 8,
+            feedback_law: false,
         }
     }
 }
@@ -239,7 +245,10 @@ impl Planner for IlqrPlanner {
             }
         }
         report.phases.push(phase);
-        let feedback = feedback_at(chain, &roll, c.regularization)?;
+        let feedback = match c.feedback_law {
+            true => feedback_at(chain, &roll, c.regularization)?,
+            false => None,
+        };
         let mut plan = finish(n, value, roll, report);
         plan.feedback = feedback;
         plan.checked()

@@ -43,7 +43,8 @@ pub struct LearnerConfig {
     #[serde(default)]
     pub warm_start: bool,
     /// With [`Self::warm_start`], roll the previous plan out from the state reached
-    /// through its feedback law when the planner gave one (iLQR's,
+    /// through its feedback law when the planner gave one (iLQR's with
+    /// [`IlqrConfig::feedback_law`](crate::ddp::IlqrConfig::feedback_law),
     /// [`Feedback`](crate::ddp::Feedback)), instead of shifting its actions open-loop.
     #[serde(default)]
     pub feedback_warm_start: bool,

@@ -22,17 +22,14 @@ pub(crate) struct ModelSet {
     angles: Vec<Vec<usize>>,
 }
 
-/// The model of one process: the model itself, or `x + Δ` around a model of the change.
-pub(crate) enum BaseView<'a> {
+/// The model of one process as the planner sees it: the model itself, or `x + Δ` around a
+/// model of the change, either with the angles of its output put back on the unit circle
+/// where the state has them.
+pub(crate) enum ModelView<'a> {
     Plain(&'a OnlineModel),
     Change(StateChange<&'a OnlineModel>),
-}
-
-/// The model of one process as the planner sees it: its [`BaseView`], with the angles of
-/// its output put back on the unit circle where the state has them.
-pub(crate) enum ModelView<'a> {
-    Base(BaseView<'a>),
-    Circle(UnitCircle<BaseView<'a>>),
+    PlainCircle(UnitCircle<&'a OnlineModel>),
+    ChangeCircle(UnitCircle<StateChange<&'a OnlineModel>>),
 }
 
 impl ProcessModel for ModelView<'_> {
@@ -54,33 +51,10 @@ impl ProcessModel for ModelView<'_> {
 impl ModelView<'_> {
     fn get(&self) -> &dyn ProcessModel {
         match self {
-            ModelView::Base(m) => m,
-            ModelView::Circle(m) => m,
-        }
-    }
-}
-
-impl ProcessModel for BaseView<'_> {
-    fn input_dim(&self) -> usize {
-        self.get().input_dim()
-    }
-    fn output_dim(&self) -> usize {
-        self.get().output_dim()
-    }
-    fn can_predict(&self) -> bool {
-        self.get().can_predict()
-    }
-    fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
-        self.get().predict(x, with_jacobian)
-    }
-    crate::model::forward_adjoint!(self => self.get());
-}
-
-impl BaseView<'_> {
-    fn get(&self) -> &dyn ProcessModel {
-        match self {
-            BaseView::Plain(m) => *m,
-            BaseView::Change(m) => m,
+            ModelView::Plain(m) => *m,
+            ModelView::Change(m) => m,
+            ModelView::PlainCircle(m) => m,
+            ModelView::ChangeCircle(m) => m,
         }
     }
 }
@@ -175,16 +149,13 @@ impl ModelSet {
     /// Process `n`'s model as the planner sees it.
     pub(crate) fn view(&self, n: usize) -> ModelView<'_> {
         let m = &self.models[self.model_of[n]];
-        let base = if self.predict_change {
-            BaseView::Change(StateChange::new(m).expect("checked by ModelSet::new"))
-        } else {
-            BaseView::Plain(m)
-        };
-        match self.angles[n].as_slice() {
-            [] => ModelView::Base(base),
-            angles => {
-                ModelView::Circle(UnitCircle::new(base, angles).expect("checked by ModelSet::new"))
-            }
+        let checked = "checked by ModelSet::new";
+        let change = || StateChange::new(m).expect(checked);
+        match (self.predict_change, self.angles[n].as_slice()) {
+            (false, []) => ModelView::Plain(m),
+            (true, []) => ModelView::Change(change()),
+            (false, a) => ModelView::PlainCircle(UnitCircle::new(m, a).expect(checked)),
+            (true, a) => ModelView::ChangeCircle(UnitCircle::new(change(), a).expect(checked)),
         }
     }
 

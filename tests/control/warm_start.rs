@@ -79,6 +79,7 @@ fn seen_in_one_episode(feedback_warm_start: bool) -> Vec<(bool, bool, f64)> {
     let planner = Checking {
         inner: IlqrPlanner::new(IlqrConfig {
             initial_guesses: 1,
+            feedback_law: true,
             ..IlqrConfig::default()
         })
         .unwrap(),

@@ -54,6 +54,7 @@ fn ilqr() -> IlqrPlanner {
     IlqrPlanner::new(IlqrConfig {
         max_iterations: 10,
         tolerance: 1e-12,
+        feedback_law: true,
         ..IlqrConfig::default()
     })
     .unwrap()
@@ -145,7 +146,7 @@ fn a_law_that_does_not_fit_its_plan_or_chain_is_a_typed_error() {
 }
 
 #[test]
-fn planners_without_a_law_give_none_and_plans_read_without_one() {
+fn planners_without_a_law_give_none_and_plans_read_without_one_unless_asked() {
     let lq = Lq::new();
     let chain = lq.chain();
     let x = Gaussian::point(dvector![1.0, -0.5]).unwrap();
