@@ -25,7 +25,7 @@ use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
 
 use crate::error::{Error, Result, check_dim};
 use crate::gaussian::Gaussian;
-use crate::model::{MomentAdjoint, Prediction, ProcessModel};
+use crate::model::{MomentAdjoint, PointPrediction, Prediction, ProcessModel};
 
 /// Radii below this are not projected: the pair has no direction (an error, not a
 /// silent NaN).
@@ -127,30 +127,10 @@ pub fn project_prediction(p: Prediction, angles: &[usize]) -> Result<Prediction>
 /// [`project_prediction`] for pairs checked already against the model's output (a
 /// prediction shorter than that is still an error, not a panic).
 fn project_checked(mut p: Prediction, angles: &[usize]) -> Result<Prediction> {
-    let needed = angles.iter().map(|a| a + 2).max().unwrap_or(0);
-    if p.mean.len() < needed {
-        return Err(Error::DimensionMismatch {
-            what: "prediction holding the angles".into(),
-            expected: needed,
-            got: p.mean.len(),
-        });
-    }
+    check_room(angles, p.mean.len())?;
     let has_cov = p.cov.iter().any(|&c| c != 0.0);
-    for &a in angles {
-        let (v, r, block) = pair(&p.mean, a)?;
-        p.mean[a] = v[0] / r;
-        p.mean[a + 1] = v[1] / r;
-        if has_cov {
-            let rows = block * p.cov.fixed_rows::<2>(a);
-            p.cov.fixed_rows_mut::<2>(a).copy_from(&rows);
-            let cols = p.cov.fixed_columns::<2>(a) * block.transpose();
-            p.cov.fixed_columns_mut::<2>(a).copy_from(&cols);
-        }
-        if let Some(j) = p.jacobian.as_mut() {
-            let rows = block * j.fixed_rows::<2>(a);
-            j.fixed_rows_mut::<2>(a).copy_from(&rows);
-        }
-    }
+    let cov = has_cov.then_some(&mut p.cov);
+    project_parts(&mut p.mean, cov, p.jacobian.as_mut(), angles)?;
     if has_cov {
         let n = p.cov.nrows();
         for r in 0..n {
@@ -162,6 +142,45 @@ fn project_checked(mut p: Prediction, angles: &[usize]) -> Result<Prediction> {
         }
     }
     Ok(p)
+}
+
+/// A prediction of length `len` that holds every pair.
+fn check_room(angles: &[usize], len: usize) -> Result<()> {
+    let needed = angles.iter().map(|a| a + 2).max().unwrap_or(0);
+    if len < needed {
+        return Err(Error::DimensionMismatch {
+            what: "prediction holding the angles".into(),
+            expected: needed,
+            got: len,
+        });
+    }
+    Ok(())
+}
+
+/// The projection of the mean, and of the covariance's rows and columns and the
+/// Jacobian's rows when given, pair by pair (the covariance not yet symmetrised).
+fn project_parts(
+    mean: &mut DVector<f64>,
+    mut cov: Option<&mut DMatrix<f64>>,
+    mut jacobian: Option<&mut DMatrix<f64>>,
+    angles: &[usize],
+) -> Result<()> {
+    for &a in angles {
+        let (v, r, block) = pair(mean, a)?;
+        mean[a] = v[0] / r;
+        mean[a + 1] = v[1] / r;
+        if let Some(cov) = cov.as_deref_mut() {
+            let rows = block * cov.fixed_rows::<2>(a);
+            cov.fixed_rows_mut::<2>(a).copy_from(&rows);
+            let cols = cov.fixed_columns::<2>(a) * block.transpose();
+            cov.fixed_columns_mut::<2>(a).copy_from(&cols);
+        }
+        if let Some(j) = jacobian.as_deref_mut() {
+            let rows = block * j.fixed_rows::<2>(a);
+            j.fixed_rows_mut::<2>(a).copy_from(&rows);
+        }
+    }
+    Ok(())
 }
 
 impl<M: ProcessModel> ProcessModel for UnitCircle<M> {
@@ -179,6 +198,13 @@ impl<M: ProcessModel> ProcessModel for UnitCircle<M> {
 
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
         project_checked(self.inner.predict(x, with_jacobian)?, &self.angles)
+    }
+
+    fn predict_point(&self, x: &DVector<f64>, with_jacobian: bool) -> Result<PointPrediction> {
+        let mut p = self.inner.predict_point(x, with_jacobian)?;
+        check_room(&self.angles, p.mean.len())?;
+        project_parts(&mut p.mean, None, p.jacobian.as_mut(), &self.angles)?;
+        Ok(p)
     }
 
     fn predict_batch(&self, inputs: &[Gaussian]) -> Result<Vec<Prediction>> {

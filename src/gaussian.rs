@@ -79,6 +79,16 @@ pub(crate) fn nearest_psd(m: DMatrix<f64>) -> DMatrix<f64> {
     &eig.eigenvectors * DMatrix::from_diagonal(&clipped) * eig.eigenvectors.transpose()
 }
 
+/// The checks of a point input `x`: finite ("`what` mean"), within [`MAX_MAGNITUDE`].
+pub(crate) fn check_point(what: &str, x: &DVector<f64>) -> Result<()> {
+    if !x.iter().all(|v| v.is_finite()) {
+        return Err(Error::NonFinite {
+            what: format!("{what} mean"),
+        });
+    }
+    check_magnitude(what, x, &DMatrix::zeros(0, 0))
+}
+
 /// [`check_magnitude`] of a model's input.
 pub(crate) fn check_input(what: &str, x: &Gaussian) -> Result<()> {
     check_magnitude(what, &x.mean, &x.cov)
@@ -137,14 +147,32 @@ impl Gaussian {
 
     /// Builds `N(mean, cov)` from values the crate computed itself (model predictions,
     /// block-diagonal model inputs): symmetrises and classifies, without the eigenvalue check.
-    pub(crate) fn trusted(mean: DVector<f64>, cov: DMatrix<f64>) -> Self {
+    pub(crate) fn trusted(mean: DVector<f64>, mut cov: DMatrix<f64>) -> Self {
         debug_assert_eq!(mean.len(), cov.nrows());
-        let cov = &cov * 0.5 + cov.transpose() * 0.5;
+        // (Σ + Σᵀ)/2 as 0.5 Σ_ij + 0.5 Σ_ji, in place.
+        for c in 0..cov.ncols() {
+            for r in c..cov.nrows() {
+                let v = 0.5 * cov[(r, c)] + 0.5 * cov[(c, r)];
+                cov[(r, c)] = v;
+                cov[(c, r)] = v;
+            }
+        }
         let structure = structure_of(&cov);
         Gaussian {
             mean,
             cov,
             structure,
+        }
+    }
+
+    /// A point mass at a `mean` the crate computed itself (finite): [`Self::trusted`] with
+    /// a zero covariance.
+    pub(crate) fn trusted_point(mean: DVector<f64>) -> Self {
+        let n = mean.len();
+        Gaussian {
+            mean,
+            cov: DMatrix::zeros(n, n),
+            structure: CovStructure::Zero,
         }
     }
 

@@ -95,7 +95,10 @@ pub use rand_distr;
 pub use angles::{UnitCircle, check_angles, project_prediction};
 pub use error::{Error, Result};
 pub use gaussian::{CovStructure, Gaussian, MAX_MAGNITUDE};
-pub use model::{FitReport, FitStopReason, LearningModel, MomentAdjoint, Prediction, ProcessModel};
+pub use model::{
+    FitReport, FitStopReason, LearningModel, MomentAdjoint, PointPrediction, Prediction,
+    ProcessModel,
+};
 pub use state_change::StateChange;
 
 /// The README's code samples, compiled and run as doctests.

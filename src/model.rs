@@ -39,6 +39,17 @@ pub struct Prediction {
     pub jacobian: Option<DMatrix<f64>>,
 }
 
+/// The prediction of a process model for a point input (zero covariance) without its
+/// covariance: all that a chain propagating means only needs
+/// ([`ProcessModel::predict_point`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PointPrediction {
+    /// `E[y]`, length `D_y`.
+    pub mean: DVector<f64>,
+    /// `∂E[y]/∂x`, `D_y × D_x`, when it was requested.
+    pub jacobian: Option<DMatrix<f64>>,
+}
+
 /// Sensitivities of a scalar to the moments of a Gaussian: `∂J/∂mean` and the symmetric
 /// `∂J/∂cov` (see the module docs for the convention).
 #[derive(Debug, Clone, PartialEq)]
@@ -116,6 +127,24 @@ pub trait ProcessModel: Send + Sync {
     /// As [`Self::predict`]: the error of the first input that fails.
     fn predict_batch(&self, inputs: &[Gaussian]) -> Result<Vec<Prediction>> {
         inputs.iter().map(|x| self.predict(x, false)).collect()
+    }
+
+    /// The mean (and on request the Jacobian) of the prediction at a point `x`, without
+    /// its covariance: what a chain on the models' means calls
+    /// ([`Chain::with_mean_propagation`](crate::ddp::Chain::with_mean_propagation), the
+    /// receding-horizon planners' default). By default [`Self::predict`] of the point with
+    /// the covariance dropped; models override it to skip the covariance's work (the
+    /// networks: the error network) and must return the same mean and Jacobian as
+    /// [`Self::predict`], bit for bit.
+    ///
+    /// # Errors
+    /// As [`Self::predict`].
+    fn predict_point(&self, x: &DVector<f64>, with_jacobian: bool) -> Result<PointPrediction> {
+        let p = self.predict(&Gaussian::point(x.clone())?, with_jacobian)?;
+        Ok(PointPrediction {
+            mean: p.mean,
+            jacobian: p.jacobian,
+        })
     }
 
     /// Whether [`Self::adjoint`] is implemented (by default it is not).
@@ -239,7 +268,7 @@ pub trait LearningModel: ProcessModel {
     fn num_samples(&self) -> usize;
 }
 
-/// The batch and adjoint methods of a [`ProcessModel`] that wraps another (`$s => inner expression`).
+/// The batch, point and adjoint methods of a [`ProcessModel`] that wraps another (`$s => inner expression`).
 macro_rules! forward_adjoint {
     ($s:ident => $inner:expr) => {
         fn predict_batch(
@@ -247,6 +276,13 @@ macro_rules! forward_adjoint {
             inputs: &[$crate::Gaussian],
         ) -> $crate::Result<Vec<$crate::Prediction>> {
             $inner.predict_batch(inputs)
+        }
+        fn predict_point(
+            &$s,
+            x: &nalgebra::DVector<f64>,
+            with_jacobian: bool,
+        ) -> $crate::Result<$crate::PointPrediction> {
+            $inner.predict_point(x, with_jacobian)
         }
         fn has_adjoint(&$s) -> bool {
             $inner.has_adjoint()

@@ -31,7 +31,9 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Error, Result, check_dim};
 use crate::gaussian::{CovStructure, Gaussian};
-use crate::model::{FitReport, LearningModel, MomentAdjoint, Prediction, ProcessModel};
+use crate::model::{
+    FitReport, LearningModel, MomentAdjoint, PointPrediction, Prediction, ProcessModel,
+};
 
 /// A model of `x' = x + Δ(x, a)` around an inner model of `Δ` (module docs).
 #[derive(Debug, Clone)]
@@ -128,6 +130,21 @@ impl<M: ProcessModel> ProcessModel for StateChange<M> {
             cov,
             jacobian,
         })
+    }
+
+    /// `x + Δ` through the inner model's point prediction, the Jacobian `[I 0] + J`.
+    fn predict_point(&self, x: &DVector<f64>, with_jacobian: bool) -> Result<PointPrediction> {
+        check_dim("state-change model input", self.input_dim(), x.len())?;
+        crate::gaussian::check_point("state-change model input", x)?;
+        let dy = self.output_dim();
+        let mut p = self.inner.predict_point(x, with_jacobian)?;
+        p.mean += x.rows(0, dy);
+        if let Some(j) = p.jacobian.as_mut() {
+            for i in 0..dy {
+                j[(i, i)] += 1.0;
+            }
+        }
+        Ok(p)
     }
 
     /// Points (the inputs of a chain on the models' means) through the inner model's

@@ -23,7 +23,7 @@ use rand::Rng;
 
 use crate::ddp::criterion::Criterion;
 use crate::error::{Error, Result, check_dim, check_finite};
-use crate::gaussian::Gaussian;
+use crate::gaussian::{CovStructure, Gaussian};
 use crate::model::ProcessModel;
 use crate::task::{ActionBounds, Reward, RewardMoments};
 
@@ -346,11 +346,9 @@ impl<'a> Chain<'a> {
             let current = states.last().expect("the start state is pushed first");
             let input = stage_input(current.mean(), current.cov(), a);
             stage_rewards.push(self.stage_reward_moments(k, &input)?);
-            let mut p = self.processes[k].model.predict(&input, with_jacobians)?;
-            if let Some(j) = p.jacobian.take() {
-                jacobians.push(j);
-            }
-            let (next, reward) = self.next_state(k, p, frozen.map(|c| &c[i]))?;
+            let (next, reward, jacobian) =
+                self.step(k, &input, with_jacobians, frozen.map(|c| &c[i]))?;
+            jacobians.extend(jacobian);
             rewards.push(reward);
             states.push(next);
         }
@@ -373,6 +371,31 @@ impl<'a> Chain<'a> {
         self.stage_rewards[k].map(|r| r.expected(input)).transpose()
     }
 
+    /// Process `k` from `input`: the next state and its reward ([`Self::next_state`]) and,
+    /// when asked, the model's Jacobian. Under mean propagation a point input goes through
+    /// [`ProcessModel::predict_point`](crate::ProcessModel::predict_point): the covariance
+    /// would be dropped, so it is not computed.
+    pub(crate) fn step(
+        &self,
+        k: usize,
+        input: &Gaussian,
+        with_jacobian: bool,
+        frozen: Option<&DMatrix<f64>>,
+    ) -> Result<(Gaussian, Option<RewardMoments>, Option<DMatrix<f64>>)> {
+        let model = &self.processes[k].model;
+        if self.mean_only && frozen.is_none() && input.structure() == CovStructure::Zero {
+            let p = model.predict_point(input.mean(), with_jacobian)?;
+            check_prediction(k, &p.mean)?;
+            let next = Gaussian::trusted_point(p.mean);
+            let reward = self.rewards[k + 1].map(|r| r.expected(&next)).transpose()?;
+            return Ok((next, reward, p.jacobian));
+        }
+        let mut p = model.predict(input, with_jacobian)?;
+        let jacobian = p.jacobian.take();
+        let (next, reward) = self.next_state(k, p, frozen)?;
+        Ok((next, reward, jacobian))
+    }
+
     /// State `k + 1` from process `k`'s prediction (checked finite; its covariance replaced
     /// by `frozen`, or dropped under mean propagation) and the moments of its reward.
     pub(crate) fn next_state(
@@ -381,7 +404,7 @@ impl<'a> Chain<'a> {
         p: crate::model::Prediction,
         frozen: Option<&DMatrix<f64>>,
     ) -> Result<(Gaussian, Option<RewardMoments>)> {
-        check_finite(&format!("prediction of process {k}"), p.mean.iter())?;
+        check_prediction(k, &p.mean)?;
         let cov = match frozen {
             Some(c) => c.clone(),
             None if self.mean_only => DMatrix::zeros(p.mean.len(), p.mean.len()),
@@ -427,12 +450,26 @@ impl<'a> Chain<'a> {
     }
 }
 
+/// Process `k`'s predicted mean is finite (the message is formatted only on failure: this
+/// runs at every step of every rollout).
+fn check_prediction(k: usize, mean: &DVector<f64>) -> Result<()> {
+    if mean.iter().all(|v| v.is_finite()) {
+        return Ok(());
+    }
+    Err(Error::NonFinite {
+        what: format!("prediction of process {k}"),
+    })
+}
+
 /// `N([μ; a], blockdiag(Σ, 0))`.
 pub(crate) fn stage_input(mean: &DVector<f64>, cov: &DMatrix<f64>, a: &DVector<f64>) -> Gaussian {
     let (dx, da) = (mean.len(), a.len());
     let mut m = DVector::zeros(dx + da);
     m.rows_mut(0, dx).copy_from(mean);
     m.rows_mut(dx, da).copy_from(a);
+    if cov.iter().all(|&v| v == 0.0) {
+        return Gaussian::trusted_point(m);
+    }
     let mut c = DMatrix::zeros(dx + da, dx + da);
     c.view_mut((0, 0), (dx, dx)).copy_from(cov);
     Gaussian::trusted(m, c)

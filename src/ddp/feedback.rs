@@ -73,8 +73,7 @@ impl Feedback {
             process.bounds.clip_fitted(&mut u);
             if j + 1 < steps {
                 let input = stage_input(x.mean(), x.cov(), &u);
-                let pred = process.model.predict(&input, false)?;
-                x = chain.next_state(k, pred, None)?.0;
+                x = chain.step(k, &input, false, None)?.0;
             }
             out.push(u);
         }

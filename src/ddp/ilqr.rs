@@ -439,13 +439,12 @@ fn forward(
         let input = stage_input(state.mean(), state.cov(), &u);
         roll.stage_rewards
             .push(chain.stage_reward_moments(k, &input)?);
-        let mut pred = p.model.predict(&input, with_jacobians)?;
+        let (next, reward, jacobian) = chain.step(k, &input, with_jacobians, None)?;
         if with_jacobians {
-            roll.jacobians.push(pred.jacobian.take().ok_or_else(|| {
+            roll.jacobians.push(jacobian.ok_or_else(|| {
                 Error::state(format!("model of process {k}"), "returned no Jacobian")
             })?);
         }
-        let (next, reward) = chain.next_state(k, pred, None)?;
         roll.rewards.push(reward);
         roll.states.push(next);
         roll.actions.push(u);

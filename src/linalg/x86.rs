@@ -4,9 +4,11 @@
 //!
 //! * `forward`: `y = W x` (and `s = (W ∘ W) v`). A block of `R` vectors of rows of `y` (and
 //!   `s`) stays in registers while the kernel walks the columns: one broadcast of `x_j` (and
-//!   `v_j`) and `R` loads of `W` per column. `R = 8` for `W x` alone and `R = 4` with the
-//!   variance (eight accumulators either way); the rows left over take one vector at a time
-//!   with four column-interleaved accumulators. Padding rows are computed and dropped.
+//!   `v_j`) and `R = 4` loads of `W` per column, for either product or both (one block
+//!   height, so that `y` alone equals `y` with `s` bit for bit; blocks of 8 for one product
+//!   alone gained 1 % on the cart-pole's 6-64-64-5 networks, not worth a second path); the
+//!   rows left over take one vector at a time with four column-interleaved accumulators.
+//!   Padding rows are computed and dropped.
 //! * `transpose`: `o1 = Wᵀ L₁` (and `o2 = (W ∘ W)ᵀ L₂`), `L` thin. `J` columns of `W`
 //!   against a group of `Q ≤ 4` columns of `L`: each load of `L` feeds `J` FMAs and each
 //!   load of `W` up to `2Q`, with `U` vectors per step; `(J, U)` per ISA and `Q` keep up to

@@ -269,6 +269,29 @@ impl Mlp {
         Ok(self.forward_unchecked(x))
     }
 
+    /// `F(x)` and, when asked, `∂F/∂x` in one pass through the hidden layers: the same
+    /// arithmetic as [`Self::forward`] and [`Self::jacobian`] (bit for bit), for an input
+    /// checked by the caller.
+    pub(crate) fn point_forward(
+        &self,
+        x: &DVector<f64>,
+        with_jacobian: bool,
+    ) -> (DVector<f64>, Option<DMatrix<f64>>) {
+        let (hidden, out) = self.split();
+        let mut h = DMatrix::from_column_slice(x.len(), 1, x.as_slice());
+        let mut slopes = Vec::with_capacity(if with_jacobian { hidden.len() } else { 0 });
+        for layer in hidden {
+            let mut p = layer.affine(&h);
+            if with_jacobian {
+                slopes.push(p.map(|v| if v > 0.0 { 1.0 } else { 0.0 }));
+            }
+            p.apply(|v| *v = v.max(0.0));
+            h = p;
+        }
+        let y = out.affine(&h).column(0).into_owned();
+        (y, with_jacobian.then(|| chain_rule_back(self, &slopes)))
+    }
+
     pub(crate) fn forward_unchecked(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
         let (hidden, out) = self.split();
         let mut h = x.clone();

@@ -127,12 +127,8 @@ impl Mlp {
     }
 
     fn propagate_point(&self, x: &Gaussian, with_jacobian: bool) -> Result<Moments> {
-        let mean = self.forward(x.mean())?;
-        let jacobian = if with_jacobian {
-            Some(self.jacobian(x.mean())?)
-        } else {
-            None
-        };
+        // A Gaussian's mean is finite and its dimension was checked.
+        let (mean, jacobian) = self.point_forward(x.mean(), with_jacobian);
         let n = mean.len();
         Ok(Moments {
             mean,

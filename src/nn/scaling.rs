@@ -90,6 +90,17 @@ pub(crate) fn scale_vector(x: &DVector<f64>, s: &Scaling) -> DVector<f64> {
     DVector::from_fn(x.len(), |i, _| (x[i] - s.shift[i]) / s.scale[i])
 }
 
+/// [`scale_vector`] of a point input, with the checks [`scale_gaussian`] makes of the
+/// scaled mean (finite, within [`crate::MAX_MAGNITUDE`]).
+pub(crate) fn scale_point(x: &DVector<f64>, s: &Scaling) -> Result<DVector<f64>> {
+    if s.shift.iter().all(|&v| v == 0.0) && s.scale.iter().all(|&v| v == 1.0) {
+        return Ok(x.clone());
+    }
+    let scaled = scale_vector(x, s);
+    crate::gaussian::check_point("Gaussian", &scaled)?;
+    Ok(scaled)
+}
+
 pub(crate) fn scale_gaussian(x: &Gaussian, s: &Scaling) -> Result<Gaussian> {
     if s.shift.iter().all(|&v| v == 0.0) && s.scale.iter().all(|&v| v == 1.0) {
         return Ok(x.clone());

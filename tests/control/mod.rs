@@ -3,6 +3,7 @@
 
 mod angles;
 mod learner;
+mod point;
 mod user_model;
 mod warm_start;
 

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result, check_dim, check_finite};
 use crate::gaussian::Gaussian;
-use crate::model::{MomentAdjoint, Prediction, ProcessModel};
+use crate::model::{MomentAdjoint, PointPrediction, Prediction, ProcessModel};
 use crate::nn::affine::Affine;
 use crate::nn::crossfit::{FoldNet, fold_copies};
 use crate::nn::mlp::Mlp;
@@ -21,6 +21,7 @@ use repr::NnModelRepr;
 mod adjoint;
 mod batch;
 mod fit;
+mod point;
 mod repr;
 use crate::nn::scaling::{scale_gaussian, scale_vector};
 use crate::nn::train::OptimizerState;
@@ -217,19 +218,15 @@ impl NnModel {
         m: crate::nn::Moments,
         err: &DVector<f64>,
     ) -> Result<Prediction> {
-        let (sx, sy) = (&self.input_scaling, &self.output_scaling);
+        let sy = &self.output_scaling;
         let err = err * self.noise_scale;
         let dy = self.output_dim();
-        let mean = DVector::from_fn(dy, |i, _| m.mean[i] * sy.scale[i] + sy.shift[i]);
+        let mean = self.raw_mean(&m.mean);
         let cov = DMatrix::from_fn(dy, dy, |i, j| {
             let q = if i == j { err[i] * err[i] } else { 0.0 };
             (m.cov[(i, j)] + q) * sy.scale[i] * sy.scale[j]
         });
-        let jacobian = m.jacobian.map(|j| {
-            DMatrix::from_fn(dy, self.input_dim(), |r, c| {
-                j[(r, c)] * sy.scale[r] / sx.scale[c]
-            })
-        });
+        let jacobian = m.jacobian.map(|j| self.raw_jacobian(&j));
         let jac = jacobian.iter().flat_map(|j| j.iter());
         check_finite(
             "prediction (the input is too large for this model)",
@@ -242,11 +239,30 @@ impl NnModel {
         })
     }
 
+    /// The mean `m` (standardised units) in raw units.
+    pub(crate) fn raw_mean(&self, m: &DVector<f64>) -> DVector<f64> {
+        let sy = &self.output_scaling;
+        DVector::from_fn(m.len(), |i, _| m[i] * sy.scale[i] + sy.shift[i])
+    }
+
+    /// The Jacobian `j` (standardised units) in raw units.
+    pub(crate) fn raw_jacobian(&self, j: &DMatrix<f64>) -> DMatrix<f64> {
+        let (sx, sy) = (&self.input_scaling, &self.output_scaling);
+        DMatrix::from_fn(j.nrows(), j.ncols(), |r, c| {
+            j[(r, c)] * sy.scale[r] / sx.scale[c]
+        })
+    }
+
     /// The checks of a prediction: the input's dimension and magnitude, and a model that
     /// can predict.
     pub(crate) fn check_query(&self, x: &Gaussian) -> Result<()> {
         check_dim("model input", self.input_dim(), x.dim())?;
         crate::gaussian::check_input("network model input", x)?;
+        self.check_ready()
+    }
+
+    /// A model that can predict (typed errors saying why not).
+    pub(crate) fn check_ready(&self) -> Result<()> {
         if !self.can_predict() {
             if self.inputs.len() >= self.params.min_samples {
                 // Enough samples, but no fit that succeeded.
@@ -381,6 +397,12 @@ impl ProcessModel for NnModel {
             self.params.propagation,
             with_jacobian.then_some(self.params.gradient),
         )
+    }
+
+    /// The mean network alone, one pass for the mean and the Jacobian
+    /// ([`NnModel::predict_mean_point`]).
+    fn predict_point(&self, x: &DVector<f64>, with_jacobian: bool) -> Result<PointPrediction> {
+        self.predict_mean_point(x, with_jacobian)
     }
 
     /// Through the batch kernels ([`NnModel::predict_many`]).
