@@ -207,6 +207,15 @@ impl<M: ProcessModel> ProcessModel for UnitCircle<M> {
         Ok(p)
     }
 
+    fn predict_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<DVector<f64>>> {
+        let mut means = self.inner.predict_points(inputs)?;
+        for m in &mut means {
+            check_room(&self.angles, m.len())?;
+            project_parts(m, None, None, &self.angles)?;
+        }
+        Ok(means)
+    }
+
     fn predict_batch(&self, inputs: &[Gaussian]) -> Result<Vec<Prediction>> {
         self.inner
             .predict_batch(inputs)?

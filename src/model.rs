@@ -147,6 +147,26 @@ pub trait ProcessModel: Send + Sync {
         })
     }
 
+    /// The means of [`Self::predict_batch`] at several points, in order, without their
+    /// covariances: what a chain on the models' means calls for a population. By default
+    /// [`Self::predict_batch`] of the points, the covariances dropped; models override it
+    /// to skip the covariances' work and must return the same means as
+    /// [`Self::predict_batch`], bit for bit.
+    ///
+    /// # Errors
+    /// As [`Self::predict_batch`].
+    fn predict_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<DVector<f64>>> {
+        let points = inputs
+            .iter()
+            .map(|x| Gaussian::point(x.clone()))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(self
+            .predict_batch(&points)?
+            .into_iter()
+            .map(|p| p.mean)
+            .collect())
+    }
+
     /// Whether [`Self::adjoint`] is implemented (by default it is not).
     fn has_adjoint(&self) -> bool {
         false
@@ -283,6 +303,12 @@ macro_rules! forward_adjoint {
             with_jacobian: bool,
         ) -> $crate::Result<$crate::PointPrediction> {
             $inner.predict_point(x, with_jacobian)
+        }
+        fn predict_points(
+            &$s,
+            inputs: &[nalgebra::DVector<f64>],
+        ) -> $crate::Result<Vec<nalgebra::DVector<f64>>> {
+            $inner.predict_points(inputs)
         }
         fn has_adjoint(&$s) -> bool {
             $inner.has_adjoint()

@@ -147,6 +147,20 @@ impl<M: ProcessModel> ProcessModel for StateChange<M> {
         Ok(p)
     }
 
+    /// `x + Δ` through the inner model's means.
+    fn predict_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<DVector<f64>>> {
+        for x in inputs {
+            check_dim("state-change model input", self.input_dim(), x.len())?;
+            crate::gaussian::check_point("state-change model input", x)?;
+        }
+        let dy = self.output_dim();
+        let mut means = self.inner.predict_points(inputs)?;
+        for (m, x) in means.iter_mut().zip(inputs) {
+            *m += x.rows(0, dy);
+        }
+        Ok(means)
+    }
+
     /// Points (the inputs of a chain on the models' means) through the inner model's
     /// batch; anything else one input at a time (an uncertain input needs the inner
     /// model's Jacobian).

@@ -1,7 +1,9 @@
 //! The forward passes and criterion values of many candidate plans at once
 //! ([`Chain::rollouts`], [`Chain::values`]): every
 //! candidate's stage input goes to the model in one
-//! [`ProcessModel::predict_batch`](crate::ProcessModel::predict_batch) call per stage, so
+//! [`ProcessModel::predict_batch`](crate::ProcessModel::predict_batch) call per stage
+//! ([`ProcessModel::predict_points`](crate::ProcessModel::predict_points) on a chain of the
+//! models' means), so
 //! the networks run matrix-matrix products instead of one matrix-vector product per
 //! candidate. The values are those of [`Chain::rollout`] and [`Chain::value`] per
 //! candidate, to rounding.
@@ -9,7 +11,7 @@
 use crate::ddp::chain::{Actions, Chain, Rollout, stage_input};
 use crate::ddp::criterion::Criterion;
 use crate::error::Result;
-use crate::gaussian::Gaussian;
+use crate::gaussian::{CovStructure, Gaussian};
 
 impl Chain<'_> {
     /// The value of `criterion` for each candidate action sequence `a_n … a_{N−1}` from
@@ -78,8 +80,18 @@ impl Chain<'_> {
             for (r, input) in rollouts.iter_mut().zip(&inputs) {
                 r.stage_rewards.push(self.stage_reward_moments(k, input)?);
             }
-            let predictions = self.processes()[k].model.predict_batch(&inputs)?;
-            for (r, p) in rollouts.iter_mut().zip(predictions) {
+            let model = self.processes()[k].model;
+            if self.mean_propagation() && inputs.iter().all(|x| x.structure() == CovStructure::Zero)
+            {
+                let points: Vec<_> = inputs.iter().map(|x| x.mean().clone()).collect();
+                for (r, mean) in rollouts.iter_mut().zip(model.predict_points(&points)?) {
+                    let (next, reward) = self.next_point_state(k, mean)?;
+                    r.rewards.push(reward);
+                    r.states.push(next);
+                }
+                continue;
+            }
+            for (r, p) in rollouts.iter_mut().zip(model.predict_batch(&inputs)?) {
                 let (next, reward) = self.next_state(k, p, None)?;
                 r.rewards.push(reward);
                 r.states.push(next);

@@ -385,15 +385,26 @@ impl<'a> Chain<'a> {
         let model = &self.processes[k].model;
         if self.mean_only && frozen.is_none() && input.structure() == CovStructure::Zero {
             let p = model.predict_point(input.mean(), with_jacobian)?;
-            check_prediction(k, &p.mean)?;
-            let next = Gaussian::trusted_point(p.mean);
-            let reward = self.rewards[k + 1].map(|r| r.expected(&next)).transpose()?;
+            let (next, reward) = self.next_point_state(k, p.mean)?;
             return Ok((next, reward, p.jacobian));
         }
         let mut p = model.predict(input, with_jacobian)?;
         let jacobian = p.jacobian.take();
         let (next, reward) = self.next_state(k, p, frozen)?;
         Ok((next, reward, jacobian))
+    }
+
+    /// State `k + 1` at process `k`'s predicted `mean` (checked finite), a point, and the
+    /// moments of its reward.
+    pub(crate) fn next_point_state(
+        &self,
+        k: usize,
+        mean: DVector<f64>,
+    ) -> Result<(Gaussian, Option<RewardMoments>)> {
+        check_prediction(k, &mean)?;
+        let next = Gaussian::trusted_point(mean);
+        let reward = self.rewards[k + 1].map(|r| r.expected(&next)).transpose()?;
+        Ok((next, reward))
     }
 
     /// State `k + 1` from process `k`'s prediction (checked finite; its covariance replaced

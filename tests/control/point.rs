@@ -1,7 +1,8 @@
-//! `ProcessModel::predict_point`, the chains on the models' means: the networks, the
-//! state-change and unit-circle wrappers return the mean and Jacobian of `predict` bit for
-//! bit without the covariance's work, so a cart-pole re-plan through them is the plan
-//! through `predict`, action for action; bad queries are typed errors.
+//! `ProcessModel::predict_point` and `predict_points`, the chains on the models' means: the
+//! networks, the state-change and unit-circle wrappers return the mean and Jacobian of
+//! `predict` (the means of `predict_batch`) bit for bit without the covariance's work, so
+//! a cart-pole re-plan through them is the plan through `predict`, action for action; bad
+//! queries are typed errors.
 
 use nalgebra::{DVector, dvector};
 use nnddp::control::{CartPoleConfig, CartPoleSwingUp};
@@ -39,8 +40,9 @@ fn learned(task: &mut CartPoleSwingUp, samples: usize, ridge: Option<f64>) -> St
     model
 }
 
-/// A model that forwards `predict` only, so chains over it take the default
-/// `predict_point` (the full prediction, its covariance dropped).
+/// A model that forwards `predict` and `predict_batch` only, so chains over it take the
+/// default `predict_point` and `predict_points` (the full predictions, their covariances
+/// dropped).
 struct FullOnly<'a>(&'a dyn ProcessModel);
 
 impl ProcessModel for FullOnly<'_> {
@@ -56,6 +58,23 @@ impl ProcessModel for FullOnly<'_> {
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> nnddp::Result<Prediction> {
         self.0.predict(x, with_jacobian)
     }
+    fn predict_batch(&self, inputs: &[Gaussian]) -> nnddp::Result<Vec<Prediction>> {
+        self.0.predict_batch(inputs)
+    }
+}
+
+fn assert_same_points(model: &dyn ProcessModel, xs: &[DVector<f64>]) {
+    let points: Vec<Gaussian> = xs
+        .iter()
+        .map(|x| Gaussian::point(x.clone()).unwrap())
+        .collect();
+    let batch: Vec<DVector<f64>> = model
+        .predict_batch(&points)
+        .unwrap()
+        .into_iter()
+        .map(|p| p.mean)
+        .collect();
+    assert_eq!(model.predict_points(xs).unwrap(), batch);
 }
 
 fn assert_same_point(model: &dyn ProcessModel, x: &DVector<f64>) {
@@ -87,6 +106,11 @@ fn point_predictions_are_the_full_ones_bit_for_bit() {
             assert_same_point(&circle, x);
             assert_same_point(&&circle, x);
             assert_same_point(&FullOnly(&circle), x);
+        }
+        for xs in [&inputs[..], &inputs[..1]] {
+            assert_same_points(model.inner(), xs);
+            assert_same_points(&model, xs);
+            assert_same_points(&circle, xs);
         }
     }
 }
@@ -155,6 +179,15 @@ fn bad_point_queries_are_typed_errors() {
     assert!(matches!(
         model.predict_point(&nan, true),
         Err(Error::NonFinite { .. })
+    ));
+    let fine = dvector![0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
+    assert!(matches!(
+        model.predict_points(&[fine.clone(), nan.clone()]),
+        Err(Error::NonFinite { .. })
+    ));
+    assert!(matches!(
+        model.predict_points(&[fine, dvector![1.0]]),
+        Err(Error::DimensionMismatch { .. })
     ));
     let huge = dvector![0.0, 0.0, 1.0, 1e300, 0.0, 0.0];
     assert!(matches!(

@@ -405,6 +405,11 @@ impl ProcessModel for NnModel {
         self.predict_mean_point(x, with_jacobian)
     }
 
+    /// The mean network's batch ([`NnModel::predict_mean_points`]).
+    fn predict_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<DVector<f64>>> {
+        self.predict_mean_points(inputs)
+    }
+
     /// Through the batch kernels ([`NnModel::predict_many`]).
     fn predict_batch(&self, inputs: &[Gaussian]) -> Result<Vec<Prediction>> {
         self.predict_many(inputs)

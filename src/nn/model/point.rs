@@ -8,11 +8,12 @@
 //! layers are computed once for both. The arithmetic is that of
 //! [`NnModel::predict_with`], so both give the same mean and Jacobian bit for bit.
 
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Result, check_dim, check_finite};
 use crate::model::{PointPrediction, ProcessModel};
 use crate::nn::model::NnModel;
+use crate::nn::propagate::Propagation;
 use crate::nn::scaling::scale_point;
 
 impl NnModel {
@@ -50,5 +51,50 @@ impl NnModel {
             mean.iter().chain(jac),
         )?;
         Ok(PointPrediction { mean, jacobian })
+    }
+
+    /// The means at several points ([`ProcessModel::predict_points`]): the hidden layers'
+    /// products for all of them at once, as [`NnModel::predict_many`] computes them (and
+    /// for fewer than two points, or the correlated mode, one
+    /// [`Self::predict_mean_point`] each, as it does), so the means are its own bit for
+    /// bit.
+    ///
+    /// # Errors
+    /// As [`Self::predict_mean_point`]: the error of the first point that fails.
+    pub fn predict_mean_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<DVector<f64>>> {
+        if self.params.propagation != Propagation::Diagonal || inputs.len() < 2 {
+            return inputs
+                .iter()
+                .map(|x| Ok(self.predict_mean_point(x, false)?.mean))
+                .collect();
+        }
+        let normalised = inputs
+            .iter()
+            .map(|x| {
+                check_dim("model input", self.input_dim(), x.len())?;
+                crate::gaussian::check_point("network model input", x)?;
+                scale_point(x, &self.input_scaling)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        self.check_ready()?;
+        let means = DMatrix::from_fn(self.input_dim(), inputs.len(), |i, k| normalised[k][i]);
+        let batch = self.mean_net.forward_unchecked(&means);
+        let mut out = Vec::with_capacity(inputs.len());
+        for (k, x) in normalised.iter().enumerate() {
+            let mut mean = batch.column(k).into_owned();
+            if let Some(affine) = &self.affine {
+                mean += &affine.a * x + &affine.c;
+            }
+            let mean = self.raw_mean(&mean);
+            if !mean.iter().all(|v| v.is_finite()) {
+                // Overflow: the single prediction names the input's error exactly.
+                return inputs
+                    .iter()
+                    .map(|x| Ok(self.predict_mean_point(x, false)?.mean))
+                    .collect();
+            }
+            out.push(mean);
+        }
+        Ok(out)
     }
 }
