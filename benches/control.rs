@@ -6,6 +6,9 @@
 //! * `pendulum_ddp_nn`: Pendulum-v1, 20 steps, gradient ascent with a line search, 5
 //!   iterations, 3 starting guesses (the `pendulum` example's defaults);
 //! * `pendulum_ddp_true`: the same on the true model;
+//! * `pendulum_ddp_nn_episode`: every re-plan of one 10 s episode (200 control steps
+//!   from `reset(3)`, Gaussian propagation as in the example), the figure per control
+//!   step as the throughput;
 //! * `cartpole_cem_ilqr_nn`: the swing-up, 15 steps of 0.1 s, CEM (24 × 4) refined by
 //!   iLQR (10 iterations at most), 3 guesses, on the models' means (the `cartpole`
 //!   example's defaults); `cartpole_cem_ilqr_nn_h12`: the same over 12 steps (the
@@ -117,12 +120,12 @@ fn plan_step<T: StepTask>(
 /// throughput is plans (control steps) per second.
 fn plan_episode<T: StepTask + Clone>(
     c: &mut Criterion,
-    (name, horizon, seed): (&str, usize, u64),
+    (name, horizon, seed, mean_only): (&str, usize, u64, bool),
     task: &T,
     model: &dyn ProcessModel,
     planner: &dyn Planner,
 ) {
-    let chain = chain_of(task, model, horizon, true);
+    let chain = chain_of(task, model, horizon, mean_only);
     let mut world = task.clone();
     let mut x = world.reset(seed).expect("reset");
     let mut requests = Vec::new();
@@ -172,6 +175,8 @@ pub fn control(c: &mut Criterion) {
     let exact = pendulum.true_model();
     let case = ("pendulum_ddp_true", 20, false);
     plan_step(c, case, &pendulum, &exact, &ddp, x);
+    let case = ("pendulum_ddp_nn_episode", 20, 3, false);
+    plan_episode(c, case, &pendulum, &model, &ddp);
     let mut cartpole = CartPoleSwingUp::new(CartPoleConfig::default()).expect("config");
     let model = trained(&mut cartpole, 2000);
     let cem = CemConfig {
@@ -197,6 +202,6 @@ pub fn control(c: &mut Criterion) {
     plan_step(c, case, &cartpole, &model, &planner, x.clone());
     let case = ("cartpole_cem_ilqr_nn_gaussian", 15, false);
     plan_step(c, case, &cartpole, &model, &planner, x);
-    let case = ("cartpole_cem_ilqr_nn_episode", 15, 7);
+    let case = ("cartpole_cem_ilqr_nn_episode", 15, 7, true);
     plan_episode(c, case, &cartpole, &model, &planner);
 }

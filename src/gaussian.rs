@@ -145,6 +145,25 @@ impl Gaussian {
         })
     }
 
+    /// [`Self::new`] without the eigenvalue check, for `cov = D Σ Dᵀ` with `D` a positive
+    /// diagonal and `Σ` the covariance of a valid Gaussian (an input rescaled to a model's
+    /// units: such a scaling keeps `Σ` positive semi-definite).
+    pub(crate) fn rescaled(mean: DVector<f64>, cov: DMatrix<f64>) -> Result<Self> {
+        let n = mean.len();
+        check_finite("Gaussian mean", mean.iter())?;
+        check_dim("covariance rows", n, cov.nrows())?;
+        check_dim("covariance columns", n, cov.ncols())?;
+        check_finite("covariance", cov.iter())?;
+        check_magnitude("Gaussian", &mean, &cov)?;
+        let cov = symmetrised(cov, "covariance")?;
+        let structure = structure_of(&cov);
+        Ok(Gaussian {
+            mean,
+            cov,
+            structure,
+        })
+    }
+
     /// Builds `N(mean, cov)` from values the crate computed itself (model predictions,
     /// block-diagonal model inputs): symmetrises and classifies, without the eigenvalue check.
     pub(crate) fn trusted(mean: DVector<f64>, mut cov: DMatrix<f64>) -> Self {

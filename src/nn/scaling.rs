@@ -107,5 +107,6 @@ pub(crate) fn scale_gaussian(x: &Gaussian, s: &Scaling) -> Result<Gaussian> {
     }
     let n = x.dim();
     let cov = DMatrix::from_fn(n, n, |i, j| x.cov()[(i, j)] / (s.scale[i] * s.scale[j]));
-    Gaussian::new(scale_vector(x.mean(), s), cov)
+    // A positive diagonal scaling of a valid covariance: no eigenvalue check needed.
+    Gaussian::rescaled(scale_vector(x.mean(), s), cov)
 }
