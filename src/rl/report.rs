@@ -276,7 +276,8 @@ pub fn arms_table(arms: &[ArmFigures], spec: &ReportSpec) -> String {
                 .iter()
                 .map(|k| (a.seed + *k as u64).to_string())
                 .collect();
-            format!(" (not seeds {})", seeds.join(", "))
+            let noun = if seeds.len() == 1 { "seed" } else { "seeds" };
+            format!(" (not {noun} {})", seeds.join(", "))
         };
         let _ = writeln!(
             t,
