@@ -129,20 +129,9 @@ impl Gaussian {
     /// [`Error::DimensionMismatch`], [`Error::NonFinite`], [`Error::TooLarge`] (an entry
     /// beyond [`MAX_MAGNITUDE`]), [`Error::NotSymmetric`] or [`Error::NotPsd`].
     pub fn new(mean: DVector<f64>, cov: DMatrix<f64>) -> Result<Self> {
-        let n = mean.len();
-        check_finite("Gaussian mean", mean.iter())?;
-        check_dim("covariance rows", n, cov.nrows())?;
-        check_dim("covariance columns", n, cov.ncols())?;
-        check_finite("covariance", cov.iter())?;
-        check_magnitude("Gaussian", &mean, &cov)?;
-        let cov = symmetrised(cov, "covariance")?;
-        let structure = structure_of(&cov);
-        check_psd(&cov, structure, "covariance")?;
-        Ok(Gaussian {
-            mean,
-            cov,
-            structure,
-        })
+        let g = Self::rescaled(mean, cov)?;
+        check_psd(&g.cov, g.structure, "covariance")?;
+        Ok(g)
     }
 
     /// [`Self::new`] without the eigenvalue check, for `cov = D Σ Dᵀ` with `D` a positive

@@ -415,12 +415,12 @@ impl<'a> Chain<'a> {
         p: crate::model::Prediction,
         frozen: Option<&DMatrix<f64>>,
     ) -> Result<(Gaussian, Option<RewardMoments>)> {
-        check_prediction(k, &p.mean)?;
         let cov = match frozen {
             Some(c) => c.clone(),
-            None if self.mean_only => DMatrix::zeros(p.mean.len(), p.mean.len()),
+            None if self.mean_only => return self.next_point_state(k, p.mean),
             None => p.cov,
         };
+        check_prediction(k, &p.mean)?;
         let next = Gaussian::trusted(p.mean, cov);
         let reward = self.rewards[k + 1].map(|r| r.expected(&next)).transpose()?;
         Ok((next, reward))

@@ -245,9 +245,10 @@ impl Planner for IlqrPlanner {
             }
         }
         report.phases.push(phase);
-        let feedback = match c.feedback_law {
-            true => feedback_at(chain, &roll, c.regularization)?,
-            false => None,
+        let feedback = if c.feedback_law {
+            feedback_at(chain, &roll, c.regularization)?
+        } else {
+            None
         };
         let mut plan = finish(n, value, roll, report);
         plan.feedback = feedback;

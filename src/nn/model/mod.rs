@@ -289,9 +289,7 @@ impl NnModel {
     /// # Errors
     /// Wrong dimension or non-finite input.
     pub fn predict_mean(&self, x: &DVector<f64>) -> Result<DVector<f64>> {
-        Ok(self
-            .predict_with(&Gaussian::point(x.clone())?, Propagation::Diagonal, None)?
-            .mean)
+        Ok(self.predict_mean_point(x, false)?.mean)
     }
 
     /// `s ΔF(x)` in raw units: the predicted std-dev of the model error, `Q(x) = diag(s ΔF(x))²`

@@ -62,11 +62,14 @@ impl NnModel {
     /// # Errors
     /// As [`Self::predict_mean_point`]: the error of the first point that fails.
     pub fn predict_mean_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<DVector<f64>>> {
-        if self.params.propagation != Propagation::Diagonal || inputs.len() < 2 {
-            return inputs
+        let one_at_a_time = || {
+            inputs
                 .iter()
                 .map(|x| Ok(self.predict_mean_point(x, false)?.mean))
-                .collect();
+                .collect()
+        };
+        if self.params.propagation != Propagation::Diagonal || inputs.len() < 2 {
+            return one_at_a_time();
         }
         let normalised = inputs
             .iter()
@@ -88,10 +91,7 @@ impl NnModel {
             let mean = self.raw_mean(&mean);
             if !mean.iter().all(|v| v.is_finite()) {
                 // Overflow: the single prediction names the input's error exactly.
-                return inputs
-                    .iter()
-                    .map(|x| Ok(self.predict_mean_point(x, false)?.mean))
-                    .collect();
+                return one_at_a_time();
             }
             out.push(mean);
         }
