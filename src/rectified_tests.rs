@@ -6,7 +6,7 @@ use super::*;
 #[test]
 fn branches_agree_at_the_series_switch() {
     let u = U_SERIES - 1e-9;
-    let r = mills_chebyshev(u);
+    let r = mills_polynomial(1.0 / (1.0 + 0.25 * u));
     let (g, h) = (1.0 - u * r, r - u * (1.0 - u * r));
     let b = mills_series(u);
     assert!((r / b.0 - 1.0).abs() < 1e-14, "R {r} {b:?}");
@@ -39,14 +39,78 @@ fn fast_exp_matches_std() {
 }
 
 #[test]
-fn mills_chebyshev_matches_the_series_and_erfc() {
-    // Against the asymptotic series near the top of the range ...
+fn fast_exp_of_the_normal_range_matches_std() {
+    let mut worst: f64 = 0.0;
+    for i in 0..=200_000 {
+        let x = -700.0 * i as f64 / 200_000.0;
+        let (a, b) = (exp_normal(x), x.exp());
+        assert_eq!(a, exp_nonpositive(x), "the two scalings differ at {x}");
+        worst = worst.max(((a - b) / b).abs());
+    }
+    assert!(worst < 5e-16, "worst relative error {worst:e}");
+}
+
+/// `R(u) = √(π/2) e^{u²/2} erfc(u/√2)` in 40-digit arithmetic (mpmath), rounded to `f64`.
+const MILLS_REFERENCE: [(f64, f64); 14] = [
+    (0.0, 1.2533141373155003),
+    (0.25, 1.0378245758537268),
+    (0.5, 0.8763644564536923),
+    (1.0, 0.6556795424187984),
+    (1.5, 0.5158156382179634),
+    (2.0, 0.4213692292880545),
+    (3.0, 0.3045902987101033),
+    (4.0, 0.23665238291356067),
+    (5.0, 0.19280810471531576),
+    (6.0, 0.16237766089686745),
+    (7.0, 0.14010418345305023),
+    (8.0, 0.1231319632579323),
+    (9.0, 0.10978728257830829),
+    (9.75, 0.1015175685681028),
+];
+
+#[test]
+fn mills_polynomial_matches_the_reference_and_the_series() {
+    for (u, want) in MILLS_REFERENCE {
+        let got = mills_polynomial(1.0 / (1.0 + 0.25 * u));
+        assert!((got / want - 1.0).abs() < 1e-15, "R({u}): {got} vs {want}");
+    }
+    // Against the asymptotic series near the top of the range.
     for u in [9.0, 9.5, 10.0] {
-        let (a, b) = (mills_chebyshev(u), mills_series(u).0);
+        let (a, b) = (mills_polynomial(1.0 / (1.0 + 0.25 * u)), mills_series(u).0);
         assert!((a / b - 1.0).abs() < 2e-15, "R({u}): {a} vs {b}");
     }
-    // ... and R(0) = √(π/2) exactly.
-    assert!((mills_chebyshev(0.0) / 1.253_314_137_315_500_3 - 1.0).abs() < 1e-15);
+}
+
+#[test]
+fn extreme_variances_in_the_core_range_are_rescaled_exactly() {
+    // (μ, s) and (2^k μ, 4^k s) have moments in exact proportion, as long as the scaled
+    // ones stay normal numbers (Vrelu(−9.5σ, σ²) ≈ 2^-75 σ², so σ = 2^-505 underflows).
+    for t in [-9.5, -2.0, -1e-3, 0.0, 0.7, 9.5] {
+        let base = rectified_moments(t, 1.0);
+        let ks: &[i32] = if t < -2.0 {
+            &[-470, 470, 505]
+        } else {
+            &[-505, -470, 470, 505]
+        };
+        for &k in ks {
+            let c = 2f64.powi(k);
+            let m = rectified_moments(t * c, c * c);
+            let scaled = [
+                m.mean / c,
+                m.var / c / c,
+                m.dmean_dmu,
+                m.dmean_ds * c,
+                m.dvar_dmu / c,
+                m.dvar_ds,
+            ];
+            for (got, want) in scaled.iter().zip(base.to_array()) {
+                assert!(
+                    (got - want).abs() <= 1e-15 * want.abs(),
+                    "t {t}, c 2^{k}: {scaled:?} vs {base:?}"
+                );
+            }
+        }
+    }
 }
 
 #[test]

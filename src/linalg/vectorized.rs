@@ -8,8 +8,9 @@
 //! features and called, not inlined.)
 //!
 //! The results do not depend on the instruction set: Rust never contracts `a * b + c` into
-//! a fused multiply-add by itself, so every lane computes what the portable loop does, bit
-//! for bit (tested in the callers).
+//! a fused multiply-add by itself, and an explicit `f64::mul_add` is exactly rounded on
+//! every path (an FMA instruction, or the C library's `fma`), so every lane computes what
+//! the portable loop does, bit for bit (tested in the callers).
 
 use super::isa::{Isa, Kind};
 

@@ -114,12 +114,38 @@ fn output_moments(
     let top = trace.last().expect("at least one hidden layer");
     let n = top.len() / b;
     let mu = DMatrix::from_column_slice(n, b, &top.mean);
-    let covs = top
-        .var
-        .chunks_exact(n)
-        .map(|v| scaled_gram(&out.w, v))
-        .collect();
-    (out.affine(&mu), covs)
+    let var = DMatrix::from_column_slice(n, b, &top.var);
+    (out.affine(&mu), scaled_grams(&out.w, &var))
+}
+
+/// `W diag(v_k) Wᵀ` for every column `v_k` of `var`, exactly symmetric, as one product:
+/// entry `(a, c)`, `a ≤ c`, of all of them is row `(a, c)` of `(W_a ∘ W_c)` times `var`.
+fn scaled_grams(w: &DMatrix<f64>, var: &DMatrix<f64>) -> Vec<DMatrix<f64>> {
+    let d = w.nrows();
+    let pairs: Vec<(usize, usize)> = (0..d).flat_map(|c| (0..=c).map(move |a| (a, c))).collect();
+    let rows = DMatrix::from_fn(pairs.len(), w.ncols(), |p, k| {
+        let (a, c) = pairs[p];
+        w[(a, k)] * w[(c, k)]
+    });
+    let mut entries = DMatrix::zeros(pairs.len(), var.ncols());
+    crate::linalg::gemm(
+        1.0,
+        &rows,
+        crate::linalg::Op::N,
+        var,
+        crate::linalg::Op::N,
+        0.0,
+        &mut entries,
+    );
+    (0..var.ncols())
+        .map(|k| {
+            let mut g = DMatrix::zeros(d, d);
+            for (p, &(a, c)) in pairs.iter().enumerate() {
+                (g[(a, c)], g[(c, a)]) = (entries[(p, k)], entries[(p, k)]);
+            }
+            g
+        })
+        .collect()
 }
 
 /// The diagonal recursion for a batch, keeping every hidden layer's moments, and their

@@ -60,16 +60,16 @@ impl Layer {
 
     /// `W X + b 1ᵀ` for a batch of column inputs.
     pub(crate) fn affine(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
-        let mut p = if x.ncols() == 1 {
+        if x.ncols() == 1 {
             let mut y = DMatrix::zeros(self.n_out(), 1);
             linalg::gemv(&self.packed, x.as_slice(), y.as_mut_slice());
-            y
-        } else {
-            &self.w * x
-        };
-        for mut col in p.column_iter_mut() {
-            col += &self.b;
+            y += &self.b;
+            return y;
         }
+        // `W X + b 1ᵀ` in one call of matrixmultiply, whatever the shapes (nalgebra would
+        // take its unblocked loops for an output layer of at most five rows).
+        let mut p = DMatrix::from_fn(self.n_out(), x.ncols(), |i, _| self.b[i]);
+        linalg::gemm(1.0, &self.w, linalg::Op::N, x, linalg::Op::N, 1.0, &mut p);
         p
     }
 

@@ -2,7 +2,7 @@
 //! the common range through a vectorised, run-time dispatched kernel, the tails and `s = 0`
 //! one by one, bit-identical to the scalar [`rectified_moments`].
 
-use super::{RectifiedMoments, core_moments, in_core_range, rectified_moments};
+use super::{RectifiedMoments, core_moments, in_core_range, moments_inline};
 
 /// Moments of many units at once, one column per quantity (structure of arrays).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -65,11 +65,6 @@ pub fn rectified_moments_batch(mu: &[f64], s: &[f64], out: &mut MomentColumns) {
     assert_eq!(mu.len(), s.len(), "rectified_moments_batch: lengths differ");
     out.resize(mu.len());
     crate::linalg::vectorized(crate::linalg::Isa::detect(), CoreKernel { mu, s, out });
-    for (i, (&m, &v)) in mu.iter().zip(s).enumerate() {
-        if !in_core_range(m, v) {
-            out.set(i, rectified_moments(m, v));
-        }
-    }
 }
 
 /// The means and variances only of [`rectified_moments_batch`] (what a forward pass
@@ -87,15 +82,27 @@ pub fn rectified_values_batch(mu: &[f64], s: &[f64], mean: &mut Vec<f64>, var: &
         crate::linalg::Isa::detect(),
         ValuesKernel { mu, s, mean, var },
     );
-    for (i, (&m, &v)) in mu.iter().zip(s).enumerate() {
-        if !in_core_range(m, v) {
-            let r = rectified_moments(m, v);
-            (mean[i], var[i]) = (r.mean, r.var);
-        }
-    }
 }
 
-/// The common range's loop of [`rectified_values_batch`].
+/// Units tested at a time for the rest of the range.
+const CHUNK: usize = 8;
+
+/// The first units of the chunks of [`CHUNK`] units that hold a unit outside the core
+/// range (each chunk tested without branches; the core range holds most units).
+#[inline(always)]
+fn chunks_outside_core<'a>(mu: &'a [f64], s: &'a [f64]) -> impl Iterator<Item = usize> + 'a {
+    mu.chunks(CHUNK)
+        .zip(s.chunks(CHUNK))
+        .enumerate()
+        .filter(|(_, (m, v))| {
+            m.iter()
+                .zip(v.iter())
+                .fold(false, |any, (&m, &v)| any | !in_core_range(m, v))
+        })
+        .map(|(c, _)| c * CHUNK)
+}
+
+/// The loops of [`rectified_values_batch`]: the common range, then the rest.
 struct ValuesKernel<'a> {
     mu: &'a [f64],
     s: &'a [f64],
@@ -116,10 +123,20 @@ impl crate::linalg::Kernel for ValuesKernel<'_> {
             let m = core_moments(mu[i], v);
             (mean[i], var[i]) = (m.mean, m.var);
         }
+        // The tails and s = 0, one by one.
+        for c in chunks_outside_core(mu, s) {
+            for i in c..(c + CHUNK).min(n) {
+                if !in_core_range(mu[i], s[i]) {
+                    let m = moments_inline(mu[i], s[i]);
+                    (mean[i], var[i]) = (m.mean, m.var);
+                }
+            }
+        }
     }
 }
 
-/// The common range's loop, vectorised for the CPU by [`crate::linalg::vectorized`].
+/// The loops of [`rectified_moments_batch`], compiled for the CPU by
+/// [`crate::linalg::vectorized`]: the common range (vectorised), then the rest.
 struct CoreKernel<'a> {
     mu: &'a [f64],
     s: &'a [f64],
@@ -148,6 +165,14 @@ impl crate::linalg::Kernel for CoreKernel<'_> {
                 m.dvar_dmu,
                 m.dvar_ds,
             );
+        }
+        // The tails and s = 0, one by one.
+        for c in chunks_outside_core(mu, s) {
+            for i in c..(c + CHUNK).min(n) {
+                if !in_core_range(mu[i], s[i]) {
+                    out.set(i, moments_inline(mu[i], s[i]));
+                }
+            }
         }
     }
 }
