@@ -1,6 +1,6 @@
 //! Moments of many units at once ([`rectified_moments_batch`], [`rectified_values_batch`]):
 //! the common range through a vectorised, run-time dispatched kernel, the tails and `s = 0`
-//! one by one, bit-identical to the scalar [`rectified_moments`].
+//! one by one, bit-identical to the scalar [`rectified_moments`](super::rectified_moments).
 
 use super::{RectifiedMoments, core_moments, in_core_range, moments_inline};
 
@@ -55,7 +55,8 @@ impl MomentColumns {
     }
 }
 
-/// [`rectified_moments`] for every pair `(mu[i], s[i])`, bit-identical to the scalar calls.
+/// [`rectified_moments`](super::rectified_moments) for every pair `(mu[i], s[i])`,
+/// bit-identical to the scalar calls.
 /// The common range is evaluated by a vectorised, run-time dispatched kernel; the tails and
 /// `s = 0` are then filled in one by one.
 ///
