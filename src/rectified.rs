@@ -156,14 +156,16 @@ const EXP_POLY: [f64; 12] = [
     1.0,
 ];
 
+/// `1.5·2^52`: adding it rounds to the nearest integer and leaves it in the low mantissa
+/// bits.
+const SHIFTER: f64 = 6_755_399_441_055_744.0;
+
 /// Range reduction of `e^x`: `x = k ln 2 + r`, `|r| ≤ ln2/2`; returns `e^r` and `k + 1.5·2^52`
 /// (whose low mantissa bits hold the integer `k`). Branch-free, so it vectorises.
 #[inline(always)]
 fn exp_reduced(x: f64) -> (f64, f64) {
     const LN2_HI: f64 = 0.693_147_180_369_123_8;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    // Adding 1.5·2^52 rounds to the nearest integer and leaves it in the low mantissa bits.
-    const SHIFTER: f64 = 6_755_399_441_055_744.0;
     let kf = x.mul_add(std::f64::consts::LOG2_E, SHIFTER);
     let kr = kf - SHIFTER;
     let r = (-kr).mul_add(LN2_LO, (-kr).mul_add(LN2_HI, x));
@@ -189,7 +191,7 @@ fn exp_normal(x: f64) -> f64 {
 #[inline(always)]
 fn exp_nonpositive(x: f64) -> f64 {
     let (p, kf) = exp_reduced(x);
-    let k = (kf.to_bits() as i64).wrapping_sub(6_755_399_441_055_744.0f64.to_bits() as i64);
+    let k = (kf.to_bits() as i64).wrapping_sub(SHIFTER.to_bits() as i64);
     let k1 = k >> 1;
     let (s1, s2) = (
         f64::from_bits(((k1 + 1023) as u64) << 52),

@@ -7,7 +7,7 @@ use nalgebra::DMatrix;
 use crate::error::{Result, check_dim};
 use crate::gaussian::{CovStructure, Gaussian};
 use crate::nn::mlp::{Layer, Mlp};
-use crate::nn::propagate::{first_layer_variances, scaled_gram};
+use crate::nn::propagate::first_layer_variances;
 use crate::rectified::{MomentColumns, rectified_moments_batch, rectified_values_batch};
 
 impl Mlp {
@@ -35,12 +35,7 @@ impl Mlp {
         }
         let (hidden, out) = self.split();
         let Some(first) = hidden.first() else {
-            let mean = out.affine(means);
-            let covs = variances
-                .column_iter()
-                .map(|v| scaled_gram(&out.w, v.as_slice()))
-                .collect();
-            return Ok((mean, covs));
+            return Ok((out.affine(means), scaled_grams(&out.w, variances)));
         };
         let s1 = &first.w_sq * variances;
         let trace = diagonal_trace(hidden, means, s1, false);
