@@ -42,6 +42,7 @@
 //! [`Error`]. Modules: [`rectified`] (rectified-Gaussian moments, Eq. 9-12),
 //! [`nn`] (networks, training, moment propagation, the combined model), [`lwr`] (the
 //! locally weighted regression baseline), [`analytic`] (linear and function models),
+//! [`ensemble`] (ensembles of models: epistemic apart from aleatoric uncertainty),
 //! [`ddp`] (chains, criteria, the multi-criteria gradient planner and CEM, Section III),
 //! [`task`] (the [`DecomposedTask`](task::DecomposedTask) and [`StepTask`](task::StepTask)
 //! traits, action bounds, rewards on states and stages), [`control`] (Gymnasium's
@@ -59,6 +60,7 @@ mod angles;
 mod check;
 pub mod control;
 pub mod ddp;
+pub mod ensemble;
 mod error;
 pub mod fsio;
 mod gaussian;
@@ -93,6 +95,7 @@ pub use rand;
 pub use rand_distr;
 
 pub use angles::{UnitCircle, check_angles, project_prediction};
+pub use ensemble::{Bootstrap, Ensemble};
 pub use error::{Error, Result};
 pub use gaussian::{CovStructure, Gaussian, MAX_MAGNITUDE};
 pub use model::{

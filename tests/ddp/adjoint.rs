@@ -65,7 +65,7 @@ fn random_input(dx: usize, spread: f64, seed: u64) -> Gaussian {
 }
 
 /// Checks the adjoint at several inputs; returns the worst relative error.
-fn check_model(model: &dyn ProcessModel, spread: f64, tolerance: f64) -> f64 {
+pub fn check_model(model: &dyn ProcessModel, spread: f64, tolerance: f64) -> f64 {
     assert!(model.has_adjoint());
     let mut worst: f64 = 0.0;
     for s in 0..3 {

@@ -1,4 +1,4 @@
-mod adjoint;
+pub mod adjoint;
 mod batch;
 mod chain;
 mod feedback;

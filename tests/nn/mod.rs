@@ -1,3 +1,4 @@
+mod ensemble;
 mod model;
 mod online;
 mod propagation;
