@@ -1,6 +1,8 @@
 //! Time-stepped control benchmarks on published equations, as [`StepTask`](crate::task::StepTask)s:
-//! Gymnasium's `Pendulum-v1` ([`Pendulum`]) and a cart-pole swing-up on Gymnasium's
-//! `CartPole-v1` equations of motion ([`CartPoleSwingUp`]). Each gives its exact step as a
+//! Gymnasium's `Pendulum-v1` ([`Pendulum`]), a cart-pole swing-up on Gymnasium's
+//! `CartPole-v1` equations of motion ([`CartPoleSwingUp`]) and Gymnasium's
+//! `MountainCarContinuous-v0` ([`MountainCar`], a sparse reward that only exploration
+//! finds). Each gives its exact step as a
 //! [`ProcessModel`](crate::ProcessModel) with its Jacobian (`true_model`), so the same
 //! planner can be run on the true dynamics as a baseline for the learned ones.
 //!
@@ -10,7 +12,9 @@
 //! plans over a horizon warm-started from the previous plan (docs/control.md).
 
 mod cartpole;
+pub mod mountain_car;
 mod pendulum;
 
 pub use cartpole::{CartPoleConfig, CartPoleReward, CartPoleSwingUp};
+pub use mountain_car::MountainCar;
 pub use pendulum::{Pendulum, PendulumConfig, PendulumReward, UPRIGHT_ANGLE, angle_normalize};

@@ -1,18 +1,21 @@
 //! Time-stepped control tasks: [`StepTask`] (reset with a seed, step with an action, a
-//! known differentiable reward on state and action, optionally a terminal one) and
-//! [`Stepwise`], the same task as a [`DecomposedTask`] of `T` processes `x_{t+1} = F(x_t,
-//! u_t)` that share one time-invariant model, with the running reward as each process's
-//! stage reward and the terminal reward on `x_T`.
+//! known reward on state and action, optionally one on the state a step arrives at and a
+//! terminal one) and [`Stepwise`], the same task as a [`DecomposedTask`] of `T` processes
+//! `x_{t+1} = F(x_t, u_t)` that share one time-invariant model, with the running reward as
+//! each process's stage reward, the arrival reward on each state `x_1 … x_T` and the
+//! terminal reward on `x_T`.
 //!
-//! An episode returns (Gymnasium's convention, with rewards rather than costs)
+//! A step's reward is Gymnasium's `r(x_t, u_t, x_{t+1})` in the form
+//! `r(x_t, u_t) + r_a(x_{t+1})`, which says "reached the goal on this step" (a
+//! mountain car's +100) as well as a cost on the action. An episode returns
 //!
 //! ```text
-//! Σ_{t=0..T'−1} r(x_t, u_t) + r_T(x_{T'})
+//! Σ_{t=0..T'−1} [r(x_t, u_t) + r_a(x_{t+1})] + r_T(x_T) [T' = T]
 //! ```
 //!
-//! with `T' ≤ T` the step at which the task reported `done` (else `T`). The terminal
-//! reward counts only at `T` itself, so a task that ends early should fold what the early
-//! end costs into its running reward.
+//! with `T' ≤ T` the step at which the task reported `done` (else `T`): the arrival
+//! reward of the step that ends an episode early counts, the terminal reward (a time
+//! limit's) only at `T` itself.
 
 use nalgebra::DVector;
 
@@ -44,7 +47,15 @@ pub trait StepTask {
     /// dim`), known to the planner.
     fn step_reward(&self) -> &dyn Reward;
 
-    /// The terminal reward `r_T(x_T)`, if any.
+    /// The reward `r_a(x_{t+1})` on the state each step arrives at (dimension
+    /// `state_dim`), if any: Gymnasium's rewards that depend on the next state (a goal
+    /// reached on this step), counted on the step that ends an episode early too.
+    fn arrival_reward(&self) -> Option<&dyn Reward> {
+        None
+    }
+
+    /// The terminal reward `r_T(x_T)` at the time limit, if any (a task cannot have both
+    /// this and an [`Self::arrival_reward`]: fold one into the other).
     fn terminal_reward(&self) -> Option<&dyn Reward> {
         None
     }
@@ -88,7 +99,8 @@ impl<T: StepTask> Stepwise<T> {
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] for a task of no steps or of an empty state;
-    /// [`Error::DimensionMismatch`] when a reward does not fit the state and action.
+    /// [`Error::DimensionMismatch`] when a reward does not fit the state and action;
+    /// [`Error::InvalidParameter`] for a task with both an arrival and a terminal reward.
     pub fn new(task: T) -> Result<Self> {
         let (dx, steps) = (task.state_dim(), task.steps());
         if steps == 0 || dx == 0 {
@@ -101,6 +113,15 @@ impl<T: StepTask> Stepwise<T> {
         crate::error::check_dim("step reward ([x; u])", dx + du, task.step_reward().dim())?;
         if let Some(r) = task.terminal_reward() {
             crate::error::check_dim("terminal reward", dx, r.dim())?;
+        }
+        if let Some(r) = task.arrival_reward() {
+            crate::error::check_dim("arrival reward", dx, r.dim())?;
+            if task.terminal_reward().is_some() {
+                return Err(Error::invalid(
+                    "step task",
+                    "has both an arrival and a terminal reward: fold one into the other",
+                ));
+            }
         }
         let bounds = vec![task.action_bounds().clone(); steps];
         Ok(Stepwise {
@@ -137,10 +158,13 @@ impl<T: StepTask> DecomposedTask for Stepwise<T> {
     }
 
     fn reward(&self, k: usize) -> Option<&dyn Reward> {
-        if k + 1 == self.dims.len() {
-            self.task.terminal_reward()
-        } else {
-            None
+        match k {
+            0 => None,
+            k if k + 1 == self.dims.len() => self
+                .task
+                .terminal_reward()
+                .or_else(|| self.task.arrival_reward()),
+            _ => self.task.arrival_reward(),
         }
     }
 

@@ -3,6 +3,7 @@
 
 mod angles;
 mod learner;
+mod mountain_car;
 mod point;
 mod user_model;
 mod warm_start;
