@@ -100,6 +100,7 @@ fn main() -> AppResult {
         name: "cartpole",
         make_task: Box::new(swing_up(args.track_penalty)?),
         true_model: |c: &CartPoleSwingUp| c.true_model(),
+        ensemble: None,
         nn: network(&args),
         learner: LearnerConfig {
             mean_propagation: args.mean_propagation,

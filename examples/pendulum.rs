@@ -56,6 +56,7 @@ fn main() -> AppResult {
         name: "pendulum",
         make_task: Box::new(Pendulum::gymnasium),
         true_model: |p: &Pendulum| p.true_model(),
+        ensemble: None,
         nn: NnParams::default().with_hidden(&[64, 64]),
         learner: LearnerConfig {
             mean_propagation: args.mean_propagation,

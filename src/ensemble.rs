@@ -242,6 +242,31 @@ impl<M: LearningModel> Ensemble<M> {
     }
 }
 
+impl<M: LearningModel> Ensemble<M> {
+    /// The members' spread `σ` (the std-dev about their mean, per output) at several
+    /// points, through each member's batch ([`ProcessModel::predict_points`]).
+    ///
+    /// # Errors
+    /// As [`ProcessModel::predict_points`] of the members.
+    pub fn epistemic_std_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<DVector<f64>>> {
+        let batches = self
+            .members
+            .iter()
+            .map(|m| m.predict_points(inputs))
+            .collect::<Result<Vec<_>>>()?;
+        let k = batches.len() as f64;
+        Ok((0..inputs.len())
+            .map(|i| {
+                let mean = mean_of(batches.iter().map(|b| &b[i]));
+                let var = batches.iter().fold(DVector::zeros(mean.len()), |acc, b| {
+                    acc + (&b[i] - &mean).map(|d| d * d)
+                }) / k;
+                var.map(f64::sqrt)
+            })
+            .collect())
+    }
+}
+
 /// The mean of equally shaped vectors or matrices, summed in order.
 fn mean_of<'a, R, C, S>(
     items: impl Iterator<Item = &'a nalgebra::Matrix<f64, R, C, S>>,

@@ -38,6 +38,8 @@ pub struct Bench<T> {
     pub true_model: fn(&T) -> FnModel,
     /// The network model's settings.
     pub nn: NnParams,
+    /// The networks' arm as an ensemble of this many members (`None`: one network).
+    pub ensemble: Option<usize>,
     /// The learner for the learned arms (horizon, re-planning, random episodes).
     pub learner: LearnerConfig,
     /// The planner of every arm, and its settings for the trials' setup files.
@@ -70,6 +72,7 @@ struct Setup<'a> {
     learner: LearnerConfig,
     planner: &'a serde_json::Value,
     nn: Option<&'a NnParams>,
+    ensemble: Option<usize>,
 }
 
 impl<T: StepTask + 'static> Bench<T> {
@@ -87,13 +90,24 @@ impl<T: StepTask + 'static> Bench<T> {
             ..config
         };
         Ok(match arm {
-            "nn" => OnlineLearner::new(task, &ModelKind::Nn(Box::new(self.nn.clone())), config)?,
+            "nn" => OnlineLearner::new(task, &self.nn_kind(), config)?,
             "lwr" => OnlineLearner::new(task, &ModelKind::lwr(), config)?,
             _ => {
                 let model = FixedModel::new((self.true_model)(task.task()));
                 OnlineLearner::with_models(task, vec![OnlineModel::Custom(Box::new(model))], exact)?
             }
         })
+    }
+
+    /// The networks' model kind: one network or an ensemble of them.
+    fn nn_kind(&self) -> ModelKind {
+        match self.ensemble {
+            Some(members) => ModelKind::Ensemble {
+                members,
+                params: Box::new(self.nn.clone()),
+            },
+            None => ModelKind::Nn(Box::new(self.nn.clone())),
+        }
     }
 
     /// Runs (or resumes) `arm` on `seed` in `dir`.
@@ -107,6 +121,7 @@ impl<T: StepTask + 'static> Bench<T> {
             learner: *learner.config(),
             planner: &self.planner.1,
             nn: (arm == "nn").then_some(&self.nn),
+            ensemble: self.ensemble.filter(|_| arm == "nn"),
         };
         let trial = Trial::open(dir, &setup)?;
         let options = TrialOptions::new(self.episodes);
@@ -180,7 +195,7 @@ pub fn one_step(records: &[EpisodeRecord]) -> Option<(Vec<f64>, f64)> {
 /// How the control benchmarks plan: the planner's kind, its iterations per plan (each
 /// planner's), its starting guesses and CEM's population.
 pub struct PlannerChoice<'a> {
-    /// `ilqr`, `ddp`, `ddp+ilqr` or `cem+ilqr`.
+    /// `ilqr`, `ddp`, `ddp+ilqr`, `cem` or `cem+ilqr`.
     pub kind: &'a str,
     /// Iterations per plan (of the gradient planners; CEM runs 4).
     pub iterations: usize,
@@ -231,6 +246,13 @@ pub fn planner(
                 IlqrPlanner::new(refine)?,
             ))
         }
+        "cem" => Box::new(CemPlanner::new(CemConfig {
+            population,
+            elites: 4,
+            iterations: 4,
+            initial_guesses: guesses,
+            ..CemConfig::default()
+        })?),
         "cem+ilqr" => {
             let cem = CemConfig {
                 population,
@@ -249,9 +271,10 @@ pub fn planner(
             ))
         }
         other => {
-            return Err(
-                format!("unknown planner {other:?} (ilqr, ddp, ddp+ilqr or cem+ilqr)").into(),
-            );
+            return Err(format!(
+                "unknown planner {other:?} (ilqr, ddp, ddp+ilqr, cem or cem+ilqr)"
+            )
+            .into());
         }
     };
     Ok((planner, setup))

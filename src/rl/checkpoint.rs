@@ -17,6 +17,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::ensemble::Ensemble;
 use crate::error::{Error, Result, check_dim, check_format};
 use crate::lwr::Lwr;
 use crate::model::{LearningModel, ProcessModel};
@@ -60,6 +61,8 @@ impl EpisodeKey {
 enum ModelRef<'a> {
     Nn(&'a NnModel),
     Lwr(&'a Lwr),
+    /// Every member of an ensemble, with its bootstrap's state.
+    Ensemble(&'a Ensemble<NnModel>),
     /// A user's model: the bytes of [`crate::rl::UserModel::save_state`].
     Custom(#[serde(with = "serde_bytes")] Vec<u8>),
 }
@@ -68,6 +71,7 @@ enum ModelRef<'a> {
 enum SavedModel {
     Nn(Box<NnModel>),
     Lwr(Lwr),
+    Ensemble(Box<Ensemble<NnModel>>),
     Custom(#[serde(with = "serde_bytes")] Vec<u8>),
 }
 
@@ -104,6 +108,7 @@ pub(crate) fn save(
         .map(|(k, m)| match m {
             OnlineModel::Nn(m) => Ok(ModelRef::Nn(m)),
             OnlineModel::Lwr(m) => Ok(ModelRef::Lwr(m)),
+            OnlineModel::Ensemble(m) => Ok(ModelRef::Ensemble(m)),
             OnlineModel::Custom(m) => match m.save_state() {
                 Some(bytes) => Ok(ModelRef::Custom(bytes?)),
                 None => Err(Error::invalid(
@@ -193,6 +198,16 @@ pub(crate) fn load(
                 }
                 (SavedModel::Lwr(m), OnlineModel::Lwr(f)) if m.params() == f.params() => {
                     OnlineModel::Lwr(m)
+                }
+                (SavedModel::Ensemble(m), OnlineModel::Ensemble(f))
+                    if m.len() == f.len()
+                        && m.bootstrap() == f.bootstrap()
+                        && m.members()
+                            .iter()
+                            .zip(f.members())
+                            .all(|(a, b)| a.params() == b.params()) =>
+                {
+                    OnlineModel::Ensemble(m)
                 }
                 (SavedModel::Custom(bytes), OnlineModel::Custom(f)) => {
                     let mut m = f.try_clone().ok_or_else(|| {

@@ -8,6 +8,7 @@ use crate::check::at_least;
 use crate::error::{Error, Result};
 use crate::rl::calibration::Calibration;
 use crate::rl::exploration::Exploration;
+use crate::rl::optimism::Optimism;
 
 /// Settings of the loop.
 ///
@@ -78,6 +79,11 @@ pub struct LearnerConfig {
     /// ([`Exploration`]; paper: none). For decomposed tasks planned to their end.
     #[serde(default)]
     pub exploration: Option<Exploration>,
+    /// Optimism over what the models do not know ([`Optimism`], hallucinated control):
+    /// for models with an epistemic spread ([`ModelKind::Ensemble`](crate::rl::ModelKind::Ensemble)),
+    /// under any horizon. Not together with [`Self::exploration`].
+    #[serde(default)]
+    pub optimism: Option<Optimism>,
 }
 
 fn one() -> usize {
@@ -114,6 +120,7 @@ impl LearnerConfig {
             mean_propagation: false,
             refit_every: None,
             exploration: None,
+            optimism: None,
         }
     }
 
@@ -158,6 +165,15 @@ impl LearnerConfig {
             at_least("refit_every", r, 1)?;
         }
         at_least("replan_every", self.replan_every, 1)?;
+        if let Some(o) = &self.optimism {
+            o.validate()?;
+            if self.exploration.is_some() {
+                return Err(Error::invalid(
+                    "optimism",
+                    "and the exploration bonus are two ways to explore: choose one",
+                ));
+            }
+        }
         if let Some(e) = &self.exploration {
             if self.horizon.is_some() {
                 return Err(Error::invalid(

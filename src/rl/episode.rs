@@ -55,6 +55,8 @@ impl OnlineLearner {
                     a
                 }
             };
+            // A plan's hallucinated inputs (optimism) are not executed.
+            let a = a.rows(0, self.bounds[n].dim()).into_owned();
             timings.plan += start.elapsed().as_secs_f64();
             predictions.push(self.predict(n, &x, &a)?);
             let start = Instant::now();

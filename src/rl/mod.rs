@@ -20,6 +20,9 @@
 //! * [`Calibration`]: the error bars of the models scaled, after every episode, so that
 //!   ±2σ holds the share of the recent one-step checks it should (split conformal
 //!   prediction on the run's own held-out observations);
+//! * [`Optimism`]: exploration by what the models do not know — the planner may move
+//!   each prediction within the ensemble's spread (hallucinated control), under any
+//!   horizon and reward scale;
 //! * [`model_health`]: per process, the one-step error of the models' predictions of the
 //!   next observation, the share inside their ±2σ, and how their fits ended.
 
@@ -32,6 +35,7 @@ mod learner;
 mod log;
 mod model;
 mod models;
+mod optimism;
 mod planning;
 mod restore;
 mod trial;
@@ -57,5 +61,6 @@ pub use log::{
     check_episode_sequence,
 };
 pub use model::{FixedModel, ModelKind, OnlineModel, UserModel};
+pub use optimism::Optimism;
 pub use restore::Restored;
 pub use trial::{Trial, TrialEvent, TrialOptions, TrialReport, load_trials};

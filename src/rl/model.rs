@@ -6,6 +6,7 @@ use std::path::Path;
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
+use crate::ensemble::{Bootstrap, Ensemble, EpistemicPoint};
 use crate::error::{Error, Result};
 use crate::gaussian::Gaussian;
 use crate::lwr::{Lwr, LwrParams};
@@ -19,6 +20,14 @@ pub enum ModelKind {
     Nn(Box<NnParams>),
     /// Locally weighted regression (the paper's LWR baseline).
     Lwr(LwrParams),
+    /// An ensemble of `members` network models ([`Ensemble`]), each with its own seed and
+    /// on-line bootstrap: the networks with what they do not know apart from the noise.
+    Ensemble {
+        /// The number of members `K` (at least 2).
+        members: usize,
+        /// Every member's settings (the seeds differ).
+        params: Box<NnParams>,
+    },
 }
 
 impl ModelKind {
@@ -32,6 +41,14 @@ impl ModelKind {
         ModelKind::Lwr(LwrParams::default())
     }
 
+    /// An ensemble of `members` networks with the settings that learn on-line.
+    pub fn ensemble(members: usize) -> Self {
+        ModelKind::Ensemble {
+            members,
+            params: Box::default(),
+        }
+    }
+
     /// A fresh model `D_x → D_y`; the network's seed is mixed with `seed`.
     ///
     /// # Errors
@@ -43,6 +60,15 @@ impl ModelKind {
                 OnlineModel::Nn(Box::new(NnModel::new(input_dim, output_dim, params)?))
             }
             ModelKind::Lwr(p) => OnlineModel::Lwr(Lwr::new(input_dim, output_dim, *p)?),
+            ModelKind::Ensemble { members, params } => {
+                let nets = (0..*members as u64)
+                    .map(|k| {
+                        let seed = params.seed ^ seed ^ k.wrapping_mul(0x2545_F491_4F6C_DD1D);
+                        NnModel::new(input_dim, output_dim, (**params).clone().with_seed(seed))
+                    })
+                    .collect::<Result<Vec<_>>>()?;
+                OnlineModel::Ensemble(Box::new(Ensemble::new(nets, Bootstrap::Poisson, seed)?))
+            }
         })
     }
 }
@@ -53,6 +79,8 @@ pub enum OnlineModel {
     Nn(Box<NnModel>),
     /// An LWR model.
     Lwr(Lwr),
+    /// An ensemble of network models.
+    Ensemble(Box<Ensemble<NnModel>>),
     /// A user's model: calibrated, checkpointed and copied (for episodes that fail) as far
     /// as its [`UserModel`] implementation allows (not saved by [`OnlineModel::save`]).
     Custom(Box<dyn UserModel>),
@@ -63,6 +91,7 @@ impl std::fmt::Debug for OnlineModel {
         match self {
             OnlineModel::Nn(_) => f.write_str("OnlineModel::Nn"),
             OnlineModel::Lwr(_) => f.write_str("OnlineModel::Lwr"),
+            OnlineModel::Ensemble(_) => f.write_str("OnlineModel::Ensemble"),
             OnlineModel::Custom(_) => f.write_str("OnlineModel::Custom"),
         }
     }
@@ -73,6 +102,7 @@ impl OnlineModel {
         match self {
             OnlineModel::Nn(m) => m.as_ref(),
             OnlineModel::Lwr(m) => m,
+            OnlineModel::Ensemble(m) => m.as_ref(),
             OnlineModel::Custom(m) => m.as_ref() as &dyn LearningModel,
         }
     }
@@ -81,6 +111,7 @@ impl OnlineModel {
         match self {
             OnlineModel::Nn(m) => m.as_mut(),
             OnlineModel::Lwr(m) => m,
+            OnlineModel::Ensemble(m) => m.as_mut(),
             OnlineModel::Custom(m) => m.as_mut() as &mut dyn LearningModel,
         }
     }
@@ -90,7 +121,39 @@ impl OnlineModel {
         match self {
             OnlineModel::Nn(m) => Some(OnlineModel::Nn(m.clone())),
             OnlineModel::Lwr(m) => Some(OnlineModel::Lwr(m.clone())),
+            OnlineModel::Ensemble(m) => Some(OnlineModel::Ensemble(m.clone())),
             OnlineModel::Custom(m) => m.try_clone().map(OnlineModel::Custom),
+        }
+    }
+
+    /// The members' spread at several points ([`Ensemble::epistemic_std_points`]); `None`
+    /// as for [`Self::epistemic_point`].
+    pub fn epistemic_std_points(
+        &self,
+        inputs: &[DVector<f64>],
+    ) -> Option<Result<Vec<DVector<f64>>>> {
+        match self {
+            OnlineModel::Ensemble(m) => Some(m.epistemic_std_points(inputs)),
+            _ => None,
+        }
+    }
+
+    /// Whether [`Self::epistemic_point`] answers (an ensemble).
+    pub fn epistemic_point_supported(&self) -> bool {
+        matches!(self, OnlineModel::Ensemble(_))
+    }
+
+    /// The members' mean and spread at a point ([`Ensemble::epistemic_point`]); `None`
+    /// for a model that does not know what it does not know (a single network, LWR, a
+    /// custom model).
+    pub fn epistemic_point(
+        &self,
+        x: &DVector<f64>,
+        with_jacobian: bool,
+    ) -> Option<Result<EpistemicPoint>> {
+        match self {
+            OnlineModel::Ensemble(m) => Some(m.epistemic_point(x, with_jacobian)),
+            _ => None,
         }
     }
 
@@ -100,6 +163,7 @@ impl OnlineModel {
         match self {
             OnlineModel::Nn(m) => m.noise_scale(),
             OnlineModel::Lwr(m) => m.noise_scale(),
+            OnlineModel::Ensemble(m) => m.members()[0].noise_scale(),
             OnlineModel::Custom(m) => m.noise_scale().unwrap_or(1.0),
         }
     }
@@ -114,6 +178,12 @@ impl OnlineModel {
         match self {
             OnlineModel::Nn(m) => m.set_noise_scale(s).map(|()| true),
             OnlineModel::Lwr(m) => m.set_noise_scale(s).map(|()| true),
+            OnlineModel::Ensemble(m) => {
+                for member in m.members_mut() {
+                    member.set_noise_scale(s)?;
+                }
+                Ok(true)
+            }
             OnlineModel::Custom(m) => {
                 crate::check::positive("noise_scale", s)?;
                 m.set_noise_scale(s)
@@ -142,6 +212,11 @@ impl OnlineModel {
         match self {
             OnlineModel::Nn(m) => m.save(path),
             OnlineModel::Lwr(m) => m.save(path),
+            OnlineModel::Ensemble(m) => {
+                let json = serde_json::to_string(m.as_ref())
+                    .map_err(|e| Error::Serialization(format!("ensemble: {e}")))?;
+                crate::fsio::write_atomic(path, json.as_bytes())
+            }
             OnlineModel::Custom(_) => Err(Error::invalid(
                 "model",
                 "custom models are saved by their owner",

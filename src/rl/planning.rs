@@ -13,7 +13,8 @@ use crate::model::ProcessModel;
 use crate::rl::exploration::NoveltyBonus;
 use crate::rl::learner::OnlineLearner;
 use crate::rl::log::EpisodeRecord;
-use crate::task::{DecomposedTask, Reward};
+use crate::rl::optimism::{Hallucinated, PaddedReward, hallucinated_bounds};
+use crate::task::{ActionBounds, DecomposedTask, Reward};
 
 /// The plan being executed within an episode: its first stage, its actions and the
 /// feedback law around them (from planners that give one).
@@ -123,6 +124,36 @@ impl OnlineLearner {
             .collect()
     }
 
+    /// The models and bounds the planner sees for the processes of `window`: each
+    /// process's view, hallucinated ([`Optimism`](crate::rl::Optimism)) where the
+    /// configuration asks for it and the model has an epistemic spread.
+    fn window_models(
+        &self,
+        window: &[usize],
+    ) -> Result<(Vec<Box<dyn ProcessModel + '_>>, Vec<ActionBounds>)> {
+        let mut models: Vec<Box<dyn ProcessModel + '_>> = Vec::with_capacity(window.len());
+        let mut bounds = Vec::with_capacity(window.len());
+        for &k in window {
+            let view = self.models.view(k);
+            let model = &self.models.models()[self.models.model_of(k)];
+            match self.config.optimism {
+                Some(o) if model.epistemic_point_supported() => {
+                    bounds.push(hallucinated_bounds(&self.bounds[k], view.output_dim())?);
+                    models.push(Box::new(Hallucinated {
+                        view,
+                        model,
+                        beta: o.beta,
+                    }));
+                }
+                _ => {
+                    bounds.push(self.bounds[k].clone());
+                    models.push(Box::new(view));
+                }
+            }
+        }
+        Ok((models, bounds))
+    }
+
     /// Plans from stage `n` in state `x`: the plan from `n` on (only `a_n` in a random
     /// episode) and the planner's report (`None` for random actions).
     pub(crate) fn choose(
@@ -154,13 +185,14 @@ impl OnlineLearner {
             None => (0, n_proc),
         };
         let process = |k: usize| k.min(n_proc - 1);
-        let views: Vec<_> = (first..end).map(|k| self.models.view(process(k))).collect();
-        let processes = views
+        let window: Vec<usize> = (first..end).map(process).collect();
+        let (models, bounds) = self.window_models(&window)?;
+        let processes = models
             .iter()
-            .zip(first..end)
-            .map(|(m, k)| Process {
-                model: m as &dyn ProcessModel,
-                bounds: &self.bounds[process(k)],
+            .zip(&bounds)
+            .map(|(m, b)| Process {
+                model: m.as_ref() as &dyn ProcessModel,
+                bounds: b,
             })
             .collect();
         // The last state's reward (a terminal one) stays on the window's last state.
@@ -179,16 +211,32 @@ impl OnlineLearner {
             chain = chain.with_mean_propagation();
         }
         let bonuses = self.exploration_bonuses(task, first, end)?;
-        for (k, bonus) in (first..end).zip(&bonuses) {
-            let reward = match bonus {
-                Some(b) => Some(b as &dyn Reward),
-                None => task.stage_reward(process(k)),
+        let padded: Vec<Option<PaddedReward<'_>>> = window
+            .iter()
+            .zip(&bounds)
+            .map(|(&k, b)| {
+                let extra = b.dim() - self.bounds[k].dim();
+                task.stage_reward(k)
+                    .filter(|_| extra > 0)
+                    .map(|inner| PaddedReward { inner, extra })
+            })
+            .collect();
+        for (i, (bonus, pad)) in bonuses.iter().zip(&padded).enumerate() {
+            let reward = match (bonus, pad) {
+                (Some(b), _) => Some(b as &dyn Reward),
+                (None, Some(p)) => Some(p as &dyn Reward),
+                (None, None) => task.stage_reward(window[i]),
             };
             if let Some(r) = reward {
-                chain = chain.with_stage_reward(k - first, r)?;
+                chain = chain.with_stage_reward(i, r)?;
             }
         }
         let (mut guesses, references) = self.seeds_from_history(n, end);
+        for guess in &mut guesses {
+            for (a, b) in guess.iter_mut().zip(&bounds) {
+                *a = a.clone().resize_vertically(b.dim(), 0.0);
+            }
+        }
         let start = Gaussian::point(x.clone())?;
         if self.config.warm_start
             && let Some(c) = current

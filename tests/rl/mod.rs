@@ -29,6 +29,11 @@ struct ToyTask {
 
 impl ToyTask {
     fn new() -> Self {
+        Self::scaled(1.0)
+    }
+
+    /// The task with both rewards multiplied by `c > 0`.
+    fn scaled(c: f64) -> Self {
         ToyTask {
             bounds: vec![
                 ActionBounds::from_pairs(&[(-1.0, 1.0)]).unwrap(),
@@ -36,12 +41,12 @@ impl ToyTask {
             ],
             r1: QuadraticReward::target(
                 DVector::from_element(1, 0.0),
-                &DVector::from_element(1, 1.0),
+                &DVector::from_element(1, c),
             )
             .unwrap(),
             r2: QuadraticReward::target(
                 DVector::from_element(1, 0.3),
-                &DVector::from_element(1, 4.0),
+                &DVector::from_element(1, 4.0 * c),
             )
             .unwrap(),
             x: 0.0,
@@ -361,6 +366,7 @@ fn the_loop_drives_the_pouring_simulation() {
 mod archive;
 mod calibration;
 mod exploration;
+mod optimism;
 mod reliability;
 mod stats;
 mod trial;

@@ -71,6 +71,9 @@ fn same_models(a: &OnlineLearner, b: &OnlineLearner) {
         match (x, y) {
             (OnlineModel::Nn(x), OnlineModel::Nn(y)) => assert!(x == y, "network {k} differs"),
             (OnlineModel::Lwr(x), OnlineModel::Lwr(y)) => assert!(x == y, "LWR {k} differs"),
+            (OnlineModel::Ensemble(x), OnlineModel::Ensemble(y)) => {
+                assert!(x == y, "ensemble {k} differs")
+            }
             _ => panic!("model {k} changed kind"),
         }
     }
@@ -85,7 +88,15 @@ fn same_runs(a: &[EpisodeRecord], b: &[EpisodeRecord]) {
 
 #[test]
 fn a_trial_resumed_from_its_checkpoint_refits_only_what_it_lacks_and_equals_one_run() {
-    for kind in [small_online_nn(), ModelKind::Lwr(LwrParams::default())] {
+    let ensemble = ModelKind::Ensemble {
+        members: 3,
+        params: Box::new(NnParams::default().with_hidden(&[12, 12])),
+    };
+    for kind in [
+        small_online_nn(),
+        ModelKind::Lwr(LwrParams::default()),
+        ensemble,
+    ] {
         let whole_dir = temp_dir("whole");
         let (report, whole, _) = run_trial(&whole_dir, &kind, 4, 8, 0);
         assert_eq!(

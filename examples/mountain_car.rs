@@ -1,0 +1,236 @@
+//! Gymnasium's MountainCarContinuous-v0 on its own reward (−0.1 u² a step, +100 at the
+//! flag), learned on-line by an ensemble of networks and planned by CEM over a receding
+//! horizon with optimism over what the ensemble does not know (hallucinated control),
+//! beside LWR, the same planner on the true dynamics and random actions, on the same seeds.
+//! The planner is given the task's reward and nothing task-specific.
+//!
+//! `cargo run --release --example mountain_car -- --out out/mountain_car`
+
+// The shared harness; the pendulum-style figures are not used here.
+#[allow(dead_code, unused_imports)]
+mod control;
+
+use std::path::Path;
+
+use clap::Parser;
+use control::{ARMS, AppResult, Bench, Pose, Run, one_step, outcome, plan_seconds_per_step};
+use nnddp::control::MountainCar;
+use nnddp::fsio::write_csv;
+use nnddp::nn::NnParams;
+use nnddp::plot::{BLUE_, GREEN_, GREY_, ORANGE_, Panel, band, draw_grid, mean_std, padded_range};
+use nnddp::rl::{LearnerConfig, Optimism};
+use serde_json::json;
+
+#[derive(Parser)]
+#[command(about = "MountainCarContinuous-v0: ensemble + optimism, LWR, true model, random")]
+struct Args {
+    /// Output folder (one trial folder per arm and seed, CSV, PNG, JSON).
+    #[arg(long, default_value = "out/mountain_car")]
+    out: std::path::PathBuf,
+    /// Seeds (`first-seed …`).
+    #[arg(long, default_value_t = 2)]
+    seeds: u64,
+    /// The first seed.
+    #[arg(long, default_value_t = 0)]
+    first_seed: u64,
+    /// Episodes per seed.
+    #[arg(long, default_value_t = 10)]
+    episodes: usize,
+    /// Planning horizon in steps.
+    #[arg(long, default_value_t = 30)]
+    horizon: usize,
+    /// Re-plan every this many steps.
+    #[arg(long, default_value_t = 2)]
+    replan_every: usize,
+    /// Members of the networks' ensemble.
+    #[arg(long, default_value_t = 5)]
+    members: usize,
+    /// Optimism `β` (standard deviations of the members' spread; 0: none).
+    #[arg(long, default_value_t = 1.0)]
+    beta: f64,
+    /// CEM's samples per iteration.
+    #[arg(long, default_value_t = 32)]
+    population: usize,
+    /// Re-fit the learned models every this many steps within an episode.
+    #[arg(long, default_value_t = 200)]
+    refit_every: usize,
+    /// Keep the networks' closed-form affine part (shared by every member, so they agree
+    /// off the data).
+    #[arg(long)]
+    affine: bool,
+    /// Hidden widths of each member.
+    #[arg(long, value_delimiter = ',', default_values_t = [32, 32])]
+    hidden: Vec<usize>,
+    /// Arms to run (of nn, lwr, true, random).
+    #[arg(long, value_delimiter = ',', default_values_t = ARMS.map(String::from))]
+    arms: Vec<String>,
+}
+
+fn main() -> AppResult {
+    let args = Args::parse();
+    let out = nnddp::plot::prepare_output(&args.out)?;
+    let bench = Bench {
+        name: "mountain_car",
+        make_task: Box::new(MountainCar::gymnasium),
+        true_model: |_: &MountainCar| MountainCar::true_model(),
+        ensemble: Some(args.members),
+        nn: NnParams {
+            linear_ridge: NnParams::default().linear_ridge.filter(|_| args.affine),
+            ..NnParams::default().with_hidden(&args.hidden)
+        },
+        learner: LearnerConfig {
+            mean_propagation: true,
+            refit_every: Some(args.refit_every),
+            project_angles: false,
+            optimism: (args.beta > 0.0).then_some(Optimism { beta: args.beta }),
+            ..LearnerConfig::receding_horizon(args.horizon, args.replan_every, 1)
+        },
+        planner: control::planner(control::PlannerChoice {
+            kind: "cem",
+            iterations: 4,
+            guesses: 2,
+            population: args.population,
+            feedback_law: false,
+        })?,
+        episodes: args.episodes,
+        seeds: (args.first_seed..args.first_seed + args.seeds).collect(),
+        late: args.episodes.saturating_sub(5)..args.episodes,
+        pose: Pose {
+            angle: |x| x[0],
+            pivot: |_| 0.0,
+        },
+    };
+    let arms: Vec<&'static str> = ARMS
+        .into_iter()
+        .filter(|a| args.arms.iter().any(|b| b == a))
+        .collect();
+    let runs = bench.run_all(&out, &arms)?;
+    write_episodes(&out, &runs)?;
+    draw_returns(&out, &runs)?;
+    let summary = summarise(&runs, bench.late.clone());
+    nnddp::fsio::write_atomic(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    println!("{}", serde_json::to_string(&summary)?);
+    Ok(())
+}
+
+fn write_episodes(out: &Path, runs: &[Run]) -> AppResult {
+    let header = [
+        "arm",
+        "seed",
+        "episode",
+        "return",
+        "reached_goal",
+        "steps_to_goal",
+        "plan_s_per_step",
+        "one_step_rms",
+        "coverage_2sigma",
+    ];
+    let rows: Vec<Vec<f64>> = runs
+        .iter()
+        .flat_map(|run| {
+            let arm = ARMS.iter().position(|&a| a == run.arm).unwrap_or(9) as f64;
+            run.records.iter().map(move |r| {
+                let (rms, cov) = one_step(std::slice::from_ref(r))
+                    .map_or((f64::NAN, f64::NAN), |(rms, c)| {
+                        (rms.iter().sum::<f64>() / rms.len() as f64, c)
+                    });
+                vec![
+                    arm,
+                    run.seed as f64,
+                    r.episode as f64,
+                    r.total_reward,
+                    outcome(r, "reached_goal"),
+                    outcome(r, "steps_to_goal"),
+                    plan_seconds_per_step(r),
+                    rms,
+                    cov,
+                ]
+            })
+        })
+        .collect();
+    write_csv(&out.join("episodes.csv"), &header, &rows)?;
+    Ok(())
+}
+
+fn returns(runs: &[Run], arm: &str) -> Vec<Vec<f64>> {
+    runs.iter()
+        .filter(|r| r.arm == arm)
+        .map(|r| r.records.iter().map(|e| e.total_reward).collect())
+        .collect()
+}
+
+fn draw_returns(out: &Path, runs: &[Run]) -> AppResult {
+    let colors = [BLUE_, ORANGE_, GREEN_, GREY_];
+    let (mut series, mut values, mut episodes) = (Vec::new(), Vec::new(), 1.0f64);
+    for (arm, color) in ARMS.iter().zip(colors) {
+        let r = returns(runs, arm);
+        if r.is_empty() {
+            continue;
+        }
+        let curve = mean_std(&r);
+        episodes = episodes.max(curve.len() as f64 - 1.0);
+        values.extend(curve.iter().flat_map(|(m, s)| [m - s, m + s]));
+        series.extend(band(&curve, color, arm));
+    }
+    let panel = Panel {
+        title: "MountainCarContinuous-v0: return per episode (mean ± std over seeds)".into(),
+        x_label: "episode".into(),
+        y_label: "return".into(),
+        x_range: (0.0, episodes),
+        y_range: padded_range(values),
+        series,
+    };
+    draw_grid(&out.join("mountain_car_returns.png"), 900, 420, 1, &[panel])?;
+    Ok(())
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+fn summarise(runs: &[Run], late: std::ops::Range<usize>) -> serde_json::Value {
+    let mut arms = serde_json::Map::new();
+    for arm in ARMS {
+        let mine: Vec<&Run> = runs.iter().filter(|r| r.arm == arm).collect();
+        if mine.is_empty() {
+            continue;
+        }
+        let late_returns: Vec<f64> = mine
+            .iter()
+            .flat_map(|r| r.records.get(late.clone()).unwrap_or(&[]))
+            .map(|e| e.total_reward)
+            .collect();
+        let reached = mine
+            .iter()
+            .filter(|r| r.records.iter().any(|e| outcome(e, "reached_goal") > 0.0))
+            .count();
+        let records: Vec<_> = mine.iter().flat_map(|r| r.records.clone()).collect();
+        let mut plan: Vec<f64> = records
+            .iter()
+            .filter(|e| !e.random)
+            .map(plan_seconds_per_step)
+            .collect();
+        plan.sort_by(f64::total_cmp);
+        let health = one_step(&records).filter(|_| matches!(arm, "nn" | "lwr"));
+        arms.insert(
+            arm.into(),
+            json!({
+                "seeds_reaching_goal": reached,
+                "seeds": mine.len(),
+                "mean_return_late": mean(&late_returns),
+                "episodes_at_goal": records.iter().filter(|e| outcome(e, "reached_goal") > 0.0).count(),
+                "plan_ms_per_step_median": plan.get(plan.len() / 2).map(|s| 1e3 * s),
+                "one_step_rms": health.as_ref().map(|h| h.0.clone()),
+                "coverage_2sigma": health.map(|h| h.1),
+            }),
+        );
+    }
+    json!({
+        "example": "mountain_car",
+        "late_episodes": [late.start, late.end],
+        "arms": arms,
+    })
+}
