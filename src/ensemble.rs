@@ -190,7 +190,7 @@ impl<M: LearningModel> Ensemble<M> {
     }
 
     /// The members' mean and standard deviation about it at a point `x`, with their
-    /// Jacobians on request: what optimistic planning needs ([`crate::explore`]).
+    /// Jacobians on request: what optimistic planning needs ([`crate::rl::Optimism`]).
     ///
     /// # Errors
     /// As [`ProcessModel::predict_point`] of the members.

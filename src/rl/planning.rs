@@ -16,6 +16,9 @@ use crate::rl::log::EpisodeRecord;
 use crate::rl::optimism::{Hallucinated, PaddedReward, hallucinated_bounds};
 use crate::task::{ActionBounds, DecomposedTask, Reward};
 
+/// A process model as the planner sees it within one plan.
+type BoxedModel<'a> = Box<dyn ProcessModel + 'a>;
+
 /// The plan being executed within an episode: its first stage, its actions and the
 /// feedback law around them (from planners that give one).
 pub(crate) struct Current {
@@ -127,11 +130,8 @@ impl OnlineLearner {
     /// The models and bounds the planner sees for the processes of `window`: each
     /// process's view, hallucinated ([`Optimism`](crate::rl::Optimism)) where the
     /// configuration asks for it and the model has an epistemic spread.
-    fn window_models(
-        &self,
-        window: &[usize],
-    ) -> Result<(Vec<Box<dyn ProcessModel + '_>>, Vec<ActionBounds>)> {
-        let mut models: Vec<Box<dyn ProcessModel + '_>> = Vec::with_capacity(window.len());
+    fn window_models(&self, window: &[usize]) -> Result<(Vec<BoxedModel<'_>>, Vec<ActionBounds>)> {
+        let mut models: Vec<BoxedModel<'_>> = Vec::with_capacity(window.len());
         let mut bounds = Vec::with_capacity(window.len());
         for &k in window {
             let view = self.models.view(k);
