@@ -45,6 +45,10 @@ struct Args {
     /// Members of the networks' ensemble.
     #[arg(long, default_value_t = 5)]
     members: usize,
+    /// The scale of each member's randomised prior, in standard deviations of the
+    /// targets (0: none).
+    #[arg(long, default_value_t = 1.0)]
+    prior: f64,
     /// Optimism `β` (standard deviations of the members' spread; 0: none).
     #[arg(long, default_value_t = 1.0)]
     beta: f64,
@@ -73,7 +77,7 @@ fn main() -> AppResult {
         name: "mountain_car",
         make_task: Box::new(MountainCar::gymnasium),
         true_model: |_: &MountainCar| MountainCar::true_model(),
-        ensemble: Some(args.members),
+        ensemble: Some((args.members, args.prior)),
         nn: NnParams {
             linear_ridge: NnParams::default().linear_ridge.filter(|_| args.affine),
             ..NnParams::default().with_hidden(&args.hidden)

@@ -95,7 +95,7 @@ pub use rand;
 pub use rand_distr;
 
 pub use angles::{UnitCircle, check_angles, project_prediction};
-pub use ensemble::{Bootstrap, Ensemble};
+pub use ensemble::{Bootstrap, Ensemble, Prior};
 pub use error::{Error, Result};
 pub use gaussian::{CovStructure, Gaussian, MAX_MAGNITUDE};
 pub use model::{

@@ -38,8 +38,9 @@ pub struct Bench<T> {
     pub true_model: fn(&T) -> FnModel,
     /// The network model's settings.
     pub nn: NnParams,
-    /// The networks' arm as an ensemble of this many members (`None`: one network).
-    pub ensemble: Option<usize>,
+    /// The networks' arm as an ensemble: its members and their prior's scale (`None`:
+    /// one network).
+    pub ensemble: Option<(usize, f64)>,
     /// The learner for the learned arms (horizon, re-planning, random episodes).
     pub learner: LearnerConfig,
     /// The planner of every arm, and its settings for the trials' setup files.
@@ -72,7 +73,7 @@ struct Setup<'a> {
     learner: LearnerConfig,
     planner: &'a serde_json::Value,
     nn: Option<&'a NnParams>,
-    ensemble: Option<usize>,
+    ensemble: Option<(usize, f64)>,
 }
 
 impl<T: StepTask + 'static> Bench<T> {
@@ -102,9 +103,10 @@ impl<T: StepTask + 'static> Bench<T> {
     /// The networks' model kind: one network or an ensemble of them.
     fn nn_kind(&self) -> ModelKind {
         match self.ensemble {
-            Some(members) => ModelKind::Ensemble {
+            Some((members, prior)) => ModelKind::Ensemble {
                 members,
                 params: Box::new(self.nn.clone()),
+                prior,
             },
             None => ModelKind::Nn(Box::new(self.nn.clone())),
         }

@@ -17,7 +17,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::ensemble::Ensemble;
+use crate::ensemble::{Ensemble, Prior};
 use crate::error::{Error, Result, check_dim, check_format};
 use crate::lwr::Lwr;
 use crate::model::{LearningModel, ProcessModel};
@@ -62,7 +62,7 @@ enum ModelRef<'a> {
     Nn(&'a NnModel),
     Lwr(&'a Lwr),
     /// Every member of an ensemble, with its bootstrap's state.
-    Ensemble(&'a Ensemble<NnModel>),
+    Ensemble(&'a Ensemble<Prior<NnModel>>),
     /// A user's model: the bytes of [`crate::rl::UserModel::save_state`].
     Custom(#[serde(with = "serde_bytes")] Vec<u8>),
 }
@@ -71,7 +71,7 @@ enum ModelRef<'a> {
 enum SavedModel {
     Nn(Box<NnModel>),
     Lwr(Lwr),
-    Ensemble(Box<Ensemble<NnModel>>),
+    Ensemble(Box<Ensemble<Prior<NnModel>>>),
     Custom(#[serde(with = "serde_bytes")] Vec<u8>),
 }
 
@@ -202,10 +202,9 @@ pub(crate) fn load(
                 (SavedModel::Ensemble(m), OnlineModel::Ensemble(f))
                     if m.len() == f.len()
                         && m.bootstrap() == f.bootstrap()
-                        && m.members()
-                            .iter()
-                            .zip(f.members())
-                            .all(|(a, b)| a.params() == b.params()) =>
+                        && m.members().iter().zip(f.members()).all(|(a, b)| {
+                            a.scale() == b.scale() && a.model().params() == b.model().params()
+                        }) =>
                 {
                     OnlineModel::Ensemble(m)
                 }

@@ -6,7 +6,7 @@ use std::path::Path;
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
-use crate::ensemble::{Bootstrap, Ensemble, EpistemicPoint};
+use crate::ensemble::{Bootstrap, Ensemble, EpistemicPoint, Prior};
 use crate::error::{Error, Result};
 use crate::gaussian::Gaussian;
 use crate::lwr::{Lwr, LwrParams};
@@ -27,6 +27,10 @@ pub enum ModelKind {
         members: usize,
         /// Every member's settings (the seeds differ).
         params: Box<NnParams>,
+        /// The scale of each member's randomised prior function ([`Prior`]), in standard
+        /// deviations of the targets (0: none).
+        #[serde(default)]
+        prior: f64,
     },
 }
 
@@ -46,6 +50,7 @@ impl ModelKind {
         ModelKind::Ensemble {
             members,
             params: Box::default(),
+            prior: 0.0,
         }
     }
 
@@ -60,11 +65,20 @@ impl ModelKind {
                 OnlineModel::Nn(Box::new(NnModel::new(input_dim, output_dim, params)?))
             }
             ModelKind::Lwr(p) => OnlineModel::Lwr(Lwr::new(input_dim, output_dim, *p)?),
-            ModelKind::Ensemble { members, params } => {
+            ModelKind::Ensemble {
+                members,
+                params,
+                prior,
+            } => {
                 let nets = (0..*members as u64)
                     .map(|k| {
                         let seed = params.seed ^ seed ^ k.wrapping_mul(0x2545_F491_4F6C_DD1D);
-                        NnModel::new(input_dim, output_dim, (**params).clone().with_seed(seed))
+                        let net = NnModel::new(
+                            input_dim,
+                            output_dim,
+                            (**params).clone().with_seed(seed),
+                        )?;
+                        Prior::new(net, &params.hidden, *prior, seed.wrapping_add(1))
                     })
                     .collect::<Result<Vec<_>>>()?;
                 OnlineModel::Ensemble(Box::new(Ensemble::new(nets, Bootstrap::Poisson, seed)?))
@@ -80,7 +94,7 @@ pub enum OnlineModel {
     /// An LWR model.
     Lwr(Lwr),
     /// An ensemble of network models.
-    Ensemble(Box<Ensemble<NnModel>>),
+    Ensemble(Box<Ensemble<Prior<NnModel>>>),
     /// A user's model: calibrated, checkpointed and copied (for episodes that fail) as far
     /// as its [`UserModel`] implementation allows (not saved by [`OnlineModel::save`]).
     Custom(Box<dyn UserModel>),
@@ -163,7 +177,7 @@ impl OnlineModel {
         match self {
             OnlineModel::Nn(m) => m.noise_scale(),
             OnlineModel::Lwr(m) => m.noise_scale(),
-            OnlineModel::Ensemble(m) => m.members()[0].noise_scale(),
+            OnlineModel::Ensemble(m) => m.members()[0].model().noise_scale(),
             OnlineModel::Custom(m) => m.noise_scale().unwrap_or(1.0),
         }
     }
@@ -180,7 +194,7 @@ impl OnlineModel {
             OnlineModel::Lwr(m) => m.set_noise_scale(s).map(|()| true),
             OnlineModel::Ensemble(m) => {
                 for member in m.members_mut() {
-                    member.set_noise_scale(s)?;
+                    member.model_mut().set_noise_scale(s)?;
                 }
                 Ok(true)
             }

@@ -251,6 +251,7 @@ mod tests {
         let kind = ModelKind::Ensemble {
             members: 3,
             params: Box::new(p),
+            prior: 1.0,
         };
         let mut m = kind.build(3, 2, 5).unwrap();
         for i in 0..30 {

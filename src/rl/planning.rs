@@ -232,8 +232,10 @@ impl OnlineLearner {
             }
         }
         let (mut guesses, references) = self.seeds_from_history(n, end);
+        // Past episodes' actions cover stages n… (the window's from n − first on); a
+        // hallucinated stage's guess is the action with η = 0.
         for guess in &mut guesses {
-            for (a, b) in guess.iter_mut().zip(&bounds) {
+            for (a, b) in guess.iter_mut().zip(&bounds[n - first..]) {
                 *a = a.clone().resize_vertically(b.dim(), 0.0);
             }
         }

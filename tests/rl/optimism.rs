@@ -15,6 +15,7 @@ fn ensemble() -> ModelKind {
     ModelKind::Ensemble {
         members: 3,
         params: Box::new(p),
+        prior: 0.0,
     }
 }
 

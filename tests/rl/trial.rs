@@ -91,6 +91,7 @@ fn a_trial_resumed_from_its_checkpoint_refits_only_what_it_lacks_and_equals_one_
     let ensemble = ModelKind::Ensemble {
         members: 3,
         params: Box::new(NnParams::default().with_hidden(&[12, 12])),
+        prior: 1.0,
     };
     for kind in [
         small_online_nn(),

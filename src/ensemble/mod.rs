@@ -31,6 +31,11 @@
 //! [`Bootstrap::Shared`] gives every member every sample (diversity from the
 //! initialisations alone).
 //!
+//! **Priors.** Trained members extrapolate alike where the dynamics are smooth, so their
+//! spread can stay small off the data; a [`Prior`] member adds a fixed random function
+//! that the data must overrule (randomised prior functions), and the spread grows with
+//! the distance from the data.
+//!
 //! **Training** fits the members one after the other, or on rayon's pool with the
 //! `parallel` feature; each member's fit depends only on its own data and seed, so the
 //! result is the same either way.
@@ -40,6 +45,9 @@ use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::{Distribution, Poisson};
 use serde::{Deserialize, Serialize};
+
+mod prior;
+pub use prior::Prior;
 
 use crate::error::{Error, Result, check_dim};
 use crate::gaussian::Gaussian;
