@@ -113,6 +113,7 @@ fn main() -> AppResult {
             iterations: args.iterations,
             guesses: args.guesses,
             population: args.population,
+            criterion: nnddp::ddp::Criterion::Sum,
             feedback_law: args.feedback_warm_start,
         })?,
         episodes: args.episodes,

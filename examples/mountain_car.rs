@@ -15,6 +15,7 @@ use std::path::Path;
 use clap::Parser;
 use control::{ARMS, AppResult, Bench, Pose, Run, one_step, outcome, plan_seconds_per_step};
 use nnddp::control::MountainCar;
+use nnddp::ddp::Criterion;
 use nnddp::fsio::write_csv;
 use nnddp::nn::NnParams;
 use nnddp::plot::{BLUE_, GREEN_, GREY_, ORANGE_, Panel, band, draw_grid, mean_std, padded_range};
@@ -58,6 +59,10 @@ struct Args {
     /// Re-fit the learned models every this many steps within an episode.
     #[arg(long, default_value_t = 200)]
     refit_every: usize,
+    /// Plan on the models' propagated Gaussians for the expected reward (`ESum`), not on
+    /// their means: the goal's expectation is smooth where its value is a step.
+    #[arg(long)]
+    gaussian: bool,
     /// Keep the networks' closed-form affine part (shared by every member, so they agree
     /// off the data).
     #[arg(long)]
@@ -83,7 +88,7 @@ fn main() -> AppResult {
             ..NnParams::default().with_hidden(&args.hidden)
         },
         learner: LearnerConfig {
-            mean_propagation: true,
+            mean_propagation: !args.gaussian,
             refit_every: Some(args.refit_every),
             project_angles: false,
             optimism: (args.beta > 0.0).then_some(Optimism { beta: args.beta }),
@@ -95,6 +100,11 @@ fn main() -> AppResult {
             guesses: 2,
             population: args.population,
             feedback_law: false,
+            criterion: if args.gaussian {
+                Criterion::ESum
+            } else {
+                Criterion::Sum
+            },
         })?,
         episodes: args.episodes,
         seeds: (args.first_seed..args.first_seed + args.seeds).collect(),

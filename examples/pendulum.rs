@@ -68,6 +68,7 @@ fn main() -> AppResult {
             iterations: args.iterations,
             guesses: 3,
             population: 24,
+            criterion: nnddp::ddp::Criterion::Sum,
             feedback_law: false,
         })?,
         episodes: args.episodes,

@@ -415,3 +415,19 @@ fn saturated(mu: f64, s: f64, t: f64) -> RectifiedMoments {
 #[cfg(test)]
 #[path = "rectified_tests.rs"]
 mod tests;
+
+/// The standard normal upper tail `Q(u) = P(Z > u) = 1 − Φ(u)`, from the Mills ratio:
+/// `φ(u) R(u)` for `u ≥ 0` and `1 − φ(|u|) R(|u|)` below (relative error near `1e-15` in
+/// the upper tail, absolute near `1e-16` elsewhere). `NaN` for `NaN`.
+pub fn normal_upper_tail(u: f64) -> f64 {
+    let a = u.abs();
+    let r = if a <= 10.0 {
+        mills_polynomial(1.0 / (1.0 + a / 4.0))
+    } else {
+        mills_series(a).0
+    };
+    let tail = (-0.5 * a * a).exp() * std::f64::consts::FRAC_1_SQRT_2 * 0.5
+        * std::f64::consts::FRAC_2_SQRT_PI
+        * r;
+    if u >= 0.0 { tail } else { 1.0 - tail }
+}

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use nnddp::analytic::FnModel;
 use nnddp::ddp::{
-    CemConfig, CemPlanner, DdpConfig, DdpPlanner, IlqrConfig, IlqrPlanner, Planner, Refined,
+    CemConfig, CemPlanner, Criterion, DdpConfig, DdpPlanner, IlqrConfig, IlqrPlanner, Planner, Refined,
     StepRule,
 };
 use nnddp::nn::NnParams;
@@ -207,6 +207,8 @@ pub struct PlannerChoice<'a> {
     pub population: usize,
     /// iLQR returns its feedback law (for `LearnerConfig::feedback_warm_start`).
     pub feedback_law: bool,
+    /// What CEM maximises (the gradient planners use their defaults).
+    pub criterion: Criterion,
 }
 
 /// The planner of the control benchmarks: iLQR (`ilqr`), the paper's gradient ascent with
@@ -220,6 +222,7 @@ pub fn planner(
         guesses,
         population,
         feedback_law,
+        criterion,
     } = choice;
     let ilqr = IlqrConfig {
         max_iterations: iterations,
@@ -234,7 +237,7 @@ pub fn planner(
         tolerance: 0.0,
         ..DdpConfig::plain()
     };
-    let setup = serde_json::json!({ "kind": kind, "ilqr": ilqr, "ddp": ddp });
+    let setup = serde_json::json!({ "kind": kind, "ilqr": ilqr, "ddp": ddp, "criterion": criterion });
     let planner: Box<dyn Planner + Sync> = match kind {
         "ilqr" => Box::new(IlqrPlanner::new(ilqr)?),
         "ddp" => Box::new(DdpPlanner::new(ddp)?),
@@ -249,6 +252,7 @@ pub fn planner(
             ))
         }
         "cem" => Box::new(CemPlanner::new(CemConfig {
+            criterion,
             population,
             elites: 4,
             iterations: 4,
@@ -257,6 +261,7 @@ pub fn planner(
         })?),
         "cem+ilqr" => {
             let cem = CemConfig {
+                criterion,
                 population,
                 elites: 4,
                 iterations: 4,

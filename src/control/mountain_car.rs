@@ -29,7 +29,8 @@ use rand::{RngExt, SeedableRng};
 
 use crate::analytic::FnModel;
 use crate::error::{Error, Result, check_dim, check_finite};
-use crate::task::{ActionBounds, QuadraticReward, Reward, Step, StepTask};
+use crate::gaussian::Gaussian;
+use crate::task::{ActionBounds, QuadraticReward, Reward, RewardMoments, Step, StepTask};
 
 /// The left end of the track.
 pub const MIN_POSITION: f64 = -1.2;
@@ -304,7 +305,9 @@ impl StepTask for MountainCar {
 }
 
 /// `100 [p ≥ 0.45, v ≥ 0]` on `[p, v]`: Gymnasium's goal reward, a step function (zero
-/// gradient and Hessian wherever it is differentiable).
+/// gradient and Hessian wherever it is differentiable). For a Gaussian state its
+/// expectation is exact, `100 P(p ≥ 0.45, v ≥ 0)` ([`goal_probability`]), smooth in the
+/// state's moments: what the planner's `ESum`, `Ucb` and `Lcb` criteria see.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct GoalReward;
 
@@ -332,4 +335,93 @@ impl Reward for GoalReward {
         self.value(x)?;
         Ok(DMatrix::zeros(2, 2))
     }
+
+    /// `E = 100 P`, `var = 100² P (1 − P)` with `P` = [`goal_probability`].
+    fn expected(&self, x: &Gaussian) -> Result<RewardMoments> {
+        check_dim("mountain car goal reward input", 2, x.dim())?;
+        let at_mean = self.value(x.mean())?;
+        let p = goal_probability(x.mean(), x.cov());
+        Ok(RewardMoments {
+            at_mean,
+            mean: GOAL_REWARD * p,
+            variance: GOAL_REWARD * GOAL_REWARD * p * (1.0 - p),
+        })
+    }
+}
+
+/// The 10-point Gauss-Legendre rule on `[−1, 1]`: nodes and weights of its positive half.
+const GAUSS_LEGENDRE_10: [(f64, f64); 5] = [
+    (0.148_874_338_981_631_22, 0.295_524_224_714_752_87),
+    (0.433_395_394_129_247_2, 0.269_266_719_309_996_35),
+    (0.679_409_568_299_024_4, 0.219_086_362_515_982_04),
+    (0.865_063_366_688_984_5, 0.149_451_349_150_580_6),
+    (0.973_906_528_517_171_7, 0.066_671_344_308_688_14),
+];
+
+/// `∫_lo^hi f` by the 10-point Gauss-Legendre rule.
+fn gauss_legendre(lo: f64, hi: f64, f: &impl Fn(f64) -> f64) -> f64 {
+    let (c, h) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+    h * GAUSS_LEGENDRE_10
+        .iter()
+        .map(|&(x, w)| w * (f(c - h * x) + f(c + h * x)))
+        .sum::<f64>()
+}
+
+/// Beyond this many standard deviations the normal density is below `1e-19`.
+const TAIL: f64 = 9.0;
+
+/// `P(p ≥ 0.45, v ≥ 0)` for `[p, v] ~ N(mean, cov)`: with `p = μ_p + σ_p z`,
+/// `∫_{z ≥ a} φ(z) Q(−(μ_v + ρ σ_v z) / (σ_v √(1 − ρ²))) dz`, `a = (0.45 − μ_p)/σ_p`, by
+/// composite Gauss-Legendre on panels that close in geometrically on the inner
+/// function's step (at `z* = −μ_v/(ρ σ_v)`, width `√(1 − ρ²)/|ρ|`); the degenerate cases
+/// (a zero variance, `|ρ| = 1`) in closed form.
+pub fn goal_probability(mean: &DVector<f64>, cov: &DMatrix<f64>) -> f64 {
+    use crate::rectified::normal_upper_tail as q;
+    let (mp, mv) = (mean[0], mean[1]);
+    let (sp, sv) = (cov[(0, 0)].max(0.0).sqrt(), cov[(1, 1)].max(0.0).sqrt());
+    let above = |m: f64, t: f64| if m >= t { 1.0 } else { 0.0 };
+    match (sp > 0.0, sv > 0.0) {
+        (false, false) => return above(mp, GOAL_POSITION) * above(mv, 0.0),
+        (false, true) => return above(mp, GOAL_POSITION) * q(-mv / sv),
+        (true, false) => return above(mv, 0.0) * q((GOAL_POSITION - mp) / sp),
+        (true, true) => {}
+    }
+    let rho = (cov[(0, 1)] / (sp * sv)).clamp(-1.0, 1.0);
+    let a = (GOAL_POSITION - mp) / sp;
+    let rest = 1.0 - rho * rho;
+    if rest < 1e-14 {
+        // v = μ_v + ρ σ_v z: the z with v ≥ 0 form a half-line.
+        let z_star = -mv / (rho * sv);
+        return if rho > 0.0 {
+            q(a.max(z_star))
+        } else if z_star > a {
+            q(a) - q(z_star)
+        } else {
+            0.0
+        };
+    }
+    let (lo, hi) = (a.max(-TAIL), TAIL);
+    if lo >= hi {
+        return 0.0;
+    }
+    let inner_scale = sv * rest.sqrt();
+    let f = |z: f64| {
+        let phi = (-0.5 * z * z).exp() * 0.398_942_280_401_432_7;
+        phi * q(-(mv + rho * sv * z) / inner_scale)
+    };
+    let mut cuts = vec![lo, hi];
+    cuts.extend((lo.ceil() as i64..=hi.floor() as i64).map(|k| k as f64));
+    if rho != 0.0 {
+        let (z_star, width) = (-mv / (rho * sv), rest.sqrt() / rho.abs());
+        let mut d = width / 16.0;
+        while d < hi - lo {
+            cuts.extend([z_star - d, z_star + d]);
+            d *= 4.0;
+        }
+        cuts.push(z_star);
+    }
+    cuts.retain(|&c| (lo..=hi).contains(&c));
+    cuts.sort_by(f64::total_cmp);
+    cuts.dedup();
+    cuts.windows(2).map(|w| gauss_legendre(w[0], w[1], &f)).sum()
 }

@@ -92,3 +92,67 @@ fn an_episode_that_reaches_the_goal_returns_gymnasiums_return() {
     assert!(steps < 200 && out[2].1 == steps as f64, "{out:?}");
     assert!(task.reward(0).is_none());
 }
+
+#[test]
+fn goal_probability_matches_monte_carlo_and_its_limits() {
+    use nalgebra::DMatrix;
+    use nnddp::control::mountain_car::goal_probability;
+    use rand_distr::{Distribution, StandardNormal};
+    let mut r = crate::support::rng(3);
+    let cases = [
+        (0.40, 0.01, 0.05, 0.01, 0.5),
+        (0.50, -0.005, 0.03, 0.01, -0.3),
+        (0.30, 0.02, 0.1, 0.02, 0.999_999),
+        (0.45, 0.0, 0.2, 0.03, -0.99),
+        (-0.2, 0.03, 0.3, 0.02, 0.9),
+    ];
+    for (mp, mv, sp, sv, rho) in cases {
+        let cov = DMatrix::from_row_slice(2, 2, &[sp * sp, rho * sp * sv, rho * sp * sv, sv * sv]);
+        let p = goal_probability(&dvector![mp, mv], &cov);
+        let n = 400_000;
+        let hits = (0..n)
+            .filter(|_| {
+                let (z1, z2): (f64, f64) = (StandardNormal.sample(&mut r), StandardNormal.sample(&mut r));
+                let x = mp + sp * z1;
+                let v = mv + sv * (rho * z1 + (1.0 - rho * rho).sqrt() * z2);
+                x >= 0.45 && v >= 0.0
+            })
+            .count() as f64
+            / n as f64;
+        let se = (hits * (1.0 - hits) / n as f64).sqrt().max(1e-6);
+        assert!((p - hits).abs() < 4.5 * se, "{:?}: {p} vs MC {hits}", (mp, mv, sp, sv, rho));
+    }
+    // Degenerate moments: the indicator and one-dimensional tails.
+    let zero = DMatrix::zeros(2, 2);
+    assert_eq!(goal_probability(&dvector![0.5, 0.01], &zero), 1.0);
+    assert_eq!(goal_probability(&dvector![0.5, -0.01], &zero), 0.0);
+    let only_p = DMatrix::from_row_slice(2, 2, &[0.01, 0.0, 0.0, 0.0]);
+    let tail = goal_probability(&dvector![0.45, 0.01], &only_p);
+    assert!((tail - 0.5).abs() < 1e-15);
+    let perfect = DMatrix::from_row_slice(2, 2, &[0.01, 0.001, 0.001, 0.0001]);
+    let half_line = goal_probability(&dvector![0.45, 0.0], &perfect);
+    assert!((half_line - 0.5).abs() < 1e-12, "{half_line}");
+}
+
+#[test]
+fn normal_upper_tail_matches_40_digit_values() {
+    // Q(u) = erfc(u/√2)/2 in 40-digit arithmetic (mpmath), rounded to the nearest double.
+    let reference = [
+        (-12.0, 1.0),
+        (-3.0, 0.9986501019683699),
+        (-0.5, 0.6914624612740131),
+        (0.0, 0.5),
+        (0.7, 0.24196365222307303),
+        (2.0, 0.02275013194817921),
+        (5.0, 2.866515718791939e-07),
+        (9.5, 1.0494515075362608e-21),
+        (10.5, 4.3190063178092304e-26),
+        (20.0, 2.7536241186062337e-89),
+        (37.0, 5.725571222524577e-300),
+    ];
+    for (u, want) in reference {
+        let got = nnddp::rectified::normal_upper_tail(u);
+        assert!((got - want).abs() <= 2e-15 * want, "Q({u}) = {got:e} vs {want:e}");
+    }
+    assert!(nnddp::rectified::normal_upper_tail(f64::NAN).is_nan());
+}
