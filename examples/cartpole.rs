@@ -114,6 +114,7 @@ fn main() -> AppResult {
             guesses: args.guesses,
             population: args.population,
             criterion: nnddp::ddp::Criterion::Sum,
+            correlation: 0.0,
             feedback_law: args.feedback_warm_start,
         })?,
         episodes: args.episodes,

@@ -38,10 +38,10 @@ struct Args {
     #[arg(long, default_value_t = 10)]
     episodes: usize,
     /// Planning horizon in steps.
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 80)]
     horizon: usize,
     /// Re-plan every this many steps.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 4)]
     replan_every: usize,
     /// Members of the networks' ensemble.
     #[arg(long, default_value_t = 5)]
@@ -51,10 +51,13 @@ struct Args {
     #[arg(long, default_value_t = 1.0)]
     prior: f64,
     /// Optimism `β` (standard deviations of the members' spread; 0: none).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 2.0)]
     beta: f64,
+    /// The correlation of CEM's noise from step to step.
+    #[arg(long, default_value_t = 0.95)]
+    correlation: f64,
     /// CEM's samples per iteration.
-    #[arg(long, default_value_t = 32)]
+    #[arg(long, default_value_t = 64)]
     population: usize,
     /// Re-fit the learned models every this many steps within an episode.
     #[arg(long, default_value_t = 200)]
@@ -100,6 +103,7 @@ fn main() -> AppResult {
             guesses: 2,
             population: args.population,
             feedback_law: false,
+            correlation: args.correlation,
             criterion: if args.gaussian {
                 Criterion::ESum
             } else {

@@ -69,6 +69,7 @@ fn main() -> AppResult {
             guesses: 3,
             population: 24,
             criterion: nnddp::ddp::Criterion::Sum,
+            correlation: 0.0,
             feedback_law: false,
         })?,
         episodes: args.episodes,

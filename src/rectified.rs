@@ -426,7 +426,9 @@ pub fn normal_upper_tail(u: f64) -> f64 {
     } else {
         mills_series(a).0
     };
-    let tail = (-0.5 * a * a).exp() * std::f64::consts::FRAC_1_SQRT_2 * 0.5
+    let tail = (-0.5 * a * a).exp()
+        * std::f64::consts::FRAC_1_SQRT_2
+        * 0.5
         * std::f64::consts::FRAC_2_SQRT_PI
         * r;
     if u >= 0.0 { tail } else { 1.0 - tail }

@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 
 use nnddp::analytic::FnModel;
 use nnddp::ddp::{
-    CemConfig, CemPlanner, Criterion, DdpConfig, DdpPlanner, IlqrConfig, IlqrPlanner, Planner, Refined,
-    StepRule,
+    CemConfig, CemPlanner, Criterion, DdpConfig, DdpPlanner, IlqrConfig, IlqrPlanner, Planner,
+    Refined, StepRule,
 };
 use nnddp::nn::NnParams;
 use nnddp::rl::{
@@ -209,6 +209,8 @@ pub struct PlannerChoice<'a> {
     pub feedback_law: bool,
     /// What CEM maximises (the gradient planners use their defaults).
     pub criterion: Criterion,
+    /// The correlation of CEM's noise from step to step (`CemConfig::correlation`).
+    pub correlation: f64,
 }
 
 /// The planner of the control benchmarks: iLQR (`ilqr`), the paper's gradient ascent with
@@ -223,6 +225,7 @@ pub fn planner(
         population,
         feedback_law,
         criterion,
+        correlation,
     } = choice;
     let ilqr = IlqrConfig {
         max_iterations: iterations,
@@ -237,7 +240,7 @@ pub fn planner(
         tolerance: 0.0,
         ..DdpConfig::plain()
     };
-    let setup = serde_json::json!({ "kind": kind, "ilqr": ilqr, "ddp": ddp, "criterion": criterion });
+    let setup = serde_json::json!({ "kind": kind, "ilqr": ilqr, "ddp": ddp, "criterion": criterion, "correlation": correlation });
     let planner: Box<dyn Planner + Sync> = match kind {
         "ilqr" => Box::new(IlqrPlanner::new(ilqr)?),
         "ddp" => Box::new(DdpPlanner::new(ddp)?),
@@ -253,6 +256,7 @@ pub fn planner(
         }
         "cem" => Box::new(CemPlanner::new(CemConfig {
             criterion,
+            correlation,
             population,
             elites: 4,
             iterations: 4,
@@ -262,6 +266,7 @@ pub fn planner(
         "cem+ilqr" => {
             let cem = CemConfig {
                 criterion,
+                correlation,
                 population,
                 elites: 4,
                 iterations: 4,

@@ -423,5 +423,7 @@ pub fn goal_probability(mean: &DVector<f64>, cov: &DMatrix<f64>) -> f64 {
     cuts.retain(|&c| (lo..=hi).contains(&c));
     cuts.sort_by(f64::total_cmp);
     cuts.dedup();
-    cuts.windows(2).map(|w| gauss_legendre(w[0], w[1], &f)).sum()
+    cuts.windows(2)
+        .map(|w| gauss_legendre(w[0], w[1], &f))
+        .sum()
 }

@@ -39,6 +39,13 @@ pub struct CemConfig {
     pub smoothing: f64,
     /// Initial guesses, given plus random.
     pub initial_guesses: usize,
+    /// `ρ ∈ [0, 1)`: the correlation of a candidate's noise from one stage to the next,
+    /// `z_k = ρ z_{k−1} + √(1 − ρ²) w_k` with `w_k` standard normal (0: independent
+    /// stages). Correlated noise samples sustained pushes, which a long horizon of small
+    /// steps needs (Pinneri et al. 2020 use coloured noise for the same reason). Files
+    /// written before it read as 0.
+    #[serde(default)]
+    pub correlation: f64,
 }
 
 impl Default for CemConfig {
@@ -53,6 +60,7 @@ impl Default for CemConfig {
             min_std: 1e-3,
             smoothing: 0.1,
             initial_guesses: 10,
+            correlation: 0.0,
         }
     }
 }
@@ -71,7 +79,12 @@ impl CemConfig {
         at_most("elites", self.elites, self.population)?;
         positive("init_std", self.init_std)?;
         non_negative("min_std", self.min_std)?;
-        in_range("smoothing", self.smoothing, Interval::closed_open(0.0, 1.0))
+        in_range("smoothing", self.smoothing, Interval::closed_open(0.0, 1.0))?;
+        in_range(
+            "correlation",
+            self.correlation,
+            Interval::closed_open(0.0, 1.0),
+        )
     }
 }
 
@@ -152,7 +165,7 @@ impl Planner for CemPlanner {
             // Drawn in order from the request's generator, then evaluated (possibly in
             // parallel) and taken in order: the plan does not depend on the threads.
             let population: Vec<Actions> = (0..c.population)
-                .map(|_| sample(&mean, &std, procs, &mut rng))
+                .map(|_| sample(&mean, &std, procs, c.correlation, &mut rng))
                 .collect();
             report.evaluations += population.len();
             let values = evaluate_all(chain, request, c.criterion, &population)?;
@@ -181,17 +194,32 @@ impl Planner for CemPlanner {
     }
 }
 
-/// One candidate from the per-component Gaussians, clipped to the bounds.
+/// One candidate from the per-component Gaussians, its noise correlated from stage to
+/// stage by `rho` (restarted where the action's dimension changes), clipped to the bounds.
 fn sample(
     mean: &Actions,
     std: &Actions,
     procs: &[Process<'_>],
+    rho: f64,
     rng: &mut rand::rngs::Xoshiro256PlusPlus,
 ) -> Actions {
+    let fresh = (1.0 - rho * rho).sqrt();
+    let mut noise: DVector<f64> = DVector::zeros(0);
     (0..mean.len())
         .map(|k| {
-            let mut a = DVector::from_fn(mean[k].len(), |i, _| {
-                let z: f64 = StandardNormal.sample(rng);
+            let dim = mean[k].len();
+            let carry = if noise.len() == dim { rho } else { 0.0 };
+            if noise.len() != dim {
+                noise = DVector::zeros(dim);
+            }
+            let mut a = DVector::from_fn(dim, |i, _| {
+                let w: f64 = StandardNormal.sample(rng);
+                let z = if carry == 0.0 {
+                    w
+                } else {
+                    carry * noise[i] + fresh * w
+                };
+                noise[i] = z;
                 mean[k][i] + std[k][i] * z
             });
             procs[k].bounds.clip_fitted(&mut a);

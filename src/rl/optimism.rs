@@ -326,3 +326,59 @@ mod tests {
         assert!(Optimism::default().validate().is_ok());
     }
 }
+#[cfg(test)]
+mod frontier {
+    use super::*;
+    use crate::LearningModel;
+    use crate::rl::ModelKind;
+    use crate::task::StepTask;
+    use rand::{RngExt, SeedableRng};
+
+    /// The first step at which full force and full optimism (`a = 1`, `η = 1`) reach the
+    /// mountain car's goal from the valley in the hallucinated model, within 80 steps,
+    /// after one episode of random forces.
+    fn steps_to_goal_in_imagination(prior: f64, beta: f64) -> Option<usize> {
+        let params = crate::nn::NnParams {
+            linear_ridge: None,
+            ..crate::nn::NnParams::default().with_hidden(&[32, 32])
+        };
+        let kind = ModelKind::Ensemble {
+            members: 5,
+            params: Box::new(params),
+            prior,
+        };
+        let mut m = kind.build(3, 2, 1).unwrap();
+        let mut car = crate::control::MountainCar::gymnasium();
+        let mut x = car.reset(0).unwrap();
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(0);
+        for _ in 0..999 {
+            let u: f64 = rng.random_range(-1.0..1.0);
+            let s = car.step(&DVector::from_vec(vec![u])).unwrap();
+            let input = DVector::from_vec(vec![x[0], x[1], u]);
+            m.add_sample(&input, &(&s.state - &x)).unwrap();
+            x = s.state;
+        }
+        m.fit().unwrap();
+        let view = crate::StateChange::new(&m).unwrap();
+        let h = Hallucinated {
+            view: &view,
+            model: &m,
+            beta,
+        };
+        let mut s = DVector::from_vec(vec![-0.5, 0.0]);
+        (0..80).find(|_| {
+            let z = DVector::from_vec(vec![s[0], s[1], 1.0, 1.0, 1.0]);
+            s = h.predict_point(&z, false).unwrap().mean;
+            s[0] >= crate::control::mountain_car::GOAL_POSITION
+        })
+    }
+
+    #[test]
+    fn a_prior_lets_optimism_imagine_what_lies_past_the_data() {
+        // Trained members alone agree off the data: no optimistic plan reaches the goal.
+        assert_eq!(steps_to_goal_in_imagination(0.0, 2.0), None);
+        // With priors that the data must overrule they disagree there, and one does.
+        let steps = steps_to_goal_in_imagination(1.0, 2.0);
+        assert!(steps.is_some_and(|t| t > 20), "{steps:?}");
+    }
+}

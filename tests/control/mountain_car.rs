@@ -112,7 +112,8 @@ fn goal_probability_matches_monte_carlo_and_its_limits() {
         let n = 400_000;
         let hits = (0..n)
             .filter(|_| {
-                let (z1, z2): (f64, f64) = (StandardNormal.sample(&mut r), StandardNormal.sample(&mut r));
+                let (z1, z2): (f64, f64) =
+                    (StandardNormal.sample(&mut r), StandardNormal.sample(&mut r));
                 let x = mp + sp * z1;
                 let v = mv + sv * (rho * z1 + (1.0 - rho * rho).sqrt() * z2);
                 x >= 0.45 && v >= 0.0
@@ -120,7 +121,11 @@ fn goal_probability_matches_monte_carlo_and_its_limits() {
             .count() as f64
             / n as f64;
         let se = (hits * (1.0 - hits) / n as f64).sqrt().max(1e-6);
-        assert!((p - hits).abs() < 4.5 * se, "{:?}: {p} vs MC {hits}", (mp, mv, sp, sv, rho));
+        assert!(
+            (p - hits).abs() < 4.5 * se,
+            "{:?}: {p} vs MC {hits}",
+            (mp, mv, sp, sv, rho)
+        );
     }
     // Degenerate moments: the indicator and one-dimensional tails.
     let zero = DMatrix::zeros(2, 2);
@@ -152,7 +157,10 @@ fn normal_upper_tail_matches_40_digit_values() {
     ];
     for (u, want) in reference {
         let got = nnddp::rectified::normal_upper_tail(u);
-        assert!((got - want).abs() <= 2e-15 * want, "Q({u}) = {got:e} vs {want:e}");
+        assert!(
+            (got - want).abs() <= 2e-15 * want,
+            "Q({u}) = {got:e} vs {want:e}"
+        );
     }
     assert!(nnddp::rectified::normal_upper_tail(f64::NAN).is_nan());
 }

@@ -588,3 +588,56 @@ fn cem_plans_the_same_on_any_number_of_threads() {
         assert_eq!(on(threads), one, "{threads} threads");
     }
 }
+
+/// CEM's correlated noise (`CemConfig::correlation`) samples sustained pushes: on 40
+/// stages of `x' = x + 0.05 a`, `|a| ≤ 1`, with a reward only for `x_40 ≥ 1.5` (a sum of
+/// actions of at least 30), independent noise never finds the reward and correlated noise
+/// does; the plan is the same on every call with the same seed.
+#[test]
+fn correlated_cem_noise_finds_a_reward_that_needs_a_sustained_push() {
+    let model = LinearModel::new(dmatrix![1.0, 0.05], DVector::zeros(1)).unwrap();
+    let bounds = ActionBounds::from_pairs(&[(-1.0, 1.0)]).unwrap();
+    let goal = ClosureReward::new(
+        1,
+        |x| if x[0] >= 1.5 { 1.0 } else { 0.0 },
+        |_| DVector::zeros(1),
+    )
+    .unwrap();
+    let steps = 40;
+    let processes = (0..steps)
+        .map(|_| Process {
+            model: &model as &dyn ProcessModel,
+            bounds: &bounds,
+        })
+        .collect();
+    let mut rewards: Vec<Option<&dyn Reward>> = vec![None; steps + 1];
+    rewards[steps] = Some(&goal);
+    let chain = Chain::new(&vec![1; steps + 1], processes, rewards)
+        .unwrap()
+        .with_mean_propagation();
+    let plan_with = |correlation: f64| {
+        let cem = CemPlanner::new(CemConfig {
+            population: 64,
+            iterations: 3,
+            initial_guesses: 1,
+            init_std: 0.5,
+            correlation,
+            ..CemConfig::default()
+        })
+        .unwrap();
+        let request = PlanRequest::new(0, Gaussian::point(dvector![0.0]).unwrap()).with_seed(9);
+        cem.plan(&chain, &request).unwrap()
+    };
+    assert_eq!(plan_with(0.0).value, Some(0.0));
+    let plan = plan_with(0.95);
+    assert_eq!(plan.value, Some(1.0));
+    assert!(plan.actions.iter().map(|a| a[0]).sum::<f64>() >= 30.0);
+    assert_eq!(plan_with(0.95).actions, plan.actions);
+    for bad in [1.0, -0.1, f64::NAN] {
+        let config = CemConfig {
+            correlation: bad,
+            ..CemConfig::default()
+        };
+        assert!(CemPlanner::new(config).is_err(), "{bad}");
+    }
+}
