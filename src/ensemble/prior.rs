@@ -25,7 +25,7 @@ use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, check_dim};
 use crate::gaussian::Gaussian;
 use crate::model::{FitReport, LearningModel, PointPrediction, Prediction, ProcessModel};
 use crate::nn::{Init, MeanGradient, Mlp, Propagation};
@@ -153,6 +153,26 @@ impl<M: LearningModel> Prior<M> {
         Ok((mean, jacobian))
     }
 
+    /// `p` at several points in one pass through the network (`None` without a frame or
+    /// a prior: zero).
+    fn prior_points(&self, inputs: &[DVector<f64>]) -> Result<Option<Vec<DVector<f64>>>> {
+        let Some(f) = self.frame.as_ref().filter(|_| self.scale > 0.0) else {
+            return Ok(None);
+        };
+        for x in inputs {
+            check_dim("prior input", f.x_mean.len(), x.len())?;
+        }
+        let z = DMatrix::from_fn(f.x_mean.len(), inputs.len(), |r, c| {
+            (inputs[c][r] - f.x_mean[r]) / f.x_std[r]
+        });
+        let out = self.net.forward_batch(&z)?;
+        Ok(Some(
+            out.column_iter()
+                .map(|c| c.component_mul(&f.out_scale))
+                .collect(),
+        ))
+    }
+
     /// The prior's moments for a Gaussian input (module docs).
     fn prior_moments(&self, x: &Gaussian, jac: bool) -> Result<Prediction> {
         let dy = self.model.output_dim();
@@ -218,13 +238,37 @@ impl<M: LearningModel> ProcessModel for Prior<M> {
         Ok(p)
     }
 
+    /// The model's batch and the prior's in one pass.
     fn predict_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<DVector<f64>>> {
         let means = self.model.predict_points(inputs)?;
-        means
-            .into_iter()
-            .zip(inputs)
-            .map(|(m, x)| Ok(m + self.prior_point(x, false)?.0))
-            .collect()
+        Ok(match self.prior_points(inputs)? {
+            Some(prior) => means.into_iter().zip(prior).map(|(m, p)| m + p).collect(),
+            None => means,
+        })
+    }
+
+    /// The model's batch; the prior's in one pass when every input is a point (so that
+    /// the means are those of [`Self::predict_points`], bit for bit), else input by input.
+    fn predict_batch(&self, inputs: &[Gaussian]) -> Result<Vec<Prediction>> {
+        let mut preds = self.model.predict_batch(inputs)?;
+        if inputs
+            .iter()
+            .all(|x| x.structure() == crate::CovStructure::Zero)
+        {
+            let points: Vec<DVector<f64>> = inputs.iter().map(|x| x.mean().clone()).collect();
+            if let Some(prior) = self.prior_points(&points)? {
+                for (p, q) in preds.iter_mut().zip(prior) {
+                    p.mean += q;
+                }
+            }
+            return Ok(preds);
+        }
+        for (p, x) in preds.iter_mut().zip(inputs) {
+            let q = self.prior_moments(x, false)?;
+            p.mean += q.mean;
+            p.cov += q.cov;
+        }
+        Ok(preds)
     }
 }
 

@@ -4,7 +4,7 @@
 
 use nalgebra::{DMatrix, DVector};
 use nnddp::nn::{NnModel, NnParams};
-use nnddp::{Bootstrap, Ensemble, Gaussian, LearningModel, ProcessModel};
+use nnddp::{Bootstrap, Ensemble, Gaussian, LearningModel, Prior, ProcessModel};
 use rand::RngExt;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -269,4 +269,72 @@ fn bad_ensembles_and_samples_are_refused() {
             .is_err()
     );
     assert_eq!(e, before);
+}
+
+fn trained_with_prior(scale: f64, seed: u64) -> Ensemble<Prior<NnModel>> {
+    let members = (0..5)
+        .map(|k| {
+            let params = NnParams::default()
+                .with_hidden(&[16, 16])
+                .with_seed(seed * 10 + k);
+            let net = NnModel::new(2, 1, params).unwrap();
+            Prior::new(net, &[16, 16], scale, seed * 100 + k).unwrap()
+        })
+        .collect();
+    let mut e = Ensemble::new(members, Bootstrap::Poisson, seed).unwrap();
+    let mut r = rng(seed);
+    for _ in 0..60 {
+        let x = DVector::from_fn(2, |_, _| r.random_range(-1.0..1.0));
+        e.add_sample(&x, &target(&x, 1)).unwrap();
+    }
+    e.fit().unwrap();
+    e
+}
+
+#[test]
+fn priors_widen_the_spread_off_the_data_and_keep_the_trait_contracts() {
+    let (plain, prior) = (trained_with_prior(0.0, 3), trained_with_prior(1.0, 3));
+    let far = DVector::from_vec(vec![3.0, -2.5]);
+    let spread = |e: &Ensemble<Prior<NnModel>>, x: &DVector<f64>| {
+        e.epistemic_point(x, false).unwrap().std[0]
+    };
+    assert!(spread(&prior, &far) > 3.0 * spread(&plain, &far));
+    // Near the data the members still agree with the targets.
+    let near = DVector::from_vec(vec![0.2, -0.3]);
+    let mean = prior.predict_point(&near, false).unwrap().mean[0];
+    assert!((mean - target(&near, 1)[0]).abs() < 0.1, "{mean}");
+    // Points through the batch as the batch of points, bit for bit; Jacobian by differences.
+    let points = vec![near.clone(), far.clone()];
+    let gaussians: Vec<Gaussian> = points
+        .iter()
+        .map(|x| Gaussian::point(x.clone()).unwrap())
+        .collect();
+    let batch = prior.predict_batch(&gaussians).unwrap();
+    for (m, b) in prior.predict_points(&points).unwrap().iter().zip(&batch) {
+        assert_eq!(m, &b.mean);
+    }
+    let j = prior.predict_point(&far, true).unwrap().jacobian.unwrap();
+    for c in 0..2 {
+        let mut d = DVector::zeros(2);
+        d[c] = 1e-6;
+        let at = |y: DVector<f64>| prior.predict_point(&y, false).unwrap().mean;
+        let fd = (at(&far + &d) - at(&far - &d)) / 2e-6;
+        assert!(
+            (fd - j.column(c)).amax() < 1e-6 * (1.0 + j.amax()),
+            "column {c}"
+        );
+    }
+    // A Gaussian input: the prior's propagated moments are added to the model's.
+    let x = Gaussian::isotropic(near, 0.01).unwrap();
+    let p = prior.predict(&x, true).unwrap();
+    assert!(p.cov[(0, 0)] > 0.0 && p.mean[0].is_finite());
+    assert!(
+        Prior::new(
+            NnModel::new(2, 1, NnParams::default()).unwrap(),
+            &[4],
+            -1.0,
+            0
+        )
+        .is_err()
+    );
 }
