@@ -19,7 +19,7 @@ use nnddp::ddp::Criterion;
 use nnddp::fsio::write_csv;
 use nnddp::nn::NnParams;
 use nnddp::plot::{BLUE_, GREEN_, GREY_, ORANGE_, Panel, band, draw_grid, mean_std, padded_range};
-use nnddp::rl::{LearnerConfig, Optimism};
+use nnddp::rl::{COVERAGE_BAND, LearnerConfig, Optimism};
 use serde_json::json;
 
 #[derive(Parser)]
@@ -242,6 +242,7 @@ fn summarise(runs: &[Run], late: std::ops::Range<usize>) -> serde_json::Value {
                 "episodes_at_goal": records.iter().filter(|e| outcome(e, "reached_goal") > 0.0).count(),
                 "plan_ms_per_step_median": plan.get(plan.len() / 2).map(|s| 1e3 * s),
                 "one_step_rms": health.as_ref().map(|h| h.0.clone()),
+                "miscalibrated": health.as_ref().map(|h| !(COVERAGE_BAND.0..=COVERAGE_BAND.1).contains(&h.1)),
                 "coverage_2sigma": health.map(|h| h.1),
             }),
         );

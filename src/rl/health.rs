@@ -38,7 +38,20 @@ pub struct ProcessHealth {
     pub fits_converged: f64,
     /// Share of fits that hit the update limit.
     pub fits_at_limit: f64,
+    /// Whether `coverage_2sigma` lies outside [`COVERAGE_BAND`] over at least
+    /// [`MIN_FLAGGED_SCORES`] scores: error bars that cover too little (overconfident) or
+    /// too much (uninformative). Files written before it read as `false`.
+    #[serde(default)]
+    pub miscalibrated: bool,
 }
+
+/// The share of one-step observations inside ±2σ that counts as calibrated (nominal
+/// 0.954).
+pub const COVERAGE_BAND: (f64, f64) = (0.85, 0.99);
+
+/// The fewest scores (checks × dimensions) on which [`ProcessHealth::miscalibrated`] is
+/// judged.
+pub const MIN_FLAGGED_SCORES: usize = 20;
 
 /// The health of every process's model over `records` (e.g. the last 20 episodes).
 pub fn model_health(records: &[EpisodeRecord]) -> Vec<ProcessHealth> {
@@ -90,11 +103,14 @@ pub fn shared_model_health(
     let mean = |f: &dyn Fn(&crate::model::FitReport) -> f64| {
         fits.iter().map(|r| f(r)).sum::<f64>() / fits.len().max(1) as f64
     };
+    let coverage = inside as f64 / z.len().max(1) as f64;
     ProcessHealth {
+        miscalibrated: z.len() >= MIN_FLAGGED_SCORES
+            && !(COVERAGE_BAND.0..=COVERAGE_BAND.1).contains(&coverage),
         process: model,
         checked: checks.len(),
         rms,
-        coverage_2sigma: inside as f64 / z.len().max(1) as f64,
+        coverage_2sigma: coverage,
         median_z: z.get(z.len() / 2).copied().unwrap_or(f64::NAN),
         model_coverage_2sigma: model_inside as f64 / z.len().max(1) as f64,
         noise_scale: scales.iter().sum::<f64>() / scales.len().max(1) as f64,

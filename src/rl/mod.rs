@@ -54,7 +54,9 @@ mod tost;
 pub use calibration::{Calibration, MAX_NOISE_SCALE, MIN_NOISE_SCALE};
 pub use config::LearnerConfig;
 pub use exploration::{Exploration, NoveltyBonus, Regret, median};
-pub use health::{ProcessHealth, model_health, shared_model_health};
+pub use health::{
+    COVERAGE_BAND, MIN_FLAGGED_SCORES, ProcessHealth, model_health, shared_model_health,
+};
 pub use learner::OnlineLearner;
 pub use log::{
     EpisodeLog, EpisodeRecord, MAX_LOG_BYTES, PredictionRecord, StepCheck, TailRepair, Timings,

@@ -304,3 +304,42 @@ fn a_logged_noise_scale_that_is_not_positive_is_refused_on_load() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The health summary flags error bars whose one-step coverage leaves [0.85, 0.99]: a
+/// true model whose ±2σ holds 95 % of the toy task's noise is not flagged, the same model
+/// with a wrong gain and tight error bars is.
+#[test]
+fn health_flags_coverage_outside_the_band() {
+    use nalgebra::{DMatrix, DVector};
+    use nnddp::analytic::LinearModel;
+    use nnddp::rl::{FixedModel, OnlineModel, shared_model_health};
+    let health = |gain: f64, sigma: f64| {
+        let model = |b: f64| {
+            let m = LinearModel::with_noise(
+                DMatrix::from_row_slice(1, 2, &[1.0, b]),
+                DVector::zeros(1),
+                DMatrix::from_element(1, 1, sigma * sigma),
+            )
+            .unwrap();
+            OnlineModel::Custom(Box::new(FixedModel::new(m)))
+        };
+        let mut task = super::ToyTask::new();
+        let config = nnddp::rl::LearnerConfig {
+            random_episodes: 100,
+            ..nnddp::rl::LearnerConfig::paper()
+        };
+        let models = vec![model(gain), model(0.5 * gain)];
+        let mut learner = nnddp::rl::OnlineLearner::with_models(&task, models, config).unwrap();
+        let planner = nnddp::ddp::DdpPlanner::default();
+        for _ in 0..100 {
+            learner.run_episode(&mut task, &planner).unwrap();
+        }
+        shared_model_health(learner.history(), 0, &[0, 1])
+    };
+    // ε ~ U[±0.02]: 2σ = 0.019 holds 95 % of it.
+    let calibrated = health(1.0, 0.0095);
+    assert!(!calibrated.miscalibrated, "{calibrated:?}");
+    let overconfident = health(1.3, 0.0095);
+    assert!(overconfident.miscalibrated && overconfident.coverage_2sigma < 0.85);
+    assert!(overconfident.checked >= nnddp::rl::MIN_FLAGGED_SCORES);
+}
