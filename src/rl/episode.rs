@@ -169,11 +169,17 @@ impl OnlineLearner {
             return Ok(None);
         }
         let input = stage_input(x.as_slice(), a.as_slice());
+        let model = &self.models.models()[self.models.model_of(n)];
+        let epistemic_variance = model
+            .epistemic_point(&input, false)
+            .transpose()?
+            .map(|e| e.std.iter().map(|s| s * s).collect());
         let p = m.predict(&Gaussian::point(input)?, false)?;
         Ok(Some(PredictionRecord {
             mean: p.mean.as_slice().to_vec(),
             variance: p.cov.diagonal().as_slice().to_vec(),
-            noise_scale: self.models.models()[self.models.model_of(n)].noise_scale(),
+            noise_scale: model.noise_scale(),
+            epistemic_variance,
         }))
     }
 }

@@ -43,6 +43,11 @@ pub struct ProcessHealth {
     /// too much (uninformative). Files written before it read as `false`.
     #[serde(default)]
     pub miscalibrated: bool,
+    /// The epistemic share of the predicted variance (summed over dimensions, averaged
+    /// over the checked predictions), for models that report it (an ensemble); `None`
+    /// otherwise.
+    #[serde(default)]
+    pub epistemic_share: Option<f64>,
 }
 
 /// The share of one-step observations inside ±2σ that counts as calibrated (nominal
@@ -104,6 +109,19 @@ pub fn shared_model_health(
         fits.iter().map(|r| f(r)).sum::<f64>() / fits.len().max(1) as f64
     };
     let coverage = inside as f64 / z.len().max(1) as f64;
+    let shares: Vec<f64> = records
+        .iter()
+        .flat_map(|r| {
+            processes
+                .iter()
+                .filter_map(|&n| r.predictions.get(n)?.as_ref())
+        })
+        .filter_map(|p| {
+            let epistemic: f64 = p.epistemic_variance.as_ref()?.iter().sum();
+            let total: f64 = p.variance.iter().sum();
+            (total > 0.0).then(|| (epistemic / total).min(1.0))
+        })
+        .collect();
     ProcessHealth {
         miscalibrated: z.len() >= MIN_FLAGGED_SCORES
             && !(COVERAGE_BAND.0..=COVERAGE_BAND.1).contains(&coverage),
@@ -120,5 +138,7 @@ pub fn shared_model_health(
             matches!(s, FitStopReason::Converged | FitStopReason::ClosedForm)
         }),
         fits_at_limit: share(&|s| s == FitStopReason::UpdateLimit),
+        epistemic_share: (!shares.is_empty())
+            .then(|| shares.iter().sum::<f64>() / shares.len() as f64),
     }
 }

@@ -35,6 +35,7 @@ fn episode(k: usize, level: f64, spill: f64, r: &mut impl rand::Rng) -> EpisodeR
             mean: vec![0.2, 1.0 + 0.1 * r.random_range(-3.0..3.0)],
             variance: vec![0.01, 0.01],
             noise_scale: 1.0,
+            epistemic_variance: None,
         }),
         if k < 3 {
             None
@@ -43,6 +44,7 @@ fn episode(k: usize, level: f64, spill: f64, r: &mut impl rand::Rng) -> EpisodeR
                 mean: vec![0.5 + 0.05 * r.random_range(-3.0..3.0)],
                 variance: vec![0.0025],
                 noise_scale: 1.0,
+                epistemic_variance: None,
             })
         },
     ];

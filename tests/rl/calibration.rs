@@ -20,6 +20,7 @@ fn checked(z: f64, scale: f64) -> EpisodeRecord {
         mean: vec![0.2],
         variance: vec![0.01],
         noise_scale: scale,
+        epistemic_variance: None,
     })];
     r
 }

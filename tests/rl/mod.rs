@@ -240,6 +240,7 @@ fn model_health_compares_each_prediction_with_the_next_observation() {
             mean: vec![0.2],
             variance: vec![0.01],
             noise_scale: 0.5,
+            epistemic_variance: None,
         })];
         r.fits = vec![FitReport {
             samples: 1,

@@ -48,6 +48,16 @@ fn optimistic_learners_execute_actions_only_and_reach_the_optimum() {
         for r in &h {
             assert!(r.actions.iter().all(|a| a.len() == 1 && a[0].abs() <= 1.0));
         }
+        // The log carries the epistemic part of each prediction's variance.
+        for p in h[5].predictions.iter().flatten() {
+            let e = p
+                .epistemic_variance
+                .as_ref()
+                .expect("an ensemble reports it");
+            assert!(e.iter().zip(&p.variance).all(|(e, v)| *e >= 0.0 && e <= v));
+        }
+        let share = nnddp::rl::model_health(&h[3..])[0].epistemic_share.unwrap();
+        assert!(share > 0.0 && share <= 1.0, "{share}");
         let late: f64 = h[7..].iter().map(|r| r.total_reward).sum::<f64>() / 3.0;
         let random: f64 = h[..3].iter().map(|r| r.total_reward).sum::<f64>() / 3.0;
         assert!(late > -0.1 && late > random, "late {late}, random {random}");
