@@ -251,12 +251,16 @@ impl<M: LearningModel> Ensemble<M> {
 }
 
 impl<M: LearningModel> Ensemble<M> {
-    /// The members' spread `σ` (the std-dev about their mean, per output) at several
-    /// points, through each member's batch ([`ProcessModel::predict_points`]).
+    /// The members' mean `m̄` and spread `σ` (the std-dev about their mean, per output)
+    /// at several points, through each member's batch ([`ProcessModel::predict_points`]);
+    /// `m̄` is [`ProcessModel::predict_points`]' mean, bit for bit.
     ///
     /// # Errors
     /// As [`ProcessModel::predict_points`] of the members.
-    pub fn epistemic_std_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<DVector<f64>>> {
+    pub fn epistemic_points(
+        &self,
+        inputs: &[DVector<f64>],
+    ) -> Result<Vec<(DVector<f64>, DVector<f64>)>> {
         let batches = self
             .members
             .iter()
@@ -269,7 +273,7 @@ impl<M: LearningModel> Ensemble<M> {
                 let var = batches.iter().fold(DVector::zeros(mean.len()), |acc, b| {
                     acc + (&b[i] - &mean).map(|d| d * d)
                 }) / k;
-                var.map(f64::sqrt)
+                (mean, var.map(f64::sqrt))
             })
             .collect())
     }

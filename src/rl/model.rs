@@ -140,14 +140,14 @@ impl OnlineModel {
         }
     }
 
-    /// The members' spread at several points ([`Ensemble::epistemic_std_points`]); `None`
-    /// as for [`Self::epistemic_point`].
-    pub fn epistemic_std_points(
+    /// The members' mean and spread at several points ([`Ensemble::epistemic_points`]);
+    /// `None` as for [`Self::epistemic_point`].
+    pub fn epistemic_points(
         &self,
         inputs: &[DVector<f64>],
-    ) -> Option<Result<Vec<DVector<f64>>>> {
+    ) -> Option<Result<Vec<(DVector<f64>, DVector<f64>)>>> {
         match self {
-            OnlineModel::Ensemble(m) => Some(m.epistemic_std_points(inputs)),
+            OnlineModel::Ensemble(m) => Some(m.epistemic_points(inputs)),
             _ => None,
         }
     }

@@ -159,6 +159,17 @@ impl ModelSet {
         }
     }
 
+    /// How process `n`'s view is made of its model when that is simple (no angles):
+    /// what a hallucinated view may compute its batch's mean from.
+    pub(crate) fn view_shortcut(&self, n: usize) -> Option<crate::rl::optimism::Shortcut> {
+        use crate::rl::optimism::Shortcut;
+        match (self.predict_change, self.angles[n].is_empty()) {
+            (false, true) => Some(Shortcut::Plain),
+            (true, true) => Some(Shortcut::Change),
+            (_, false) => None,
+        }
+    }
+
     /// A copy of every model that can be copied (custom models that cannot: `None`).
     pub(crate) fn backup(&self) -> Vec<Option<OnlineModel>> {
         self.models.iter().map(OnlineModel::try_clone).collect()

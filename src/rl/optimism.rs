@@ -85,6 +85,19 @@ pub(crate) struct Hallucinated<'a, M> {
     pub(crate) model: &'a OnlineModel,
     /// `β`.
     pub(crate) beta: f64,
+    /// How `view` is made of `model` when that is simple (the model itself, or a state
+    /// change without angles): the view's mean of a batch then comes from the same pass
+    /// as the spread, the same values bit for bit; `None` otherwise.
+    pub(crate) shortcut: Option<Shortcut>,
+}
+
+/// How a view's mean follows from its model's (see [`Hallucinated::shortcut`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Shortcut {
+    /// The view is the model.
+    Plain,
+    /// The view is `x + Δ` around the model of the change `Δ`.
+    Change,
 }
 
 impl<M: ProcessModel> Hallucinated<'_, M> {
@@ -187,11 +200,27 @@ impl<M: ProcessModel> ProcessModel for Hallucinated<'_, M> {
             .collect::<Result<Vec<_>>>()?
             .into_iter()
             .unzip();
-        let means = self.view.predict_points(&xs)?;
-        let Some(stds) = self.model.epistemic_std_points(&xs) else {
-            return Ok(means);
-        };
-        let stds = stds?;
+        let (means, stds): (Vec<_>, Vec<_>) =
+            match (self.shortcut, self.model.epistemic_points(&xs)) {
+                (Some(shortcut), Some(points)) => {
+                    let dy = self.view.output_dim();
+                    points?
+                        .into_iter()
+                        .zip(&xs)
+                        .map(|((mut m, s), x)| {
+                            if shortcut == Shortcut::Change {
+                                m += x.rows(0, dy);
+                            }
+                            (m, s)
+                        })
+                        .unzip()
+                }
+                (None, Some(points)) => {
+                    let stds = points?.into_iter().map(|(_, s)| s).collect();
+                    (self.view.predict_points(&xs)?, stds)
+                }
+                (_, None) => return self.view.predict_points(&xs),
+            };
         Ok(means
             .into_iter()
             .zip(stds)
@@ -271,6 +300,13 @@ mod tests {
             view: &model,
             model: &model,
             beta: 1.5,
+            shortcut: None,
+        };
+        let fast = Hallucinated {
+            view: &model,
+            model: &model,
+            beta: 1.5,
+            shortcut: Some(Shortcut::Plain),
         };
         let z = DVector::from_vec(vec![0.4, -0.3, 0.2, 0.7, -0.6]);
         let p = h.predict_point(&z, true).unwrap();
@@ -288,6 +324,7 @@ mod tests {
         }
         let batch = h.predict_points(&[z.clone(), z.clone()]).unwrap();
         assert!((&batch[0] - &p.mean).amax() < 1e-12);
+        assert_eq!(fast.predict_points(&[z.clone(), z.clone()]).unwrap(), batch);
         // At η = 0 it is the model itself; σ > 0 moves it.
         let mut zero = z.clone();
         zero.rows_mut(3, 2).fill(0.0);
@@ -364,6 +401,7 @@ mod frontier {
             view: &view,
             model: &m,
             beta,
+            shortcut: None,
         };
         let mut s = DVector::from_vec(vec![-0.5, 0.0]);
         (0..80).find(|_| {

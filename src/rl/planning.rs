@@ -139,10 +139,12 @@ impl OnlineLearner {
             match self.config.optimism {
                 Some(o) if model.epistemic_point_supported() => {
                     bounds.push(hallucinated_bounds(&self.bounds[k], view.output_dim())?);
+                    let shortcut = self.models.view_shortcut(k);
                     models.push(Box::new(Hallucinated {
                         view,
                         model,
                         beta: o.beta,
+                        shortcut,
                     }));
                 }
                 _ => {
