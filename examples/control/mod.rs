@@ -240,6 +240,15 @@ pub fn planner(
         tolerance: 0.0,
         ..DdpConfig::plain()
     };
+    let cem = CemConfig {
+        criterion,
+        correlation,
+        population,
+        elites: 4,
+        iterations: 4,
+        initial_guesses: guesses,
+        ..CemConfig::default()
+    };
     let setup = serde_json::json!({ "kind": kind, "ilqr": ilqr, "ddp": ddp, "criterion": criterion, "correlation": correlation });
     let planner: Box<dyn Planner + Sync> = match kind {
         "ilqr" => Box::new(IlqrPlanner::new(ilqr)?),
@@ -254,25 +263,8 @@ pub fn planner(
                 IlqrPlanner::new(refine)?,
             ))
         }
-        "cem" => Box::new(CemPlanner::new(CemConfig {
-            criterion,
-            correlation,
-            population,
-            elites: 4,
-            iterations: 4,
-            initial_guesses: guesses,
-            ..CemConfig::default()
-        })?),
+        "cem" => Box::new(CemPlanner::new(cem)?),
         "cem+ilqr" => {
-            let cem = CemConfig {
-                criterion,
-                correlation,
-                population,
-                elites: 4,
-                iterations: 4,
-                initial_guesses: guesses,
-                ..CemConfig::default()
-            };
             let refine = IlqrConfig {
                 initial_guesses: 1,
                 ..ilqr
