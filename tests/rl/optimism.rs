@@ -76,3 +76,99 @@ fn a_reward_multiplied_by_a_constant_gets_the_same_actions() {
         }
     }
 }
+
+/// A time-stepped task `x' = x + 0.2 u + 0.01 sin(37 x)`, reward `−c (x² + 0.1 u²)`.
+struct Drift {
+    x: f64,
+    t: usize,
+    bounds: nnddp::task::ActionBounds,
+    reward: nnddp::task::QuadraticReward,
+}
+
+impl Drift {
+    fn new(c: f64) -> Self {
+        use nalgebra::dvector;
+        Drift {
+            x: 0.0,
+            t: 0,
+            bounds: nnddp::task::ActionBounds::from_pairs(&[(-1.0, 1.0)]).unwrap(),
+            reward: nnddp::task::QuadraticReward::target(dvector![0.0, 0.0], &dvector![c, 0.1 * c])
+                .unwrap(),
+        }
+    }
+}
+
+impl nnddp::task::StepTask for Drift {
+    fn state_dim(&self) -> usize {
+        1
+    }
+    fn action_bounds(&self) -> &nnddp::task::ActionBounds {
+        &self.bounds
+    }
+    fn steps(&self) -> usize {
+        15
+    }
+    fn step_reward(&self) -> &dyn nnddp::task::Reward {
+        &self.reward
+    }
+    fn reset(&mut self, seed: u64) -> nnddp::Result<nalgebra::DVector<f64>> {
+        self.x = 0.5 + 0.5 * (seed % 97) as f64 / 97.0;
+        self.t = 0;
+        Ok(nalgebra::dvector![self.x])
+    }
+    fn step(&mut self, a: &nalgebra::DVector<f64>) -> nnddp::Result<nnddp::task::Step> {
+        self.x += 0.2 * a[0].clamp(-1.0, 1.0) + 0.01 * (37.0 * self.x).sin();
+        self.t += 1;
+        Ok(nnddp::task::Step {
+            state: nalgebra::dvector![self.x],
+            done: false,
+        })
+    }
+}
+
+#[test]
+fn a_step_task_under_a_receding_horizon_plans_the_same_for_a_scaled_reward() {
+    use nnddp::task::Stepwise;
+    let cem = CemPlanner::new(CemConfig {
+        population: 16,
+        iterations: 3,
+        correlation: 0.5,
+        ..CemConfig::default()
+    })
+    .unwrap();
+    let kind = ModelKind::Ensemble {
+        members: 3,
+        params: Box::new(NnParams::default().with_hidden(&[8, 8])),
+        prior: 1.0,
+    };
+    let run = |c: f64| {
+        let mut task = Stepwise::new(Drift::new(c)).unwrap();
+        let config = LearnerConfig {
+            seed: 5,
+            mean_propagation: true,
+            optimism: Some(Optimism::default()),
+            ..LearnerConfig::receding_horizon(5, 1, 1)
+        };
+        let mut learner = OnlineLearner::new(&task, &kind, config).unwrap();
+        for _ in 0..4 {
+            learner.run_episode(&mut task, &cem).unwrap();
+        }
+        learner.history().to_vec()
+    };
+    let (base, scaled) = (run(1.0), run(100.0));
+    for (a, b) in base.iter().zip(&scaled) {
+        assert_eq!(a.actions, b.actions, "episode {}", a.episode);
+        assert!(
+            (b.total_reward - 100.0 * a.total_reward).abs()
+                <= 1e-9 * 100.0 * a.total_reward.abs().max(1.0)
+        );
+    }
+    // The planned episodes end nearer the origin than the random one.
+    let last = |r: &EpisodeRecord| r.states.last().unwrap()[0].abs();
+    assert!(
+        last(&base[3]) < last(&base[0]),
+        "{} vs {}",
+        last(&base[3]),
+        last(&base[0])
+    );
+}
