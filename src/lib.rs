@@ -46,7 +46,8 @@
 //! [`ddp`] (chains, criteria, the multi-criteria gradient planner and CEM, Section III),
 //! [`task`] (the [`DecomposedTask`](task::DecomposedTask) and [`StepTask`](task::StepTask)
 //! traits, action bounds, rewards on states and stages), [`control`] (Gymnasium's
-//! Pendulum-v1 and a cart-pole swing-up on CartPole-v1's equations, docs/control.md),
+//! Pendulum-v1, a cart-pole swing-up on CartPole-v1's equations and MountainCarContinuous-v0,
+//! docs/control.md),
 //! [`StateChange`] (models of the state's change), [`UnitCircle`] (angles kept on the unit
 //! circle), `pour` (feature `sim`: the rapier3d pouring simulation,
 //! Section IV), [`pr2`] (the robot task of Section V, simulated or over TCP), [`rl`] (the
