@@ -26,9 +26,11 @@ pub use crate::ddp::{
 };
 pub use crate::lwr::{Lwr, LwrParams};
 pub use crate::nn::{NnModel, NnParams};
-pub use crate::rl::{LearnerConfig, ModelKind, OnlineLearner, Trial};
+pub use crate::rl::{LearnerConfig, ModelKind, OnlineLearner, Optimism, Trial};
 pub use crate::task::{
     ActionBounds, ClosureReward, DecomposedTask, QuadraticReward, Reward, StepTask, Stepwise,
 };
-pub use crate::{Error, Gaussian, LearningModel, ProcessModel, Result, StateChange};
+pub use crate::{
+    Ensemble, Error, Gaussian, LearningModel, Prior, ProcessModel, Result, StateChange,
+};
 pub use nalgebra::{DMatrix, DVector};
