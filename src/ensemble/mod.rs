@@ -93,6 +93,9 @@ pub struct EpistemicPoint {
     pub std_jacobian: Option<DMatrix<f64>>,
 }
 
+/// The members' mean `m̄` and spread `σ` at one point ([`Ensemble::epistemic_points`]).
+pub type MeanAndSpread = (DVector<f64>, DVector<f64>);
+
 /// An ensemble of `K ≥ 2` learned models of one kind, predicting their mixture (see the
 /// module docs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -257,10 +260,7 @@ impl<M: LearningModel> Ensemble<M> {
     ///
     /// # Errors
     /// As [`ProcessModel::predict_points`] of the members.
-    pub fn epistemic_points(
-        &self,
-        inputs: &[DVector<f64>],
-    ) -> Result<Vec<(DVector<f64>, DVector<f64>)>> {
+    pub fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<MeanAndSpread>> {
         let batches = self
             .members
             .iter()

@@ -6,7 +6,7 @@ use std::path::Path;
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
-use crate::ensemble::{Bootstrap, Ensemble, EpistemicPoint, Prior};
+use crate::ensemble::{Bootstrap, Ensemble, EpistemicPoint, MeanAndSpread, Prior};
 use crate::error::{Error, Result};
 use crate::gaussian::Gaussian;
 use crate::lwr::{Lwr, LwrParams};
@@ -142,10 +142,7 @@ impl OnlineModel {
 
     /// The members' mean and spread at several points ([`Ensemble::epistemic_points`]);
     /// `None` as for [`Self::epistemic_point`].
-    pub fn epistemic_points(
-        &self,
-        inputs: &[DVector<f64>],
-    ) -> Option<Result<Vec<(DVector<f64>, DVector<f64>)>>> {
+    pub fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Option<Result<Vec<MeanAndSpread>>> {
         match self {
             OnlineModel::Ensemble(m) => Some(m.epistemic_points(inputs)),
             _ => None,
