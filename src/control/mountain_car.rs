@@ -47,11 +47,10 @@ pub const GOAL_REWARD: f64 = 100.0;
 /// Steps per episode (the `TimeLimit`).
 pub const STEPS: usize = 999;
 
-/// One step in double precision from `(p, v)` with force `f` (already clipped), the
-/// slope's argument `3p` given: `(p', v')` and the derivatives `∂(p', v')/∂(p, v, f)` as
-/// rows.
-fn physics_at(p: f64, three_p: f64, v: f64, f: f64) -> ([f64; 2], [[f64; 3]; 2]) {
-    let free = v + f * POWER - 0.0025 * three_p.cos();
+/// One step in double precision from `(p, v)` with force `f` (already clipped), the true
+/// model: `(p', v')` and the derivatives `∂(p', v')/∂(p, v, f)` as rows.
+fn physics(p: f64, v: f64, f: f64) -> ([f64; 2], [[f64; 3]; 2]) {
+    let free = v + f * POWER - 0.0025 * (3.0 * p).cos();
     let speed_gate = if free.abs() > MAX_SPEED { 0.0 } else { 1.0 };
     let v1 = free.clamp(-MAX_SPEED, MAX_SPEED);
     let dv = [
@@ -135,11 +134,6 @@ fn numpy_step(p: f64, v: f64, u: f64, stored: bool) -> (f64, f64) {
     (p.0, v.0)
 }
 
-/// [`physics_at`] with `3p` in double precision (the true model).
-fn physics(p: f64, v: f64, f: f64) -> ([f64; 2], [[f64; 3]; 2]) {
-    physics_at(p, 3.0 * p, v, f)
-}
-
 /// Whether `(p, v)` is at the goal.
 fn at_goal(p: f64, v: f64) -> bool {
     p >= GOAL_POSITION && v >= 0.0
@@ -194,11 +188,6 @@ impl MountainCar {
     /// The internal state `(p, v)` (Gymnasium's float32 state, as `f64`).
     pub fn state(&self) -> (f64, f64) {
         (self.position, self.velocity)
-    }
-
-    /// The internal state before the next step, `(p, v)`: the same as [`Self::state`].
-    pub fn observe_state(&self) -> (f64, f64) {
-        self.state()
     }
 
     fn observe(&self) -> DVector<f64> {

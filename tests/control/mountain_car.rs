@@ -22,7 +22,7 @@ fn mountain_car_matches_gymnasium_step_for_step() {
         if t == 0 {
             car.reset_to(starts[start].0, starts[start].1).unwrap();
         }
-        let before = car.observe_state();
+        let before = car.state();
         let return_before = car.outcome()[0].1;
         let step = car.step(&dvector![u]).unwrap();
         let (p, v) = car.state();
