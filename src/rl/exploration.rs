@@ -28,7 +28,7 @@
 //! and exploits. The caution `ρ` makes the weight negative once `G < ρ / κ`: a trial at
 //! `R*` then pays for leaving its tried actions, a trust region around them. Without it
 //! the planner of a healthy trial would leave the incumbent for any untried action the
-//! models rate a hair better; on issue 24's test seed 517 one such corner plan, rated
+//! models rate a hair better; on one test seed (517) a corner plan, rated
 //! −0.046 against −0.049 at the incumbent (which had poured spill-free for 50 episodes),
 //! spilled 8 particles (`docs/model-learning.md`, "Exploration where the data are thin").
 //! (A constant scale, the standard deviation of the past returns, kept a
