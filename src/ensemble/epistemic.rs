@@ -14,7 +14,7 @@ impl<M: LearningModel> Ensemble<M> {
     /// Jacobians on request: what optimistic planning needs ([`crate::rl::Optimism`]).
     ///
     /// # Errors
-    /// As [`ProcessModel::predict_point`] of the members.
+    /// As [`ProcessModel::predict_point`](crate::ProcessModel::predict_point) of the members.
     pub fn epistemic_point(&self, x: &DVector<f64>, with_jacobian: bool) -> Result<EpistemicPoint> {
         let points = self
             .members
@@ -63,11 +63,11 @@ impl<M: LearningModel> Ensemble<M> {
     }
 
     /// The members' mean `m̄` and spread `σ` (the std-dev about their mean, per output)
-    /// at several points, through each member's batch ([`ProcessModel::predict_points`]);
-    /// `m̄` is [`ProcessModel::predict_points`]' mean, bit for bit.
+    /// at several points, through each member's batch ([`ProcessModel::predict_points`](crate::ProcessModel::predict_points));
+    /// `m̄` is [`ProcessModel::predict_points`](crate::ProcessModel::predict_points)' mean, bit for bit.
     ///
     /// # Errors
-    /// As [`ProcessModel::predict_points`] of the members.
+    /// As [`ProcessModel::predict_points`](crate::ProcessModel::predict_points) of the members.
     pub fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<MeanAndSpread>> {
         let batches = self
             .members
