@@ -139,6 +139,17 @@ pub struct Args {
     /// (default: the preset's).
     #[arg(long)]
     regret: Option<nnddp::rl::Regret>,
+    /// The networks as an ensemble of this many members (`nnddp::Ensemble`; default: one
+    /// network).
+    #[arg(long)]
+    members: Option<usize>,
+    /// The scale of each ensemble member's randomised prior (`nnddp::Prior`), in standard
+    /// deviations of the targets (default 0: none).
+    #[arg(long)]
+    prior: Option<f64>,
+    /// Hallucinated optimism's β (`nnddp::rl::Optimism`; replaces the exploration bonus).
+    #[arg(long)]
+    optimism: Option<f64>,
     /// Fail (after writing the summary) when a trial does not end at the optimum (last-20
     /// return ≤ −0.05): the check of a study before its results are released.
     #[arg(long)]
@@ -186,6 +197,9 @@ fn main() -> AppResult {
         explore_length: args.explore_length,
         caution: args.caution,
         regret: args.regret,
+        members: args.members,
+        prior: args.prior,
+        optimism: args.optimism,
     };
     if !args.merge {
         let trials: Vec<usize> = match args.trial {

@@ -63,6 +63,15 @@ pub struct StudyArgs {
     /// The statistic of the recent returns behind the regret (`None`: the preset's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub regret: Option<nnddp::rl::Regret>,
+    /// The networks as an ensemble of this many members (`None`: one network).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub members: Option<usize>,
+    /// The scale of each member's randomised prior (standard deviations of the targets).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prior: Option<f64>,
+    /// Hallucinated optimism's `β` (`None`: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimism: Option<f64>,
 }
 
 /// Where `--merge` also writes the study's archive (`nnddp::rl::archive`), for the
@@ -142,11 +151,23 @@ fn model_kind(args: &StudyArgs) -> AppResult<ModelKind> {
                 p.propagation = Propagation::Correlated;
                 p.gradient = MeanGradient::Paper;
             }
-            ModelKind::Nn(Box::new(p))
+            match args.members {
+                Some(members) => ModelKind::Ensemble {
+                    members,
+                    params: Box::new(p),
+                    prior: args.prior.unwrap_or(0.0),
+                },
+                None => ModelKind::Nn(Box::new(p)),
+            }
         }
-        ModelChoice::Lwr if args.correlated || args.no_cross_fit || args.paper_optimizer => {
+        ModelChoice::Lwr
+            if args.correlated
+                || args.no_cross_fit
+                || args.paper_optimizer
+                || args.members.is_some() =>
+        {
             return Err(
-                "--correlated, --no-cross-fit and --paper-optimizer apply to the network models only"
+                "--correlated, --no-cross-fit, --paper-optimizer and --members apply to the network models only"
                     .into(),
             );
         }

@@ -9,7 +9,8 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use nnddp::fsio::write_csv;
 use nnddp::pour::PourTask;
 use nnddp::rl::{
-    Calibration, Exploration, LearnerConfig, OnlineLearner, Trial, TrialEvent, TrialOptions,
+    Calibration, Exploration, LearnerConfig, OnlineLearner, Optimism, Trial, TrialEvent,
+    TrialOptions,
 };
 
 use super::{COLUMNS, StudyArgs, WINDOW, episode_row, model_kind, planner, pour_config};
@@ -83,7 +84,11 @@ fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppRe
         seed: args.seed + k as u64,
         calibration: (!args.uncalibrated).then(Calibration::default),
         random_episodes: args.random_episodes.unwrap_or(preset.random_episodes),
-        exploration: exploration(args, preset.exploration),
+        exploration: match args.optimism {
+            Some(_) => None,
+            None => exploration(args, preset.exploration),
+        },
+        optimism: args.optimism.map(|beta| Optimism { beta }),
         ..preset
     };
     let kind = model_kind(args)?;

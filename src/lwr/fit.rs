@@ -12,16 +12,25 @@ impl LearningModel for Lwr {
     fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> Result<()> {
         check_sample(self.input_dim, self.output_dim, x, y)?;
         let d = self.input_dim;
-        let mut own = f64::INFINITY;
-        for (other, nearest) in self.design.column_iter().zip(self.nearest.iter_mut()) {
+        let n = self.num_samples();
+        let (mut own, mut own_index) = (f64::INFINITY, usize::MAX);
+        for (m, (other, (nearest, index))) in self
+            .design
+            .column_iter()
+            .zip(self.nearest.iter_mut().zip(self.nearest_index.iter_mut()))
+            .enumerate()
+        {
             let dist = (0..d)
                 .map(|i| (other[i] - x[i]).powi(2))
                 .sum::<f64>()
                 .sqrt();
-            own = own.min(dist);
-            *nearest = nearest.min(dist);
+            if dist < own {
+                (own, own_index) = (dist, m);
+            }
+            if dist < *nearest {
+                (*nearest, *index) = (dist, n);
+            }
         }
-        let n = self.num_samples();
         let design = std::mem::replace(&mut self.design, DMatrix::zeros(0, 0));
         self.design = design.insert_column(n, 1.0);
         self.design.view_mut((0, n), (d, 1)).copy_from(x);
@@ -29,6 +38,7 @@ impl LearningModel for Lwr {
         self.targets = targets.insert_column(n, 0.0);
         self.targets.set_column(n, y);
         self.nearest.push(own);
+        self.nearest_index.push(own_index);
         Ok(())
     }
 

@@ -40,6 +40,7 @@ use crate::gaussian::Gaussian;
 use repr::LwrRepr;
 
 mod adjoint;
+mod epistemic;
 mod fit;
 mod repr;
 use crate::model::{LearningModel, Prediction, ProcessModel};
@@ -128,6 +129,8 @@ pub struct Lwr {
     targets: DMatrix<f64>,
     /// Distance of each sample to its nearest other sample (∞ for a lone sample).
     nearest: Vec<f64>,
+    /// The index of each sample's nearest other sample (`usize::MAX` for a lone sample).
+    nearest_index: Vec<usize>,
     /// The factor `s` on the residual std-dev ([`Lwr::set_noise_scale`]).
     noise_scale: f64,
     /// Why the last fit failed, until one succeeds (not saved).
@@ -176,6 +179,7 @@ impl Lwr {
             design: DMatrix::zeros(input_dim + 1, 0),
             targets: DMatrix::zeros(output_dim, 0),
             nearest: Vec::new(),
+            nearest_index: Vec::new(),
             noise_scale: 1.0,
             fit_failure: None,
         })

@@ -27,13 +27,22 @@
 //! planner moves), which is why only a recent window counts. With fewer than
 //! `c / (1 − c)` scores (19 for `c = 0.95`) `k > m` and the scale stays 1.
 //!
-//! By default the scale only tightens the bars ([`Calibration::max_scale`] = 1). The bias
-//! it corrects is one-sided: `ΔF` is an upper envelope (Eq. 23) of cross-fitted residuals
-//! that overstate the full model's error. Widening, measured on the default pouring run,
-//! chased rare events rather than a bias: one episode in which the gripper pushed the
+//! Widening is guarded against rare events. When `r_(k) / 2 > 1` (the tail says the bars
+//! are too narrow) the scale is the smaller of that and the bulk's estimate
+//!
+//! ```text
+//! s_bulk = r_(j) / z_b,   j = ⌈(m + 1) b⌉,   z_b = Φ⁻¹((1 + b) / 2),   b = WIDENING_QUANTILE = 0.8,
+//! ```
+//!
+//! (at least 1): the scale that would put the `b` quantile of the scores where a calibrated
+//! Gaussian has it (`z_0.8 = 1.2816`). A model overconfident by a factor `f` everywhere
+//! has both estimates near `f` and is widened by `f`; a model calibrated but for a few
+//! outliers (under `1 − b` of the scores) keeps `s_bulk ≤ 1` and is left as it is. Without
+//! the guard, on the default pouring run one episode in which the gripper pushed the
 //! receiver (four of process 1's five dimensions off by 38 to 38 000 σ at once) held
 //! process 1's scale at the clamp of 10 for the rest of the run, and the planner, trusting
-//! its models less, poured worse (last-20 return −0.95 against −0.0001).
+//! its models less, poured worse. [`Calibration::max_scale`] caps the widening (1: only
+//! tighten).
 //!
 //! The paper trusts `ΔF` as it is ([`crate::rl::LearnerConfig::paper`] turns calibration
 //! off); `docs/model-learning.md` has the measurements behind the default.
@@ -48,6 +57,11 @@ use crate::rl::log::EpisodeRecord;
 pub const MIN_NOISE_SCALE: f64 = 0.1;
 /// The largest scale calibration sets.
 pub const MAX_NOISE_SCALE: f64 = 10.0;
+/// The quantile `b` of the scores whose estimate guards a widening (module docs).
+pub const WIDENING_QUANTILE: f64 = 0.8;
+/// `Φ⁻¹((1 + b) / 2)` for `b =` [`WIDENING_QUANTILE`]: where a calibrated Gaussian's `b`
+/// quantile of `|e| / σ` lies.
+const WIDENING_Z: f64 = 1.281_551_565_544_600_5;
 
 /// Settings of the on-line calibration of the models' error bars (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -56,8 +70,8 @@ pub struct Calibration {
     pub window: usize,
     /// The share of the next observations the calibrated ±2σ should contain (0.95).
     pub coverage: f64,
-    /// The largest scale set (1: calibration only tightens the models' error bars; see the
-    /// module docs for why widening them is off by default).
+    /// The largest scale set ([`MAX_NOISE_SCALE`]; 1: calibration only tightens the
+    /// models' error bars).
     pub max_scale: f64,
 }
 
@@ -66,7 +80,7 @@ impl Default for Calibration {
         Calibration {
             window: 20,
             coverage: 0.95,
-            max_scale: 1.0,
+            max_scale: MAX_NOISE_SCALE,
         }
     }
 }
@@ -116,7 +130,12 @@ impl Calibration {
         if k == 0 || k > m {
             return 1.0;
         }
-        let (_, kth, _) = scores.select_nth_unstable_by(k - 1, f64::total_cmp);
-        (*kth / 2.0).clamp(MIN_NOISE_SCALE, self.max_scale)
+        let tail = *scores.select_nth_unstable_by(k - 1, f64::total_cmp).1 / 2.0;
+        if tail <= 1.0 {
+            return tail.clamp(MIN_NOISE_SCALE, self.max_scale);
+        }
+        let j = ((m + 1) as f64 * WIDENING_QUANTILE).ceil() as usize;
+        let bulk = *scores.select_nth_unstable_by(j - 1, f64::total_cmp).1 / WIDENING_Z;
+        tail.min(bulk).max(1.0).min(self.max_scale)
     }
 }

@@ -70,7 +70,7 @@ enum ModelRef<'a> {
 #[derive(Deserialize)]
 enum SavedModel {
     Nn(Box<NnModel>),
-    Lwr(Lwr),
+    Lwr(Box<Lwr>),
     Ensemble(Box<Ensemble<Prior<NnModel>>>),
     Custom(#[serde(with = "serde_bytes")] Vec<u8>),
 }

@@ -43,9 +43,9 @@ pub struct ProcessHealth {
     /// too much (uninformative). Files written before it read as `false`.
     #[serde(default)]
     pub miscalibrated: bool,
-    /// The epistemic share of the predicted variance (summed over dimensions, averaged
-    /// over the checked predictions), for models that report it (an ensemble); `None`
-    /// otherwise.
+    /// The epistemic variance over the predicted variance (summed over dimensions, at
+    /// most 1, averaged over the checked predictions), for models that report it (an
+    /// ensemble, LWR); `None` otherwise.
     #[serde(default)]
     pub epistemic_share: Option<f64>,
 }

@@ -53,8 +53,10 @@ pub struct PredictionRecord {
     /// 1 for an uncalibrated model, and in logs written before calibration existed).
     #[serde(default = "crate::model::unit_noise_scale")]
     pub noise_scale: f64,
-    /// The epistemic part of [`Self::variance`], `σ²` of the members' spread, for a
-    /// model that knows what it does not know (an ensemble); absent otherwise.
+    /// The epistemic variance, for a model that knows what it does not know: an
+    /// ensemble's `σ²` of the members' spread (a part of [`Self::variance`]), LWR's
+    /// posterior variance of its local mean (beside [`Self::variance`], which is the
+    /// authors' residual variance); absent otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub epistemic_variance: Option<Vec<f64>>,
 }

@@ -51,7 +51,7 @@ pub mod study;
 #[cfg(feature = "stats")]
 mod tost;
 
-pub use calibration::{Calibration, MAX_NOISE_SCALE, MIN_NOISE_SCALE};
+pub use calibration::{Calibration, MAX_NOISE_SCALE, MIN_NOISE_SCALE, WIDENING_QUANTILE};
 pub use config::LearnerConfig;
 pub use exploration::{Exploration, NoveltyBonus, Regret, median};
 pub use health::{

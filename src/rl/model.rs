@@ -64,7 +64,7 @@ impl ModelKind {
                 let params = (**p).clone().with_seed(p.seed ^ seed);
                 OnlineModel::Nn(Box::new(NnModel::new(input_dim, output_dim, params)?))
             }
-            ModelKind::Lwr(p) => OnlineModel::Lwr(Lwr::new(input_dim, output_dim, *p)?),
+            ModelKind::Lwr(p) => OnlineModel::Lwr(Box::new(Lwr::new(input_dim, output_dim, *p)?)),
             ModelKind::Ensemble {
                 members,
                 params,
@@ -92,7 +92,7 @@ pub enum OnlineModel {
     /// A network model.
     Nn(Box<NnModel>),
     /// An LWR model.
-    Lwr(Lwr),
+    Lwr(Box<Lwr>),
     /// An ensemble of network models.
     Ensemble(Box<Ensemble<Prior<NnModel>>>),
     /// A user's model: calibrated, checkpointed and copied (for episodes that fail) as far
@@ -115,7 +115,7 @@ impl OnlineModel {
     fn inner(&self) -> &dyn LearningModel {
         match self {
             OnlineModel::Nn(m) => m.as_ref(),
-            OnlineModel::Lwr(m) => m,
+            OnlineModel::Lwr(m) => m.as_ref(),
             OnlineModel::Ensemble(m) => m.as_ref(),
             OnlineModel::Custom(m) => m.as_ref() as &dyn LearningModel,
         }
@@ -124,7 +124,7 @@ impl OnlineModel {
     fn inner_mut(&mut self) -> &mut dyn LearningModel {
         match self {
             OnlineModel::Nn(m) => m.as_mut(),
-            OnlineModel::Lwr(m) => m,
+            OnlineModel::Lwr(m) => m.as_mut(),
             OnlineModel::Ensemble(m) => m.as_mut(),
             OnlineModel::Custom(m) => m.as_mut() as &mut dyn LearningModel,
         }
@@ -140,23 +140,25 @@ impl OnlineModel {
         }
     }
 
-    /// The members' mean and spread at several points ([`Ensemble::epistemic_points`]);
-    /// `None` as for [`Self::epistemic_point`].
+    /// The mean and spread at several points ([`Ensemble::epistemic_points`],
+    /// [`Lwr::epistemic_points`]); `None` as for [`Self::epistemic_point`].
     pub fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Option<Result<Vec<MeanAndSpread>>> {
         match self {
             OnlineModel::Ensemble(m) => Some(m.epistemic_points(inputs)),
+            OnlineModel::Lwr(m) => Some(m.epistemic_points(inputs)),
             _ => None,
         }
     }
 
-    /// Whether [`Self::epistemic_point`] answers (an ensemble).
+    /// Whether [`Self::epistemic_point`] answers (an ensemble or LWR).
     pub fn epistemic_point_supported(&self) -> bool {
-        matches!(self, OnlineModel::Ensemble(_))
+        matches!(self, OnlineModel::Ensemble(_) | OnlineModel::Lwr(_))
     }
 
-    /// The members' mean and spread at a point ([`Ensemble::epistemic_point`]); `None`
-    /// for a model that does not know what it does not know (a single network, LWR, a
-    /// custom model).
+    /// The mean and the spread of what the model does not know at a point: an
+    /// ensemble's members' ([`Ensemble::epistemic_point`]), LWR's posterior spread of its
+    /// local mean ([`Lwr::epistemic_point`]); `None` for a model that does not know what
+    /// it does not know (a single network, a custom model).
     pub fn epistemic_point(
         &self,
         x: &DVector<f64>,
@@ -164,6 +166,7 @@ impl OnlineModel {
     ) -> Option<Result<EpistemicPoint>> {
         match self {
             OnlineModel::Ensemble(m) => Some(m.epistemic_point(x, with_jacobian)),
+            OnlineModel::Lwr(m) => Some(m.epistemic_point(x, with_jacobian)),
             _ => None,
         }
     }

@@ -157,7 +157,12 @@ fn one_model_learns_every_step_and_calibrates() {
     assert_eq!(learner.models()[0].num_samples(), 75);
     // 50 predicted steps of 3 dimensions: enough for the calibration to set a scale.
     let scale = learner.models()[0].noise_scale();
-    assert!(scale > 0.0 && scale <= 1.0);
+    let expected = nnddp::rl::Calibration::default()
+        .noise_scale_of(learner.history(), &learner.processes_of(0));
+    assert!(
+        scale != 1.0 && scale == expected,
+        "{scale} against {expected}"
+    );
     assert!(learner.history()[2].predictions.iter().all(|p| p.is_some()));
 }
 
@@ -286,7 +291,9 @@ impl LearningModel for FailsFourthFit {
 #[test]
 fn an_episode_whose_fit_fails_changes_nothing() {
     let task = TwoStage::new();
-    let lwr = OnlineModel::Lwr(nnddp::lwr::Lwr::new(2, 1, LwrParams::default()).unwrap());
+    let lwr = OnlineModel::Lwr(Box::new(
+        nnddp::lwr::Lwr::new(2, 1, LwrParams::default()).unwrap(),
+    ));
     let linear = LinearModel::new(dmatrix![1.0, 1.0], dvector![0.0]).unwrap();
     let failing = OnlineModel::Custom(Box::new(FailsFourthFit(linear, 0)));
     let config = LearnerConfig {

@@ -7,6 +7,8 @@ use rand::RngExt;
 
 use crate::support::{finite_difference, rel_max_error, rng};
 
+mod epistemic;
+
 fn model_from(samples: &[(DVector<f64>, DVector<f64>)], params: LwrParams) -> Lwr {
     let (dx, dy) = (samples[0].0.len(), samples[0].1.len());
     let mut m = Lwr::new(dx, dy, params).unwrap();

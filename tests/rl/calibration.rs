@@ -5,6 +5,7 @@ use nalgebra::{DMatrix, DVector};
 use nnddp::ddp::{DdpConfig, DdpPlanner};
 use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::nn::{NnModel, NnParams};
+use nnddp::rectified::normal_upper_tail;
 use nnddp::rl::{Calibration, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner};
 use nnddp::rl::{PredictionRecord, model_health};
 use nnddp::{Error, Gaussian, LearningModel, ProcessModel};
@@ -57,10 +58,14 @@ fn the_scale_is_the_conformal_quantile_of_the_recent_scores_over_two() {
 }
 
 #[test]
-fn the_scale_is_clamped_and_by_default_only_tightens() {
+fn the_scale_is_clamped_and_widens_unless_told_to_only_tighten() {
     let wide: Vec<_> = (1..=20).map(|i| checked(i as f64, 1.0)).collect();
-    assert!((two_sided().noise_scale(&wide, 0) - 10.0).abs() < 1e-9);
-    assert_eq!(Calibration::default().noise_scale(&wide, 0), 1.0);
+    assert!((Calibration::default().noise_scale(&wide, 0) - 10.0).abs() < 1e-9);
+    let tighten_only = Calibration {
+        max_scale: 1.0,
+        ..Calibration::default()
+    };
+    assert_eq!(tighten_only.noise_scale(&wide, 0), 1.0);
     let exact: Vec<_> = (0..20).map(|_| checked(0.0, 1.0)).collect();
     assert_eq!(
         two_sided().noise_scale(&exact, 0),
@@ -70,6 +75,80 @@ fn the_scale_is_clamped_and_by_default_only_tightens() {
     let mut zero_sigma = wide.clone();
     zero_sigma[3].predictions[0].as_mut().unwrap().variance = vec![0.0];
     assert!((two_sided().noise_scale(&zero_sigma, 0) - 10.0).abs() < 1e-9);
+}
+
+/// The `q` quantile of `|z|`, `z ~ N(0, 1)` (`1 − 2 Q(u) = q`, by bisection).
+fn half_normal_quantile(q: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, 10.0);
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        if 1.0 - 2.0 * normal_upper_tail(mid) < q {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// `n` scores `f |z|` at the quantiles `(i − ½) / n` of `|z|`, each in its own record.
+fn half_normal_scores(n: usize, f: f64) -> Vec<EpisodeRecord> {
+    (0..n)
+        .map(|i| checked(f * half_normal_quantile((i as f64 + 0.5) / n as f64), 1.0))
+        .collect()
+}
+
+#[test]
+fn an_overconfident_model_is_widened_by_its_factor_and_rare_outliers_do_not_widen() {
+    let c = Calibration {
+        window: 100,
+        ..Calibration::default()
+    };
+    // Bars 3 times too narrow everywhere: both the tail (r_(96) / 2 = 1.98 · 3 / 2) and
+    // the bulk (r_(81) / 1.2816 ≈ 3) say so; the scale is the smaller.
+    let s = c.noise_scale(&half_normal_scores(100, 3.0), 0);
+    assert!((s - 3.0).abs() < 0.1, "scale {s}");
+    // Calibrated bars but for 6 wild misses (the gripper pushing the receiver): the tail
+    // (r_(96), a miss) would widen by 500; the bulk's r_(81) is the calibrated scores'
+    // (80.5 / 94) quantile, and the bars widen by that alone, 14 %.
+    let mut rare = half_normal_scores(94, 1.0);
+    rare.extend((0..6).map(|i| checked(1e3 * (i + 1) as f64, 1.0)));
+    rare.rotate_left(30);
+    let s = c.noise_scale(&rare, 0);
+    let bulk = half_normal_quantile(80.5 / 94.0) / 1.281_551_565_544_600_5;
+    assert!(
+        (s - bulk).abs() < 1e-9 && s < 1.15,
+        "scale {s}, bulk {bulk}"
+    );
+}
+
+#[test]
+fn calibration_widens_an_overconfident_model_to_the_nominal_coverage() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    // A model whose σ is a quarter of its true error: its ±2σ holds 38 % of the outcomes.
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    let error = Normal::new(0.0, 4.0).unwrap();
+    let c = Calibration::default();
+    let mut history: Vec<EpisodeRecord> = Vec::new();
+    let (mut inside, mut checked_after) = (0usize, 0usize);
+    let mut raw_inside = 0usize;
+    for t in 0..600 {
+        let scale = c.noise_scale(&history, 0);
+        let z: f64 = error.sample(&mut rng);
+        if t >= 100 {
+            checked_after += 1;
+            inside += usize::from(z.abs() <= 2.0 * scale);
+            raw_inside += usize::from(z.abs() <= 2.0);
+        }
+        history.push(checked(z / scale, scale));
+    }
+    let (cov, raw) = (
+        inside as f64 / checked_after as f64,
+        raw_inside as f64 / checked_after as f64,
+    );
+    assert!(raw < 0.5, "the model's own coverage {raw}");
+    assert!((0.9..=0.99).contains(&cov), "calibrated coverage {cov}");
 }
 
 #[test]

@@ -1,4 +1,4 @@
-//! Optimism over an ensemble's spread (hallucinated control): the learner plans with it
+//! Optimism over an ensemble's or LWR's spread (hallucinated control): the learner plans with it
 //! under full propagation and on the means, executes only the actions, reaches the toy
 //! task's optimum, and plans the same actions for a reward multiplied by any positive
 //! constant.
@@ -20,6 +20,7 @@ fn ensemble() -> ModelKind {
 }
 
 fn run(
+    kind: &ModelKind,
     planner: &dyn Planner,
     scale: f64,
     mean_propagation: bool,
@@ -32,7 +33,7 @@ fn run(
         optimism: Some(Optimism::default()),
         ..LearnerConfig::paper()
     };
-    let mut learner = OnlineLearner::new(&task, &ensemble(), config).unwrap();
+    let mut learner = OnlineLearner::new(&task, kind, config).unwrap();
     for _ in 0..episodes {
         learner.run_episode(&mut task, planner).unwrap();
     }
@@ -43,18 +44,29 @@ fn run(
 fn optimistic_learners_execute_actions_only_and_reach_the_optimum() {
     let ddp = DdpPlanner::new(DdpConfig::default()).unwrap();
     let cem = CemPlanner::new(CemConfig::default()).unwrap();
-    for (planner, mean) in [(&ddp as &dyn Planner, false), (&cem, true)] {
-        let h = run(planner, 1.0, mean, 10);
+    let runs = [
+        (ensemble(), &ddp as &dyn Planner, false),
+        (ensemble(), &cem, true),
+        (ModelKind::lwr(), &ddp, false),
+    ];
+    for (kind, planner, mean) in &runs {
+        let h = run(kind, *planner, 1.0, *mean, 10);
         for r in &h {
             assert!(r.actions.iter().all(|a| a.len() == 1 && a[0].abs() <= 1.0));
         }
-        // The log carries the epistemic part of each prediction's variance.
+        // The log carries each prediction's epistemic variance: for an ensemble a part
+        // of the predicted variance, for LWR beside it.
+        let part = matches!(kind, ModelKind::Ensemble { .. });
         for p in h[5].predictions.iter().flatten() {
             let e = p
                 .epistemic_variance
                 .as_ref()
-                .expect("an ensemble reports it");
-            assert!(e.iter().zip(&p.variance).all(|(e, v)| *e >= 0.0 && e <= v));
+                .expect("an ensemble and LWR report it");
+            assert!(
+                e.iter()
+                    .zip(&p.variance)
+                    .all(|(e, v)| *e >= 0.0 && e.is_finite() && (!part || e <= v))
+            );
         }
         let share = nnddp::rl::model_health(&h[3..])[0].epistemic_share.unwrap();
         assert!(share > 0.0 && share <= 1.0, "{share}");
@@ -67,12 +79,14 @@ fn optimistic_learners_execute_actions_only_and_reach_the_optimum() {
 #[test]
 fn a_reward_multiplied_by_a_constant_gets_the_same_actions() {
     let cem = CemPlanner::new(CemConfig::default()).unwrap();
-    let base = run(&cem, 1.0, true, 6);
-    for c in [1e-3, 100.0] {
-        let scaled = run(&cem, c, true, 6);
-        for (a, b) in base.iter().zip(&scaled) {
-            assert_eq!(a.actions, b.actions, "episode {} at scale {c}", a.episode);
-            assert!((b.total_reward - c * a.total_reward).abs() <= 1e-9 * c.max(1.0));
+    for kind in [ensemble(), ModelKind::lwr()] {
+        let base = run(&kind, &cem, 1.0, true, 6);
+        for c in [1e-3, 100.0] {
+            let scaled = run(&kind, &cem, c, true, 6);
+            for (a, b) in base.iter().zip(&scaled) {
+                assert_eq!(a.actions, b.actions, "episode {} at scale {c}", a.episode);
+                assert!((b.total_reward - c * a.total_reward).abs() <= 1e-9 * c.max(1.0));
+            }
         }
     }
 }
