@@ -18,16 +18,24 @@
 //!   from the hanging start, the plans executed on the task), the figure per control step
 //!   as the throughput: one state's plan is not typical (near a swing-up iLQR runs to its
 //!   limit, near rest it converges in a few iterations).
+//! * `mountain_car_cem_ensemble_episode`: MountainCarContinuous-v0 with the
+//!   `mountain_car` example's learner (an ensemble of 5 networks of 32×32 with randomised
+//!   priors, optimism β = 2, CEM 64 × 4 with correlated noise over 80 steps on the means,
+//!   a re-plan every 4 steps) after one random episode: the learner's own plans
+//!   (`OnlineLearner::plan_stage`) of the first 200 steps of its next episode, each
+//!   executed for 4 steps; the figure per control step (a quarter of a plan) as the
+//!   throughput.
 
 use criterion::{Criterion, Throughput};
 use nalgebra::DVector;
-use nnddp::control::{CartPoleConfig, CartPoleSwingUp, Pendulum};
+use nnddp::control::{CartPoleConfig, CartPoleSwingUp, MountainCar, Pendulum};
 use nnddp::ddp::{
     CemConfig, CemPlanner, Chain, DdpConfig, DdpPlanner, IlqrConfig, IlqrPlanner, PlanRequest,
     Planner, Process, Refined, StepRule,
 };
 use nnddp::nn::{NnModel, NnParams};
-use nnddp::task::StepTask;
+use nnddp::rl::{LearnerConfig, ModelKind, OnlineLearner, Optimism, StagePlan};
+use nnddp::task::{DecomposedTask, StepTask, Stepwise};
 use nnddp::{Gaussian, LearningModel, ProcessModel, StateChange, UnitCircle};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
@@ -157,6 +165,66 @@ fn plan_episode<T: StepTask + Clone>(
     group.finish();
 }
 
+/// The `mountain_car` example's learner after one random episode, and the states and
+/// previous plans of the first `steps` steps of its next episode (module docs).
+fn mountain_car_episode(c: &mut Criterion, steps: usize) -> nnddp::Result<()> {
+    let mut task = Stepwise::new(MountainCar::gymnasium())?;
+    let kind = ModelKind::Ensemble {
+        members: 5,
+        params: Box::new(NnParams {
+            linear_ridge: None,
+            ..NnParams::default().with_hidden(&[32, 32])
+        }),
+        prior: 1.0,
+    };
+    let config = LearnerConfig {
+        seed: 0,
+        mean_propagation: true,
+        refit_every: Some(200),
+        project_angles: false,
+        optimism: Some(Optimism { beta: 2.0 }),
+        random_episodes: 1,
+        ..LearnerConfig::receding_horizon(80, 4, 1)
+    };
+    let cem = CemPlanner::new(CemConfig {
+        correlation: 0.95,
+        population: 64,
+        elites: 4,
+        iterations: 4,
+        initial_guesses: 2,
+        ..CemConfig::default()
+    })?;
+    let mut learner = OnlineLearner::new(&task, &kind, config)?;
+    learner.run_episode(&mut task, &cem)?;
+    let mut x = task.reset(11)?;
+    let mut requests: Vec<(usize, DVector<f64>, Option<StagePlan>)> = Vec::new();
+    let mut previous: Option<StagePlan> = None;
+    for n in (0..steps).step_by(4) {
+        let plan = learner.plan_stage(&task, &cem, n, &x, n as u64, previous.as_ref())?;
+        requests.push((n, x.clone(), previous.take()));
+        for a in plan.actions().iter().take(4) {
+            x = task.execute(a)?;
+        }
+        previous = Some(plan);
+        if task.ended() {
+            break;
+        }
+    }
+    let mut group = c.benchmark_group("control");
+    group.sample_size(10);
+    group.throughput(Throughput::Elements(4 * requests.len() as u64));
+    group.bench_function("mountain_car_cem_ensemble_episode", |b| {
+        b.iter(|| {
+            for (n, x, previous) in &requests {
+                let plan = learner.plan_stage(&task, &cem, *n, x, *n as u64, previous.as_ref());
+                black_box(plan.expect("plan"));
+            }
+        })
+    });
+    group.finish();
+    Ok(())
+}
+
 /// The group (module docs).
 pub fn control(c: &mut Criterion) {
     let ddp = DdpPlanner::new(DdpConfig {
@@ -204,4 +272,5 @@ pub fn control(c: &mut Criterion) {
     plan_step(c, case, &cartpole, &model, &planner, x);
     let case = ("cartpole_cem_ilqr_nn_episode", 15, 7, true);
     plan_episode(c, case, &cartpole, &model, &planner);
+    mountain_car_episode(c, 200).expect("the mountain car's learner");
 }

@@ -26,6 +26,7 @@
 //! * [`model_health`]: per process, the one-step error of the models' predictions of the
 //!   next observation, the share inside their ±2σ, and how their fits ended.
 
+mod act;
 mod calibration;
 mod config;
 mod episode;
@@ -51,6 +52,7 @@ pub mod study;
 #[cfg(feature = "stats")]
 mod tost;
 
+pub use act::StagePlan;
 pub use calibration::{Calibration, MAX_NOISE_SCALE, MIN_NOISE_SCALE, WIDENING_QUANTILE};
 pub use config::LearnerConfig;
 pub use exploration::{Exploration, NoveltyBonus, Regret, median};

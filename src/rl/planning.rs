@@ -21,6 +21,7 @@ type BoxedModel<'a> = Box<dyn ProcessModel + 'a>;
 
 /// The plan being executed within an episode: its first stage, its actions and the
 /// feedback law around them (from planners that give one).
+#[derive(Debug, Clone)]
 pub(crate) struct Current {
     pub(crate) start: usize,
     pub(crate) actions: crate::ddp::Actions,

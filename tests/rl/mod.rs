@@ -364,6 +364,7 @@ fn the_loop_drives_the_pouring_simulation() {
     }
     assert_eq!(learner.models()[1].input_dim(), 5);
 }
+mod act;
 mod archive;
 mod calibration;
 mod exploration;
