@@ -26,29 +26,34 @@ pub const COV_TOLERANCE: f64 = 1e-9;
 /// The largest magnitude of a mean or covariance entry (module docs): `1e100`.
 pub const MAX_MAGNITUDE: f64 = 1e100;
 
-/// Checks every entry of `x`'s mean and covariance against [`MAX_MAGNITUDE`].
+/// Checks every entry of `x`'s mean and covariance: finite and within [`MAX_MAGNITUDE`]
+/// (a NaN entry is refused explicitly: it passes every magnitude comparison).
 ///
 /// # Errors
-/// [`Error::TooLarge`] naming the first entry beyond it.
+/// [`Error::NonFinite`] for a NaN or infinite entry, [`Error::TooLarge`] naming the first
+/// entry beyond the bound.
 pub(crate) fn check_magnitude(what: &str, mean: &DVector<f64>, cov: &DMatrix<f64>) -> Result<()> {
-    if let Some((i, v)) = mean
-        .iter()
-        .enumerate()
-        .find(|(_, v)| v.abs() > MAX_MAGNITUDE)
-    {
-        return Err(Error::TooLarge {
-            what: format!("{what} mean entry {i}"),
-            value: *v,
-            bound: MAX_MAGNITUDE,
-        });
+    let bad = |v: &f64| v.is_nan() || v.abs() > MAX_MAGNITUDE;
+    let refuse = |name: String, v: f64| {
+        Err(if v.is_finite() {
+            Error::TooLarge {
+                what: name,
+                value: v,
+                bound: MAX_MAGNITUDE,
+            }
+        } else {
+            Error::NonFinite { what: name }
+        })
+    };
+    if let Some(i) = mean.iter().position(bad) {
+        return refuse(format!("{what} mean entry {i}"), mean[i]);
     }
-    let n = cov.nrows();
-    if let Some(k) = cov.iter().position(|v| v.abs() > MAX_MAGNITUDE) {
-        return Err(Error::TooLarge {
-            what: format!("{what} covariance entry ({}, {})", k % n, k / n),
-            value: cov[k],
-            bound: MAX_MAGNITUDE,
-        });
+    if let Some(k) = cov.iter().position(bad) {
+        let n = cov.nrows();
+        return refuse(
+            format!("{what} covariance entry ({}, {})", k % n, k / n),
+            cov[k],
+        );
     }
     Ok(())
 }

@@ -17,7 +17,7 @@ use nalgebra::DVector;
 
 use crate::ddp::chain::{Actions, Chain, Rollout, stage_input};
 use crate::ddp::criterion::Criterion;
-use crate::error::{Result, check_dim};
+use crate::error::Result;
 use crate::gaussian::Gaussian;
 
 impl Chain<'_> {
@@ -81,9 +81,7 @@ impl Chain<'_> {
         rollout: &Rollout,
         pull: Option<(f64, &[DVector<f64>])>,
     ) -> Result<Actions> {
-        let steps = rollout.states.len() - 1;
-        check_dim("rollout Jacobians", steps, rollout.jacobians.len())?;
-        check_dim("rollout actions", steps, rollout.actions.len())?;
+        let steps = self.check_rollout(rollout, true, pull)?;
         let n = rollout.start;
         let mut grads = vec![DVector::zeros(0); steps];
         // ∂J/∂μ_{p+1} of the terms after state p+1 (its stage reward and the dynamics).

@@ -61,6 +61,7 @@ mod ilqr;
 mod plan;
 mod reference;
 mod refine;
+mod rollout_check;
 mod total;
 
 pub use cem::{CemConfig, CemPlanner};

@@ -23,7 +23,7 @@ use nalgebra::{DMatrix, DVector};
 use crate::adjoint::split_stage_input;
 use crate::ddp::chain::{Actions, Chain, Rollout, stage_input};
 use crate::ddp::criterion::Criterion;
-use crate::error::{Result, check_dim};
+use crate::error::Result;
 use crate::gaussian::Gaussian;
 use crate::model::{MomentAdjoint, no_adjoint};
 use crate::task::{Reward, RewardMoments};
@@ -78,11 +78,7 @@ impl Chain<'_> {
         rollout: &Rollout,
         pull: Option<(f64, &[DVector<f64>])>,
     ) -> Result<Actions> {
-        let steps = rollout.states.len() - 1;
-        check_dim("rollout actions", steps, rollout.actions.len())?;
-        if let Some((_, refs)) = pull {
-            check_dim("reference states", steps, refs.len())?;
-        }
+        let steps = self.check_rollout(rollout, false, pull)?;
         let n = rollout.start;
         if let Some(k) = (n..n + steps).find(|&k| !self.processes()[k].model.has_adjoint()) {
             return Err(no_adjoint(&format!("the model of process {k}")));

@@ -1,6 +1,7 @@
 pub mod adjoint;
 mod batch;
 mod chain;
+mod edited_rollouts;
 mod feedback;
 mod ilqr;
 mod planner;

@@ -1,0 +1,83 @@
+//! The one check of a [`Rollout`] before its gradients are taken: a rollout's fields are
+//! public (a planner edits them), so [`Chain::gradient`] and [`Chain::total_gradient`]
+//! check that the one they are given fits the chain, and their pull references the
+//! rollout, before any index or product.
+
+use nalgebra::DVector;
+
+use crate::ddp::chain::{Chain, Rollout};
+use crate::error::{Error, Result, check_dim, check_finite};
+
+impl Chain<'_> {
+    /// Checks `rollout` against the chain (its start, its actions as
+    /// [`Chain::check_request`] does, its states' dimensions, one reward record per step,
+    /// and with `jacobians` one finite Jacobian of the right shape per step) and `pull`
+    /// against the rollout (a finite weight `w ≥ 0`, one finite reference per predicted
+    /// state, of its dimension); the number of steps.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`], [`Error::DimensionMismatch`] or [`Error::NonFinite`]
+    /// naming what does not fit.
+    pub(crate) fn check_rollout(
+        &self,
+        rollout: &Rollout,
+        jacobians: bool,
+        pull: Option<(f64, &[DVector<f64>])>,
+    ) -> Result<usize> {
+        let start = rollout
+            .states
+            .first()
+            .ok_or_else(|| Error::invalid("rollout", "no states (not even the start state)"))?;
+        let n = rollout.start;
+        self.check_request(n, start, &rollout.actions)?;
+        let steps = rollout.actions.len();
+        check_dim("rollout states", steps + 1, rollout.states.len())?;
+        for (i, s) in rollout.states.iter().enumerate() {
+            check_dim(
+                &format!("rollout state {}", n + i),
+                self.state_dims()[n + i],
+                s.dim(),
+            )?;
+        }
+        check_dim("rollout rewards", steps, rollout.rewards.len())?;
+        check_dim("rollout stage rewards", steps, rollout.stage_rewards.len())?;
+        let moments = rollout
+            .rewards
+            .iter()
+            .chain(&rollout.stage_rewards)
+            .flatten();
+        check_finite(
+            "rollout reward moments",
+            moments
+                .flat_map(|m| [m.at_mean, m.mean, m.variance])
+                .collect::<Vec<_>>()
+                .iter(),
+        )?;
+        if jacobians {
+            check_dim("rollout Jacobians", steps, rollout.jacobians.len())?;
+            for (i, j) in rollout.jacobians.iter().enumerate() {
+                let k = n + i;
+                let what = format!("rollout Jacobian of process {k}");
+                check_dim(&what, self.state_dims()[k + 1], j.nrows())?;
+                let inputs = self.state_dims()[k] + self.processes()[k].bounds.dim();
+                check_dim(&what, inputs, j.ncols())?;
+                check_finite(&what, j.iter())?;
+            }
+        }
+        if let Some((w, refs)) = pull {
+            if !(w.is_finite() && w >= 0.0) {
+                return Err(Error::invalid(
+                    "pull weight",
+                    format!("{w}: must be finite and ≥ 0"),
+                ));
+            }
+            check_dim("reference states", steps, refs.len())?;
+            for (i, r) in refs.iter().enumerate() {
+                let what = format!("reference state {}", n + 1 + i);
+                check_dim(&what, self.state_dims()[n + 1 + i], r.len())?;
+                check_finite(&what, r.iter())?;
+            }
+        }
+        Ok(steps)
+    }
+}
