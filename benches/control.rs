@@ -203,7 +203,9 @@ fn mountain_car_episode(c: &mut Criterion, steps: usize) -> nnddp::Result<()> {
         let plan = learner.plan_stage(&task, &cem, n, &x, n as u64, previous.as_ref())?;
         requests.push((n, x.clone(), previous.take()));
         for a in plan.actions().iter().take(4) {
-            x = task.execute(a)?;
+            if !task.ended() {
+                x = task.execute(a)?;
+            }
         }
         previous = Some(plan);
         if task.ended() {

@@ -132,7 +132,7 @@ impl FolderLock {
 pub fn check_writable(folder: impl AsRef<Path>, probe_bytes: usize) -> Result<()> {
     let probe = folder
         .as_ref()
-        .join(format!(".write-probe-{}", std::process::id()));
+        .join(format!("{PROBE_PREFIX}{}", std::process::id()));
     let result = (|| -> std::io::Result<()> {
         let mut f = File::create(&probe)?;
         f.write_all(&vec![0u8; probe_bytes])?;
@@ -140,6 +140,31 @@ pub fn check_writable(folder: impl AsRef<Path>, probe_bytes: usize) -> Result<()
     })();
     let _ = std::fs::remove_file(&probe);
     Ok(result?)
+}
+
+/// The name of [`check_writable`]'s probe files: `.write-probe-<pid>`.
+const PROBE_PREFIX: &str = ".write-probe-";
+
+/// Removes the probe files that [`check_writable`] left in `folder` when its process was
+/// killed between writing and removing one; call it while holding the folder's lock
+/// ([`FolderLock`]), so that no other process's probe is live. The number removed.
+///
+/// # Errors
+/// The I/O error of listing the folder or removing a probe.
+pub fn remove_stale_probes(folder: impl AsRef<Path>) -> Result<usize> {
+    let mut removed = 0;
+    for entry in std::fs::read_dir(folder.as_ref())? {
+        let entry = entry?;
+        let is_probe = entry
+            .file_name()
+            .to_str()
+            .is_some_and(|n| n.starts_with(PROBE_PREFIX));
+        if is_probe && entry.file_type()?.is_file() {
+            std::fs::remove_file(entry.path())?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
 }
 
 fn folder_of(path: &Path) -> PathBuf {

@@ -5,8 +5,12 @@
 //! [`Stepwise`], [`ActionBounds`], the rewards), planning ([`Chain`], [`Process`],
 //! [`Criterion`], the [`Planner`] trait, its request and plan, and the DDP, CEM and iLQR
 //! planners with their configurations), on-line learning ([`OnlineLearner`],
-//! [`LearnerConfig`], [`ModelKind`], [`Trial`]), [`Gaussian`], the crate's [`Error`] and
-//! [`Result`], and nalgebra's [`DVector`] and [`DMatrix`].
+//! [`LearnerConfig`], [`ModelKind`], [`OnlineModel`], [`FixedModel`], [`Optimism`],
+//! [`StagePlan`], [`Trial`] with its [`TrialOptions`] and [`TrialEvent`]s), a step task's
+//! [`Step`], [`Gaussian`], the crate's [`Error`], and nalgebra's [`DVector`] and
+//! [`DMatrix`]. The crate's `Result` alias is not in it, so that a program's own
+//! `fn main() -> Result<(), Box<dyn Error>>` keeps meaning what it says; name it
+//! `nnddp::Result`.
 //!
 //! ```
 //! use nnddp::prelude::*;
@@ -26,11 +30,12 @@ pub use crate::ddp::{
 };
 pub use crate::lwr::{Lwr, LwrParams};
 pub use crate::nn::{NnModel, NnParams};
-pub use crate::rl::{LearnerConfig, ModelKind, OnlineLearner, Optimism, Trial};
+pub use crate::rl::{
+    FixedModel, LearnerConfig, ModelKind, OnlineLearner, OnlineModel, Optimism, StagePlan, Trial,
+    TrialEvent, TrialOptions,
+};
 pub use crate::task::{
-    ActionBounds, ClosureReward, DecomposedTask, QuadraticReward, Reward, StepTask, Stepwise,
+    ActionBounds, ClosureReward, DecomposedTask, QuadraticReward, Reward, Step, StepTask, Stepwise,
 };
-pub use crate::{
-    Ensemble, Error, Gaussian, LearningModel, Prior, ProcessModel, Result, StateChange,
-};
+pub use crate::{Ensemble, Error, Gaussian, LearningModel, Prior, ProcessModel, StateChange};
 pub use nalgebra::{DMatrix, DVector};

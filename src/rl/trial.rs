@@ -142,6 +142,8 @@ impl Trial {
                 "the learner has already run episodes; give the trial a fresh one",
             ));
         }
+        // The trial holds its folder's lock: any write probe in it is a killed run's.
+        crate::fsio::remove_stale_probes(&self.dir)?;
         if let Some(repair) = self.log.repaired() {
             on_event(TrialEvent::Repaired(repair));
         }

@@ -129,3 +129,28 @@ fn the_prelude_and_rand_distr_are_enough_for_a_plan() {
         .unwrap();
     assert!((plan.first()[0] - (0.5 - noise)).abs() < 1e-3, "{plan:?}");
 }
+
+mod prelude_leaves_result_alone {
+    use nnddp::prelude::*;
+
+    /// A program's own two-parameter `Result` next to the prelude (it broke when the
+    /// prelude exported the crate's one-parameter alias).
+    fn parse(text: &str) -> Result<f64, Box<dyn std::error::Error>> {
+        let x: f64 = text.parse()?;
+        let g = Gaussian::point(DVector::from_vec(vec![x]))?;
+        Ok(g.mean()[0])
+    }
+
+    #[test]
+    fn a_programs_own_result_still_means_std_result() {
+        assert_eq!(parse("2.5").unwrap(), 2.5);
+        assert!(parse("x").is_err());
+        // The names a trial driver needs are in the prelude too.
+        let _ = TrialOptions {
+            episodes: 1,
+            checkpoint_every: 0,
+        };
+        let _: Option<&StagePlan> = None;
+        let _: Option<Step> = None;
+    }
+}

@@ -259,3 +259,18 @@ fn a_study_loads_its_trials_in_trial_order_and_refuses_broken_logs() {
     }
     let _ = std::fs::remove_dir_all(study);
 }
+
+#[test]
+fn a_killed_runs_write_probe_is_removed_when_the_trial_resumes() {
+    let dir = temp_dir("probe");
+    run_trial(&dir, &small_online_nn(), 3, 1, 0);
+    // What a run killed between writing and removing its probe leaves behind.
+    let stale = dir.join(".write-probe-4000001");
+    std::fs::write(&stale, vec![0u8; 1 << 16]).unwrap();
+    let kept = dir.join("write-probe-notes.txt");
+    std::fs::write(&kept, b"not a probe").unwrap();
+    run_trial(&dir, &small_online_nn(), 3, 2, 0);
+    assert!(!stale.exists());
+    assert!(kept.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
