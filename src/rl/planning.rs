@@ -121,7 +121,7 @@ impl OnlineLearner {
                         self.state_dims[k],
                         &tried,
                         weight,
-                        task.stage_reward(k),
+                        task.planning_stage_reward(k),
                     )
                     .map(Some)
             })
@@ -201,8 +201,8 @@ impl OnlineLearner {
         // The last state's reward (a terminal one) stays on the window's last state.
         let rewards = (first..=end)
             .map(|k| match k {
-                k if k == end && end >= n_proc => task.reward(n_proc),
-                k if k < n_proc => task.reward(k),
+                k if k == end && end >= n_proc => task.planning_reward(n_proc),
+                k if k < n_proc => task.planning_reward(k),
                 _ => None,
             })
             .collect();
@@ -219,7 +219,7 @@ impl OnlineLearner {
             .zip(&bounds)
             .map(|(&k, b)| {
                 let extra = b.dim() - self.bounds[k].dim();
-                task.stage_reward(k)
+                task.planning_stage_reward(k)
                     .filter(|_| extra > 0)
                     .map(|inner| PaddedReward { inner, extra })
             })
@@ -228,7 +228,7 @@ impl OnlineLearner {
             let reward = match (bonus, pad) {
                 (Some(b), _) => Some(b as &dyn Reward),
                 (None, Some(p)) => Some(p as &dyn Reward),
-                (None, None) => task.stage_reward(window[i]),
+                (None, None) => task.planning_stage_reward(window[i]),
             };
             if let Some(r) = reward {
                 chain = chain.with_stage_reward(i, r)?;

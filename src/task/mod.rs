@@ -75,6 +75,20 @@ pub trait DecomposedTask {
         None
     }
 
+    /// The reward on state `k` that the planner maximises, where it differs from the
+    /// task's own [`Self::reward`] (a shaping term, a margin, a penalty the task's return
+    /// does not have). The log, the return and every figure count [`Self::reward`] only.
+    /// By default the task's own.
+    fn planning_reward(&self, k: usize) -> Option<&dyn Reward> {
+        self.reward(k)
+    }
+
+    /// The stage reward on `[x_n; a_n]` that the planner maximises, where it differs from
+    /// [`Self::stage_reward`] (as [`Self::planning_reward`]). By default the task's own.
+    fn planning_stage_reward(&self, n: usize) -> Option<&dyn Reward> {
+        self.stage_reward(n)
+    }
+
     /// Which model learns process `n`: processes with the same index share one model,
     /// trained on all their transitions (a time-invariant process: every step of a
     /// time-stepped task). By default each process has its own (`n`). Processes that share

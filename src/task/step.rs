@@ -47,6 +47,13 @@ pub trait StepTask {
     /// dim`), known to the planner.
     fn step_reward(&self) -> &dyn Reward;
 
+    /// The running reward on `[x_t; u_t]` that the planner maximises in place of
+    /// [`Self::step_reward`], where they differ (a shaping term, a margin); the log and the
+    /// return count [`Self::step_reward`] only. By default the task's own.
+    fn planning_step_reward(&self) -> &dyn Reward {
+        self.step_reward()
+    }
+
     /// The reward `r_a(x_{t+1})` on the state each step arrives at (dimension
     /// `state_dim`), if any: Gymnasium's rewards that depend on the next state (a goal
     /// reached on this step), counted on the step that ends an episode early too.
@@ -188,6 +195,10 @@ impl<T: StepTask> DecomposedTask for Stepwise<T> {
 
     fn stage_reward(&self, n: usize) -> Option<&dyn Reward> {
         (n < self.bounds.len()).then(|| self.task.step_reward())
+    }
+
+    fn planning_stage_reward(&self, n: usize) -> Option<&dyn Reward> {
+        (n < self.bounds.len()).then(|| self.task.planning_step_reward())
     }
 
     fn model_index(&self, _n: usize) -> usize {

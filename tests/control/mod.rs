@@ -4,6 +4,7 @@
 mod angles;
 mod learner;
 mod mountain_car;
+mod planning_reward;
 mod point;
 mod user_model;
 mod warm_start;
