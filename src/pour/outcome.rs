@@ -78,6 +78,15 @@ pub struct TaskSettings {
     /// stop of the authors' state machine: only particles on the ground count as spilled,
     /// and every particle in the air counts as on its way into the receiver.
     pub landing_prediction: bool,
+    /// The units of the reward: both rewards (and the logged spill penalty) are
+    /// multiplied by this positive constant (1). A learner that is scale-free in the
+    /// reward plans the same actions for any.
+    #[serde(skip_serializing_if = "is_unit")]
+    pub reward_scale: f64,
+}
+
+fn is_unit(v: &f64) -> bool {
+    *v == 1.0
 }
 
 impl Default for TaskSettings {
@@ -92,6 +101,7 @@ impl Default for TaskSettings {
             displacement_weight: 200.0,
             speed_weight: 1.0,
             landing_prediction: true,
+            reward_scale: 1.0,
         }
     }
 }
@@ -111,6 +121,7 @@ impl TaskSettings {
             displacement_weight: 250.0,
             speed_weight: 10.0,
             landing_prediction: true,
+            reward_scale: 1.0,
         }
     }
 
@@ -131,6 +142,7 @@ impl TaskSettings {
             ("task.amount_per_particle", self.amount_per_particle),
             ("task.spill_per_particle", self.spill_per_particle),
             ("task.timeout", self.timeout),
+            ("task.reward_scale", self.reward_scale),
         ])?;
         if self.target_particles() > particles {
             return Err(Error::invalid(
@@ -157,22 +169,24 @@ impl TaskSettings {
     /// # Errors
     /// None for validated settings.
     pub fn outcome_reward(&self) -> Result<ClosureReward> {
+        let c = self.reward_scale;
         match self.outcome_reward {
-            OutcomeReward::Authors => authors_reward(self.target),
+            OutcomeReward::Authors => authors_reward(self.target, c),
             OutcomeReward::Normalised { spill_weight } => {
-                normalised_reward(self.target, spill_weight)
+                normalised_reward(self.target, spill_weight, c)
             }
         }
     }
 
     /// The spill term of the outcome reward for a spilled amount `a_spill`.
     pub fn spill_penalty(&self, spilled: f64) -> f64 {
-        match self.outcome_reward {
-            OutcomeReward::Authors => -spilled.max(0.0).powi(2),
-            OutcomeReward::Normalised { spill_weight } => {
-                -spill_weight * spilled.clamp(0.0, 1.0) / self.target
+        self.reward_scale
+            * match self.outcome_reward {
+                OutcomeReward::Authors => -spilled.max(0.0).powi(2),
+                OutcomeReward::Normalised { spill_weight } => {
+                    -spill_weight * spilled.clamp(0.0, 1.0) / self.target
+                }
             }
-        }
     }
 
     /// The movement reward at `x2` for a layout whose `x2` has `dim` entries.
@@ -180,7 +194,8 @@ impl TaskSettings {
     /// # Errors
     /// None for validated settings.
     pub fn movement_reward(&self, layout: StateLayout) -> Result<QuadraticReward> {
-        let (w_d, w_v) = (self.displacement_weight, self.speed_weight);
+        let c = self.reward_scale;
+        let (w_d, w_v) = (c * self.displacement_weight, c * self.speed_weight);
         let weights = match layout {
             StateLayout::Compact => vec![4.0 * w_d, 4.0 * w_d, w_v, 0.0, 0.0],
             StateLayout::Redundant => {
@@ -193,39 +208,41 @@ impl TaskSettings {
     }
 }
 
-/// [`OutcomeReward::Authors`] with its gradient and Hessian.
-fn authors_reward(target: f64) -> Result<ClosureReward> {
+/// [`OutcomeReward::Authors`] times `c`, with its gradient and Hessian.
+fn authors_reward(target: f64, c: f64) -> Result<ClosureReward> {
     let short = move |a: f64| (target - a).max(0.0);
     let over = move |a: f64| (a - target).max(0.0);
     Ok(ClosureReward::new(
         2,
-        move |x| -100.0 * short(x[0]).powi(2) - over(x[0]).powi(2) - x[1].max(0.0).powi(2),
-        move |x| dvector![200.0 * short(x[0]) - 2.0 * over(x[0]), -2.0 * x[1].max(0.0)],
+        move |x| c * (-100.0 * short(x[0]).powi(2) - over(x[0]).powi(2) - x[1].max(0.0).powi(2)),
+        move |x| c * dvector![200.0 * short(x[0]) - 2.0 * over(x[0]), -2.0 * x[1].max(0.0)],
     )?
     .with_hessian(move |x| {
         let h_a = if x[0] < target { -200.0 } else { -2.0 };
         let h_s = if x[1] > 0.0 { -2.0 } else { 0.0 };
-        DMatrix::from_diagonal(&dvector![h_a, h_s])
+        DMatrix::from_diagonal(&dvector![h_a, h_s]) * c
     }))
 }
 
 /// [`OutcomeReward::Normalised`]: amounts clipped to `[0, 1]` so that a model's impossible
 /// predictions earn nothing; outside `[0, 1]` the gradient is zero.
-fn normalised_reward(target: f64, spill_weight: f64) -> Result<ClosureReward> {
+fn normalised_reward(target: f64, spill_weight: f64, c: f64) -> Result<ClosureReward> {
     use crate::task::{clip_unit as clip, unit_slope as inside};
     Ok(ClosureReward::new(
         2,
         move |x| {
-            1.0 - ((clip(x[0]) - target) / target).powi(2) - spill_weight * clip(x[1]) / target
+            c * (1.0
+                - ((clip(x[0]) - target) / target).powi(2)
+                - spill_weight * clip(x[1]) / target)
         },
         move |x| {
-            dvector![
+            c * dvector![
                 -2.0 * (clip(x[0]) - target) / (target * target) * inside(x[0]),
                 -spill_weight / target * inside(x[1])
             ]
         },
     )?
     .with_hessian(move |x| {
-        DMatrix::from_diagonal(&dvector![-2.0 / (target * target) * inside(x[0]), 0.0])
+        DMatrix::from_diagonal(&dvector![-2.0 / (target * target) * inside(x[0]), 0.0]) * c
     }))
 }

@@ -3,6 +3,7 @@
 
 mod machine;
 mod outcome;
+mod scale_free;
 
 use nalgebra::DVector;
 use nnddp::Error;
