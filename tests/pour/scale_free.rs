@@ -32,7 +32,10 @@ fn pouring_rewards_in_other_units_get_the_same_actions() {
         for (a, b) in base.iter().zip(&run(c)) {
             assert_eq!(a.actions, b.actions, "episode {} at scale {c}", a.episode);
             let err = (b.total_reward - c * a.total_reward).abs();
-            assert!(err <= 1e-9 * c.max(1.0) * a.total_reward.abs().max(1.0), "{err}");
+            assert!(
+                err <= 1e-9 * c.max(1.0) * a.total_reward.abs().max(1.0),
+                "{err}"
+            );
         }
     }
     // The planned episodes did plan (not random actions).
