@@ -1,6 +1,6 @@
 pub mod adjoint;
 mod batch;
-mod chain;
+pub(crate) mod chain;
 mod edited_rollouts;
 mod feedback;
 mod ilqr;

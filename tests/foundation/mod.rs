@@ -1,3 +1,4 @@
 mod api;
 mod gaussian;
 mod limits;
+mod properties;

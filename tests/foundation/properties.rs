@@ -1,0 +1,159 @@
+//! Property tests (proptest, seeded): inputs drawn over dimensions (0, 1, mismatched) and
+//! floats (NaN, ±∞, ±1e308, subnormals, −0) get a typed error or a finite result from
+//! Gaussians, action bounds, models' predictions and samples, and both gradients of a
+//! chain, never a panic and never a non-finite value inside `Ok`.
+
+use nalgebra::{DMatrix, DVector, dvector};
+use nnddp::ddp::{Criterion, Rollout};
+use nnddp::lwr::{Lwr, LwrParams};
+use nnddp::task::ActionBounds;
+use nnddp::{Gaussian, LearningModel, ProcessModel};
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+
+use crate::ddp::adjoint::trained_nn;
+use crate::ddp::chain::{ACTION_DIMS, STATE_DIMS, bounds, chain, rewards};
+
+/// A seeded runner of `cases` cases that writes no regression files.
+fn runner(seed: u8, cases: u32) -> TestRunner {
+    let config = Config {
+        cases,
+        failure_persistence: None,
+        ..Config::default()
+    };
+    TestRunner::new_with_rng(
+        config,
+        TestRng::from_seed(RngAlgorithm::ChaCha, &[seed; 32]),
+    )
+}
+
+/// Floats a user can build: ordinary ones and every edge.
+fn float() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        4 => -3.0..3.0f64,
+        1 => Just(f64::NAN),
+        1 => Just(f64::INFINITY),
+        1 => Just(f64::NEG_INFINITY),
+        1 => Just(1e308),
+        1 => Just(-1e308),
+        1 => Just(5e-324),
+        1 => Just(-0.0),
+    ]
+}
+
+fn vector(dims: std::ops::RangeInclusive<usize>) -> impl Strategy<Value = DVector<f64>> {
+    prop::collection::vec(float(), dims).prop_map(DVector::from_vec)
+}
+
+fn all_finite<'a>(values: impl IntoIterator<Item = &'a f64>) -> bool {
+    values.into_iter().all(|v| v.is_finite())
+}
+
+#[test]
+fn gaussians_and_bounds_are_typed_errors_or_finite() {
+    let cases = (
+        vector(0..=3),
+        prop::collection::vec(float(), 0..=9),
+        0usize..=3,
+    );
+    runner(1, 256)
+        .run(&cases, |(mean, cov, rows)| {
+            let cols = if rows == 0 { 0 } else { cov.len() / rows };
+            let cov = DMatrix::from_row_slice(rows, cols, &cov[..rows * cols]);
+            if let Ok(g) = Gaussian::new(mean.clone(), cov) {
+                prop_assert!(all_finite(g.mean().iter()) && all_finite(g.cov().iter()));
+            }
+            if let Ok(g) = Gaussian::point(mean.clone()) {
+                prop_assert!(all_finite(g.mean().iter()));
+            }
+            let upper = mean.map(|v| v + 1.0);
+            if let Ok(b) = ActionBounds::new(mean.clone(), upper) {
+                prop_assert!(all_finite(b.lower().iter()) && all_finite(b.upper().iter()));
+                let mut a = b.centre();
+                prop_assert!(b.contains(&a));
+                if b.clip(&mut a).is_ok() {
+                    prop_assert!(b.contains(&a) && all_finite(a.iter()));
+                }
+            }
+            Ok(())
+        })
+        .unwrap();
+}
+
+#[test]
+fn model_predictions_and_samples_are_typed_errors_or_finite() {
+    let nn = trained_nn(3, 2, 41);
+    let mut lwr = Lwr::new(3, 2, LwrParams::default()).unwrap();
+    for i in 0..10 {
+        let x = dvector![i as f64 * 0.1, 0.5 - i as f64 * 0.05, (i as f64).sin()];
+        lwr.add_sample(&x, &dvector![x[0] + x[1], x[2]]).unwrap();
+    }
+    lwr.fit().unwrap();
+    let cases = (vector(0..=4), vector(0..=3), any::<bool>());
+    runner(2, 256)
+        .run(&cases, |(x, y, jac)| {
+            for model in [&nn as &dyn ProcessModel, &lwr] {
+                if let Ok(p) = model.predict_point(&x, jac) {
+                    prop_assert!(all_finite(p.mean.iter()));
+                    prop_assert!(p.jacobian.iter().all(|j| all_finite(j.iter())));
+                }
+                if let Ok(g) = Gaussian::diagonal(x.clone(), &x.map(|v| v.abs())) {
+                    if let Ok(p) = model.predict(&g, jac) {
+                        prop_assert!(all_finite(p.mean.iter()) && all_finite(p.cov.iter()));
+                    }
+                }
+            }
+            let mut fresh = lwr.clone();
+            if fresh.add_sample(&x, &y).is_ok() {
+                prop_assert!(all_finite(x.iter()) && all_finite(y.iter()));
+                prop_assert!(fresh.fit().is_ok() || x.iter().chain(&y).any(|v| v.abs() > 1e150));
+            }
+            Ok(())
+        })
+        .unwrap();
+}
+
+#[test]
+fn gradients_of_edited_rollouts_are_typed_errors_or_finite() {
+    let models: Vec<_> = (0..3)
+        .map(|k| {
+            trained_nn(
+                STATE_DIMS[k] + ACTION_DIMS[k],
+                STATE_DIMS[k + 1],
+                50 + k as u64,
+            )
+        })
+        .collect();
+    let b = bounds();
+    let (q, c) = rewards();
+    let chain = chain(&models, &b, &q, &c);
+    let x0 = Gaussian::diagonal(dvector![0.1, -0.3], &dvector![0.01, 0.02]).unwrap();
+    let actions = vec![dvector![0.3], dvector![], dvector![-0.1, 0.8]];
+    let good = chain.rollout(0, &x0, &actions, true).unwrap();
+    let cases = (
+        0usize..=3,
+        vector(0..=2),
+        0usize..=3,
+        float(),
+        prop::collection::vec(vector(0..=3), 0..=4),
+    );
+    runner(3, 192)
+        .run(&cases, |(stage, action, start, weight, refs)| {
+            let mut r: Rollout = good.clone();
+            if let Some(a) = r.actions.get_mut(stage) {
+                *a = action;
+            }
+            r.start = start;
+            for pull in [None, Some((weight, refs.as_slice()))] {
+                let grads = [
+                    chain.gradient(Criterion::Sum, &r, pull),
+                    chain.total_gradient(Criterion::Ucb { kappa: 1.0 }, &r, pull),
+                ];
+                for g in grads.into_iter().flatten() {
+                    prop_assert!(g.iter().all(|v| all_finite(v.iter())));
+                }
+            }
+            Ok(())
+        })
+        .unwrap();
+}
