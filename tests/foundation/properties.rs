@@ -58,7 +58,7 @@ fn gaussians_and_bounds_are_typed_errors_or_finite() {
     );
     runner(1, 256)
         .run(&cases, |(mean, cov, rows)| {
-            let cols = if rows == 0 { 0 } else { cov.len() / rows };
+            let cols = cov.len().checked_div(rows).unwrap_or(0);
             let cov = DMatrix::from_row_slice(rows, cols, &cov[..rows * cols]);
             if let Ok(g) = Gaussian::new(mean.clone(), cov) {
                 prop_assert!(all_finite(g.mean().iter()) && all_finite(g.cov().iter()));
@@ -97,10 +97,10 @@ fn model_predictions_and_samples_are_typed_errors_or_finite() {
                     prop_assert!(all_finite(p.mean.iter()));
                     prop_assert!(p.jacobian.iter().all(|j| all_finite(j.iter())));
                 }
-                if let Ok(g) = Gaussian::diagonal(x.clone(), &x.map(|v| v.abs())) {
-                    if let Ok(p) = model.predict(&g, jac) {
-                        prop_assert!(all_finite(p.mean.iter()) && all_finite(p.cov.iter()));
-                    }
+                if let Ok(g) = Gaussian::diagonal(x.clone(), &x.map(|v| v.abs()))
+                    && let Ok(p) = model.predict(&g, jac)
+                {
+                    prop_assert!(all_finite(p.mean.iter()) && all_finite(p.cov.iter()));
                 }
             }
             let mut fresh = lwr.clone();
