@@ -33,7 +33,8 @@ impl StagePlan {
     }
 
     /// The planned actions of stages `stage() …`, as they would be executed (a plan's
-    /// hallucinated inputs under [`crate::rl::Optimism`] left out).
+    /// hallucinated inputs under [`crate::rl::Optimism`] left out); in a random episode
+    /// only the stage's own random action.
     pub fn actions(&self) -> &[DVector<f64>] {
         &self.executable
     }
