@@ -1,7 +1,8 @@
 //! Property tests (proptest, seeded): inputs drawn over dimensions (0, 1, mismatched) and
 //! floats (NaN, ±∞, ±1e308, subnormals, −0) get a typed error or a finite result from
 //! Gaussians, action bounds, models' predictions and samples, and both gradients of a
-//! chain, never a panic and never a non-finite value inside `Ok`.
+//! chain, and models read from mangled JSON, never a panic and never a non-finite value
+//! inside `Ok`.
 
 use nalgebra::{DMatrix, DVector, dvector};
 use nnddp::ddp::{Criterion, Rollout};
@@ -152,6 +153,63 @@ fn gradients_of_edited_rollouts_are_typed_errors_or_finite() {
                 for g in grads.into_iter().flatten() {
                     prop_assert!(g.iter().all(|v| all_finite(v.iter())));
                 }
+            }
+            Ok(())
+        })
+        .unwrap();
+}
+
+/// `text` with `edits` applied: each cuts it at a position or puts a token there (a
+/// number out of range, a NaN, a bracket, a quote).
+fn mutated(text: &str, edits: &[(usize, usize)]) -> String {
+    const TOKENS: [&str; 8] = [
+        "",
+        "1e999",
+        "NaN",
+        "-",
+        "[",
+        "}",
+        "\"",
+        "18446744073709551616",
+    ];
+    let mut out = text.to_string();
+    for &(at, token) in edits {
+        let at = at % (out.len() + 1);
+        let at = (0..=at)
+            .rev()
+            .find(|&i| out.is_char_boundary(i))
+            .unwrap_or(0);
+        if token == 0 {
+            out.truncate(at);
+        } else {
+            out.insert_str(at, TOKENS[token % TOKENS.len()]);
+        }
+    }
+    out
+}
+
+#[test]
+fn models_read_from_mangled_json_are_typed_errors_or_predict_finitely() {
+    let nn = trained_nn(2, 1, 43).to_json().unwrap();
+    let mut lwr = Lwr::new(2, 1, LwrParams::default()).unwrap();
+    for i in 0..4 {
+        let x = dvector![i as f64 * 0.3, 1.0 - i as f64 * 0.2];
+        lwr.add_sample(&x, &dvector![x[0] * x[1]]).unwrap();
+    }
+    let lwr = lwr.to_json().unwrap();
+    let edits = prop::collection::vec((any::<usize>(), 0usize..8), 1..=3);
+    let x = dvector![0.2, 0.4];
+    runner(4, 256)
+        .run(&edits, |edits| {
+            if let Ok(m) = nnddp::nn::NnModel::from_json(&mutated(&nn, &edits))
+                && let Ok(p) = m.predict_point(&x, true)
+            {
+                prop_assert!(all_finite(p.mean.iter()));
+            }
+            if let Ok(m) = Lwr::from_json(&mutated(&lwr, &edits))
+                && let Ok(p) = m.predict_point(&x, true)
+            {
+                prop_assert!(all_finite(p.mean.iter()));
             }
             Ok(())
         })
