@@ -6,9 +6,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::check::{UNIT_OPEN, at_least, in_range, non_negative, positive};
+use crate::check::{Interval, UNIT_OPEN, at_least, in_range, non_negative, positive};
 use crate::ddp::criterion::Criterion;
 use crate::error::Result;
+
+/// The jump scales [`DdpConfig::validate`] accepts: `[0, 10]` ranges (a scale of 1e308
+/// overflowed to an infinite standard deviation).
+const MAX_JUMP_SCALE: Interval = Interval::closed(0.0, 10.0);
 
 /// How a gradient step's length is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -130,7 +134,8 @@ pub struct DdpConfig {
     pub phases: usize,
     /// Initial guesses, given plus random (paper: 10).
     pub initial_guesses: usize,
-    /// Random jump between phases, in range units (paper: 0.2).
+    /// Random jump between phases, in range units (paper: 0.2; at most 10, beyond which
+    /// every jump lands on a bound).
     pub jump_scale: f64,
     /// The multi-criteria scheme (`None`: true criterion only).
     pub multi_criteria: Option<MultiCriteria>,
@@ -197,7 +202,7 @@ impl DdpConfig {
         at_least("phases", self.phases, 1)?;
         at_least("initial_guesses", self.initial_guesses, 1)?;
         non_negative("tolerance", self.tolerance)?;
-        non_negative("jump_scale", self.jump_scale)?;
+        in_range("jump_scale", self.jump_scale, MAX_JUMP_SCALE)?;
         if let Some(m) = self.multi_criteria {
             positive("multi_criteria.pull_weight", m.pull_weight)?;
             at_least("multi_criteria.candidates", m.candidates, 1)?;

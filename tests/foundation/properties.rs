@@ -215,3 +215,78 @@ fn models_read_from_mangled_json_are_typed_errors_or_predict_finitely() {
         })
         .unwrap();
 }
+
+#[test]
+fn planner_configs_are_refused_or_plan_finitely() {
+    use nnddp::ddp::{CemConfig, CemPlanner, DdpConfig, DdpPlanner, PlanRequest, Planner};
+    let model = nnddp::analytic::LinearModel::new(
+        DMatrix::from_row_slice(1, 2, &[1.0, 0.5]),
+        DVector::zeros(1),
+    )
+    .unwrap();
+    let bounds = ActionBounds::from_pairs(&[(-1.0, 1.0)]).unwrap();
+    let target = nnddp::task::QuadraticReward::target(dvector![0.3], &dvector![1.0]).unwrap();
+    let chain = crate::support::one_stage_chain(&model, &bounds, &target);
+    let request = PlanRequest::new(0, Gaussian::point(dvector![0.1]).unwrap());
+    let count = || prop_oneof![Just(0usize), Just(1), 2usize..40, Just(100_000)];
+    let cases = (
+        (count(), count(), count(), count()),
+        (float(), float(), float(), float(), float()),
+    );
+    runner(5, 192)
+        .run(
+            &cases,
+            |((population, elites, iterations, guesses), (s0, s1, sm, corr, tol))| {
+                let cem = CemConfig {
+                    population: population.min(200),
+                    elites,
+                    iterations: iterations.min(20),
+                    initial_guesses: guesses.min(20),
+                    init_std: s0,
+                    min_std: s1,
+                    smoothing: sm,
+                    correlation: corr,
+                    ..CemConfig::default()
+                };
+                if let Ok(p) = CemPlanner::new(cem) {
+                    let plan = p.plan(&chain, &request);
+                    prop_assert!(plan.is_ok(), "a valid CEM config failed: {plan:?}");
+                    prop_assert!(plan.unwrap().actions.iter().all(|a| all_finite(a.iter())));
+                }
+                let ddp = DdpConfig {
+                    max_iterations: iterations.min(50),
+                    initial_guesses: guesses.min(20),
+                    tolerance: tol,
+                    jump_scale: sm,
+                    ..DdpConfig::default()
+                };
+                if let Ok(p) = DdpPlanner::new(ddp) {
+                    let plan = p.plan(&chain, &request);
+                    prop_assert!(plan.is_ok(), "a valid DDP config failed: {plan:?}");
+                    prop_assert!(plan.unwrap().actions.iter().all(|a| all_finite(a.iter())));
+                }
+                Ok(())
+            },
+        )
+        .unwrap();
+}
+
+/// Found by the property above: a jump scale of 1e308 passed validation and overflowed to
+/// an infinite standard deviation, which panicked inside the planner.
+#[test]
+fn a_jump_scale_that_overflows_is_refused_when_validated() {
+    use nnddp::ddp::{DdpConfig, DdpPlanner};
+    for jump_scale in [1e308, 10.5, f64::INFINITY, -0.1] {
+        let e = DdpPlanner::new(DdpConfig {
+            jump_scale,
+            ..DdpConfig::default()
+        })
+        .unwrap_err();
+        assert!(e.to_string().contains("jump_scale"), "{e}");
+    }
+    DdpPlanner::new(DdpConfig {
+        jump_scale: 10.0,
+        ..DdpConfig::default()
+    })
+    .unwrap();
+}
