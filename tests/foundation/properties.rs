@@ -218,7 +218,9 @@ fn models_read_from_mangled_json_are_typed_errors_or_predict_finitely() {
 
 #[test]
 fn planner_configs_are_refused_or_plan_finitely() {
-    use nnddp::ddp::{CemConfig, CemPlanner, DdpConfig, DdpPlanner, PlanRequest, Planner};
+    use nnddp::ddp::{
+        CemConfig, CemPlanner, DdpConfig, DdpPlanner, IlqrConfig, IlqrPlanner, PlanRequest, Planner,
+    };
     let model = nnddp::analytic::LinearModel::new(
         DMatrix::from_row_slice(1, 2, &[1.0, 0.5]),
         DVector::zeros(1),
@@ -251,6 +253,19 @@ fn planner_configs_are_refused_or_plan_finitely() {
                 if let Ok(p) = CemPlanner::new(cem) {
                     let plan = p.plan(&chain, &request);
                     prop_assert!(plan.is_ok(), "a valid CEM config failed: {plan:?}");
+                    prop_assert!(plan.unwrap().actions.iter().all(|a| all_finite(a.iter())));
+                }
+                let ilqr = IlqrConfig {
+                    max_iterations: iterations.min(50),
+                    initial_guesses: guesses.min(20),
+                    regularization: s0,
+                    tolerance: tol,
+                    line_search_steps: population.min(30),
+                    ..IlqrConfig::default()
+                };
+                if let Ok(p) = IlqrPlanner::new(ilqr) {
+                    let plan = p.plan(&chain, &request);
+                    prop_assert!(plan.is_ok(), "a valid iLQR config failed: {plan:?}");
                     prop_assert!(plan.unwrap().actions.iter().all(|a| all_finite(a.iter())));
                 }
                 let ddp = DdpConfig {
