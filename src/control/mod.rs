@@ -12,6 +12,7 @@
 //! plans over a horizon warm-started from the previous plan (docs/control.md).
 
 mod cartpole;
+mod cartpole_reward;
 pub mod mountain_car;
 mod pendulum;
 

@@ -22,6 +22,7 @@ use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 
 use crate::ddp::criterion::Criterion;
+use crate::ddp::rollout_check::check_prediction;
 use crate::error::{Error, Result, check_dim, check_finite};
 use crate::gaussian::{CovStructure, Gaussian};
 use crate::model::ProcessModel;
@@ -254,41 +255,6 @@ impl<'a> Chain<'a> {
             .collect()
     }
 
-    /// Checks a start stage and its state.
-    ///
-    /// # Errors
-    /// A stage beyond the last process, or a state of the wrong dimension.
-    pub fn check_start(&self, n: usize, x: &Gaussian) -> Result<()> {
-        if n >= self.len() {
-            return Err(Error::invalid(
-                "stage",
-                format!(
-                    "stage {n} is not below the number of processes {}",
-                    self.len()
-                ),
-            ));
-        }
-        check_dim(&format!("state {n}"), self.state_dims[n], x.dim())
-    }
-
-    /// Checks a start stage, state and action sequence.
-    ///
-    /// # Errors
-    /// A stage beyond the last process, wrong dimensions, non-finite or out-of-bounds actions.
-    pub fn check_request(&self, n: usize, x: &Gaussian, actions: &[DVector<f64>]) -> Result<()> {
-        self.check_start(n, x)?;
-        check_dim("number of actions", self.len() - n, actions.len())?;
-        for (i, (a, p)) in actions.iter().zip(&self.processes[n..]).enumerate() {
-            let what = format!("action {}", n + i);
-            check_dim(&what, p.bounds.dim(), a.len())?;
-            check_finite(&what, a.iter())?;
-            if !p.bounds.contains(a) {
-                return Err(Error::invalid(what, "outside the action bounds"));
-            }
-        }
-        Ok(())
-    }
-
     /// The forward pass from stage `n`, state `x` and actions `a_n … a_{N−1}`.
     ///
     /// # Errors
@@ -459,17 +425,6 @@ impl<'a> Chain<'a> {
             None => value,
         }
     }
-}
-
-/// Process `k`'s predicted mean is finite (the message is formatted only on failure: this
-/// runs at every step of every rollout).
-fn check_prediction(k: usize, mean: &DVector<f64>) -> Result<()> {
-    if mean.iter().all(|v| v.is_finite()) {
-        return Ok(());
-    }
-    Err(Error::NonFinite {
-        what: format!("prediction of process {k}"),
-    })
 }
 
 /// `N([μ; a], blockdiag(Σ, 0))`.

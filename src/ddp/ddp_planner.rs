@@ -18,8 +18,8 @@
 //!    `max_iterations`. The best plan ever evaluated (true criterion) is returned.
 
 use nalgebra::DVector;
+use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
-use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 
 use crate::ddp::chain::{Actions, Chain, Rollout};
@@ -28,7 +28,7 @@ use crate::ddp::ddp_config::{DdpConfig, Differentiation, MultiCriteria, StepRule
 use crate::ddp::plan::{
     PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason,
 };
-use crate::ddp::reference::{means_after_start, select_references};
+use crate::ddp::reference::{means_after_start, random_states, select_references};
 use crate::error::Result;
 
 /// Stochastic DDP by multi-criteria gradient ascent (module docs).
@@ -426,29 +426,4 @@ impl<'c, 'a> Search<'c, 'a> {
             })
             .collect()
     }
-}
-
-/// `count` uniform draws from the bounding box of `pool`, widened by a quarter of its extent
-/// on each side (a degenerate extent stays a point).
-fn random_states(
-    pool: &[DVector<f64>],
-    count: usize,
-    rng: &mut impl rand::Rng,
-) -> Vec<DVector<f64>> {
-    let dim = pool[0].len();
-    let lo = DVector::from_fn(dim, |i, _| {
-        pool.iter().map(|x| x[i]).fold(f64::INFINITY, f64::min)
-    });
-    let hi = DVector::from_fn(dim, |i, _| {
-        pool.iter().map(|x| x[i]).fold(f64::NEG_INFINITY, f64::max)
-    });
-    (0..count)
-        .map(|_| {
-            DVector::from_fn(dim, |i, _| {
-                let pad = 0.25 * (hi[i] - lo[i]);
-                let (a, b) = (lo[i] - pad, hi[i] + pad);
-                if b > a { rng.random_range(a..=b) } else { a }
-            })
-        })
-        .collect()
 }

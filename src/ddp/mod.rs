@@ -58,6 +58,7 @@ mod ddp_config;
 mod ddp_planner;
 mod feedback;
 mod ilqr;
+mod ilqr_config;
 mod plan;
 mod reference;
 mod refine;

@@ -21,6 +21,7 @@
 //! bounded when a reward is unbounded (the pouring task's reward is linear in the amounts).
 
 use nalgebra::{DMatrix, DVector};
+use rand::RngExt;
 
 use crate::ddp::chain::{Actions, Chain, stage_input};
 use crate::error::Result;
@@ -99,4 +100,29 @@ pub(crate) fn select_references(
 /// The predicted means of a rollout's states `n+1 … N`.
 pub(crate) fn means_after_start(states: &[crate::Gaussian]) -> Vec<DVector<f64>> {
     states[1..].iter().map(|s| s.mean().clone()).collect()
+}
+
+/// `count` uniform draws from the bounding box of `pool`, widened by a quarter of its extent
+/// on each side (a degenerate extent stays a point).
+pub(crate) fn random_states(
+    pool: &[DVector<f64>],
+    count: usize,
+    rng: &mut impl rand::Rng,
+) -> Vec<DVector<f64>> {
+    let dim = pool[0].len();
+    let lo = DVector::from_fn(dim, |i, _| {
+        pool.iter().map(|x| x[i]).fold(f64::INFINITY, f64::min)
+    });
+    let hi = DVector::from_fn(dim, |i, _| {
+        pool.iter().map(|x| x[i]).fold(f64::NEG_INFINITY, f64::max)
+    });
+    (0..count)
+        .map(|_| {
+            DVector::from_fn(dim, |i, _| {
+                let pad = 0.25 * (hi[i] - lo[i]);
+                let (a, b) = (lo[i] - pad, hi[i] + pad);
+                if b > a { rng.random_range(a..=b) } else { a }
+            })
+        })
+        .collect()
 }

@@ -1,14 +1,52 @@
-//! The one check of a [`Rollout`] before its gradients are taken: a rollout's fields are
-//! public (a planner edits them), so [`Chain::gradient`] and [`Chain::total_gradient`]
-//! check that the one they are given fits the chain, and their pull references the
-//! rollout, before any index or product.
+//! The checks of what a chain is asked: a start stage, state and actions before a forward
+//! pass ([`Chain::check_request`]), and a [`Rollout`] before its gradients are taken. A
+//! rollout's fields are public (a planner edits them), so [`Chain::gradient`] and
+//! [`Chain::total_gradient`] check that the one they are given fits the chain, and their
+//! pull references the rollout, before any index or product.
 
 use nalgebra::DVector;
+
+use crate::gaussian::Gaussian;
 
 use crate::ddp::chain::{Chain, Rollout};
 use crate::error::{Error, Result, check_dim, check_finite};
 
 impl Chain<'_> {
+    /// Checks a start stage and its state.
+    ///
+    /// # Errors
+    /// A stage beyond the last process, or a state of the wrong dimension.
+    pub fn check_start(&self, n: usize, x: &Gaussian) -> Result<()> {
+        if n >= self.len() {
+            return Err(Error::invalid(
+                "stage",
+                format!(
+                    "stage {n} is not below the number of processes {}",
+                    self.len()
+                ),
+            ));
+        }
+        check_dim(&format!("state {n}"), self.state_dims()[n], x.dim())
+    }
+
+    /// Checks a start stage, state and action sequence.
+    ///
+    /// # Errors
+    /// A stage beyond the last process, wrong dimensions, non-finite or out-of-bounds actions.
+    pub fn check_request(&self, n: usize, x: &Gaussian, actions: &[DVector<f64>]) -> Result<()> {
+        self.check_start(n, x)?;
+        check_dim("number of actions", self.len() - n, actions.len())?;
+        for (i, (a, p)) in actions.iter().zip(&self.processes()[n..]).enumerate() {
+            let what = format!("action {}", n + i);
+            check_dim(&what, p.bounds.dim(), a.len())?;
+            check_finite(&what, a.iter())?;
+            if !p.bounds.contains(a) {
+                return Err(Error::invalid(what, "outside the action bounds"));
+            }
+        }
+        Ok(())
+    }
+
     /// Checks `rollout` against the chain (its start, its actions as
     /// [`Chain::check_request`] does, its states' dimensions, one reward record per step,
     /// and with `jacobians` one finite Jacobian of the right shape per step) and `pull`
@@ -80,4 +118,15 @@ impl Chain<'_> {
         }
         Ok(steps)
     }
+}
+
+/// Process `k`'s predicted mean is finite (the message is formatted only on failure: this
+/// runs at every step of every rollout).
+pub(crate) fn check_prediction(k: usize, mean: &DVector<f64>) -> Result<()> {
+    if mean.iter().all(|v| v.is_finite()) {
+        return Ok(());
+    }
+    Err(Error::NonFinite {
+        what: format!("prediction of process {k}"),
+    })
 }
