@@ -150,6 +150,10 @@ pub struct Args {
     /// Hallucinated optimism's β (`nnddp::rl::Optimism`; replaces the exploration bonus).
     #[arg(long)]
     optimism: Option<f64>,
+    /// Plan on the models' means only (`LearnerConfig::mean_propagation`), without
+    /// propagating the predicted covariances.
+    #[arg(long)]
+    mean_propagation: bool,
     /// Fail (after writing the summary) when a trial does not end at the optimum (last-20
     /// return ≤ −0.05): the check of a study before its results are released.
     #[arg(long)]
@@ -200,6 +204,7 @@ fn main() -> AppResult {
         members: args.members,
         prior: args.prior,
         optimism: args.optimism,
+        mean_propagation: args.mean_propagation,
     };
     if !args.merge {
         let trials: Vec<usize> = match args.trial {

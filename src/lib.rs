@@ -61,6 +61,7 @@ mod angles;
 mod check;
 pub mod control;
 pub mod ddp;
+pub mod density;
 pub mod ensemble;
 mod error;
 pub mod fsio;

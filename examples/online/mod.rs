@@ -72,6 +72,9 @@ pub struct StudyArgs {
     /// Hallucinated optimism's `β` (`None`: none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub optimism: Option<f64>,
+    /// Plan on the models' means only.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub mean_propagation: bool,
 }
 
 /// Where `--merge` also writes the study's archive (`nnddp::rl::archive`), for the

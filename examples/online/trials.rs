@@ -89,6 +89,7 @@ fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppRe
             None => exploration(args, preset.exploration),
         },
         optimism: args.optimism.map(|beta| Optimism { beta }),
+        mean_propagation: args.mean_propagation || preset.mean_propagation,
         ..preset
     };
     let kind = model_kind(args)?;

@@ -13,23 +13,14 @@ impl LearningModel for Lwr {
         check_sample(self.input_dim, self.output_dim, x, y)?;
         let d = self.input_dim;
         let n = self.num_samples();
-        let (mut own, mut own_index) = (f64::INFINITY, usize::MAX);
-        for (m, (other, (nearest, index))) in self
-            .design
-            .column_iter()
-            .zip(self.nearest.iter_mut().zip(self.nearest_index.iter_mut()))
-            .enumerate()
-        {
+        let mut own = f64::INFINITY;
+        for (other, nearest) in self.design.column_iter().zip(self.nearest.iter_mut()) {
             let dist = (0..d)
                 .map(|i| (other[i] - x[i]).powi(2))
                 .sum::<f64>()
                 .sqrt();
-            if dist < own {
-                (own, own_index) = (dist, m);
-            }
-            if dist < *nearest {
-                (*nearest, *index) = (dist, n);
-            }
+            own = own.min(dist);
+            *nearest = nearest.min(dist);
         }
         let design = std::mem::replace(&mut self.design, DMatrix::zeros(0, 0));
         self.design = design.insert_column(n, 1.0);
@@ -38,7 +29,7 @@ impl LearningModel for Lwr {
         self.targets = targets.insert_column(n, 0.0);
         self.targets.set_column(n, y);
         self.nearest.push(own);
-        self.nearest_index.push(own_index);
+        self.spread.clear();
         Ok(())
     }
 

@@ -129,12 +129,12 @@ pub struct Lwr {
     targets: DMatrix<f64>,
     /// Distance of each sample to its nearest other sample (∞ for a lone sample).
     nearest: Vec<f64>,
-    /// The index of each sample's nearest other sample (`usize::MAX` for a lone sample).
-    nearest_index: Vec<usize>,
     /// The factor `s` on the residual std-dev ([`Lwr::set_noise_scale`]).
     noise_scale: f64,
     /// Why the last fit failed, until one succeeds (not saved).
     fit_failure: Option<String>,
+    /// The epistemic spread over the samples ([`Lwr::epistemic_point`]; not saved).
+    spread: crate::density::SpreadCache,
 }
 
 /// The `format` tag of saved LWR models.
@@ -179,9 +179,9 @@ impl Lwr {
             design: DMatrix::zeros(input_dim + 1, 0),
             targets: DMatrix::zeros(output_dim, 0),
             nearest: Vec::new(),
-            nearest_index: Vec::new(),
             noise_scale: 1.0,
             fit_failure: None,
+            spread: Default::default(),
         })
     }
 

@@ -85,17 +85,21 @@ pub enum Regret {
     /// short, so an isolated failure of a trial at the optimum does not start exploring
     /// again.
     Median,
+    /// Their best: one episode at `R*` among the last `W` stops the exploring (the bonus
+    /// becomes the caution's trust region) until `W` episodes in a row fall short.
+    Best,
 }
 
 impl std::str::FromStr for Regret {
     type Err = Error;
 
-    /// `mean` or `median` (what `pour_online --regret` takes).
+    /// `mean`, `median` or `best` (what `pour_online --regret` takes).
     fn from_str(s: &str) -> Result<Self> {
         match s {
             "mean" => Ok(Regret::Mean),
             "median" => Ok(Regret::Median),
-            _ => Err(Error::invalid("regret", "expected mean or median")),
+            "best" => Ok(Regret::Best),
+            _ => Err(Error::invalid("regret", "expected mean, median or best")),
         }
     }
 }
@@ -106,6 +110,7 @@ impl Regret {
         match self {
             Regret::Mean => returns.iter().sum::<f64>() / returns.len() as f64,
             Regret::Median => median(returns).unwrap_or(f64::NAN),
+            Regret::Best => returns.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         }
     }
 }

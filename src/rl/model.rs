@@ -141,24 +141,30 @@ impl OnlineModel {
     }
 
     /// The mean and spread at several points ([`Ensemble::epistemic_points`],
-    /// [`Lwr::epistemic_points`]); `None` as for [`Self::epistemic_point`].
+    /// [`Lwr::epistemic_points`], [`NnModel::epistemic_points`]); `None` as for
+    /// [`Self::epistemic_point`].
     pub fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Option<Result<Vec<MeanAndSpread>>> {
         match self {
             OnlineModel::Ensemble(m) => Some(m.epistemic_points(inputs)),
             OnlineModel::Lwr(m) => Some(m.epistemic_points(inputs)),
+            OnlineModel::Nn(m) => Some(m.epistemic_points(inputs)),
             _ => None,
         }
     }
 
-    /// Whether [`Self::epistemic_point`] answers (an ensemble or LWR).
+    /// Whether [`Self::epistemic_point`] answers (an ensemble, LWR or a network).
     pub fn epistemic_point_supported(&self) -> bool {
-        matches!(self, OnlineModel::Ensemble(_) | OnlineModel::Lwr(_))
+        matches!(
+            self,
+            OnlineModel::Ensemble(_) | OnlineModel::Lwr(_) | OnlineModel::Nn(_)
+        )
     }
 
     /// The mean and the spread of what the model does not know at a point: an
-    /// ensemble's members' ([`Ensemble::epistemic_point`]), LWR's posterior spread of its
-    /// local mean ([`Lwr::epistemic_point`]); `None` for a model that does not know what
-    /// it does not know (a single network, a custom model).
+    /// ensemble's members' ([`Ensemble::epistemic_point`]), the posterior spread of a
+    /// local mean of the samples for LWR and a single network
+    /// ([`Lwr::epistemic_point`], [`NnModel::epistemic_point`]); `None` for a model that
+    /// does not know what it does not know (a custom model).
     pub fn epistemic_point(
         &self,
         x: &DVector<f64>,
@@ -167,6 +173,7 @@ impl OnlineModel {
         match self {
             OnlineModel::Ensemble(m) => Some(m.epistemic_point(x, with_jacobian)),
             OnlineModel::Lwr(m) => Some(m.epistemic_point(x, with_jacobian)),
+            OnlineModel::Nn(m) => Some(m.epistemic_point(x, with_jacobian)),
             _ => None,
         }
     }

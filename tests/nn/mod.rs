@@ -1,4 +1,5 @@
 mod ensemble;
+mod epistemic;
 mod model;
 mod online;
 mod propagation;

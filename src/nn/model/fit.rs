@@ -20,6 +20,7 @@ impl LearningModel for NnModel {
         check_sample(self.input_dim(), self.output_dim(), x, y)?;
         self.inputs.push(x.clone());
         self.outputs.push(y.clone());
+        self.spread.clear();
         Ok(())
     }
 

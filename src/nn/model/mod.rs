@@ -20,6 +20,7 @@ use repr::NnModelRepr;
 
 mod adjoint;
 mod batch;
+mod epistemic;
 mod fit;
 mod point;
 mod repr;
@@ -57,6 +58,8 @@ pub struct NnModel {
     noise_scale: f64,
     /// Why the last fit failed (it was rolled back), until one succeeds (not saved).
     fit_failure: Option<String>,
+    /// The epistemic spread over the samples ([`NnModel::epistemic_point`]; not saved).
+    spread: crate::density::SpreadCache,
 }
 
 /// The `format` tag of saved models.
@@ -98,6 +101,7 @@ impl NnModel {
             ready,
             noise_scale: 1.0,
             fit_failure: None,
+            spread: Default::default(),
             params,
         }
     }

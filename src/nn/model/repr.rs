@@ -147,6 +147,7 @@ impl TryFrom<NnModelRepr> for NnModel {
             ready: r.ready,
             noise_scale: r.noise_scale,
             fit_failure: None,
+            spread: Default::default(),
         })
     }
 }

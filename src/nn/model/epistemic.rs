@@ -1,0 +1,61 @@
+//! What a single network does not know, as far as its data tell: the posterior spread of a
+//! local mean of its samples ([`crate::density`]), beside the network's own mean.
+//!
+//! One network has no spread of its own (its error network `ΔF`, Eq. 23, is the size of
+//! its error where there are data, the aleatoric part). The density spread is what any
+//! model that interpolates the same samples could claim: `√V_d` far from them, falling as
+//! `√(v_d / n)` among them. It is cheap (no extra training) and bounded by the outputs'
+//! observed spread; an [`crate::Ensemble`]'s disagreement is the network-specific
+//! alternative.
+
+use nalgebra::DVector;
+
+use crate::density::DensitySpread;
+use crate::ensemble::{EpistemicPoint, MeanAndSpread};
+use crate::error::Result;
+use crate::model::ProcessModel;
+use crate::nn::model::NnModel;
+
+impl NnModel {
+    /// The network's mean and the density spread `σ` of its samples at a point, with
+    /// their Jacobians on request (module docs).
+    ///
+    /// # Errors
+    /// As [`ProcessModel::predict_point`].
+    pub fn epistemic_point(&self, x: &DVector<f64>, with_jacobian: bool) -> Result<EpistemicPoint> {
+        let p = self.predict_point(x, with_jacobian)?;
+        let (std, std_jacobian) = self.density_spread().at(x, with_jacobian);
+        Ok(EpistemicPoint {
+            mean: p.mean,
+            std,
+            mean_jacobian: p.jacobian,
+            std_jacobian,
+        })
+    }
+
+    /// The mean and spread at several points (as [`Self::epistemic_point`], without
+    /// Jacobians).
+    ///
+    /// # Errors
+    /// As [`ProcessModel::predict_points`].
+    pub fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<MeanAndSpread>> {
+        let means = self.predict_points(inputs)?;
+        let spread = self.density_spread();
+        Ok(means
+            .into_iter()
+            .zip(inputs)
+            .map(|(m, x)| (m, spread.at(x, false).0))
+            .collect())
+    }
+
+    /// The spread over the stored samples (computed once per data set).
+    fn density_spread(&self) -> &DensitySpread {
+        self.spread.get_or_build(|| {
+            DensitySpread::from_samples(
+                &self.inputs,
+                &self.outputs,
+                (self.input_dim(), self.output_dim()),
+            )
+        })
+    }
+}
