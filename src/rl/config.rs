@@ -84,6 +84,12 @@ pub struct LearnerConfig {
     /// under any horizon. Not together with [`Self::exploration`].
     #[serde(default)]
     pub optimism: Option<Optimism>,
+    /// Plan on the rewards divided by the spread of the past returns
+    /// ([`return_scale`](crate::rl::return_scale)), so that the planners' tolerances, the
+    /// reference states' pull and the exploration's caution are in the returns' units and
+    /// a task's rewards may be in any (paper: off).
+    #[serde(default)]
+    pub normalize_rewards: bool,
 }
 
 fn one() -> usize {
@@ -97,6 +103,7 @@ impl Default for LearnerConfig {
         LearnerConfig {
             calibration: Some(Calibration::default()),
             exploration: Some(Exploration::default()),
+            normalize_rewards: true,
             ..LearnerConfig::paper()
         }
     }
@@ -121,6 +128,7 @@ impl LearnerConfig {
             refit_every: None,
             exploration: None,
             optimism: None,
+            normalize_rewards: false,
         }
     }
 
@@ -142,6 +150,7 @@ impl LearnerConfig {
             project_angles: true,
             plan_past_end: true,
             exploration: None,
+            normalize_rewards: false,
             ..LearnerConfig::default()
         }
     }

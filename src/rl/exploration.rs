@@ -17,7 +17,7 @@
 //! ```text
 //! k_i(u) = exp(−‖u − u_i‖² / (2 ℓ²)),   K_ij = k_i(u_j),   M = (K + λ I)⁻¹
 //! σ_k(u) = √(1 − k(u)ᵀ M k(u))   (1 far from every u_i, about √(λ / (c + λ)) at c repeats)
-//! bonus_k(a) = (κ G − ρ) σ_k(u(a)),   G = max(0, R* − mean (or median) of the last W returns)
+//! bonus_k(a) = (κ G − ρ S) σ_k(u(a)),   G = max(0, R* − best (or mean, median) of the last W returns)
 //! ```
 //!
 //! and the planner maximises `J + Σ_k bonus_k(a_k)` (GP-UCB's optimism in the face of
@@ -25,7 +25,9 @@
 //! than of the reward's values). `R*` is the return of a perfect episode, which a task
 //! whose rewards are penalties knows (pouring: 0), so `G` is the recent regret, in the
 //! return's units: a trial far from `R*` explores hard, one that gets `R*` stops exploring
-//! and exploits. The caution `ρ` makes the weight negative once `G < ρ / κ`: a trial at
+//! and exploits. `S` is the spread of the past returns when the learner normalises its
+//! rewards ([`crate::rl::return_scale`], the default; 1 otherwise), so that the caution is
+//! in the returns' units. The caution `ρ` makes the weight negative once `G < ρ S / κ`: a trial at
 //! `R*` then pays for leaving its tried actions, a trust region around them. Without it
 //! the planner of a healthy trial would leave the incumbent for any untried action the
 //! models rate a hair better; on one test seed (517) a corner plan, rated
@@ -80,13 +82,14 @@ pub enum Regret {
     /// files written before this choice existed used).
     #[default]
     Mean,
-    /// Their median (the mean of the two middle ones for even `W`; the default of
-    /// [`Exploration::default`]): `G` rises only when most of the last `W` episodes fall
+    /// Their median (the mean of the two middle ones for even `W`): `G` rises only when most of the last `W` episodes fall
     /// short, so an isolated failure of a trial at the optimum does not start exploring
     /// again.
     Median,
-    /// Their best: one episode at `R*` among the last `W` stops the exploring (the bonus
-    /// becomes the caution's trust region) until `W` episodes in a row fall short.
+    /// Their best (the default of [`Exploration::default`]): one episode at `R*` among
+    /// the last `W` stops the exploring (the bonus becomes the caution's trust region)
+    /// until `W` episodes in a row fall short. Under the median a trial that had just
+    /// found the optimum went on exploring for `W / 2` more episodes and often lost it.
     Best,
 }
 
@@ -137,7 +140,7 @@ impl Default for Exploration {
             best_return: 0.0,
             window: 5,
             caution: CAUTION,
-            regret: Regret::Median,
+            regret: Regret::Best,
         }
     }
 }
@@ -172,12 +175,19 @@ impl Exploration {
     /// The bonus' weight `κ G − ρ` after episodes with `returns` (0 before the first;
     /// negative, a penalty on novelty, once the regret is below `ρ / κ`).
     pub fn weight(&self, returns: &[f64]) -> f64 {
+        self.scaled_weight(returns, 1.0)
+    }
+
+    /// The weight `κ G − ρ S` with the caution in units of the returns' scale `S`
+    /// ([`crate::rl::return_scale`], when the learner normalises its rewards; `S = 1`
+    /// is [`Self::weight`]).
+    pub fn scaled_weight(&self, returns: &[f64], scale: f64) -> f64 {
         let recent = &returns[returns.len().saturating_sub(self.window)..];
         if recent.is_empty() {
             return 0.0;
         }
         let stat = self.regret.of(recent);
-        self.kappa * (self.best_return - stat).max(0.0) - self.caution
+        self.kappa * (self.best_return - stat).max(0.0) - self.caution * scale
     }
 
     /// The bonus of one stage: `weight σ(u(a))` over the stage's `tried` actions (inside or

@@ -39,6 +39,7 @@ mod models;
 mod optimism;
 mod planning;
 mod restore;
+mod scaled;
 mod trial;
 
 pub mod archive;
@@ -67,4 +68,5 @@ pub use log::{
 pub use model::{FixedModel, ModelKind, OnlineModel, UserModel};
 pub use optimism::Optimism;
 pub use restore::Restored;
+pub use scaled::return_scale;
 pub use trial::{Trial, TrialEvent, TrialOptions, TrialReport, load_trials};

@@ -14,6 +14,7 @@ use crate::rl::exploration::NoveltyBonus;
 use crate::rl::learner::OnlineLearner;
 use crate::rl::log::EpisodeRecord;
 use crate::rl::optimism::{Hallucinated, PaddedReward, hallucinated_bounds};
+use crate::rl::scaled::{ScaledReward, return_scale};
 use crate::task::{ActionBounds, DecomposedTask, Reward};
 
 /// A process model as the planner sees it within one plan.
@@ -103,7 +104,7 @@ impl OnlineLearner {
             return Ok((first..end).map(|_| None).collect());
         };
         let returns: Vec<f64> = self.history.iter().map(|r| r.total_reward).collect();
-        let weight = exploration.weight(&returns);
+        let weight = exploration.scaled_weight(&returns, self.reward_scale());
         (first..end)
             .map(|k| {
                 if self.bounds[k].dim() == 0 {
@@ -126,6 +127,16 @@ impl OnlineLearner {
                     .map(Some)
             })
             .collect()
+    }
+
+    /// The scale `S` the planner divides the rewards by: the spread of the past returns
+    /// with [`LearnerConfig::normalize_rewards`](crate::rl::LearnerConfig::normalize_rewards), 1 otherwise.
+    fn reward_scale(&self) -> f64 {
+        if !self.config.normalize_rewards {
+            return 1.0;
+        }
+        let returns: Vec<f64> = self.history.iter().map(|r| r.total_reward).collect();
+        return_scale(&returns)
     }
 
     /// The models and bounds the planner sees for the processes of `window`: each
@@ -199,12 +210,19 @@ impl OnlineLearner {
             })
             .collect();
         // The last state's reward (a terminal one) stays on the window's last state.
-        let rewards = (first..=end)
+        let factor = 1.0 / self.reward_scale();
+        let state_rewards: Vec<Option<ScaledReward<'_>>> = (first..=end)
             .map(|k| match k {
-                k if k == end && end >= n_proc => task.planning_reward(n_proc),
-                k if k < n_proc => task.planning_reward(k),
+                k if k == end && end >= n_proc => {
+                    task.planning_reward(n_proc).map(|r| scaled(r, factor))
+                }
+                k if k < n_proc => task.planning_reward(k).map(|r| scaled(r, factor)),
                 _ => None,
             })
+            .collect();
+        let rewards = state_rewards
+            .iter()
+            .map(|r| r.as_ref().map(|r| r as &dyn Reward))
             .collect();
         let dims: Vec<usize> = (first..=end)
             .map(|k| self.state_dims[k.min(n_proc)])
@@ -224,12 +242,19 @@ impl OnlineLearner {
                     .map(|inner| PaddedReward { inner, extra })
             })
             .collect();
-        for (i, (bonus, pad)) in bonuses.iter().zip(&padded).enumerate() {
-            let reward = match (bonus, pad) {
-                (Some(b), _) => Some(b as &dyn Reward),
-                (None, Some(p)) => Some(p as &dyn Reward),
-                (None, None) => task.planning_stage_reward(window[i]),
-            };
+        let stage_rewards: Vec<Option<ScaledReward<'_>>> = bonuses
+            .iter()
+            .zip(&padded)
+            .enumerate()
+            .map(|(i, (bonus, pad))| match (bonus, pad) {
+                (Some(b), _) => Some(scaled(b, factor)),
+                (None, Some(p)) => Some(scaled(p, factor)),
+                (None, None) => task
+                    .planning_stage_reward(window[i])
+                    .map(|r| scaled(r, factor)),
+            })
+            .collect();
+        for (i, reward) in stage_rewards.iter().enumerate() {
             if let Some(r) = reward {
                 chain = chain.with_stage_reward(i, r)?;
             }
@@ -262,4 +287,9 @@ impl OnlineLearner {
         };
         Ok((chosen, (!random).then_some(plan.report)))
     }
+}
+
+/// `inner` multiplied by `factor` (the planner's reward in units of the returns' scale).
+fn scaled(inner: &dyn Reward, factor: f64) -> ScaledReward<'_> {
+    ScaledReward { inner, factor }
 }

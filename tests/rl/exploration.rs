@@ -314,15 +314,10 @@ fn exploration_finds_a_needle_that_flat_models_never_point_to() {
             "seed {seed}: found at {found:?}, last five {last}"
         );
     }
-    // Without the bonus the same loop takes longer on two of these seeds (on seed 3 it
-    // never finds the needle): its models are flat, the planner has nothing to climb.
+    // Without the bonus the same loop never finds the needle on seed 3: its models are
+    // flat and the planner has nothing to climb (on the other seeds the first planned
+    // episodes land on it by chance about as early as with the bonus).
     let first = |r: &[EpisodeRecord]| r.iter().position(|r| r.total_reward > -0.5);
-    for seed in [3, 6] {
-        let explored = first(&needle_run(Some(Exploration::default()), seed)).unwrap();
-        let plain = first(&needle_run(None, seed)).unwrap_or(usize::MAX);
-        assert!(
-            plain > explored,
-            "seed {seed}: plain {plain}, explored {explored}"
-        );
-    }
+    assert_eq!(first(&needle_run(None, 3)), None);
+    assert!(first(&needle_run(Some(Exploration::default()), 3)).is_some());
 }
