@@ -33,6 +33,10 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use crate::ensemble::{EpistemicPoint, MeanAndSpread};
+use crate::error::Result;
+use crate::model::ProcessModel;
+
 /// The floor of the noise variance relative to the targets' (module docs).
 const NOISE_FLOOR: f64 = 1e-12;
 /// The median of `χ²₁`.
@@ -230,4 +234,36 @@ impl PartialEq for SpreadCache {
     fn eq(&self, _: &Self) -> bool {
         true
     }
+}
+
+/// `model`'s mean at a point with `spread`'s `σ` and, on request, both Jacobians (the
+/// model checks the point before the spread reads it).
+pub(crate) fn epistemic_point(
+    model: &dyn ProcessModel,
+    spread: &DensitySpread,
+    x: &DVector<f64>,
+    with_jacobian: bool,
+) -> Result<EpistemicPoint> {
+    let p = model.predict_point(x, with_jacobian)?;
+    let (std, std_jacobian) = spread.at(x, with_jacobian);
+    Ok(EpistemicPoint {
+        mean: p.mean,
+        std,
+        mean_jacobian: p.jacobian,
+        std_jacobian,
+    })
+}
+
+/// `model`'s means at several points with `spread`'s `σ` (as [`epistemic_point`]).
+pub(crate) fn epistemic_points(
+    model: &dyn ProcessModel,
+    spread: &DensitySpread,
+    inputs: &[DVector<f64>],
+) -> Result<Vec<MeanAndSpread>> {
+    let means = model.predict_points(inputs)?;
+    Ok(means
+        .into_iter()
+        .zip(inputs)
+        .map(|(m, x)| (m, spread.at(x, false).0))
+        .collect())
 }

@@ -10,7 +10,7 @@
 
 use nalgebra::DVector;
 
-use crate::density::DensitySpread;
+use crate::density::{self, DensitySpread};
 use crate::ensemble::{EpistemicPoint, MeanAndSpread};
 use crate::error::Result;
 use crate::model::ProcessModel;
@@ -18,19 +18,12 @@ use crate::nn::model::NnModel;
 
 impl NnModel {
     /// The network's mean and the density spread `σ` of its samples at a point, with
-    /// their Jacobians on request (module docs).
+    /// their Jacobians on request.
     ///
     /// # Errors
     /// As [`ProcessModel::predict_point`].
     pub fn epistemic_point(&self, x: &DVector<f64>, with_jacobian: bool) -> Result<EpistemicPoint> {
-        let p = self.predict_point(x, with_jacobian)?;
-        let (std, std_jacobian) = self.density_spread().at(x, with_jacobian);
-        Ok(EpistemicPoint {
-            mean: p.mean,
-            std,
-            mean_jacobian: p.jacobian,
-            std_jacobian,
-        })
+        density::epistemic_point(self, self.density_spread(), x, with_jacobian)
     }
 
     /// The mean and spread at several points (as [`Self::epistemic_point`], without
@@ -39,13 +32,7 @@ impl NnModel {
     /// # Errors
     /// As [`ProcessModel::predict_points`].
     pub fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<MeanAndSpread>> {
-        let means = self.predict_points(inputs)?;
-        let spread = self.density_spread();
-        Ok(means
-            .into_iter()
-            .zip(inputs)
-            .map(|(m, x)| (m, spread.at(x, false).0))
-            .collect())
+        density::epistemic_points(self, self.density_spread(), inputs)
     }
 
     /// The spread over the stored samples (computed once per data set).
