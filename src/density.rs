@@ -27,8 +27,8 @@
 //! that never vary (`V_d = 0`) have `σ_d = 0`.
 //!
 //! [`DensitySpread`] is built once per data set (`O(N² D)`, the nearest neighbours) and
-//! answers a query in `O(N D)`. It is the epistemic part of [`crate::Lwr`] and of a single
-//! [`crate::NnModel`] (for [`crate::rl::Optimism`] and the episode log); an
+//! answers a query in `O(N D)`. It is the epistemic part of [`crate::lwr::Lwr`] and of a single
+//! [`crate::nn::NnModel`] (for [`crate::rl::Optimism`] and the episode log); an
 //! [`crate::Ensemble`]'s is its members' disagreement instead.
 
 use nalgebra::{DMatrix, DVector};
