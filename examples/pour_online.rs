@@ -135,8 +135,8 @@ pub struct Args {
     /// penalty on untried actions (default: the preset's; 0: none).
     #[arg(long)]
     caution: Option<f64>,
-    /// The statistic of the last returns behind the exploration's regret: mean or median
-    /// (default: the preset's).
+    /// The statistic of the last returns behind the exploration's regret: mean, median or
+    /// best (default: the preset's, best).
     #[arg(long)]
     regret: Option<nnddp::rl::Regret>,
     /// The networks as an ensemble of this many members (`nnddp::Ensemble`; default: one

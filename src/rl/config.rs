@@ -87,7 +87,8 @@ pub struct LearnerConfig {
     /// Plan on the rewards divided by the spread of the past returns
     /// ([`return_scale`](crate::rl::return_scale)), so that the planners' tolerances, the
     /// reference states' pull and the exploration's caution are in the returns' units and
-    /// a task's rewards may be in any (paper: off).
+    /// a task's rewards may be in any (paper: off). The plans' values in the episode log
+    /// are in those units too.
     #[serde(default)]
     pub normalize_rewards: bool,
 }
