@@ -92,19 +92,20 @@ impl OnlineLearner {
     }
 
     /// The exploration bonus of each stage `first … end−1` with an action (over the
-    /// stage's actions in the history, weighted by `κ` times the recent regret), holding the task's stage reward; `None` elsewhere or without
+    /// stage's actions in the history, weighted by `κ G − ρ S` with `scale` the returns'
+    /// `S`), holding the task's stage reward; `None` elsewhere or without
     /// [`LearnerConfig::exploration`](crate::rl::LearnerConfig::exploration).
     fn exploration_bonuses<'t>(
         &self,
         task: &'t dyn DecomposedTask,
-        first: usize,
-        end: usize,
+        (first, end): (usize, usize),
+        scale: f64,
     ) -> Result<Vec<Option<NoveltyBonus<'t>>>> {
         let Some(exploration) = self.config.exploration else {
             return Ok((first..end).map(|_| None).collect());
         };
         let returns: Vec<f64> = self.history.iter().map(|r| r.total_reward).collect();
-        let weight = exploration.scaled_weight(&returns, self.reward_scale());
+        let weight = exploration.scaled_weight(&returns, scale);
         (first..end)
             .map(|k| {
                 if self.bounds[k].dim() == 0 {
@@ -210,7 +211,8 @@ impl OnlineLearner {
             })
             .collect();
         // The last state's reward (a terminal one) stays on the window's last state.
-        let factor = 1.0 / self.reward_scale();
+        let scale = self.reward_scale();
+        let factor = 1.0 / scale;
         let state_rewards: Vec<Option<ScaledReward<'_>>> = (first..=end)
             .map(|k| match k {
                 k if k == end && end >= n_proc => {
@@ -231,7 +233,7 @@ impl OnlineLearner {
         if self.config.mean_propagation {
             chain = chain.with_mean_propagation();
         }
-        let bonuses = self.exploration_bonuses(task, first, end)?;
+        let bonuses = self.exploration_bonuses(task, (first, end), scale)?;
         let padded: Vec<Option<PaddedReward<'_>>> = window
             .iter()
             .zip(&bounds)
