@@ -33,9 +33,9 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::ensemble::{EpistemicPoint, MeanAndSpread};
 use crate::error::Result;
 use crate::model::ProcessModel;
+use crate::model::{EpistemicPoint, MeanAndSpread};
 
 /// The floor of the noise variance relative to the targets' (module docs).
 const NOISE_FLOOR: f64 = 1e-12;

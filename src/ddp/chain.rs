@@ -22,7 +22,6 @@ use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 
 use crate::ddp::criterion::Criterion;
-use crate::ddp::rollout_check::check_prediction;
 use crate::error::{Error, Result, check_dim, check_finite};
 use crate::gaussian::{CovStructure, Gaussian};
 use crate::model::ProcessModel;
@@ -439,4 +438,15 @@ pub(crate) fn stage_input(mean: &DVector<f64>, cov: &DMatrix<f64>, a: &DVector<f
     let mut c = DMatrix::zeros(dx + da, dx + da);
     c.view_mut((0, 0), (dx, dx)).copy_from(cov);
     Gaussian::trusted(m, c)
+}
+
+/// Process `k`'s predicted mean is finite (the message is formatted only on failure: this
+/// runs at every step of every rollout).
+pub(crate) fn check_prediction(k: usize, mean: &DVector<f64>) -> Result<()> {
+    if mean.iter().all(|v| v.is_finite()) {
+        return Ok(());
+    }
+    Err(Error::NonFinite {
+        what: format!("prediction of process {k}"),
+    })
 }

@@ -119,14 +119,3 @@ impl Chain<'_> {
         Ok(steps)
     }
 }
-
-/// Process `k`'s predicted mean is finite (the message is formatted only on failure: this
-/// runs at every step of every rollout).
-pub(crate) fn check_prediction(k: usize, mean: &DVector<f64>) -> Result<()> {
-    if mean.iter().all(|v| v.is_finite()) {
-        return Ok(());
-    }
-    Err(Error::NonFinite {
-        what: format!("prediction of process {k}"),
-    })
-}

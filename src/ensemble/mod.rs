@@ -50,6 +50,8 @@ mod epistemic;
 mod prior;
 pub use prior::Prior;
 
+pub use crate::model::{EpistemicPoint, MeanAndSpread};
+
 use crate::error::{Error, Result, check_dim};
 use crate::gaussian::Gaussian;
 use crate::model::{
@@ -78,24 +80,6 @@ pub struct SplitPrediction {
     /// `E`, the covariance of the members' means.
     pub epistemic: DMatrix<f64>,
 }
-
-/// The members' disagreement at a point input, per output dimension
-/// ([`Ensemble::epistemic_point`]).
-#[derive(Debug, Clone, PartialEq)]
-pub struct EpistemicPoint {
-    /// The mixture's mean `m̄`.
-    pub mean: DVector<f64>,
-    /// `σ_j = √E_jj`, the members' standard deviation about `m̄_j`.
-    pub std: DVector<f64>,
-    /// `∂m̄/∂x` (`D_y × D_x`), when requested.
-    pub mean_jacobian: Option<DMatrix<f64>>,
-    /// `∂σ/∂x` (`D_y × D_x`), when requested: row `j` is `Σ_k (m_kj − m̄_j)(J_kj − J̄_j) /
-    /// (K σ_j)`, zero where `σ_j = 0`.
-    pub std_jacobian: Option<DMatrix<f64>>,
-}
-
-/// The members' mean `m̄` and spread `σ` at one point ([`Ensemble::epistemic_points`]).
-pub type MeanAndSpread = (DVector<f64>, DVector<f64>);
 
 /// An ensemble of `K ≥ 2` learned models of one kind, predicting their mixture (see the
 /// module docs).

@@ -87,7 +87,7 @@ impl Lwr {
         check_dim("Jacobian weight rows", self.output_dim, weight.nrows())?;
         check_dim("Jacobian weight columns", self.input_dim, weight.ncols())?;
         if self.params.gradient == LwrGradient::Exact {
-            return crate::adjoint::differenced_weight_adjoint(x, weight, |at, seed| {
+            return crate::model::differenced_weight_adjoint(x, weight, |at, seed| {
                 self.moment_adjoint(at, seed)
             });
         }

@@ -13,9 +13,9 @@
 use nalgebra::DVector;
 
 use crate::density::{self, DensitySpread};
-use crate::ensemble::{EpistemicPoint, MeanAndSpread};
 use crate::error::Result;
 use crate::lwr::Lwr;
+use crate::model::{EpistemicPoint, MeanAndSpread};
 
 impl Lwr {
     /// The mean and the posterior spread of the local mean `σ` ([`crate::density`]) at a

@@ -11,8 +11,8 @@ use nalgebra::{DMatrix, DVector};
 use rand::RngExt;
 
 use crate::linalg::{Isa, Op, add_w_x, gemm, set_wt_e};
+use crate::nn::loss::Loss;
 use crate::nn::mlp::Mlp;
-use crate::nn::train::Loss;
 
 /// Gradients of one minibatch, per layer (weights, bias).
 pub(crate) type Grads = Vec<(DMatrix<f64>, DVector<f64>)>;

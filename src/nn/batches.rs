@@ -5,7 +5,7 @@
 use rand::seq::SliceRandom;
 
 use crate::model::FitStopReason;
-use crate::nn::train::StopRule;
+use crate::nn::stop::StopRule;
 
 /// Minibatches drawn without replacement, reshuffled at every pass over the data.
 pub(crate) struct Batches {

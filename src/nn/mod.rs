@@ -78,12 +78,14 @@ mod backprop;
 mod batch;
 mod batches;
 mod crossfit;
+mod loss;
 mod mlp;
 mod model;
 mod optim;
 mod params;
 mod propagate;
 mod scaling;
+mod stop;
 mod train;
 
 pub use affine::Affine;

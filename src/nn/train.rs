@@ -33,125 +33,15 @@ use std::time::Instant;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use crate::check::{Interval, UNIT_OPEN, at_least, at_most, in_range, join, non_negative};
+use crate::check::{Interval, at_least, in_range, join, non_negative};
 use crate::error::{Error, Result};
 use crate::model::FitStopReason;
 use crate::nn::backprop::Workspace;
 use crate::nn::batches::{Batches, Stopper};
+pub use crate::nn::loss::Loss;
 use crate::nn::mlp::Mlp;
 pub use crate::nn::optim::{Optimizer, OptimizerState};
-
-/// The training objective.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub enum Loss {
-    /// Mean squared error.
-    Squared,
-    /// Eq. 23 with the given `β ∈ (0, 1)`: under-prediction costs `1/β` times more.
-    Asymmetric {
-        /// Weight of over-prediction.
-        beta: f64,
-    },
-}
-
-impl Loss {
-    /// Loss value and `∂L/∂prediction` for predictions `f` and targets `y` (`D × N`).
-    #[cfg(test)]
-    pub(crate) fn value_and_grad(&self, f: &DMatrix<f64>, y: &DMatrix<f64>) -> (f64, DMatrix<f64>) {
-        let mut grad = DMatrix::zeros(f.nrows(), f.ncols());
-        let l = self.value_and_grad_into(f, y, &mut grad);
-        (l, grad)
-    }
-
-    /// Loss value, with `∂L/∂prediction` written into `grad` (same shape as `f`).
-    pub(crate) fn value_and_grad_into(
-        &self,
-        f: &DMatrix<f64>,
-        y: &DMatrix<f64>,
-        grad: &mut DMatrix<f64>,
-    ) -> f64 {
-        let scale = 1.0 / (f.len() as f64);
-        let mut total = 0.0;
-        for ((g, &fv), &yv) in grad.iter_mut().zip(f.iter()).zip(y.iter()) {
-            let e = yv - fv;
-            let (l, dl_de) = match *self {
-                Loss::Squared => (e * e, 2.0 * e),
-                Loss::Asymmetric { .. } if e >= 0.0 => (e * e, 2.0 * e),
-                Loss::Asymmetric { beta } => (beta * e * e, 2.0 * beta * e),
-            };
-            total += l;
-            *g = -dl_de * scale;
-        }
-        total * scale
-    }
-
-    fn validate(&self) -> Result<()> {
-        match *self {
-            Loss::Asymmetric { beta } => in_range("beta", beta, UNIT_OPEN),
-            Loss::Squared => Ok(()),
-        }
-    }
-}
-
-/// When a training call ends before its update limit.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub enum StopRule {
-    /// Never early: always `max_updates` updates.
-    None,
-    /// The authors' early stop (module docs): the moving std-dev of the window loss falls
-    /// below `stop_std`.
-    LossSpread {
-        /// Rate of the loss moving average (0.4).
-        ema_alpha: f64,
-        /// Stop once the moving std-dev of the loss is below this (1e-3).
-        stop_std: f64,
-        /// Initial moving std-dev, as a multiple of `stop_std` (2).
-        init_std_factor: f64,
-    },
-    /// Convergence of the objective with a halving step size (module docs).
-    Plateau {
-        /// Smallest relative improvement per window that counts as progress.
-        rel_tol: f64,
-        /// Step halvings before a stall means "converged".
-        halvings: u32,
-        /// A data loss below this has converged outright (what is left to gain is the
-        /// weight decay of weights the fit does not need).
-        abs_tol: f64,
-    },
-}
-
-impl StopRule {
-    /// The authors' rule with their constants.
-    pub const PAPER: StopRule = StopRule::LossSpread {
-        ema_alpha: 0.4,
-        stop_std: 1e-3,
-        init_std_factor: 2.0,
-    };
-
-    fn validate_at(&self, path: &str) -> Result<()> {
-        let at = |name: &str| join(path, name);
-        match *self {
-            StopRule::None => Ok(()),
-            StopRule::LossSpread {
-                ema_alpha,
-                stop_std,
-                init_std_factor,
-            } => {
-                in_range(&at("ema_alpha"), ema_alpha, Interval::open_closed(0.0, 1.0))?;
-                non_negative(&at("stop_std"), stop_std)?;
-                non_negative(&at("init_std_factor"), init_std_factor)
-            }
-            StopRule::Plateau {
-                rel_tol,
-                halvings,
-                abs_tol,
-            } => {
-                in_range(&at("rel_tol"), rel_tol, UNIT_OPEN)?;
-                at_most(&at("halvings"), halvings as usize, 60)?;
-                non_negative(&at("abs_tol"), abs_tol)
-            }
-        }
-    }
-}
+pub use crate::nn::stop::StopRule;
 
 /// Training hyper-parameters; [`Default`] is the on-line learner's preset,
 /// [`TrainParams::paper`] the authors' (module docs).

@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
-pub use crate::pour::outcome::{OutcomeReward, TaskSettings};
+use crate::pour::outcome::{StateLayout, TaskSettings};
 
 /// Everything that defines a pouring episode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -251,27 +251,6 @@ impl Default for FlowControl {
             vibration_frequency: 8.0,
             max_angle: 2.4,
             hold_fraction: 0.04,
-        }
-    }
-}
-
-/// Which state vectors the task reports.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-pub enum StateLayout {
-    /// Dimensions (2, 3, 5, 4, 2), docs/method.md §8.
-    #[default]
-    Compact,
-    /// Dimensions (12, 13, 16, 4, 2): the receiver pose replaced by its mouth's 4 corners,
-    /// and the pour position's `y` added.
-    Redundant,
-}
-
-impl StateLayout {
-    /// `[dim x_0, …, dim x_4]`.
-    pub fn dims(self) -> &'static [usize; 5] {
-        match self {
-            StateLayout::Compact => &[2, 3, 5, 4, 2],
-            StateLayout::Redundant => &[12, 13, 16, 4, 2],
         }
     }
 }

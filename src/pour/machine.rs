@@ -8,7 +8,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::pour::config::{FlowControl, Motion, TaskSettings};
+use crate::pour::config::{FlowControl, Motion};
+use crate::pour::outcome::TaskSettings;
 
 /// The grip point and the cup's tilt.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -62,12 +62,11 @@ mod task;
 mod validate;
 
 pub use config::{
-    FlowControl, Geometry, MAX_PARTICLES, MAX_STEPS_PER_PHASE, Material, Motion, OutcomeReward,
-    PourConfig, Solver, StateLayout, TaskSettings,
+    FlowControl, Geometry, MAX_PARTICLES, MAX_STEPS_PER_PHASE, Material, Motion, PourConfig, Solver,
 };
 pub use error::SimulationError;
 pub use machine::{FlowStatus, FlowStop, GripperPose, Phase, StateMachine};
-pub use outcome::{SPILLED_PARTICLES, spilled_particles};
+pub use outcome::{OutcomeReward, SPILLED_PARTICLES, StateLayout, TaskSettings};
 pub use record::{EpisodeSummary, Frame};
 pub use scene::Place;
 pub use task::PourTask;

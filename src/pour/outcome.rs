@@ -22,18 +22,31 @@ use serde::{Deserialize, Serialize};
 
 use crate::check::{all_positive, non_negative};
 use crate::error::{Error, Result};
-use crate::pour::config::StateLayout;
 use crate::task::{ClosureReward, QuadraticReward};
 
 /// The name of the pouring task's spilled-particle count among an episode's outcomes
 /// ([`crate::task::DecomposedTask::outcome`]).
 pub const SPILLED_PARTICLES: &str = "spilled_particles";
 
-/// Particles an episode of the pouring task spilled, from its record: the failure count
-/// its studies report (`rl::study::summarise_arm`, feature `stats`). `None` for a record of another
-/// task.
-pub fn spilled_particles(r: &crate::rl::EpisodeRecord) -> Option<f64> {
-    r.outcome(SPILLED_PARTICLES)
+/// Which state vectors the task reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum StateLayout {
+    /// Dimensions (2, 3, 5, 4, 2), docs/method.md §8.
+    #[default]
+    Compact,
+    /// Dimensions (12, 13, 16, 4, 2): the receiver pose replaced by its mouth's 4 corners,
+    /// and the pour position's `y` added.
+    Redundant,
+}
+
+impl StateLayout {
+    /// `[dim x_0, …, dim x_4]`.
+    pub fn dims(self) -> &'static [usize; 5] {
+        match self {
+            StateLayout::Compact => &[2, 3, 5, 4, 2],
+            StateLayout::Redundant => &[12, 13, 16, 4, 2],
+        }
+    }
 }
 
 /// The reward on the outcome `x4 = (a_rcv, a_spill)`.

@@ -14,7 +14,7 @@ use crate::rl::optimism::Optimism;
 ///
 /// Three presets: [`LearnerConfig::paper`], the authors' loop (to reproduce Section IV);
 /// [`Default`], the same with the models' error bars calibrated on-line against the run's
-/// one-step checks (what `pour_online` runs); and [`LearnerConfig::receding_horizon`],
+/// one-step checks (the default learner); and [`LearnerConfig::receding_horizon`],
 /// for time-stepped control (docs/control.md).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LearnerConfig {

@@ -30,12 +30,9 @@
 //! in the returns' units. The caution `ρ` makes the weight negative once `G < ρ S / κ`: a trial at
 //! `R*` then pays for leaving its tried actions, a trust region around them. Without it
 //! the planner of a healthy trial would leave the incumbent for any untried action the
-//! models rate a hair better; on one test seed (517) a corner plan, rated
-//! −0.046 against −0.049 at the incumbent (which had poured spill-free for 50 episodes),
-//! spilled 8 particles (`docs/model-learning.md`, "Exploration where the data are thin").
-//! (A constant scale, the standard deviation of the past returns, kept a
-//! healthy trial exploring to its end: on the tuning seeds 200 and 201 its last 20
-//! episodes scored −3.4 and −1.3 against −0.004 and −0.002 without it.) The bonus needs
+//! models rate a hair better: on pouring, a corner plan rated a hair above an incumbent
+//! that had poured spill-free for 50 episodes spilled 8 particles (`docs/model-learning.md`,
+//! "Exploration where the data are thin"). The bonus needs
 //! no model internals, so it serves LWR and the networks alike; `σ_k` does not depend on
 //! the observed returns, so a flat model gets the same push as a misleading one. It is for
 //! decomposed tasks planned to their end, whose stages each choose one action per episode;
@@ -96,7 +93,7 @@ pub enum Regret {
 impl std::str::FromStr for Regret {
     type Err = Error;
 
-    /// `mean`, `median` or `best` (what `pour_online --regret` takes).
+    /// `mean`, `median` or `best`.
     fn from_str(s: &str) -> Result<Self> {
         match s {
             "mean" => Ok(Regret::Mean),

@@ -42,16 +42,7 @@ mod restore;
 mod scaled;
 mod trial;
 
-pub mod archive;
 pub mod checkpoint;
-#[cfg(feature = "stats")]
-pub mod report;
-#[cfg(feature = "stats")]
-pub mod stats;
-#[cfg(feature = "stats")]
-pub mod study;
-#[cfg(feature = "stats")]
-mod tost;
 
 pub use act::StagePlan;
 pub use calibration::{Calibration, MAX_NOISE_SCALE, MIN_NOISE_SCALE, WIDENING_QUANTILE};

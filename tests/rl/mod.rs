@@ -365,10 +365,8 @@ fn the_loop_drives_the_pouring_simulation() {
     assert_eq!(learner.models()[1].input_dim(), 5);
 }
 mod act;
-mod archive;
 mod calibration;
 mod exploration;
 mod optimism;
 mod reliability;
-mod stats;
 mod trial;

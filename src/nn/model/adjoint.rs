@@ -23,9 +23,10 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::adjoint::{differenced_weight_adjoint, nearest_psd_adjoint};
+use crate::adjoint::nearest_psd_adjoint;
 use crate::error::{Result, check_dim};
 use crate::gaussian::{CovStructure, Gaussian};
+use crate::model::differenced_weight_adjoint;
 use crate::model::{MomentAdjoint, ProcessModel, no_adjoint};
 use crate::nn::model::NnModel;
 use crate::nn::model::scale_gaussian;

@@ -11,9 +11,9 @@
 use nalgebra::DVector;
 
 use crate::density::{self, DensitySpread};
-use crate::ensemble::{EpistemicPoint, MeanAndSpread};
 use crate::error::Result;
 use crate::model::ProcessModel;
+use crate::model::{EpistemicPoint, MeanAndSpread};
 use crate::nn::model::NnModel;
 
 impl NnModel {

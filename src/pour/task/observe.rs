@@ -3,7 +3,7 @@
 
 use nalgebra::DVector;
 
-use crate::pour::config::StateLayout;
+use crate::pour::outcome::StateLayout;
 use crate::pour::scene::Scene;
 use crate::pour::task::PourTask;
 

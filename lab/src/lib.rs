@@ -1,0 +1,53 @@
+//! The lab: what studies [`nnddp`] rather than what it is.
+//!
+//! A study runs an on-line learner for several trials (seeds `seed + K`), each trial a
+//! resumable [`nnddp::rl::Trial`], and compares arms (models, planners, settings) on their
+//! learning curves and late episodes. This crate holds the apparatus:
+//!
+//! * [`archive`]: a study arm's compact CSV archive, from which every table is recomputed;
+//! * [`stats`]: bootstrap intervals of means, paired t and Wilcoxon tests, Holm's
+//!   correction and the paired TOST of equivalence;
+//! * [`study`]: per-arm summaries and the smoothed learning curves of the paper's Figs. 7-8;
+//! * [`report`]: the tables of `RESULTS.md`, rendered from archived arms in place;
+//! * [`pour`]: the pouring study's harness (trials in parallel, merge, compare), behind the
+//!   `pour_study` binary and the library's `pour_online` example.
+//!
+//! The crate is not published; the library does not depend on it.
+
+pub mod archive;
+pub mod pour;
+pub mod report;
+pub mod stats;
+pub mod study;
+mod tost;
+
+use nnddp::{Error, Result};
+
+/// The result type of the lab's command-line programs and harnesses.
+pub type AppResult<T = ()> = std::result::Result<T, Box<dyn std::error::Error>>;
+
+/// Checks that every value is finite, naming `what` in the error.
+pub(crate) fn check_finite<'a>(
+    what: &str,
+    values: impl IntoIterator<Item = &'a f64>,
+) -> Result<()> {
+    if values.into_iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::NonFinite {
+            what: what.to_string(),
+        })
+    }
+}
+
+/// Checks that `v` is a positive finite number, naming it `name` in the error.
+pub(crate) fn check_positive(name: &str, v: f64) -> Result<()> {
+    if v > 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            name,
+            format!("{v} is not a positive number"),
+        ))
+    }
+}
