@@ -27,8 +27,8 @@ use nnddp::ddp::{
 use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward};
 use nnddp::{Gaussian, ProcessModel};
 
-/// The result type of `main`.
-type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
+/// The result type of `main`: an error prints its message and causes, not its debug form.
+type AppResult<T = ()> = anyhow::Result<T>;
 
 #[derive(Parser)]
 #[command(about = "Multi-criteria DDP and CEM on a nonlinear toy chain")]

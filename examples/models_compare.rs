@@ -17,8 +17,8 @@ use nnddp::{Gaussian, LearningModel, ProcessModel};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 
-/// The result type of `main`.
-type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
+/// The result type of `main`: an error prints its message and causes, not its debug form.
+type AppResult<T = ()> = anyhow::Result<T>;
 
 #[derive(Parser)]
 #[command(about = "NN vs LWR on toy problems")]
@@ -110,7 +110,7 @@ fn slice(
 fn main() -> AppResult {
     let args = Args::parse();
     if args.samples < 3 {
-        return Err("--samples must be at least 3".into());
+        anyhow::bail!("--samples must be at least 3");
     }
     let out = prepare(&args.out)?;
     let mut panels = Vec::new();

@@ -18,8 +18,8 @@ use nnddp::nn::{NnModel, NnParams, Optimizer};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 
-/// The result type of `main`.
-type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
+/// The result type of `main`: an error prints its message and causes, not its debug form.
+type AppResult<T = ()> = anyhow::Result<T>;
 
 #[derive(Parser)]
 #[command(about = "Fig. 4: an error network on heteroscedastic noise")]
@@ -92,7 +92,7 @@ fn coverage(model: &NnModel, data: &[(f64, f64)]) -> AppResult<f64> {
 fn main() -> AppResult {
     let args = Args::parse();
     if !(args.beta > 0.0 && args.beta < 1.0) {
-        return Err("--beta must be in (0, 1)".into());
+        anyhow::bail!("--beta must be in (0, 1)");
     }
     let out = prepare(&args.out)?;
     let samples = data(args.seed);

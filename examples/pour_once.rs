@@ -12,8 +12,8 @@ use nnddp::plot::plotters::prelude::*;
 use nnddp::pour::{Frame, Place, PourConfig, PourTask, StateLayout};
 use nnddp::task::DecomposedTask;
 
-/// The result type of `main`.
-type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
+/// The result type of `main`: an error prints its message and causes, not its debug form.
+type AppResult<T = ()> = anyhow::Result<T>;
 
 #[derive(Parser)]
 #[command(about = "Run and draw one pouring episode")]

@@ -12,8 +12,8 @@ use nnddp::plot::{BLUE_, GREEN_, ORANGE_, Panel, Series, draw_panels, prepare_ou
 use nnddp::pour::sweep::{PourActions, SweepCell, SweepEpisode, summarise, sweep};
 use nnddp::pour::{PourConfig, StateLayout};
 
-/// The result type of `main`.
-type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
+/// The result type of `main`: an error prints its message and causes, not its debug form.
+type AppResult<T = ()> = anyhow::Result<T>;
 
 #[derive(Parser)]
 #[command(about = "Sweep the pouring scene over grasp heights and lip positions")]

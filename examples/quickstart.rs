@@ -38,7 +38,7 @@ impl StepTask for PointMass {
     }
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let out = args
         .iter()

@@ -12,8 +12,8 @@ use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::{Distribution, Normal};
 
-/// The result type of `main`.
-type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
+/// The result type of `main`: an error prints its message and causes, not its debug form.
+type AppResult<T = ()> = anyhow::Result<T>;
 
 #[derive(Parser)]
 #[command(about = "Fig. 2: moments of a rectified Gaussian")]
@@ -35,7 +35,7 @@ struct Args {
 fn main() -> AppResult {
     let args = Args::parse();
     if !(args.sigma > 0.0 && args.sigma.is_finite()) || args.samples < 2 {
-        return Err("--sigma must be positive and --samples at least 2".into());
+        anyhow::bail!("--sigma must be positive and --samples at least 2");
     }
     let out = prepare(&args.out)?;
     let s = args.sigma * args.sigma;

@@ -23,7 +23,7 @@ use serde::Serialize;
 pub use figures::{Pose, write_outputs};
 
 /// The result type of the examples.
-pub type AppResult<T = ()> = Result<T, Box<dyn std::error::Error + Send + Sync>>;
+pub type AppResult<T = ()> = anyhow::Result<T>;
 
 /// The arms, in the order of every table and plot.
 pub const ARMS: [&str; 4] = ["nn", "lwr", "true", "random"];
@@ -170,7 +170,7 @@ impl<T: StepTask + 'static> Bench<T> {
         results.sort_by_key(|(i, _)| *i);
         results
             .into_iter()
-            .map(|(_, r)| r.map_err(Into::into))
+            .map(|(_, r)| r.map_err(anyhow::Error::msg))
             .collect()
     }
 }
@@ -275,10 +275,7 @@ pub fn planner(
             ))
         }
         other => {
-            return Err(format!(
-                "unknown planner {other:?} (ilqr, ddp, ddp+ilqr, cem or cem+ilqr)"
-            )
-            .into());
+            anyhow::bail!("unknown planner {other:?} (ilqr, ddp, ddp+ilqr, cem or cem+ilqr)");
         }
     };
     Ok((planner, setup))

@@ -25,8 +25,8 @@ use nnddp::rl::{
 };
 use nnddp::task::DecomposedTask;
 
-/// The result type of `main`.
-type AppResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
+/// The result type of `main`: an error prints its message and causes, not its debug form.
+type AppResult<T = ()> = anyhow::Result<T>;
 
 #[derive(Parser)]
 #[command(about = "On-line learning of the PR2 pouring task (Section V)")]
@@ -120,7 +120,9 @@ fn run<R: Pr2>(
         &["episode", "return", "poured", "spilled"],
         &rows,
     )?;
-    let reward = task.reward(3).ok_or("the robot task has a reward at x3")?;
+    let reward = task
+        .reward(3)
+        .ok_or_else(|| anyhow::anyhow!("the robot task has a reward at x3"))?;
     let fig11 = fig11::draw(
         &learner.models()[2],
         reward,
@@ -134,7 +136,7 @@ fn run<R: Pr2>(
 fn main() -> AppResult {
     let args = Args::parse();
     if args.episodes.is_empty() || args.episodes.contains(&0) {
-        return Err("--episodes needs one or more positive counts".into());
+        anyhow::bail!("--episodes needs one or more positive counts");
     }
     let out = prepare(&args.out)?;
     let (runs, robot_hours) = match &args.remote {
@@ -175,10 +177,9 @@ fn main() -> AppResult {
 
 /// One run on a robot behind the bridge at `addr` (docs/pr2-protocol.md).
 fn run_remote(addr: &str, args: &Args, out: &std::path::Path) -> AppResult<Vec<EpisodeRecord>> {
-    let token = args
-        .token
-        .as_deref()
-        .ok_or("--remote needs the bridge's token (--token or NNDDP_ROBOT_TOKEN)")?;
+    let token = args.token.as_deref().ok_or_else(|| {
+        anyhow::anyhow!("--remote needs the bridge's token (--token or NNDDP_ROBOT_TOKEN)")
+    })?;
     let robot = RemotePr2::connect(
         addr,
         SafetyBounds::default(),
@@ -217,7 +218,7 @@ fn run_simulated(args: &Args, out: &std::path::Path) -> AppResult<(Vec<Vec<Episo
     });
     let (mut all, mut robot_hours) = (Vec::new(), 0.0);
     for r in results {
-        let (records, seconds) = r?;
+        let (records, seconds) = r.map_err(anyhow::Error::msg)?;
         robot_hours += seconds / 3600.0;
         all.push(records);
     }

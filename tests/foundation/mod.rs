@@ -1,4 +1,5 @@
 mod api;
 mod gaussian;
 mod limits;
+mod modules;
 mod properties;

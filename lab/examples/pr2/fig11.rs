@@ -40,7 +40,7 @@ pub fn draw(
 ) -> AppResult<serde_json::Value> {
     let samples: Vec<Vec<f64>> = records.iter().map(|r| r.states[2].clone()).collect();
     if samples.len() < 3 {
-        return Err("Fig. 11 needs at least 3 episodes".into());
+        anyhow::bail!("Fig. 11 needs at least 3 episodes");
     }
     let medians: Vec<f64> = (0..samples[0].len())
         .map(|i| {
