@@ -16,14 +16,31 @@ fn drawing(e: impl std::fmt::Display) -> Error {
     Error::Io(std::io::Error::other(format!("drawing failed: {e}")))
 }
 
-/// Creates the output folder `out` and registers the bundled font under "sans-serif".
+/// Registers the bundled font under "sans-serif" (once per process; every drawing function
+/// here calls it, so text renders without a font on the machine).
+///
+/// # Errors
+/// The font not loading.
+pub fn register_font() -> Result<()> {
+    static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
+            .is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(drawing("the bundled DejaVu font could not be loaded"))
+    }
+}
+
+/// Creates the output folder `out` and registers the bundled font ([`register_font`]).
 ///
 /// # Errors
 /// I/O errors; the font not loading.
 pub fn prepare_output(out: &Path) -> Result<PathBuf> {
     std::fs::create_dir_all(out)?;
-    plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
-        .map_err(|_| drawing("the bundled DejaVu font could not be loaded"))?;
+    register_font()?;
     Ok(out.to_path_buf())
 }
 
@@ -98,6 +115,7 @@ pub fn draw_grid(
     columns: usize,
     panels: &[Panel],
 ) -> Result<()> {
+    register_font()?;
     let rows = panels.len().div_ceil(columns);
     let size = (panel_width * columns as u32, panel_height * rows as u32);
     let root = BitMapBackend::new(path, size).into_drawing_area();

@@ -10,21 +10,26 @@
 //! * [`study`]: per-arm summaries and the smoothed learning curves of the paper's Figs. 7-8;
 //! * [`report`]: the tables of `RESULTS.md`, rendered from archived arms in place;
 //! * [`pour`]: the pouring study's harness (trials in parallel, merge, compare), behind the
-//!   `pour_study` binary and the library's `pour_online` example.
+//!   `pour_study` binary and the `pour_online` example;
+//! * [`runner`]: studies of any time-stepped task — the networks, LWR, the true model and
+//!   random actions on the same seeds — from a configuration (the `step_study` binary), for
+//!   the built-in control tasks and a user's own.
 //!
 //! The crate is not published; the library does not depend on it.
 
 pub mod archive;
 pub mod pour;
 pub mod report;
+pub mod runner;
 pub mod stats;
 pub mod study;
 mod tost;
 
 use nnddp::{Error, Result};
 
-/// The result type of the lab's command-line programs and harnesses.
-pub type AppResult<T = ()> = std::result::Result<T, Box<dyn std::error::Error>>;
+/// The result type of the lab's command-line programs and harnesses: an error carries its
+/// message and causes, and prints them (not its debug form) when `main` returns it.
+pub type AppResult<T = ()> = anyhow::Result<T>;
 
 /// Checks that every value is finite, naming `what` in the error.
 pub(crate) fn check_finite<'a>(

@@ -2,6 +2,7 @@
 //! studies' statistics against closed forms and published values.
 
 mod archive;
+mod runner;
 mod stats;
 
 use nnddp::rl::{EpisodeRecord, Timings};

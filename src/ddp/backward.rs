@@ -15,8 +15,9 @@
 
 use nalgebra::DVector;
 
-use crate::ddp::chain::{Actions, Chain, Rollout, stage_input};
+use crate::ddp::chain::{Actions, Chain, Rollout};
 use crate::ddp::criterion::Criterion;
+use crate::ddp::forward::stage_input;
 use crate::error::Result;
 use crate::gaussian::Gaussian;
 

@@ -8,8 +8,9 @@
 //! candidate. The values are those of [`Chain::rollout`] and [`Chain::value`] per
 //! candidate, to rounding.
 
-use crate::ddp::chain::{Actions, Chain, Rollout, stage_input};
+use crate::ddp::chain::{Actions, Chain, Rollout};
 use crate::ddp::criterion::Criterion;
+use crate::ddp::forward::stage_input;
 use crate::error::Result;
 use crate::gaussian::{CovStructure, Gaussian};
 

@@ -1,5 +1,6 @@
 //! The decomposed task as the planner sees it: a chain of process models with action bounds
-//! and rewards, its forward pass (moment propagation) and its backward pass (gradients).
+//! and rewards; its forward pass (moment propagation) is in `forward.rs`, its backward pass
+//! (gradients) in `backward.rs`.
 //!
 //! Forward (docs/method.md §7): from `x_n ~ N(μ_n, Σ_n)`, each process gets the input
 //! `N([μ_k; a_k], blockdiag(Σ_k, 0))` (actions are deterministic) and returns
@@ -22,8 +23,8 @@ use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 
 use crate::ddp::criterion::Criterion;
-use crate::error::{Error, Result, check_dim, check_finite};
-use crate::gaussian::{CovStructure, Gaussian};
+use crate::error::{Error, Result, check_dim};
+use crate::gaussian::Gaussian;
 use crate::model::ProcessModel;
 use crate::task::{ActionBounds, Reward, RewardMoments};
 
@@ -39,11 +40,11 @@ pub struct Process<'a> {
 /// A chain of `N` processes over states `x_0 … x_N`, with rewards on the states.
 #[derive(Clone)]
 pub struct Chain<'a> {
-    state_dims: Vec<usize>,
-    processes: Vec<Process<'a>>,
-    rewards: Vec<Option<&'a dyn Reward>>,
-    stage_rewards: Vec<Option<&'a dyn Reward>>,
-    mean_only: bool,
+    pub(super) state_dims: Vec<usize>,
+    pub(super) processes: Vec<Process<'a>>,
+    pub(super) rewards: Vec<Option<&'a dyn Reward>>,
+    pub(super) stage_rewards: Vec<Option<&'a dyn Reward>>,
+    pub(super) mean_only: bool,
 }
 
 /// An action sequence `a_n … a_{N−1}` (empty vectors for stages without action).
@@ -254,143 +255,6 @@ impl<'a> Chain<'a> {
             .collect()
     }
 
-    /// The forward pass from stage `n`, state `x` and actions `a_n … a_{N−1}`.
-    ///
-    /// # Errors
-    /// As [`Chain::check_request`], and any model or reward error.
-    pub fn rollout(
-        &self,
-        n: usize,
-        x: &Gaussian,
-        actions: &[DVector<f64>],
-        with_jacobians: bool,
-    ) -> Result<Rollout> {
-        self.check_request(n, x, actions)?;
-        self.propagate(n, x, actions, with_jacobians, None)
-    }
-
-    /// The forward pass with the covariance of each predicted state `k = n+1 … N` replaced by
-    /// `covs[k − n − 1]` (in its reward and as the next model's input): the function that
-    /// [`Chain::gradient`] differentiates exactly.
-    ///
-    /// # Errors
-    /// As [`Chain::rollout`], and `covs` of the wrong number or shape.
-    pub fn rollout_with_covariances(
-        &self,
-        n: usize,
-        x: &Gaussian,
-        actions: &[DVector<f64>],
-        covs: &[DMatrix<f64>],
-    ) -> Result<Rollout> {
-        self.check_request(n, x, actions)?;
-        check_dim("frozen covariances", self.len() - n, covs.len())?;
-        for (i, c) in covs.iter().enumerate() {
-            let d = self.state_dims[n + 1 + i];
-            check_dim("frozen covariance rows", d, c.nrows())?;
-            check_dim("frozen covariance columns", d, c.ncols())?;
-            check_finite("frozen covariance", c.iter())?;
-        }
-        self.propagate(n, x, actions, false, Some(covs))
-    }
-
-    pub(crate) fn propagate(
-        &self,
-        n: usize,
-        x: &Gaussian,
-        actions: &[DVector<f64>],
-        with_jacobians: bool,
-        frozen: Option<&[DMatrix<f64>]>,
-    ) -> Result<Rollout> {
-        let mut states = Vec::with_capacity(self.len() - n + 1);
-        let mut jacobians = Vec::new();
-        let mut rewards = Vec::with_capacity(self.len() - n);
-        let mut stage_rewards = Vec::with_capacity(self.len() - n);
-        states.push(x.clone());
-        for (i, a) in actions.iter().enumerate() {
-            let k = n + i;
-            let current = states.last().expect("the start state is pushed first");
-            let input = stage_input(current.mean(), current.cov(), a);
-            stage_rewards.push(self.stage_reward_moments(k, &input)?);
-            let (next, reward, jacobian) =
-                self.step(k, &input, with_jacobians, frozen.map(|c| &c[i]))?;
-            jacobians.extend(jacobian);
-            rewards.push(reward);
-            states.push(next);
-        }
-        Ok(Rollout {
-            start: n,
-            states,
-            jacobians,
-            actions: actions.to_vec(),
-            rewards,
-            stage_rewards,
-        })
-    }
-
-    /// The moments of process `k`'s stage reward on its input, if it has one.
-    pub(crate) fn stage_reward_moments(
-        &self,
-        k: usize,
-        input: &Gaussian,
-    ) -> Result<Option<RewardMoments>> {
-        self.stage_rewards[k].map(|r| r.expected(input)).transpose()
-    }
-
-    /// Process `k` from `input`: the next state and its reward ([`Self::next_state`]) and,
-    /// when asked, the model's Jacobian. Under mean propagation a point input goes through
-    /// [`ProcessModel::predict_point`](crate::ProcessModel::predict_point): the covariance
-    /// would be dropped, so it is not computed.
-    pub(crate) fn step(
-        &self,
-        k: usize,
-        input: &Gaussian,
-        with_jacobian: bool,
-        frozen: Option<&DMatrix<f64>>,
-    ) -> Result<(Gaussian, Option<RewardMoments>, Option<DMatrix<f64>>)> {
-        let model = &self.processes[k].model;
-        if self.mean_only && frozen.is_none() && input.structure() == CovStructure::Zero {
-            let p = model.predict_point(input.mean(), with_jacobian)?;
-            let (next, reward) = self.next_point_state(k, p.mean)?;
-            return Ok((next, reward, p.jacobian));
-        }
-        let mut p = model.predict(input, with_jacobian)?;
-        let jacobian = p.jacobian.take();
-        let (next, reward) = self.next_state(k, p, frozen)?;
-        Ok((next, reward, jacobian))
-    }
-
-    /// State `k + 1` at process `k`'s predicted `mean` (checked finite), a point, and the
-    /// moments of its reward.
-    pub(crate) fn next_point_state(
-        &self,
-        k: usize,
-        mean: DVector<f64>,
-    ) -> Result<(Gaussian, Option<RewardMoments>)> {
-        check_prediction(k, &mean)?;
-        let next = Gaussian::trusted_point(mean);
-        let reward = self.rewards[k + 1].map(|r| r.expected(&next)).transpose()?;
-        Ok((next, reward))
-    }
-
-    /// State `k + 1` from process `k`'s prediction (checked finite; its covariance replaced
-    /// by `frozen`, or dropped under mean propagation) and the moments of its reward.
-    pub(crate) fn next_state(
-        &self,
-        k: usize,
-        p: crate::model::Prediction,
-        frozen: Option<&DMatrix<f64>>,
-    ) -> Result<(Gaussian, Option<RewardMoments>)> {
-        let cov = match frozen {
-            Some(c) => c.clone(),
-            None if self.mean_only => return self.next_point_state(k, p.mean),
-            None => p.cov,
-        };
-        check_prediction(k, &p.mean)?;
-        let next = Gaussian::trusted(p.mean, cov);
-        let reward = self.rewards[k + 1].map(|r| r.expected(&next)).transpose()?;
-        Ok((next, reward))
-    }
-
     /// The criterion value of a rollout: the sum of the criterion's terms on states
     /// `n+1 … N` and on the stage rewards of processes `n … N−1`.
     pub fn value(&self, criterion: Criterion, rollout: &Rollout) -> f64 {
@@ -424,29 +288,4 @@ impl<'a> Chain<'a> {
             None => value,
         }
     }
-}
-
-/// `N([μ; a], blockdiag(Σ, 0))`.
-pub(crate) fn stage_input(mean: &DVector<f64>, cov: &DMatrix<f64>, a: &DVector<f64>) -> Gaussian {
-    let (dx, da) = (mean.len(), a.len());
-    let mut m = DVector::zeros(dx + da);
-    m.rows_mut(0, dx).copy_from(mean);
-    m.rows_mut(dx, da).copy_from(a);
-    if cov.iter().all(|&v| v == 0.0) {
-        return Gaussian::trusted_point(m);
-    }
-    let mut c = DMatrix::zeros(dx + da, dx + da);
-    c.view_mut((0, 0), (dx, dx)).copy_from(cov);
-    Gaussian::trusted(m, c)
-}
-
-/// Process `k`'s predicted mean is finite (the message is formatted only on failure: this
-/// runs at every step of every rollout).
-pub(crate) fn check_prediction(k: usize, mean: &DVector<f64>) -> Result<()> {
-    if mean.iter().all(|v| v.is_finite()) {
-        return Ok(());
-    }
-    Err(Error::NonFinite {
-        what: format!("prediction of process {k}"),
-    })
 }

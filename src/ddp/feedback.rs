@@ -14,7 +14,8 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::ddp::chain::{Actions, Chain, stage_input};
+use crate::ddp::chain::{Actions, Chain};
+use crate::ddp::forward::stage_input;
 use crate::error::{Result, check_dim};
 use crate::gaussian::Gaussian;
 

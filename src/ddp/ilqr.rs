@@ -34,9 +34,10 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::ddp::box_qp::BoxQp;
-use crate::ddp::chain::{Chain, Rollout, stage_input};
+use crate::ddp::chain::{Chain, Rollout};
 use crate::ddp::criterion::Criterion;
 use crate::ddp::feedback::Feedback;
+use crate::ddp::forward::stage_input;
 pub use crate::ddp::ilqr_config::IlqrConfig;
 use crate::ddp::plan::{
     PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason,

@@ -47,6 +47,22 @@ pub trait Planner {
     fn plan(&self, chain: &Chain<'_>, request: &PlanRequest) -> Result<Plan>;
 }
 
+/// A boxed planner plans as the planner in the box (so that, e.g., [`crate::ddp::Refined`]
+/// can chain the planners a [`crate::ddp::PlannerConfig`] builds).
+impl<P: Planner + ?Sized> Planner for Box<P> {
+    fn name(&self) -> &'static str {
+        (**self).name()
+    }
+
+    fn criterion(&self) -> Criterion {
+        (**self).criterion()
+    }
+
+    fn plan(&self, chain: &Chain<'_>, request: &PlanRequest) -> Result<Plan> {
+        (**self).plan(chain, request)
+    }
+}
+
 /// The input of one planning call.
 #[derive(Debug, Clone)]
 pub struct PlanRequest {

@@ -23,7 +23,8 @@
 use nalgebra::{DMatrix, DVector};
 use rand::RngExt;
 
-use crate::ddp::chain::{Actions, Chain, stage_input};
+use crate::ddp::chain::{Actions, Chain};
+use crate::ddp::forward::stage_input;
 use crate::error::Result;
 
 /// The chosen reference states `r_{n+1} … r_N`, the actions that best link them, and the

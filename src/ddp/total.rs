@@ -21,8 +21,9 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::adjoint::split_stage_input;
-use crate::ddp::chain::{Actions, Chain, Rollout, stage_input};
+use crate::ddp::chain::{Actions, Chain, Rollout};
 use crate::ddp::criterion::Criterion;
+use crate::ddp::forward::stage_input;
 use crate::error::Result;
 use crate::gaussian::Gaussian;
 use crate::model::{MomentAdjoint, no_adjoint};

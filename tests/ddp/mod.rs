@@ -5,6 +5,7 @@ mod edited_rollouts;
 mod feedback;
 mod ilqr;
 mod planner;
+mod planner_config;
 mod reward;
 mod rules;
 mod total;

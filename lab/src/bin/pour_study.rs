@@ -112,7 +112,7 @@ fn run(args: &Args) -> AppResult<serde_json::Value> {
     let stuck = &study.summary["stuck_trials"];
     if args.require_optimum && stuck.as_array().is_some_and(|s| !s.is_empty()) {
         println!("{}", study.summary);
-        return Err(format!("trials {stuck} do not end at the optimum").into());
+        anyhow::bail!("trials {stuck} do not end at the optimum");
     }
     Ok(study.summary)
 }

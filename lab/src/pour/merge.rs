@@ -31,7 +31,7 @@ pub(crate) fn load_trials(dir: &Path) -> AppResult<Trials> {
     let (numbers, records): (Vec<usize>, Vec<Vec<EpisodeRecord>>) =
         nnddp::rl::load_trials(dir)?.into_iter().unzip();
     if records.is_empty() {
-        return Err(format!("no trials with episodes in {}", dir.display()).into());
+        anyhow::bail!("no trials with episodes in {}", dir.display());
     }
     let series = |f: &dyn Fn(&EpisodeRecord) -> f64| -> Vec<Vec<f64>> {
         records.iter().map(|r| r.iter().map(f).collect()).collect()
@@ -81,12 +81,11 @@ fn check_seeds(dir: &Path, numbers: &[usize], base: u64) -> AppResult {
         let text = nnddp::fsio::read_bounded(&setup, 1 << 20)?;
         let ran: serde_json::Value = serde_json::from_str(&text)?;
         if ran["learner"]["seed"].as_u64() != Some(base + *k as u64) {
-            return Err(format!(
+            anyhow::bail!(
                 "{}: trial {k} ran on seed {}, not --seed {base} + {k}",
                 dir.display(),
                 ran["learner"]["seed"]
-            )
-            .into());
+            );
         }
     }
     Ok(())

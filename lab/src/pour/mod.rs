@@ -260,9 +260,8 @@ fn model_kind(args: &StudyArgs) -> AppResult<ModelKind> {
                 || args.paper_optimizer
                 || args.members.is_some() =>
         {
-            return Err(
+            anyhow::bail!(
                 "--correlated, --no-cross-fit, --paper-optimizer and --members apply to the network models only"
-                    .into(),
             );
         }
         ModelChoice::Lwr => ModelKind::lwr(),

@@ -54,7 +54,7 @@ pub fn run_trials(out: &Path, args: &StudyArgs, trials: &[usize], jobs: usize) -
     if errors.is_empty() {
         Ok(())
     } else {
-        Err(errors.join("; ").into())
+        Err(anyhow::anyhow!(errors.join("; ")))
     }
 }
 

@@ -8,18 +8,20 @@
 
 // The shared harness; the pendulum-style figures are not used here.
 #[allow(dead_code, unused_imports)]
-mod control;
-
 use std::path::Path;
 
 use clap::Parser;
-use control::{ARMS, AppResult, Bench, Pose, Run, one_step, outcome, plan_seconds_per_step};
 use nnddp::control::MountainCar;
 use nnddp::ddp::Criterion;
 use nnddp::fsio::write_csv;
 use nnddp::nn::NnParams;
 use nnddp::plot::{BLUE_, GREEN_, GREY_, ORANGE_, Panel, band, draw_grid, mean_std, padded_range};
 use nnddp::rl::{COVERAGE_BAND, LearnerConfig, Optimism};
+use nnddp_lab::AppResult;
+use nnddp_lab::runner::{
+    ARMS, Arm, EnsembleArm, PlannerPreset, Run, StepStudy, StepStudyConfig, control_planner,
+    one_step, outcome, plan_seconds_per_step,
+};
 use serde_json::json;
 
 #[derive(Parser)]
@@ -81,15 +83,15 @@ struct Args {
 fn main() -> AppResult {
     let args = Args::parse();
     let out = nnddp::plot::prepare_output(&args.out)?;
-    let bench = Bench {
-        name: "mountain_car",
-        make_task: Box::new(MountainCar::gymnasium),
-        true_model: |_: &MountainCar| MountainCar::true_model(),
-        ensemble: Some((args.members, args.prior)),
+    let config = StepStudyConfig {
         nn: NnParams {
             linear_ridge: NnParams::default().linear_ridge.filter(|_| args.affine),
             ..NnParams::default().with_hidden(&args.hidden)
         },
+        ensemble: Some(EnsembleArm {
+            members: args.members,
+            prior: args.prior,
+        }),
         learner: LearnerConfig {
             mean_propagation: !args.gaussian,
             refit_every: Some(args.refit_every),
@@ -97,8 +99,8 @@ fn main() -> AppResult {
             optimism: (args.beta > 0.0).then_some(Optimism { beta: args.beta }),
             ..LearnerConfig::receding_horizon(args.horizon, args.replan_every, 1)
         },
-        planner: control::planner(control::PlannerChoice {
-            kind: "cem",
+        planner: control_planner(&PlannerPreset {
+            kind: "cem".into(),
             iterations: 4,
             guesses: 2,
             population: args.population,
@@ -113,19 +115,18 @@ fn main() -> AppResult {
         episodes: args.episodes,
         seeds: (args.first_seed..args.first_seed + args.seeds).collect(),
         late: args.episodes.saturating_sub(5)..args.episodes,
-        pose: Pose {
-            angle: |x| x[0],
-            pivot: |_| 0.0,
-        },
+        arms: Arm::parse_list(&args.arms)?,
     };
-    let arms: Vec<&'static str> = ARMS
-        .into_iter()
-        .filter(|a| args.arms.iter().any(|b| b == a))
-        .collect();
-    let runs = bench.run_all(&out, &arms)?;
+    let study = StepStudy::new(
+        "mountain_car",
+        MountainCar::gymnasium,
+        |_: &MountainCar| MountainCar::true_model(),
+        config,
+    );
+    let runs = study.run_all(&out)?;
     write_episodes(&out, &runs)?;
     draw_returns(&out, &runs)?;
-    let summary = summarise(&runs, bench.late.clone());
+    let summary = summarise(&runs, study.config.late.clone());
     nnddp::fsio::write_atomic(
         out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),

@@ -10,7 +10,8 @@ use nnddp::plot::{
 };
 use serde_json::{Value, json};
 
-use super::{ARMS, AppResult, Run, one_step, outcome, plan_seconds_per_step};
+use super::{ARMS, Run, one_step, outcome, plan_seconds_per_step};
+use crate::AppResult;
 
 /// How a state is drawn: its pole angle (0 upright) and the pole's pivot x and tip
 /// `(x, y)` relative to the pivot.

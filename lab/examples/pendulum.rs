@@ -4,13 +4,14 @@
 //!
 //! `cargo run --release --example pendulum -- --out out/pendulum`
 
-mod control;
-
 use clap::Parser;
-use control::{ARMS, AppResult, Bench, Pose};
 use nnddp::control::Pendulum;
 use nnddp::nn::NnParams;
 use nnddp::rl::LearnerConfig;
+use nnddp_lab::AppResult;
+use nnddp_lab::runner::{
+    ARMS, Arm, PlannerPreset, Pose, StepStudy, StepStudyConfig, control_planner, write_outputs,
+};
 
 #[derive(Parser)]
 #[command(about = "Pendulum-v1: learned networks, LWR, true model and random actions")]
@@ -52,40 +53,36 @@ struct Args {
 fn main() -> AppResult {
     let args = Args::parse();
     let out = nnddp::plot::prepare_output(&args.out)?;
-    let bench = Bench {
-        name: "pendulum",
-        make_task: Box::new(Pendulum::gymnasium),
-        true_model: |p: &Pendulum| p.true_model(),
-        ensemble: None,
+    let config = StepStudyConfig {
         nn: NnParams::default().with_hidden(&[64, 64]),
+        ensemble: None,
         learner: LearnerConfig {
             mean_propagation: args.mean_propagation,
             refit_every: args.refit_every,
             ..LearnerConfig::receding_horizon(args.horizon, 1, 1)
         },
-        planner: control::planner(control::PlannerChoice {
-            kind: &args.planner,
+        planner: control_planner(&PlannerPreset {
+            kind: args.planner.clone(),
             iterations: args.iterations,
-            guesses: 3,
-            population: 24,
-            criterion: nnddp::ddp::Criterion::Sum,
-            correlation: 0.0,
-            feedback_law: false,
+            ..PlannerPreset::default()
         })?,
         episodes: args.episodes,
         seeds: (args.first_seed..args.first_seed + args.seeds).collect(),
         late: args.episodes / 2..args.episodes,
-        pose: Pose {
-            angle: |x| x[1].atan2(x[0]),
-            pivot: |_| 0.0,
-        },
+        arms: Arm::parse_list(&args.arms)?,
     };
-    let arms: Vec<&'static str> = ARMS
-        .into_iter()
-        .filter(|a| args.arms.iter().any(|b| b == a))
-        .collect();
-    let runs = bench.run_all(&out, &arms)?;
-    let summary = control::write_outputs(&out, bench.name, &runs, bench.late.clone(), bench.pose)?;
+    let study = StepStudy::new(
+        "pendulum",
+        Pendulum::gymnasium,
+        Pendulum::true_model,
+        config,
+    );
+    let runs = study.run_all(&out)?;
+    let pose = Pose {
+        angle: |x| x[1].atan2(x[0]),
+        pivot: |_| 0.0,
+    };
+    let summary = write_outputs(&out, "pendulum", &runs, study.config.late.clone(), pose)?;
     println!("{}", serde_json::to_string(&summary)?);
     Ok(())
 }

@@ -5,13 +5,14 @@
 //!
 //! `cargo run --release --example cartpole -- --out out/cartpole`
 
-mod control;
-
 use clap::Parser;
-use control::{ARMS, AppResult, Bench, Pose};
 use nnddp::control::{CartPoleConfig, CartPoleSwingUp};
 use nnddp::nn::NnParams;
 use nnddp::rl::LearnerConfig;
+use nnddp_lab::AppResult;
+use nnddp_lab::runner::{
+    ARMS, Arm, PlannerPreset, Pose, StepStudy, StepStudyConfig, control_planner, write_outputs,
+};
 
 #[derive(Parser)]
 #[command(about = "Cart-pole swing-up: learned networks, LWR, true model and random actions")]
@@ -76,7 +77,7 @@ struct Args {
     arms: Vec<String>,
 }
 
-fn swing_up(track_penalty: f64) -> AppResult<impl Fn() -> CartPoleSwingUp + Sync> {
+fn swing_up(track_penalty: f64) -> AppResult<impl Fn() -> CartPoleSwingUp + Sync + 'static> {
     let config = CartPoleConfig {
         track_penalty,
         ..CartPoleConfig::default()
@@ -96,41 +97,36 @@ fn network(args: &Args) -> NnParams {
 fn main() -> AppResult {
     let args = Args::parse();
     let out = nnddp::plot::prepare_output(&args.out)?;
-    let bench = Bench {
-        name: "cartpole",
-        make_task: Box::new(swing_up(args.track_penalty)?),
-        true_model: |c: &CartPoleSwingUp| c.true_model(),
-        ensemble: None,
+    let config = StepStudyConfig {
         nn: network(&args),
+        ensemble: None,
         learner: LearnerConfig {
             mean_propagation: args.mean_propagation,
             refit_every: args.refit_every,
             feedback_warm_start: args.feedback_warm_start,
             ..LearnerConfig::receding_horizon(args.horizon, 1, args.random_episodes)
         },
-        planner: control::planner(control::PlannerChoice {
-            kind: &args.planner,
+        planner: control_planner(&PlannerPreset {
+            kind: args.planner.clone(),
             iterations: args.iterations,
             guesses: args.guesses,
             population: args.population,
-            criterion: nnddp::ddp::Criterion::Sum,
-            correlation: 0.0,
             feedback_law: args.feedback_warm_start,
+            ..PlannerPreset::default()
         })?,
         episodes: args.episodes,
         seeds: (args.first_seed..args.first_seed + args.seeds).collect(),
         late: args.episodes.saturating_sub(5)..args.episodes,
-        pose: Pose {
-            angle: |x| x[3].atan2(x[2]),
-            pivot: |x| x[0],
-        },
+        arms: Arm::parse_list(&args.arms)?,
     };
-    let arms: Vec<&'static str> = ARMS
-        .into_iter()
-        .filter(|a| args.arms.iter().any(|b| b == a))
-        .collect();
-    let runs = bench.run_all(&out, &arms)?;
-    let summary = control::write_outputs(&out, bench.name, &runs, bench.late.clone(), bench.pose)?;
+    let make = swing_up(args.track_penalty)?;
+    let study = StepStudy::new("cartpole", make, CartPoleSwingUp::true_model, config);
+    let runs = study.run_all(&out)?;
+    let pose = Pose {
+        angle: |x| x[3].atan2(x[2]),
+        pivot: |x| x[0],
+    };
+    let summary = write_outputs(&out, "cartpole", &runs, study.config.late.clone(), pose)?;
     println!("{}", serde_json::to_string(&summary)?);
     Ok(())
 }

@@ -1,0 +1,126 @@
+//! A task written outside the crates, registered with the lab's runner: its four arms run,
+//! resume, and are summarised. The user's code is the block between the markers.
+
+use nnddp_lab::runner::{Arm, Pose, Run, write_outputs};
+
+// --- the user's code: a task, its exact step, and its registration as a study ---
+use nnddp::analytic::FnModel;
+use nnddp::nalgebra::{DMatrix, DVector};
+use nnddp::prelude::*;
+use nnddp_lab::runner::{StepStudy, StepStudyConfig};
+
+/// `v' = 0.9 v + 0.1 a`, `p' = p + 0.1 v'`, rewarded for `p` near 1.
+struct Push(DVector<f64>, ActionBounds, QuadraticReward);
+
+impl StepTask for Push {
+    fn state_dim(&self) -> usize {
+        2
+    }
+    fn action_bounds(&self) -> &ActionBounds {
+        &self.1
+    }
+    fn steps(&self) -> usize {
+        20
+    }
+    fn step_reward(&self) -> &dyn Reward {
+        &self.2
+    }
+    fn reset(&mut self, seed: u64) -> nnddp::Result<DVector<f64>> {
+        self.0 = DVector::from_vec(vec![-0.5 + 0.1 * (seed % 5) as f64, 0.0]);
+        Ok(self.0.clone())
+    }
+    fn step(&mut self, a: &DVector<f64>) -> nnddp::Result<Step> {
+        self.0 = exact(&DVector::from_vec(vec![self.0[0], self.0[1], a[0]]));
+        Ok(Step {
+            state: self.0.clone(),
+            done: false,
+        })
+    }
+}
+
+fn exact(xa: &DVector<f64>) -> DVector<f64> {
+    let v = 0.9 * xa[1] + 0.1 * xa[2].clamp(-1.0, 1.0);
+    DVector::from_vec(vec![xa[0] + 0.1 * v, v])
+}
+
+fn study(config: StepStudyConfig) -> StepStudy<Push> {
+    let make = || {
+        let (target, weights) = (
+            DVector::from_vec(vec![1.0, 0.0, 0.0]),
+            DVector::from_vec(vec![1.0, 0.0, 0.01]),
+        );
+        let reward = QuadraticReward::target(target, &weights).expect("valid weights");
+        Push(
+            DVector::zeros(2),
+            ActionBounds::from_pairs(&[(-1.0, 1.0)]).expect("valid"),
+            reward,
+        )
+    };
+    let jacobian =
+        |_: &DVector<f64>| DMatrix::from_row_slice(2, 3, &[1.0, 0.09, 0.01, 0.0, 0.9, 0.1]);
+    let model = move |_: &Push| FnModel::new(3, 2, exact, jacobian).expect("valid dimensions");
+    StepStudy::new("push", make, model, config)
+}
+
+// --- end of the user's code (running and summarising it are two calls, in `run`) ---
+
+fn run(
+    study: &StepStudy<Push>,
+    out: &std::path::Path,
+) -> anyhow::Result<(Vec<Run>, serde_json::Value)> {
+    let runs = study.run_all(out)?;
+    let pose = Pose {
+        angle: |x| x[0],
+        pivot: |_| 0.0,
+    };
+    let summary = write_outputs(out, "push", &runs, study.config.late.clone(), pose)?;
+    Ok((runs, summary))
+}
+
+#[test]
+fn a_users_task_runs_its_four_arms_resumes_and_is_summarised() {
+    let out = std::env::temp_dir().join(format!("nnddp_runner_{}", std::process::id()));
+    let mut config = StepStudyConfig {
+        episodes: 3,
+        seeds: vec![1],
+        late: 1..3,
+        ..StepStudyConfig::default()
+    };
+    config.nn = config.nn.with_hidden(&[16, 16]);
+    config.nn.train.max_updates = 300;
+    config.learner.horizon = Some(8);
+    let study = study(config);
+    let (runs, summary) = run(&study, &out).unwrap();
+    let arms: Vec<&str> = runs.iter().map(|r| r.arm).collect();
+    assert_eq!(arms, Arm::ALL.map(Arm::as_str));
+    assert!(runs.iter().all(|r| r.records.len() == 3 && r.seed == 1));
+    let late = |arm: &str| -> f64 {
+        let r = runs.iter().find(|r| r.arm == arm).unwrap();
+        r.records[1..].iter().map(|e| e.total_reward).sum::<f64>()
+    };
+    assert!(
+        late("true") > late("random") + 1.0,
+        "{} vs {}",
+        late("true"),
+        late("random")
+    );
+    assert!(
+        late("nn") > late("random"),
+        "{} vs {}",
+        late("nn"),
+        late("random")
+    );
+    for arm in Arm::ALL {
+        assert!(summary["arms"][arm.as_str()].is_object(), "{summary}");
+    }
+    assert!(out.join("summary.json").exists() && out.join("nn/seed_1/episodes.jsonl").exists());
+    let (again, _) = run(&study, &out).unwrap();
+    for (a, b) in runs.iter().zip(&again) {
+        assert_eq!(
+            a.records, b.records,
+            "{} resumes to the same episodes",
+            a.arm
+        );
+    }
+    std::fs::remove_dir_all(&out).unwrap();
+}
