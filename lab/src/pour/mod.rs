@@ -16,7 +16,7 @@ pub use curves::compare;
 pub use merge::merge;
 pub use trials::run_trials;
 
-use nnddp::ddp::{CemConfig, CemPlanner, Criterion, DdpConfig, DdpPlanner, Planner};
+use nnddp::ddp::{CemConfig, Criterion, DdpConfig, PlannerConfig};
 use nnddp::nn::{MeanGradient, NnParams, Optimizer, Propagation};
 use nnddp::pour::{PourConfig, StateLayout};
 use nnddp::rl::{EpisodeRecord, ModelKind};
@@ -268,30 +268,25 @@ fn model_kind(args: &StudyArgs) -> AppResult<ModelKind> {
     })
 }
 
-/// The planner and its settings (for the episode log's setup).
-fn planner(args: &StudyArgs) -> AppResult<(Box<dyn Planner + Send + Sync>, serde_json::Value)> {
-    Ok(match args.planner {
+/// The study's planner: the paper's DDP or CEM at their presets, on `Ucb { kappa }` with
+/// `--ucb` (its JSON form, `{"ddp": …}` or `{"cem": …}`, goes into each trial's setup).
+fn planner(args: &StudyArgs) -> PlannerConfig {
+    match args.planner {
         PlannerChoice::Ddp => {
             let mut c = DdpConfig::paper();
             if let Some(kappa) = args.ucb {
                 c.criterion = Criterion::Ucb { kappa };
             }
-            (
-                Box::new(DdpPlanner::new(c)?),
-                serde_json::json!({ "ddp": c }),
-            )
+            PlannerConfig::Ddp(c)
         }
         PlannerChoice::Cem => {
             let mut c = CemConfig::default();
             if let Some(kappa) = args.ucb {
                 c.criterion = Criterion::Ucb { kappa };
             }
-            (
-                Box::new(CemPlanner::new(c)?),
-                serde_json::json!({ "cem": c }),
-            )
+            PlannerConfig::Cem(c)
         }
-    })
+    }
 }
 
 const COLUMNS: [&str; 10] = [

@@ -19,7 +19,7 @@ use crate::AppResult;
 /// Runs the given trials on `jobs` worker threads.
 pub fn run_trials(out: &Path, args: &StudyArgs, trials: &[usize], jobs: usize) -> AppResult {
     model_kind(args)?;
-    planner(args)?;
+    planner(args).build()?;
     let bars = MultiProgress::new();
     if args.quiet {
         bars.set_draw_target(indicatif::ProgressDrawTarget::hidden());
@@ -78,7 +78,8 @@ fn exploration(args: &StudyArgs, preset: Option<Exploration>) -> Option<Explorat
 /// One trial: resumes from its log when there is one.
 fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppResult {
     let mut task = PourTask::new(pour_config(args))?;
-    let (planner, planner_setup) = planner(args)?;
+    let planner_setup = planner(args);
+    let planner = planner_setup.build()?;
     let preset = LearnerConfig::default();
     let config = LearnerConfig {
         seed: args.seed + k as u64,
