@@ -149,79 +149,7 @@ fn draw_panel(
         .draw()
         .map_err(drawing)?;
     for s in &p.series {
-        match s {
-            Series::Line {
-                points,
-                color,
-                label,
-            } => {
-                let c = *color;
-                let anno = chart
-                    .draw_series(LineSeries::new(points.clone(), c.stroke_width(2)))
-                    .map_err(drawing)?;
-                // An empty label: no legend entry.
-                if !label.is_empty() {
-                    anno.label(label.as_str()).legend(move |(x, y)| {
-                        PathElement::new([(x, y), (x + 18, y)], c.stroke_width(2))
-                    });
-                }
-            }
-            Series::Dashed {
-                points,
-                color,
-                label,
-            } => {
-                let c = *color;
-                let anno = chart
-                    .draw_series(DashedLineSeries::new(
-                        points.clone(),
-                        6,
-                        4,
-                        c.stroke_width(2),
-                    ))
-                    .map_err(drawing)?;
-                // An empty label: no legend entry.
-                if !label.is_empty() {
-                    anno.label(label.as_str()).legend(move |(x, y)| {
-                        PathElement::new([(x, y), (x + 18, y)], c.stroke_width(1))
-                    });
-                }
-            }
-            Series::Band {
-                lower,
-                upper,
-                color,
-                label,
-            } => {
-                let c = *color;
-                let mut outline: Vec<(f64, f64)> = upper.clone();
-                outline.extend(lower.iter().rev());
-                let anno = chart
-                    .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.25).filled())))
-                    .map_err(drawing)?;
-                // An empty label: no legend entry.
-                if !label.is_empty() {
-                    anno.label(label.as_str()).legend(move |(x, y)| {
-                        Rectangle::new([(x, y - 5), (x + 18, y + 5)], c.mix(0.25).filled())
-                    });
-                }
-            }
-            Series::Points {
-                points,
-                color,
-                label,
-            } => {
-                let c = *color;
-                let anno = chart
-                    .draw_series(points.iter().map(|&pt| Circle::new(pt, 2, c.filled())))
-                    .map_err(drawing)?;
-                // An empty label: no legend entry.
-                if !label.is_empty() {
-                    anno.label(label.as_str())
-                        .legend(move |(x, y)| Circle::new((x + 9, y), 3, c.filled()));
-                }
-            }
-        }
+        draw_series(&mut chart, s)?;
     }
     chart
         .configure_series_labels()
@@ -231,6 +159,91 @@ fn draw_panel(
         .position(SeriesLabelPosition::UpperLeft)
         .draw()
         .map_err(drawing)?;
+    Ok(())
+}
+
+/// The chart a panel draws into.
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// Draws one series into `chart`, with its legend entry unless its label is empty.
+fn draw_series(chart: &mut Chart<'_, '_>, s: &Series) -> Result<()> {
+    match s {
+        Series::Line {
+            points,
+            color,
+            label,
+        } => {
+            let c = *color;
+            let anno = chart
+                .draw_series(LineSeries::new(points.clone(), c.stroke_width(2)))
+                .map_err(drawing)?;
+            // An empty label: no legend entry.
+            if !label.is_empty() {
+                anno.label(label.as_str()).legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 18, y)], c.stroke_width(2))
+                });
+            }
+        }
+        Series::Dashed {
+            points,
+            color,
+            label,
+        } => {
+            let c = *color;
+            let anno = chart
+                .draw_series(DashedLineSeries::new(
+                    points.clone(),
+                    6,
+                    4,
+                    c.stroke_width(2),
+                ))
+                .map_err(drawing)?;
+            // An empty label: no legend entry.
+            if !label.is_empty() {
+                anno.label(label.as_str()).legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 18, y)], c.stroke_width(1))
+                });
+            }
+        }
+        Series::Band {
+            lower,
+            upper,
+            color,
+            label,
+        } => {
+            let c = *color;
+            let mut outline: Vec<(f64, f64)> = upper.clone();
+            outline.extend(lower.iter().rev());
+            let anno = chart
+                .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.25).filled())))
+                .map_err(drawing)?;
+            // An empty label: no legend entry.
+            if !label.is_empty() {
+                anno.label(label.as_str()).legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 18, y + 5)], c.mix(0.25).filled())
+                });
+            }
+        }
+        Series::Points {
+            points,
+            color,
+            label,
+        } => {
+            let c = *color;
+            let anno = chart
+                .draw_series(points.iter().map(|&pt| Circle::new(pt, 2, c.filled())))
+                .map_err(drawing)?;
+            // An empty label: no legend entry.
+            if !label.is_empty() {
+                anno.label(label.as_str())
+                    .legend(move |(x, y)| Circle::new((x + 9, y), 3, c.filled()));
+            }
+        }
+    }
     Ok(())
 }
 

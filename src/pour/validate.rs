@@ -12,6 +12,13 @@ impl PourConfig {
     /// # Errors
     /// [`Error::InvalidParameter`] naming the first bad value.
     pub fn validate(&self) -> Result<()> {
+        self.validate_geometry()?;
+        self.validate_material()?;
+        self.validate_solver()?;
+        self.validate_motion()
+    }
+
+    fn validate_geometry(&self) -> Result<()> {
         let g = &self.geometry;
         for (i, v) in g.source_inner.iter().enumerate() {
             positive(&format!("geometry.source_inner[{i}]"), *v)?;
@@ -33,6 +40,10 @@ impl PourConfig {
                 "needs finite x_min ≤ x_max, y_min ≤ y_max",
             ));
         }
+        Ok(())
+    }
+
+    fn validate_material(&self) -> Result<()> {
         let m = &self.material;
         at_least("material.particles", m.particles, 1)?;
         at_most("material.particles", m.particles, MAX_PARTICLES)?;
@@ -68,6 +79,10 @@ impl PourConfig {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    fn validate_solver(&self) -> Result<()> {
         let s = &self.solver;
         positive("solver.dt", s.dt)?;
         positive("solver.length_unit", s.length_unit)?;
@@ -90,7 +105,7 @@ impl PourConfig {
                 ),
             ));
         }
-        self.validate_motion()
+        Ok(())
     }
 
     fn validate_motion(&self) -> Result<()> {

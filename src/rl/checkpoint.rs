@@ -150,6 +150,53 @@ pub(crate) fn load(
     model_of: &[usize],
     records: &[EpisodeRecord],
 ) -> Result<Loaded> {
+    let c = read_checkpoint(path)?;
+    if c.config != *config {
+        return Err(mismatch(
+            path,
+            format!("taken with learner settings {:?}, not {config:?}", c.config),
+        ));
+    }
+    check_covered(path, &c.covered, records)?;
+    check_dim("checkpoint models", current.len(), c.models.len())?;
+    let models = c
+        .models
+        .into_iter()
+        .zip(current)
+        .enumerate()
+        .map(|(k, (saved, fresh))| restored_model(path, k, saved, fresh))
+        .collect::<Result<Vec<OnlineModel>>>()?;
+    // Each covered episode gave the model of every process it ran one sample.
+    let mut expected = vec![0; models.len()];
+    for r in &records[..c.covered.len()] {
+        for &m in model_of.iter().take(r.actions.len()) {
+            expected[m] += 1;
+        }
+    }
+    if let Some(k) = (0..models.len()).find(|&k| models[k].num_samples() != expected[k]) {
+        return Err(mismatch(
+            path,
+            format!(
+                "model {k} holds {} samples, the {} covered episodes gave it {}",
+                models[k].num_samples(),
+                c.covered.len(),
+                expected[k]
+            ),
+        ));
+    }
+    Ok(Loaded {
+        covered: c.covered.len(),
+        models,
+    })
+}
+
+/// A checkpoint that does not fit the run resuming from it.
+fn mismatch(path: &Path, what: String) -> Error {
+    Error::state("checkpoint", format!("{}: {what}", path.display()))
+}
+
+/// The checkpoint file at `path`, bounded in size, decoded and of this format.
+fn read_checkpoint(path: &Path) -> Result<CheckpointIn> {
     let bytes = crate::fsio::read_bounded_bytes(path, MAX_CHECKPOINT_BYTES)?;
     let c: CheckpointIn = rmp_serde::from_slice(&bytes).map_err(|e| match e {
         // A file of the right shape whose contents fail validation or do not fit.
@@ -162,88 +209,75 @@ pub(crate) fn load(
         },
     })?;
     check_format(&c.format, CHECKPOINT_FORMAT)?;
-    let mismatch = |what: String| Error::state("checkpoint", format!("{}: {what}", path.display()));
-    if c.config != *config {
-        return Err(mismatch(format!(
-            "taken with learner settings {:?}, not {config:?}",
-            c.config
-        )));
+    Ok(c)
+}
+
+/// The episodes a checkpoint covers are the log's first ones.
+fn check_covered(path: &Path, covered: &[EpisodeKey], records: &[EpisodeRecord]) -> Result<()> {
+    if covered.len() > records.len() {
+        return Err(mismatch(
+            path,
+            format!(
+                "covers {} episodes, the log holds {}",
+                covered.len(),
+                records.len()
+            ),
+        ));
     }
-    if c.covered.len() > records.len() {
-        return Err(mismatch(format!(
-            "covers {} episodes, the log holds {}",
-            c.covered.len(),
-            records.len()
-        )));
+    if let Some(i) = (0..covered.len()).find(|&i| !covered[i].same(&EpisodeKey::of(&records[i]))) {
+        return Err(mismatch(
+            path,
+            format!(
+                "episode {i} differs from the log's ({:?} vs {:?})",
+                covered[i],
+                EpisodeKey::of(&records[i])
+            ),
+        ));
     }
-    if let Some(i) =
-        (0..c.covered.len()).find(|&i| !c.covered[i].same(&EpisodeKey::of(&records[i])))
-    {
-        return Err(mismatch(format!(
-            "episode {i} differs from the log's ({:?} vs {:?})",
-            c.covered[i],
-            EpisodeKey::of(&records[i])
-        )));
-    }
-    check_dim("checkpoint models", current.len(), c.models.len())?;
-    let models = c
-        .models
-        .into_iter()
-        .zip(current)
-        .enumerate()
-        .map(|(k, (saved, fresh))| {
-            let model = match (saved, fresh) {
-                (SavedModel::Nn(m), OnlineModel::Nn(f)) if m.params() == f.params() => {
-                    OnlineModel::Nn(m)
-                }
-                (SavedModel::Lwr(m), OnlineModel::Lwr(f)) if m.params() == f.params() => {
-                    OnlineModel::Lwr(m)
-                }
-                (SavedModel::Ensemble(m), OnlineModel::Ensemble(f))
-                    if m.len() == f.len()
-                        && m.bootstrap() == f.bootstrap()
-                        && m.members().iter().zip(f.members()).all(|(a, b)| {
-                            a.scale() == b.scale() && a.model().params() == b.model().params()
-                        }) =>
-                {
-                    OnlineModel::Ensemble(m)
-                }
-                (SavedModel::Custom(bytes), OnlineModel::Custom(f)) => {
-                    let mut m = f.try_clone().ok_or_else(|| {
-                        mismatch(format!("model {k} is a custom model that cannot be copied"))
-                    })?;
-                    m.load_state(&bytes)?;
-                    OnlineModel::Custom(m)
-                }
-                _ => {
-                    return Err(mismatch(format!(
-                        "model {k} is of another kind or has other settings than the learner's"
-                    )));
-                }
-            };
-            let what = |io: &str| format!("checkpoint model {k} {io}");
-            check_dim(&what("input"), fresh.input_dim(), model.input_dim())?;
-            check_dim(&what("output"), fresh.output_dim(), model.output_dim())?;
-            Ok(model)
-        })
-        .collect::<Result<Vec<OnlineModel>>>()?;
-    // Each covered episode gave the model of every process it ran one sample.
-    let mut expected = vec![0; models.len()];
-    for r in &records[..c.covered.len()] {
-        for &m in model_of.iter().take(r.actions.len()) {
-            expected[m] += 1;
+    Ok(())
+}
+
+/// Model `k` from the checkpoint, if it is of the kind and settings of the learner's
+/// `fresh` one and of its dimensions.
+fn restored_model(
+    path: &Path,
+    k: usize,
+    saved: SavedModel,
+    fresh: &OnlineModel,
+) -> Result<OnlineModel> {
+    let model = match (saved, fresh) {
+        (SavedModel::Nn(m), OnlineModel::Nn(f)) if m.params() == f.params() => OnlineModel::Nn(m),
+        (SavedModel::Lwr(m), OnlineModel::Lwr(f)) if m.params() == f.params() => {
+            OnlineModel::Lwr(m)
         }
-    }
-    if let Some(k) = (0..models.len()).find(|&k| models[k].num_samples() != expected[k]) {
-        return Err(mismatch(format!(
-            "model {k} holds {} samples, the {} covered episodes gave it {}",
-            models[k].num_samples(),
-            c.covered.len(),
-            expected[k]
-        )));
-    }
-    Ok(Loaded {
-        covered: c.covered.len(),
-        models,
-    })
+        (SavedModel::Ensemble(m), OnlineModel::Ensemble(f))
+            if m.len() == f.len()
+                && m.bootstrap() == f.bootstrap()
+                && m.members().iter().zip(f.members()).all(|(a, b)| {
+                    a.scale() == b.scale() && a.model().params() == b.model().params()
+                }) =>
+        {
+            OnlineModel::Ensemble(m)
+        }
+        (SavedModel::Custom(bytes), OnlineModel::Custom(f)) => {
+            let mut m = f.try_clone().ok_or_else(|| {
+                mismatch(
+                    path,
+                    format!("model {k} is a custom model that cannot be copied"),
+                )
+            })?;
+            m.load_state(&bytes)?;
+            OnlineModel::Custom(m)
+        }
+        _ => {
+            return Err(mismatch(
+                path,
+                format!("model {k} is of another kind or has other settings than the learner's"),
+            ));
+        }
+    };
+    let what = |io: &str| format!("checkpoint model {k} {io}");
+    check_dim(&what("input"), fresh.input_dim(), model.input_dim())?;
+    check_dim(&what("output"), fresh.output_dim(), model.output_dim())?;
+    Ok(model)
 }

@@ -9,11 +9,23 @@ use nalgebra::DVector;
 use crate::ddp::Planner;
 use crate::error::Result;
 use crate::gaussian::Gaussian;
-use crate::model::ProcessModel;
+use crate::model::{FitReport, ProcessModel};
 use crate::rl::learner::{OnlineLearner, Rewards, derive_seed};
 use crate::rl::log::{EpisodeRecord, PredictionRecord, Timings, stage_input};
 use crate::rl::planning::Current;
 use crate::task::DecomposedTask;
+
+/// What the stages of one episode produced, before its rewards and the fit.
+struct Stages {
+    states: Vec<Vec<f64>>,
+    actions: Vec<Vec<f64>>,
+    predictions: Vec<Option<PredictionRecord>>,
+    plans: Vec<Option<crate::ddp::PlanReport>>,
+    /// The fits made within the episode (`LearnerConfig::refit_every`).
+    fits: Vec<FitReport>,
+    /// The transitions those fits have learned.
+    learned: usize,
+}
 
 impl OnlineLearner {
     pub(crate) fn episode(
@@ -25,14 +37,53 @@ impl OnlineLearner {
         let seed = derive_seed(self.config.seed, 2, episode as u64);
         let mut timings = Timings::default();
         let start = Instant::now();
-        let mut x = task.reset(seed)?;
+        let x = task.reset(seed)?;
         timings.task += start.elapsed().as_secs_f64();
-        let n_proc = self.bounds.len();
-        let (mut states, mut actions, mut predictions, mut plans) =
-            (vec![x.as_slice().to_vec()], vec![], vec![], vec![]);
+        let stages = self.run_stages(task, planner, seed, x, &mut timings)?;
+        let (rewards, stage_rewards) =
+            self.episode_rewards(task, &stages.states, &stages.actions)?;
+        let total_reward = rewards[1..].iter().flatten().sum::<f64>()
+            + stage_rewards.iter().flatten().sum::<f64>();
+        let random = stages.plans.iter().all(|p| p.is_none());
+        let record = EpisodeRecord {
+            episode,
+            seed,
+            random,
+            states: stages.states,
+            actions: stages.actions,
+            predictions: stages.predictions,
+            rewards,
+            stage_rewards,
+            total_reward,
+            outcome: task.outcome(),
+            plans: stages.plans,
+            fits: Vec::new(),
+            timings,
+        };
+        self.learn_episode(record, stages.fits, stages.learned)
+    }
+
+    /// The stages of an episode from its first state `x`: at each, the plan's next action
+    /// (held between re-plans) or a new plan, its one-step prediction, the task's step, and
+    /// the fits within the episode.
+    fn run_stages(
+        &mut self,
+        task: &mut dyn DecomposedTask,
+        planner: &dyn Planner,
+        seed: u64,
+        mut x: DVector<f64>,
+        timings: &mut Timings,
+    ) -> Result<Stages> {
+        let mut run = Stages {
+            states: vec![x.as_slice().to_vec()],
+            actions: vec![],
+            predictions: vec![],
+            plans: vec![],
+            fits: vec![],
+            learned: 0,
+        };
         let mut current: Option<Current> = None;
-        let (mut learned, mut fits) = (0, Vec::new());
-        for n in 0..n_proc {
+        for n in 0..self.bounds.len() {
             let start = Instant::now();
             let held = current.as_ref().and_then(|c| {
                 let due = (n - c.start) % self.config.replan_every == 0;
@@ -42,14 +93,14 @@ impl OnlineLearner {
             });
             let a = match held {
                 Some(a) => {
-                    plans.push(None);
+                    run.plans.push(None);
                     a
                 }
                 None => {
                     let plan_seed = derive_seed(seed, 3, n as u64);
                     let (planned, report) =
                         self.choose(task, planner, n, &x, plan_seed, current.as_ref())?;
-                    plans.push(report);
+                    run.plans.push(report);
                     let a = planned.actions[0].clone();
                     current = Some(planned);
                     a
@@ -58,50 +109,38 @@ impl OnlineLearner {
             // A plan's hallucinated inputs (optimism) are not executed.
             let a = a.rows(0, self.bounds[n].dim()).into_owned();
             timings.plan += start.elapsed().as_secs_f64();
-            predictions.push(self.predict(n, &x, &a)?);
+            run.predictions.push(self.predict(n, &x, &a)?);
             let start = Instant::now();
             let y = task.execute(&a)?;
             timings.task += start.elapsed().as_secs_f64();
-            states.push(y.as_slice().to_vec());
-            actions.push(a.as_slice().to_vec());
+            run.states.push(y.as_slice().to_vec());
+            run.actions.push(a.as_slice().to_vec());
             x = y;
             if task.ended() {
                 break;
             }
-            if self
-                .config
-                .refit_every
-                .is_some_and(|k| actions.len() % k == 0)
-            {
-                fits.extend(
+            let steps = run.actions.len();
+            if self.config.refit_every.is_some_and(|k| steps.is_multiple_of(k)) {
+                let fits =
                     self.models
-                        .learn_steps(&states, &actions, learned..actions.len())?,
-                );
-                learned = actions.len();
+                        .learn_steps(&run.states, &run.actions, run.learned..steps)?;
+                run.fits.extend(fits);
+                run.learned = steps;
             }
         }
-        let (rewards, stage_rewards) = self.episode_rewards(task, &states, &actions)?;
-        let total_reward = rewards[1..].iter().flatten().sum::<f64>()
-            + stage_rewards.iter().flatten().sum::<f64>();
-        let random = plans.iter().all(|p| p.is_none());
-        let record = EpisodeRecord {
-            episode,
-            seed,
-            random,
-            states,
-            actions,
-            predictions,
-            rewards,
-            stage_rewards,
-            total_reward,
-            outcome: task.outcome(),
-            plans,
-            fits: Vec::new(),
-            timings,
-        };
-        // Training after the episode, all or nothing, leaves the models as they were if
-        // anything failed; the noise scales depend on the records only. The record is in
-        // the history while they are computed and taken out again if the fit fails.
+        Ok(run)
+    }
+
+    /// Trains the models on the episode `record` (the transitions after the first `learned`,
+    /// after the fits `fits` made within it), all or nothing: anything failing leaves the
+    /// models and the history as they were. The noise scales depend on the records only; the
+    /// record is in the history while they are computed.
+    fn learn_episode(
+        &mut self,
+        record: EpisodeRecord,
+        mut fits: Vec<FitReport>,
+        learned: usize,
+    ) -> Result<EpisodeRecord> {
         self.history.push(record);
         let scales = self.noise_scales();
         let r = self.history.last().expect("pushed above");

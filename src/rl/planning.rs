@@ -180,27 +180,12 @@ impl OnlineLearner {
         seed: u64,
         current: Option<&Current>,
     ) -> Result<(Current, Option<crate::ddp::PlanReport>)> {
-        let episode = self.history.len();
-        if episode < self.config.random_episodes {
-            let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-            let actions = vec![self.bounds[n].sample(&mut rng)];
-            let random = Current {
-                start: n,
-                actions,
-                feedback: None,
-            };
-            return Ok((random, None));
+        if self.history.len() < self.config.random_episodes {
+            return Ok((self.random_choice(n, seed), None));
         }
-        let n_proc = self.bounds.len();
-        // The chain starts at stage 0 without a horizon (the paper's loop), at `n` with one.
-        // Past the end (`plan_past_end`), stages repeat the last process.
-        let (first, end) = match self.config.horizon {
-            Some(h) if self.config.plan_past_end => (n, n + h),
-            Some(h) => (n, (n + h).min(n_proc)),
-            None => (0, n_proc),
-        };
-        let process = |k: usize| k.min(n_proc - 1);
-        let window: Vec<usize> = (first..end).map(process).collect();
+        let (first, end) = self.window_span(n);
+        let last = self.bounds.len() - 1;
+        let window: Vec<usize> = (first..end).map(|k| k.min(last)).collect();
         let (models, bounds) = self.window_models(&window)?;
         let processes = models
             .iter()
@@ -210,10 +195,70 @@ impl OnlineLearner {
                 bounds: b,
             })
             .collect();
-        // The last state's reward (a terminal one) stays on the window's last state.
         let scale = self.reward_scale();
-        let factor = 1.0 / scale;
-        let state_rewards: Vec<Option<ScaledReward<'_>>> = (first..=end)
+        let state_rewards = self.state_rewards(task, (first, end), 1.0 / scale);
+        let bonuses = self.exploration_bonuses(task, (first, end), scale)?;
+        let padded = self.padded_stage_rewards(task, &window, &bounds);
+        let stage_rewards = stage_rewards(task, &window, &bonuses, &padded, 1.0 / scale);
+        let dims: Vec<usize> = (first..=end)
+            .map(|k| self.state_dims[k.min(last + 1)])
+            .collect();
+        let rewards = state_rewards
+            .iter()
+            .map(|r| r.as_ref().map(|r| r as &dyn Reward))
+            .collect();
+        let mut chain = Chain::new(&dims, processes, rewards)?;
+        if self.config.mean_propagation {
+            chain = chain.with_mean_propagation();
+        }
+        for (i, reward) in stage_rewards.iter().enumerate() {
+            if let Some(r) = reward {
+                chain = chain.with_stage_reward(i, r)?;
+            }
+        }
+        let request = self.plan_request(&chain, (n, first, end), &bounds, x, seed, current)?;
+        let plan = planner.plan(&chain, &request)?;
+        let random = plan.value.is_none();
+        let chosen = Current {
+            start: n,
+            actions: plan.actions,
+            feedback: plan.feedback,
+        };
+        Ok((chosen, (!random).then_some(plan.report)))
+    }
+
+    /// A random episode's action at stage `n`.
+    fn random_choice(&self, n: usize, seed: u64) -> Current {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        Current {
+            start: n,
+            actions: vec![self.bounds[n].sample(&mut rng)],
+            feedback: None,
+        }
+    }
+
+    /// The stages `first..end` a plan from stage `n` covers: from 0 without a horizon (the
+    /// paper's loop), from `n` with one; past the end (`plan_past_end`) stages repeat the
+    /// last process.
+    fn window_span(&self, n: usize) -> (usize, usize) {
+        let n_proc = self.bounds.len();
+        match self.config.horizon {
+            Some(h) if self.config.plan_past_end => (n, n + h),
+            Some(h) => (n, (n + h).min(n_proc)),
+            None => (0, n_proc),
+        }
+    }
+
+    /// The planner's rewards on the window's states `first..=end`, times `factor`; the last
+    /// state's reward (a terminal one) stays on the window's last state.
+    fn state_rewards<'t>(
+        &self,
+        task: &'t dyn DecomposedTask,
+        (first, end): (usize, usize),
+        factor: f64,
+    ) -> Vec<Option<ScaledReward<'t>>> {
+        let n_proc = self.bounds.len();
+        (first..=end)
             .map(|k| match k {
                 k if k == end && end >= n_proc => {
                     task.planning_reward(n_proc).map(|r| scaled(r, factor))
@@ -221,46 +266,41 @@ impl OnlineLearner {
                 k if k < n_proc => task.planning_reward(k).map(|r| scaled(r, factor)),
                 _ => None,
             })
-            .collect();
-        let rewards = state_rewards
+            .collect()
+    }
+
+    /// The task's stage rewards padded to the hallucinated inputs of an optimistic window
+    /// (`None` where a stage has none or no hallucinated inputs).
+    fn padded_stage_rewards<'t>(
+        &self,
+        task: &'t dyn DecomposedTask,
+        window: &[usize],
+        bounds: &[ActionBounds],
+    ) -> Vec<Option<PaddedReward<'t>>> {
+        window
             .iter()
-            .map(|r| r.as_ref().map(|r| r as &dyn Reward))
-            .collect();
-        let dims: Vec<usize> = (first..=end)
-            .map(|k| self.state_dims[k.min(n_proc)])
-            .collect();
-        let mut chain = Chain::new(&dims, processes, rewards)?;
-        if self.config.mean_propagation {
-            chain = chain.with_mean_propagation();
-        }
-        let bonuses = self.exploration_bonuses(task, (first, end), scale)?;
-        let padded: Vec<Option<PaddedReward<'_>>> = window
-            .iter()
-            .zip(&bounds)
+            .zip(bounds)
             .map(|(&k, b)| {
                 let extra = b.dim() - self.bounds[k].dim();
                 task.planning_stage_reward(k)
                     .filter(|_| extra > 0)
                     .map(|inner| PaddedReward { inner, extra })
             })
-            .collect();
-        let stage_rewards: Vec<Option<ScaledReward<'_>>> = bonuses
-            .iter()
-            .zip(&padded)
-            .enumerate()
-            .map(|(i, (bonus, pad))| match (bonus, pad) {
-                (Some(b), _) => Some(scaled(b, factor)),
-                (None, Some(p)) => Some(scaled(p, factor)),
-                (None, None) => task
-                    .planning_stage_reward(window[i])
-                    .map(|r| scaled(r, factor)),
-            })
-            .collect();
-        for (i, reward) in stage_rewards.iter().enumerate() {
-            if let Some(r) = reward {
-                chain = chain.with_stage_reward(i, r)?;
-            }
-        }
+            .collect()
+    }
+
+    /// The request from stage `n` of the window `first..end`: the past episodes' actions
+    /// and states as guesses and references, and the current plan shifted by one ahead of
+    /// them (`warm_start`).
+    fn plan_request(
+        &self,
+        chain: &Chain<'_>,
+        (n, first, end): (usize, usize, usize),
+        bounds: &[ActionBounds],
+        x: &DVector<f64>,
+        seed: u64,
+        current: Option<&Current>,
+    ) -> Result<PlanRequest> {
         let (mut guesses, references) = self.seeds_from_history(n, end);
         // Past episodes' actions cover stages n… (the window's from n − first on); a
         // hallucinated stage's guess is the action with η = 0.
@@ -272,23 +312,38 @@ impl OnlineLearner {
         let start = Gaussian::point(x.clone())?;
         if self.config.warm_start
             && let Some(c) = current
-            && let Some(shifted) = self.shifted(c, &chain, (n, n - first), &start)?
+            && let Some(shifted) = self.shifted(c, chain, (n, n - first), &start)?
         {
             guesses.insert(0, shifted);
         }
-        let request = PlanRequest::new(n - first, start)
+        Ok(PlanRequest::new(n - first, start)
             .with_seed(seed)
             .with_guesses(guesses)
-            .with_references(references);
-        let plan = planner.plan(&chain, &request)?;
-        let random = plan.value.is_none();
-        let chosen = Current {
-            start: n,
-            actions: plan.actions,
-            feedback: plan.feedback,
-        };
-        Ok((chosen, (!random).then_some(plan.report)))
+            .with_references(references))
     }
+}
+
+/// The window's stage rewards, times `factor`: the exploration bonus where there is one
+/// (it holds the task's stage reward), else the padded or the plain stage reward.
+fn stage_rewards<'r>(
+    task: &'r dyn DecomposedTask,
+    window: &[usize],
+    bonuses: &'r [Option<NoveltyBonus<'r>>],
+    padded: &'r [Option<PaddedReward<'r>>],
+    factor: f64,
+) -> Vec<Option<ScaledReward<'r>>> {
+    bonuses
+        .iter()
+        .zip(padded)
+        .enumerate()
+        .map(|(i, (bonus, pad))| match (bonus, pad) {
+            (Some(b), _) => Some(scaled(b, factor)),
+            (None, Some(p)) => Some(scaled(p, factor)),
+            (None, None) => task
+                .planning_stage_reward(window[i])
+                .map(|r| scaled(r, factor)),
+        })
+        .collect()
 }
 
 /// `inner` multiplied by `factor` (the planner's reward in units of the returns' scale).

@@ -61,55 +61,8 @@ impl From<NnModel> for NnModelRepr {
 impl TryFrom<NnModelRepr> for NnModel {
     type Error = Error;
     fn try_from(r: NnModelRepr) -> Result<Self> {
-        check_format(&r.format, MODEL_FORMAT)?;
-        r.params.validate()?;
-        if r.params.hidden != r.mean_net.hidden_sizes() {
-            return Err(Error::Serialization(format!(
-                "params.hidden {:?} does not match the mean network's hidden widths {:?}",
-                r.params.hidden,
-                r.mean_net.hidden_sizes()
-            )));
-        }
+        r.check()?;
         let (dx, dy) = (r.mean_net.input_dim(), r.mean_net.output_dim());
-        check_dim("error network input width", dx, r.error_net.input_dim())?;
-        check_dim("error network output width", dy, r.error_net.output_dim())?;
-        check_dim("stored output count", r.inputs.len(), r.outputs.len())?;
-        r.mean_opt.validate_for(&r.mean_net, "mean_opt")?;
-        r.error_opt.validate_for(&r.error_net, "error_opt")?;
-        for (k, f) in r.folds.iter().enumerate() {
-            f.opt.validate_for(&f.net, &format!("folds[{k}].opt"))?;
-        }
-        if let Some(a) = &r.affine {
-            if a.a.shape() != (dy, dx) || a.c.len() != dy {
-                return Err(Error::Serialization(format!(
-                    "the affine part is {:?} with {} offsets for a {dx} → {dy} model",
-                    a.a.shape(),
-                    a.c.len()
-                )));
-            }
-            check_finite("affine part", a.a.iter().chain(a.c.iter()))?;
-        }
-        if !r.folds.is_empty() {
-            check_dim(
-                "cross-fitting copies",
-                r.params.cross_fit_folds(),
-                r.folds.len(),
-            )?;
-        }
-        for f in &r.folds {
-            if f.net.hidden_sizes() != r.params.hidden
-                || f.net.input_dim() != dx
-                || f.net.output_dim() != dy
-            {
-                return Err(Error::Serialization(
-                    "a cross-fitting copy does not have the mean network's shape".into(),
-                ));
-            }
-        }
-        crate::check::positive("noise_scale", r.noise_scale)
-            .map_err(|e| Error::Serialization(e.to_string()))?;
-        r.input_scaling.validate("input scaling", dx)?;
-        r.output_scaling.validate("output scaling", dy)?;
         let column = |v: Vec<f64>, n: usize, what: &str| -> Result<DVector<f64>> {
             check_dim(what, n, v.len())?;
             check_finite(what, v.iter())?;
@@ -149,5 +102,63 @@ impl TryFrom<NnModelRepr> for NnModel {
             fit_failure: None,
             spread: Default::default(),
         })
+    }
+}
+
+impl NnModelRepr {
+    /// Checks the saved model as a whole: its format and settings, and that its networks,
+    /// optimiser states, affine part, cross-fitting copies and scalings fit each other.
+    fn check(&self) -> Result<()> {
+        let r = self;
+        check_format(&r.format, MODEL_FORMAT)?;
+        let (dx, dy) = (r.mean_net.input_dim(), r.mean_net.output_dim());
+        r.params.validate()?;
+        if r.params.hidden != r.mean_net.hidden_sizes() {
+            return Err(Error::Serialization(format!(
+                "params.hidden {:?} does not match the mean network's hidden widths {:?}",
+                r.params.hidden,
+                r.mean_net.hidden_sizes()
+            )));
+        }
+        check_dim("error network input width", dx, r.error_net.input_dim())?;
+        check_dim("error network output width", dy, r.error_net.output_dim())?;
+        check_dim("stored output count", r.inputs.len(), r.outputs.len())?;
+        r.mean_opt.validate_for(&r.mean_net, "mean_opt")?;
+        r.error_opt.validate_for(&r.error_net, "error_opt")?;
+        for (k, f) in r.folds.iter().enumerate() {
+            f.opt.validate_for(&f.net, &format!("folds[{k}].opt"))?;
+        }
+        if let Some(a) = &r.affine {
+            if a.a.shape() != (dy, dx) || a.c.len() != dy {
+                return Err(Error::Serialization(format!(
+                    "the affine part is {:?} with {} offsets for a {dx} → {dy} model",
+                    a.a.shape(),
+                    a.c.len()
+                )));
+            }
+            check_finite("affine part", a.a.iter().chain(a.c.iter()))?;
+        }
+        if !r.folds.is_empty() {
+            check_dim(
+                "cross-fitting copies",
+                r.params.cross_fit_folds(),
+                r.folds.len(),
+            )?;
+        }
+        for f in &r.folds {
+            if f.net.hidden_sizes() != r.params.hidden
+                || f.net.input_dim() != dx
+                || f.net.output_dim() != dy
+            {
+                return Err(Error::Serialization(
+                    "a cross-fitting copy does not have the mean network's shape".into(),
+                ));
+            }
+        }
+        crate::check::positive("noise_scale", r.noise_scale)
+            .map_err(|e| Error::Serialization(e.to_string()))?;
+        r.input_scaling.validate("input scaling", dx)?;
+        r.output_scaling.validate("output scaling", dy)?;
+        Ok(())
     }
 }
