@@ -45,8 +45,8 @@
 
 use std::f64::consts::PI;
 
-mod batch;
-pub use batch::{MomentColumns, rectified_moments_batch, rectified_values_batch};
+mod batch_kernel;
+pub use batch_kernel::{MomentColumns, rectified_moments_batch, rectified_values_batch};
 
 /// Beyond this `|t|` the tail corrections underflow: results are exact limits.
 const T_SATURATE: f64 = 38.5;

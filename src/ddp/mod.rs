@@ -49,15 +49,14 @@
 //! ```
 
 mod backward;
-mod batch;
 mod box_qp;
 mod cem;
 mod chain;
 mod criterion;
-mod ddp_config;
-mod ddp_planner;
 mod feedback;
 mod forward;
+mod gradient_ascent;
+mod gradient_ascent_config;
 mod ilqr;
 mod ilqr_config;
 mod plan;
@@ -65,14 +64,15 @@ mod planner_config;
 mod reference;
 mod refine;
 mod rollout_check;
+mod rollouts;
 mod total;
 
 pub use cem::{CemConfig, CemPlanner};
 pub use chain::{Actions, Chain, Process, Rollout};
 pub use criterion::Criterion;
-pub use ddp_config::{DdpConfig, GradientMode, MultiCriteria, StepRule};
-pub use ddp_planner::DdpPlanner;
 pub use feedback::Feedback;
+pub use gradient_ascent::DdpPlanner;
+pub use gradient_ascent_config::{DdpConfig, GradientMode, MultiCriteria, StepRule};
 pub use ilqr::{IlqrConfig, IlqrPlanner};
 pub use plan::{PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason};
 pub use planner_config::PlannerConfig;

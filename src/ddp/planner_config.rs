@@ -9,8 +9,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::ddp::cem::{CemConfig, CemPlanner};
-use crate::ddp::ddp_config::DdpConfig;
-use crate::ddp::ddp_planner::DdpPlanner;
+use crate::ddp::gradient_ascent::DdpPlanner;
+use crate::ddp::gradient_ascent_config::DdpConfig;
 use crate::ddp::ilqr::{IlqrConfig, IlqrPlanner};
 use crate::ddp::plan::Planner;
 use crate::ddp::refine::Refined;

@@ -39,9 +39,9 @@ use crate::error::{Error, Result, check_dim, check_finite};
 use crate::gaussian::Gaussian;
 use repr::LwrRepr;
 
-mod adjoint;
 mod epistemic;
 mod fit;
+mod moment_adjoint;
 mod repr;
 use crate::model::{LearningModel, Prediction, ProcessModel};
 

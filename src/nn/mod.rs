@@ -72,18 +72,18 @@
 //! dimension error. A bare network ([`Mlp`]) serialises as its `{"layers": [...]}` object,
 //! which is also the way to import weights trained elsewhere.
 
-mod adjoint;
 mod affine;
 mod backprop;
-mod batch;
-mod batches;
 mod crossfit;
 mod loss;
+mod minibatches;
 mod mlp;
 mod model;
 mod optim;
 mod params;
 mod propagate;
+mod propagate_adjoint;
+mod propagate_batch;
 mod scaling;
 mod stop;
 mod train;

@@ -24,7 +24,7 @@ use crate::model::{LearningModel, ProcessModel};
 use crate::nn::NnModel;
 use crate::rl::config::LearnerConfig;
 use crate::rl::log::EpisodeRecord;
-use crate::rl::model::OnlineModel;
+use crate::rl::online_model::OnlineModel;
 
 /// The format tag of a checkpoint file.
 pub const CHECKPOINT_FORMAT: &str = "nnddp-checkpoint-1";

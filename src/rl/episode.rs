@@ -120,7 +120,11 @@ impl OnlineLearner {
                 break;
             }
             let steps = run.actions.len();
-            if self.config.refit_every.is_some_and(|k| steps.is_multiple_of(k)) {
+            if self
+                .config
+                .refit_every
+                .is_some_and(|k| steps.is_multiple_of(k))
+            {
                 let fits =
                     self.models
                         .learn_steps(&run.states, &run.actions, run.learned..steps)?;

@@ -7,8 +7,8 @@ use crate::error::{Error, Result};
 use crate::rl::checkpoint;
 use crate::rl::config::LearnerConfig;
 use crate::rl::log::EpisodeRecord;
-use crate::rl::model::{ModelKind, OnlineModel};
-use crate::rl::models::{self, ModelSet};
+use crate::rl::model_set::{self, ModelSet};
+use crate::rl::online_model::{ModelKind, OnlineModel};
 use crate::task::ActionBounds;
 use crate::task::DecomposedTask;
 
@@ -44,7 +44,7 @@ impl OnlineLearner {
     pub fn new(task: &dyn DecomposedTask, kind: &ModelKind, config: LearnerConfig) -> Result<Self> {
         let state_dims = task.state_dims();
         let bounds = task.action_bounds();
-        let (model_of, count) = models::model_indices(task)?;
+        let (model_of, count) = model_set::model_indices(task)?;
         let models = (0..count)
             .map(|m| {
                 let k = model_of

@@ -34,8 +34,8 @@ mod exploration;
 mod health;
 mod learner;
 mod log;
-mod model;
-mod models;
+mod model_set;
+mod online_model;
 mod optimism;
 mod planning;
 mod restore;
@@ -56,7 +56,7 @@ pub use log::{
     EpisodeLog, EpisodeRecord, MAX_LOG_BYTES, PredictionRecord, StepCheck, TailRepair, Timings,
     check_episode_sequence,
 };
-pub use model::{FixedModel, ModelKind, OnlineModel, UserModel};
+pub use online_model::{FixedModel, ModelKind, OnlineModel, UserModel};
 pub use optimism::Optimism;
 pub use restore::Restored;
 pub use scaled::return_scale;

@@ -31,7 +31,7 @@ use crate::check::{Interval, in_range};
 use crate::error::{Result, check_dim};
 use crate::gaussian::Gaussian;
 use crate::model::{PointPrediction, Prediction, ProcessModel};
-use crate::rl::model::OnlineModel;
+use crate::rl::online_model::OnlineModel;
 use crate::task::{ActionBounds, Reward};
 
 /// Settings of hallucinated optimism (module docs).

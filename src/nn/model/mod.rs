@@ -18,11 +18,11 @@ use crate::nn::propagate::{MeanGradient, Propagation};
 pub use crate::nn::scaling::Scaling;
 use repr::NnModelRepr;
 
-mod adjoint;
-mod batch;
 mod epistemic;
 mod fit;
+mod moment_adjoint;
 mod point;
+mod predict_many;
 mod repr;
 use crate::nn::scaling::{scale_gaussian, scale_vector};
 use crate::nn::train::OptimizerState;

@@ -9,7 +9,7 @@ use crate::error::{Result, check_dim};
 use crate::gaussian::Gaussian;
 use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
 use crate::rl::log::stage_input;
-use crate::rl::model::OnlineModel;
+use crate::rl::online_model::OnlineModel;
 use crate::state_change::{StateChange, change_target};
 use crate::task::DecomposedTask;
 

@@ -1,6 +1,6 @@
 //! [`NnModel::moment_adjoint`]: reverse mode through the whole prediction of the network
 //! model — the standardisation, the mean network's diagonal propagation
-//! ([`crate::nn::adjoint`](super::super::adjoint)), the affine part with its cross
+//! ([`crate::nn::propagate_adjoint`](super::super::moment_adjoint)), the affine part with its cross
 //! covariance and PSD projection, and the model error `Q(μ) = diag(s ΔF(μ))²`.
 //!
 //! In standardised units (`μ̃ = (μ − c) / σ_x`, `Σ̃ = diag(σ_x)⁻¹ Σ diag(σ_x)⁻¹`, output

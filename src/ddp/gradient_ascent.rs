@@ -24,7 +24,7 @@ use rand_distr::{Distribution, Normal};
 
 use crate::ddp::chain::{Actions, Chain, Rollout};
 use crate::ddp::criterion::Criterion;
-use crate::ddp::ddp_config::{DdpConfig, Differentiation, MultiCriteria, StepRule};
+use crate::ddp::gradient_ascent_config::{DdpConfig, Differentiation, MultiCriteria, StepRule};
 use crate::ddp::plan::{
     PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason,
 };
