@@ -179,7 +179,8 @@ fn rectified(c: &mut Criterion) {
 
 fn lwr(c: &mut Criterion) {
     use nnddp::LearningModel;
-    use nnddp::lwr::{Lwr, LwrGradient, LwrParams};
+    use nnddp::MeanGradient;
+    use nnddp::lwr::{Lwr, LwrParams};
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(4);
     let mut model = Lwr::new(8, 2, LwrParams::default()).expect("valid params");
     for _ in 0..1000 {
@@ -190,10 +191,10 @@ fn lwr(c: &mut Criterion) {
     let q = Gaussian::isotropic(DVector::from_element(8, 0.1), 0.0025).expect("valid std");
     let mut g = c.benchmark_group("lwr");
     g.bench_function("query_1000x8_slope", |b| {
-        b.iter(|| model.predict_with(black_box(&q), Some(LwrGradient::LocalSlope)))
+        b.iter(|| model.predict_with(black_box(&q), Some(MeanGradient::Paper)))
     });
     g.bench_function("query_1000x8_exact_gradient", |b| {
-        b.iter(|| model.predict_with(black_box(&q), Some(LwrGradient::Exact)))
+        b.iter(|| model.predict_with(black_box(&q), Some(MeanGradient::Exact)))
     });
     g.finish();
 }

@@ -15,7 +15,7 @@
 //! `s` is the noise scale, 1 unless calibrated ([`Lwr::set_noise_scale`]).
 //!
 //! The Jacobian is, by default, the local slope `J = β_{1..D}ᵀ` (the paper's gradient,
-//! which ignores that the kernel weights move with `μ`); [`LwrGradient::Exact`] adds that
+//! which ignores that the kernel weights move with `μ`); [`MeanGradient::Exact`] adds that
 //! dependence: `∂E[y]/∂μ_d = β_dᵀ + [μ, 1]ᵀ A⁻¹ Σ_n (∂w_n/∂μ_d) x̃_n err_nᵀ`,
 //! `∂w_n/∂μ_d = −w_n (μ_d − x_nd) / (c_n² + σ²_d)`. The input-variance term of the covariance
 //! always uses the local slope, as the paper's formula does. With one sample there is no
@@ -43,17 +43,7 @@ mod epistemic;
 mod fit;
 mod moment_adjoint;
 mod repr;
-use crate::model::{LearningModel, Prediction, ProcessModel};
-
-/// Which Jacobian of `E[y]` an [`Lwr`] model returns.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub enum LwrGradient {
-    /// The local slope of the weighted fit (the paper's choice).
-    #[default]
-    LocalSlope,
-    /// The total derivative, including the motion of the kernel weights.
-    Exact,
-}
+use crate::model::{LearningModel, MeanGradient, Prediction, ProcessModel};
 
 /// The largest input or output dimension of an [`Lwr`] model (10⁴), checked before
 /// anything is allocated (also for dimensions read from a file).
@@ -75,7 +65,7 @@ pub struct LwrParams {
     /// Samples needed before the model predicts (3, as the network model).
     pub min_samples: usize,
     /// Which Jacobian to return.
-    pub gradient: LwrGradient,
+    pub gradient: MeanGradient,
 }
 
 impl Default for LwrParams {
@@ -87,7 +77,7 @@ impl Default for LwrParams {
             ridge: 1e-4,
             var_floor: 1e-4,
             min_samples: 3,
-            gradient: LwrGradient::LocalSlope,
+            gradient: MeanGradient::Paper,
         }
     }
 }
@@ -222,7 +212,7 @@ impl Lwr {
     ///
     /// # Errors
     /// As [`ProcessModel::predict`].
-    pub fn predict_with(&self, x: &Gaussian, gradient: Option<LwrGradient>) -> Result<Prediction> {
+    pub fn predict_with(&self, x: &Gaussian, gradient: Option<MeanGradient>) -> Result<Prediction> {
         self.check_query(x)?;
         let var = x.variances();
         let fit = self.local_fit(x.mean(), &var)?;
@@ -242,8 +232,8 @@ impl Lwr {
         let input_term = &slope * x.cov() * slope.transpose();
         let cov = symmetric(residual_cov + input_term);
         let jacobian = gradient.map(|kind| match kind {
-            LwrGradient::LocalSlope => slope.clone(),
-            LwrGradient::Exact => self.exact_jacobian(&fit, x.mean(), &var, &query),
+            MeanGradient::Paper => slope.clone(),
+            MeanGradient::Exact => self.exact_jacobian(&fit, x.mean(), &var, &query),
         });
         Ok(Prediction {
             mean,

@@ -22,7 +22,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Result, check_dim};
 use crate::gaussian::Gaussian;
-use crate::lwr::{LocalFit, Lwr, LwrGradient, augmented};
+use crate::lwr::{LocalFit, Lwr, MeanGradient, augmented};
 use crate::model::{LearningModel, MomentAdjoint};
 
 impl Lwr {
@@ -86,7 +86,7 @@ impl Lwr {
         self.check_query(x)?;
         check_dim("Jacobian weight rows", self.output_dim, weight.nrows())?;
         check_dim("Jacobian weight columns", self.input_dim, weight.ncols())?;
-        if self.params.gradient == LwrGradient::Exact {
+        if self.params.gradient == MeanGradient::Exact {
             return crate::model::differenced_weight_adjoint(x, weight, |at, seed| {
                 self.moment_adjoint(at, seed)
             });

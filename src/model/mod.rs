@@ -228,6 +228,19 @@ pub struct EpistemicPoint {
 /// [`crate::Ensemble::epistemic_points`]).
 pub type MeanAndSpread = (DVector<f64>, DVector<f64>);
 
+/// Which Jacobian `∂E[y]/∂μ` a model reports for a Gaussian input (its default is the
+/// model's own: the networks' is [`MeanGradient::Exact`], LWR's the paper's).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum MeanGradient {
+    /// The total derivative of the mean: for a network including the path through the
+    /// hidden units' variances, for LWR including the motion of the kernel weights.
+    Exact,
+    /// The paper's: for a network Eq. 19-22 (the variances held constant), for LWR the
+    /// local slope of the weighted fit.
+    #[serde(alias = "LocalSlope")]
+    Paper,
+}
+
 /// Why a fit ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum FitStopReason {

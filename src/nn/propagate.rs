@@ -31,6 +31,8 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
+pub use crate::model::MeanGradient;
+
 use crate::error::{Result, check_dim};
 use crate::gaussian::{CovStructure, Gaussian};
 use crate::linalg::{self, Packed};
@@ -45,16 +47,6 @@ pub enum Propagation {
     Diagonal,
     /// Low-rank input sensitivity plus a diagonal remainder (docs/method.md §4b).
     Correlated,
-}
-
-/// Which gradient of `E[y]` to return.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub enum MeanGradient {
-    /// The total derivative, including the path through the variances.
-    #[default]
-    Exact,
-    /// The paper's approximation, Eq. 19-22 (variances held constant).
-    Paper,
 }
 
 /// The output moments of a network for a Gaussian input.

@@ -4,8 +4,9 @@
 //! perturbed inputs stay valid).
 
 use nalgebra::{DMatrix, DVector};
+use nnddp::MeanGradient;
 use nnddp::analytic::{FnModel, LinearModel};
-use nnddp::lwr::{Lwr, LwrGradient, LwrParams};
+use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::nn::{NnModel, NnParams};
 use nnddp::{Gaussian, LearningModel, MomentAdjoint, ProcessModel, StateChange, UnitCircle};
 use rand::RngExt;
@@ -111,7 +112,7 @@ pub fn trained_nn(dx: usize, dy: usize, seed: u64) -> NnModel {
     train(NnModel::new(dx, dy, params).unwrap(), seed, 40)
 }
 
-pub fn trained_lwr(dx: usize, dy: usize, gradient: LwrGradient, seed: u64) -> Lwr {
+pub fn trained_lwr(dx: usize, dy: usize, gradient: MeanGradient, seed: u64) -> Lwr {
     let params = LwrParams {
         gradient,
         ..LwrParams::default()
@@ -131,7 +132,7 @@ fn network_model_adjoints_match_differences() {
 
 #[test]
 fn lwr_adjoints_match_differences() {
-    for gradient in [LwrGradient::LocalSlope, LwrGradient::Exact] {
+    for gradient in [MeanGradient::Paper, MeanGradient::Exact] {
         let m = trained_lwr(3, 2, gradient, 4);
         let worst = check_model(&m, 0.05, 1e-6);
         println!("LWR {gradient:?}: {worst:.2e}");
@@ -170,16 +171,16 @@ fn state_change_adjoints_match_differences() {
     // Inputs [x (2); a (1)], outputs x' (2): the cross-covariance through J moves with μ, Σ.
     let nn = StateChange::new(trained_nn(3, 2, 7)).unwrap();
     let worst_nn = check_model(&nn, 0.05, 1e-6);
-    let lwr = StateChange::new(trained_lwr(3, 2, LwrGradient::Exact, 8)).unwrap();
+    let lwr = StateChange::new(trained_lwr(3, 2, MeanGradient::Exact, 8)).unwrap();
     let worst_lwr = check_model(&lwr, 0.05, 1e-6);
-    let slope = StateChange::new(trained_lwr(3, 2, LwrGradient::LocalSlope, 8)).unwrap();
+    let slope = StateChange::new(trained_lwr(3, 2, MeanGradient::Paper, 8)).unwrap();
     let worst_slope = check_model(&slope, 0.05, 1e-6);
     println!("state change: nn {worst_nn:.2e}, lwr {worst_lwr:.2e}, local slope {worst_slope:.2e}");
 }
 
 #[test]
 fn adjoints_reject_bad_sensitivities_and_unsupported_models() {
-    let m = trained_lwr(3, 2, LwrGradient::LocalSlope, 4);
+    let m = trained_lwr(3, 2, MeanGradient::Paper, 4);
     let x = random_input(3, 0.05, 1);
     let bad = MomentAdjoint::zeros(3);
     assert!(matches!(

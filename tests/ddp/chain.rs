@@ -2,8 +2,9 @@
 //! finite differences on chains of NN and LWR models, dimension checks.
 
 use nalgebra::{DMatrix, DVector, dmatrix, dvector};
+use nnddp::MeanGradient;
 use nnddp::ddp::{Actions, Chain, Criterion, Process};
-use nnddp::lwr::{Lwr, LwrGradient, LwrParams};
+use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::nn::{Init, Mlp, NnModel, NnParams};
 use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use nnddp::{Error, Gaussian, LearningModel, ProcessModel};
@@ -42,7 +43,7 @@ pub fn lwr_models(seed: u64) -> Vec<Lwr> {
         .map(|k| {
             let (dx, dy) = (STATE_DIMS[k] + ACTION_DIMS[k], STATE_DIMS[k + 1]);
             let params = LwrParams {
-                gradient: LwrGradient::Exact,
+                gradient: MeanGradient::Exact,
                 ..LwrParams::default()
             };
             let mut m = Lwr::new(dx, dy, params).unwrap();

@@ -5,11 +5,11 @@
 //! optimum where the mean-path gradient does not.
 
 use nalgebra::{DMatrix, DVector, dmatrix, dvector};
+use nnddp::MeanGradient;
 use nnddp::analytic::FnModel;
 use nnddp::ddp::{
     Actions, Chain, Criterion, DdpConfig, DdpPlanner, GradientMode, PlanRequest, Planner,
 };
-use nnddp::lwr::LwrGradient;
 use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward};
 use nnddp::{Gaussian, ProcessModel};
 
@@ -134,7 +134,7 @@ fn total_gradient_of_lwr_chains_matches_differences() {
     let slope: Vec<_> = (0..3)
         .map(|k| {
             let (dx, dy) = (STATE_DIMS[k] + ACTION_DIMS[k], STATE_DIMS[k + 1]);
-            trained_lwr(dx, dy, LwrGradient::LocalSlope, 30 + k as u64)
+            trained_lwr(dx, dy, MeanGradient::Paper, 30 + k as u64)
         })
         .collect();
     let worst_slope = check(&full_chain(&slope, &b, &q, &c, &s), 1e-6);

@@ -1,7 +1,8 @@
 //! The LWR baseline: exactness on linear data, accuracy, variances, gradients, edge cases.
 
 use nalgebra::{DMatrix, DVector, dvector};
-use nnddp::lwr::{LWR_FORMAT, Lwr, LwrGradient, LwrParams};
+use nnddp::MeanGradient;
+use nnddp::lwr::{LWR_FORMAT, Lwr, LwrParams};
 use nnddp::{Error, Gaussian, LearningModel, ProcessModel};
 use rand::RngExt;
 
@@ -165,7 +166,7 @@ fn gradients_against_finite_differences() {
         };
         let fd = finite_difference(mean, &mu, 1e-6);
         let exact = m
-            .predict_with(&x, Some(LwrGradient::Exact))
+            .predict_with(&x, Some(MeanGradient::Exact))
             .unwrap()
             .jacobian
             .unwrap();
@@ -176,7 +177,7 @@ fn gradients_against_finite_differences() {
         );
         // The paper's local slope ignores the kernels' motion: close, not equal.
         let slope = m
-            .predict_with(&x, Some(LwrGradient::LocalSlope))
+            .predict_with(&x, Some(MeanGradient::Paper))
             .unwrap()
             .jacobian
             .unwrap();
@@ -330,4 +331,16 @@ fn json_round_trip_and_validation() {
         Lwr::load(dir.join("missing.json")),
         Err(Error::Io(_))
     ));
+}
+
+/// LWR's settings saved when its Jacobian enum was its own (`LocalSlope`) still load, as
+/// the paper's gradient of the one `MeanGradient`.
+#[test]
+fn lwr_settings_with_the_old_gradient_name_load_as_the_papers() {
+    let mut json = serde_json::to_value(LwrParams::default()).unwrap();
+    assert_eq!(json["gradient"], "Paper");
+    json["gradient"] = "LocalSlope".into();
+    let params: LwrParams = serde_json::from_value(json).unwrap();
+    assert_eq!(params.gradient, MeanGradient::Paper);
+    assert_eq!(params, LwrParams::default());
 }

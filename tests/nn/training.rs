@@ -138,7 +138,7 @@ fn step_function_and_its_smoothed_expectation() {
         }
         let g = Gaussian::isotropic(v1(x), 0.25).unwrap();
         let p = model
-            .predict_with(&g, Propagation::Diagonal, Some(Default::default()))
+            .predict_with(&g, Propagation::Diagonal, Some(nnddp::MeanGradient::Exact))
             .unwrap();
         let (e, slope) = (p.mean[0], p.jacobian.unwrap()[(0, 0)]);
         // A smooth ramp: non-decreasing (to a small tolerance), bounded by the step's levels.
@@ -164,7 +164,7 @@ fn step_function_and_its_smoothed_expectation() {
                 .predict_with(
                     &Gaussian::point(v1(x)).unwrap(),
                     Propagation::Diagonal,
-                    Some(Default::default()),
+                    Some(nnddp::MeanGradient::Exact),
                 )
                 .unwrap()
                 .jacobian
