@@ -190,7 +190,7 @@ fn mountain_car_episode(c: &mut Criterion, steps: usize) -> nnddp::Result<()> {
         correlation: 0.95,
         population: 64,
         elites: 4,
-        iterations: 4,
+        max_iterations: 4,
         initial_guesses: 2,
         ..CemConfig::default()
     })?;
@@ -252,7 +252,7 @@ pub fn control(c: &mut Criterion) {
     let cem = CemConfig {
         population: 24,
         elites: 4,
-        iterations: 4,
+        max_iterations: 4,
         initial_guesses: 3,
         ..CemConfig::default()
     };

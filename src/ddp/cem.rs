@@ -29,8 +29,9 @@ pub struct CemConfig {
     pub population: usize,
     /// Samples the distribution is refitted to (`1 ≤ elites ≤ population`).
     pub elites: usize,
-    /// Iterations.
-    pub iterations: usize,
+    /// Iterations at most (fewer once every standard deviation is below `min_std`).
+    #[serde(alias = "iterations")]
+    pub max_iterations: usize,
     /// Initial standard deviation in range units.
     pub init_std: f64,
     /// Stop when every standard deviation is below this (range units).
@@ -55,7 +56,7 @@ impl Default for CemConfig {
             criterion: Criterion::Sum,
             population: 40,
             elites: 6,
-            iterations: 8,
+            max_iterations: 8,
             init_std: 0.3,
             min_std: 1e-3,
             smoothing: 0.1,
@@ -73,7 +74,7 @@ impl CemConfig {
     pub fn validate(&self) -> Result<()> {
         self.criterion.validate_at("criterion")?;
         at_least("population", self.population, 1)?;
-        at_least("iterations", self.iterations, 1)?;
+        at_least("max_iterations", self.max_iterations, 1)?;
         at_least("initial_guesses", self.initial_guesses, 1)?;
         at_least("elites", self.elites, 1)?;
         at_most("elites", self.elites, self.population)?;
@@ -160,7 +161,7 @@ impl Planner for CemPlanner {
             values: vec![best.0],
             converged: false,
         };
-        for _ in 0..c.iterations {
+        for _ in 0..c.max_iterations {
             report.iterations += 1;
             // Drawn in order from the request's generator, then evaluated (possibly in
             // parallel) and taken in order: the plan does not depend on the threads.

@@ -135,7 +135,7 @@ fn a_re_plan_on_the_means_is_the_same_through_points() {
             CemPlanner::new(CemConfig {
                 population: 12,
                 elites: 3,
-                iterations: 2,
+                max_iterations: 2,
                 initial_guesses: 2,
                 ..CemConfig::default()
             })

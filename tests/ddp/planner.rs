@@ -511,7 +511,7 @@ fn guesses_are_used_and_cem_gets_close_on_the_linear_chain() {
         "the optimum given as a guess stays best"
     );
     let cem = CemPlanner::new(CemConfig {
-        iterations: 30,
+        max_iterations: 30,
         ..CemConfig::default()
     })
     .unwrap();
@@ -618,7 +618,7 @@ fn correlated_cem_noise_finds_a_reward_that_needs_a_sustained_push() {
     let plan_with = |correlation: f64| {
         let cem = CemPlanner::new(CemConfig {
             population: 64,
-            iterations: 3,
+            max_iterations: 3,
             initial_guesses: 1,
             init_std: 0.5,
             correlation,

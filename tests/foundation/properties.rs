@@ -242,7 +242,7 @@ fn planner_configs_are_refused_or_plan_finitely() {
                 let cem = CemConfig {
                     population: population.min(200),
                     elites,
-                    iterations: iterations.min(20),
+                    max_iterations: iterations.min(20),
                     initial_guesses: guesses.min(20),
                     init_std: s0,
                     min_std: s1,

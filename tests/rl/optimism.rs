@@ -145,7 +145,7 @@ fn a_step_task_under_a_receding_horizon_plans_the_same_for_a_scaled_reward() {
     use nnddp::task::Stepwise;
     let cem = CemPlanner::new(CemConfig {
         population: 16,
-        iterations: 3,
+        max_iterations: 3,
         correlation: 0.5,
         ..CemConfig::default()
     })

@@ -362,7 +362,7 @@ pub fn control_planner(preset: &PlannerPreset) -> AppResult<PlannerConfig> {
         correlation: preset.correlation,
         population: preset.population,
         elites: 4,
-        iterations: 4,
+        max_iterations: 4,
         initial_guesses: preset.guesses,
         ..CemConfig::default()
     };
