@@ -184,7 +184,8 @@ fn mountain_car_episode(c: &mut Criterion, steps: usize) -> nnddp::Result<()> {
         project_angles: false,
         optimism: Some(Optimism { beta: 2.0 }),
         random_episodes: 1,
-        ..LearnerConfig::receding_horizon(80, 4, 1)
+        replan_every: 4,
+        ..LearnerConfig::receding_horizon(80)
     };
     let cem = CemPlanner::new(CemConfig {
         correlation: 0.95,

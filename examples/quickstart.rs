@@ -57,7 +57,7 @@ fn main() -> anyhow::Result<()> {
     })?;
     let config = LearnerConfig {
         mean_propagation: true,
-        ..LearnerConfig::receding_horizon(15, 1, 1)
+        ..LearnerConfig::receding_horizon(15)
     };
     let mut learner = OnlineLearner::new(&task, &ModelKind::nn(), config)?;
     let planner = DdpPlanner::default();

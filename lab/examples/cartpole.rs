@@ -104,7 +104,8 @@ fn main() -> AppResult {
             mean_propagation: args.mean_propagation,
             refit_every: args.refit_every,
             feedback_warm_start: args.feedback_warm_start,
-            ..LearnerConfig::receding_horizon(args.horizon, 1, args.random_episodes)
+            random_episodes: args.random_episodes,
+            ..LearnerConfig::receding_horizon(args.horizon)
         },
         planner: control_planner(&PlannerPreset {
             kind: args.planner.clone(),

@@ -97,7 +97,8 @@ fn main() -> AppResult {
             refit_every: Some(args.refit_every),
             project_angles: false,
             optimism: (args.beta > 0.0).then_some(Optimism { beta: args.beta }),
-            ..LearnerConfig::receding_horizon(args.horizon, args.replan_every, 1)
+            replan_every: args.replan_every,
+            ..LearnerConfig::receding_horizon(args.horizon)
         },
         planner: control_planner(&PlannerPreset {
             kind: "cem".into(),

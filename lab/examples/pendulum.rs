@@ -59,7 +59,7 @@ fn main() -> AppResult {
         learner: LearnerConfig {
             mean_propagation: args.mean_propagation,
             refit_every: args.refit_every,
-            ..LearnerConfig::receding_horizon(args.horizon, 1, 1)
+            ..LearnerConfig::receding_horizon(args.horizon)
         },
         planner: control_planner(&PlannerPreset {
             kind: args.planner.clone(),

@@ -135,17 +135,19 @@ impl LearnerConfig {
 
     /// Receding-horizon control of a time-stepped task ([`crate::task::Stepwise`]): plans
     /// over `horizon` steps (also near the episode's end, [`Self::plan_past_end`])
-    /// warm-started from the previous plan, re-planning every
-    /// `replan_every` steps, one model of the state change shared by all steps, its angles
-    /// kept on the unit circle, calibrated error bars, `random_episodes` episodes of random actions first, no past episodes'
-    /// actions as guesses (their states differ from step to step) and no exploration bonus
-    /// (a step's actions are not comparable across states).
-    pub fn receding_horizon(horizon: usize, replan_every: usize, random_episodes: usize) -> Self {
+    /// warm-started from the previous plan, re-planning at every step
+    /// ([`Self::replan_every`]), one model of the state change shared by all steps, its
+    /// angles kept on the unit circle, calibrated error bars, one episode of random actions
+    /// first ([`Self::random_episodes`]), no past episodes' actions as guesses (their states
+    /// differ from step to step) and no exploration bonus (a step's actions are not
+    /// comparable across states). Change the rest by name:
+    /// `LearnerConfig { replan_every: 4, ..LearnerConfig::receding_horizon(80) }`.
+    pub fn receding_horizon(horizon: usize) -> Self {
         LearnerConfig {
-            random_episodes,
+            random_episodes: 1,
             best_episodes: 0,
             horizon: Some(horizon),
-            replan_every,
+            replan_every: 1,
             warm_start: true,
             predict_change: true,
             project_angles: true,

@@ -192,6 +192,15 @@ impl QuadraticReward {
         })
     }
 
+    /// `−(x − t)ᵀ Q (x − t)`: a target with a full weight matrix `Q` (symmetric PSD).
+    ///
+    /// # Errors
+    /// Mismatched shapes, non-finite values, or a `Q` that is not symmetric PSD.
+    pub fn quadratic(target: DVector<f64>, weight: DMatrix<f64>) -> Result<Self> {
+        let n = target.len();
+        Self::new(0.0, DVector::zeros(n), target, weight)
+    }
+
     /// `−Σ_i w_i (x_i − t_i)²`: a target with per-dimension weights.
     ///
     /// # Errors

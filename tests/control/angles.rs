@@ -125,7 +125,7 @@ fn off_circle_after_one_episode(project_angles: bool) -> f64 {
     let config = LearnerConfig {
         seed: 3,
         project_angles,
-        ..LearnerConfig::receding_horizon(5, 1, 1)
+        ..LearnerConfig::receding_horizon(5)
     };
     let mut learner = OnlineLearner::new(&task, &nn, config).unwrap();
     let planner = DdpPlanner::new(DdpConfig {

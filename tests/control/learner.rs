@@ -128,7 +128,8 @@ fn planner() -> DdpPlanner {
 fn rh_config(seed: u64) -> LearnerConfig {
     LearnerConfig {
         seed,
-        ..LearnerConfig::receding_horizon(6, 2, 1)
+        replan_every: 2,
+        ..LearnerConfig::receding_horizon(6)
     }
 }
 

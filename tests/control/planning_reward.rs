@@ -67,7 +67,7 @@ fn run(shaped: bool) -> nnddp::rl::EpisodeRecord {
         predict_change: false,
         project_angles: false,
         calibration: None,
-        ..LearnerConfig::receding_horizon(8, 1, 0)
+        ..LearnerConfig::receding_horizon(8)
     };
     let models = vec![OnlineModel::Custom(Box::new(FixedModel::new(exact)))];
     let mut learner = OnlineLearner::with_models(&task, models, config).unwrap();

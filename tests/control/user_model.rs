@@ -135,7 +135,7 @@ fn run(dir: &std::path::Path, episodes: usize) -> (OnlineLearner, nnddp::rl::Tri
     let mut task = task();
     let config = LearnerConfig {
         seed: 9,
-        ..LearnerConfig::receding_horizon(6, 1, 1)
+        ..LearnerConfig::receding_horizon(6)
     };
     let model = OnlineModel::Custom(Box::new(Ridge::new(4, 3)));
     let mut learner = OnlineLearner::with_models(&task, vec![model], config).unwrap();

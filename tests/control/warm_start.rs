@@ -73,7 +73,8 @@ fn seen_in_one_episode(feedback_warm_start: bool) -> Vec<(bool, bool, f64)> {
         predict_change: false,
         calibration: None,
         feedback_warm_start,
-        ..LearnerConfig::receding_horizon(6, 1, 0)
+        random_episodes: 0,
+        ..LearnerConfig::receding_horizon(6)
     };
     let mut learner = OnlineLearner::with_models(&task, models, learner_config).unwrap();
     let planner = Checking {

@@ -37,13 +37,7 @@ fn lq(noise: f64) -> Lq {
             ActionBounds::from_pairs(&[(-3.0, 3.0)]).unwrap(),
         ],
         rewards: [
-            QuadraticReward::new(
-                0.0,
-                dvector![0.0, 0.0],
-                dvector![0.4, -0.3],
-                dmatrix![1.0, 0.2; 0.2, 0.6],
-            )
-            .unwrap(),
+            QuadraticReward::quadratic(dvector![0.4, -0.3], dmatrix![1.0, 0.2; 0.2, 0.6]).unwrap(),
             QuadraticReward::target(dvector![0.7], &dvector![2.0]).unwrap(),
         ],
         x0: dvector![0.3, -0.2],

@@ -149,12 +149,7 @@ fn bad_rewards_and_states_give_typed_errors() {
         q.expected(&Gaussian::point(dvector![0.0]).unwrap()),
         Err(Error::DimensionMismatch { .. })
     ));
-    let not_psd = QuadraticReward::new(
-        0.0,
-        DVector::zeros(2),
-        DVector::zeros(2),
-        dmatrix![1.0, 0.0; 0.0, -1.0],
-    );
+    let not_psd = QuadraticReward::quadratic(DVector::zeros(2), dmatrix![1.0, 0.0; 0.0, -1.0]);
     assert!(matches!(not_psd, Err(Error::NotPsd { .. })), "{not_psd:?}");
     assert!(matches!(
         QuadraticReward::target(DVector::zeros(2), &dvector![1.0]),

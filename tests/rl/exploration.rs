@@ -234,7 +234,8 @@ fn bad_exploration_input_is_an_error() {
     }
     let with_horizon = LearnerConfig {
         exploration: Some(e),
-        ..LearnerConfig::receding_horizon(10, 1, 2)
+        random_episodes: 2,
+        ..LearnerConfig::receding_horizon(10)
     };
     assert!(matches!(
         with_horizon.validate(),

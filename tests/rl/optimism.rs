@@ -161,7 +161,7 @@ fn a_step_task_under_a_receding_horizon_plans_the_same_for_a_scaled_reward() {
             seed: 5,
             mean_propagation: true,
             optimism: Some(Optimism::default()),
-            ..LearnerConfig::receding_horizon(5, 1, 1)
+            ..LearnerConfig::receding_horizon(5)
         };
         let mut learner = OnlineLearner::new(&task, &kind, config).unwrap();
         for _ in 0..4 {

@@ -116,7 +116,7 @@ impl Default for StepStudyConfig {
         StepStudyConfig {
             nn: NnParams::default().with_hidden(&[64, 64]),
             ensemble: None,
-            learner: LearnerConfig::receding_horizon(20, 1, 1),
+            learner: LearnerConfig::receding_horizon(20),
             planner: control_planner(&PlannerPreset::default()).expect("a known planner"),
             episodes: 10,
             seeds: vec![0, 1, 2],
