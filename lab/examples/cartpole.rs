@@ -8,7 +8,7 @@
 use clap::Parser;
 use nnddp::control::{CartPoleConfig, CartPoleSwingUp};
 use nnddp::nn::NnParams;
-use nnddp::rl::LearnerConfig;
+use nnddp::rl::{LearnerConfig, WarmStart};
 use nnddp_lab::AppResult;
 use nnddp_lab::runner::{
     ARMS, Arm, PlannerPreset, Pose, StepStudy, StepStudyConfig, control_planner, write_outputs,
@@ -69,7 +69,7 @@ struct Args {
     #[arg(long, default_value_t = CartPoleConfig::default().track_penalty)]
     track_penalty: f64,
     /// Warm-start each re-plan from the previous plan rolled out through iLQR's feedback
-    /// law (`LearnerConfig::feedback_warm_start`) instead of its actions shifted.
+    /// law (`WarmStart::Feedback`) instead of its actions shifted.
     #[arg(long)]
     feedback_warm_start: bool,
     /// Arms to run (of nn, lwr, true, random).
@@ -103,7 +103,11 @@ fn main() -> AppResult {
         learner: LearnerConfig {
             mean_propagation: args.mean_propagation,
             refit_every: args.refit_every,
-            feedback_warm_start: args.feedback_warm_start,
+            warm_start: if args.feedback_warm_start {
+                WarmStart::Feedback
+            } else {
+                WarmStart::Shifted
+            },
             random_episodes: args.random_episodes,
             ..LearnerConfig::receding_horizon(args.horizon)
         },

@@ -53,7 +53,7 @@ impl StagePlan {
 impl OnlineLearner {
     /// The plan the learner makes at stage `n` in state `x` (module docs); `previous`, the
     /// plan made at an earlier stage of the same episode, warm-starts it when
-    /// [`crate::rl::LearnerConfig::warm_start`] is on.
+    /// [`crate::rl::LearnerConfig::warm_start`] is not [`crate::rl::WarmStart::Off`].
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] for a stage past the task's last, a state of the wrong

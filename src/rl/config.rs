@@ -10,6 +10,51 @@ use crate::rl::calibration::Calibration;
 use crate::rl::exploration::Exploration;
 use crate::rl::optimism::Optimism;
 
+/// How a re-plan starts from the episode's previous plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(from = "WarmStartRepr")]
+pub enum WarmStart {
+    /// From the past episodes' actions and random guesses only (the paper's loop).
+    #[default]
+    Off,
+    /// From the previous plan shifted to the current stage, its last action repeated to
+    /// fill the horizon.
+    Shifted,
+    /// From the previous plan rolled out from the state reached through its feedback law
+    /// when the planner gave one (iLQR's with
+    /// [`IlqrConfig::feedback_law`](crate::ddp::IlqrConfig::feedback_law),
+    /// [`Feedback`](crate::ddp::Feedback)), else shifted.
+    Feedback,
+}
+
+/// [`WarmStart`] as written, or as the `true`/`false` of settings saved before it had a
+/// feedback variant.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum WarmStartRepr {
+    Flag(bool),
+    Named(WarmStartName),
+}
+
+#[derive(Deserialize)]
+enum WarmStartName {
+    Off,
+    Shifted,
+    Feedback,
+}
+
+impl From<WarmStartRepr> for WarmStart {
+    fn from(r: WarmStartRepr) -> Self {
+        match r {
+            WarmStartRepr::Flag(false) | WarmStartRepr::Named(WarmStartName::Off) => WarmStart::Off,
+            WarmStartRepr::Flag(true) | WarmStartRepr::Named(WarmStartName::Shifted) => {
+                WarmStart::Shifted
+            }
+            WarmStartRepr::Named(WarmStartName::Feedback) => WarmStart::Feedback,
+        }
+    }
+}
+
 /// Settings of the loop.
 ///
 /// Three presets: [`LearnerConfig::paper`], the authors' loop (to reproduce Section IV);
@@ -39,16 +84,10 @@ pub struct LearnerConfig {
     /// (1: re-plan at every stage, the paper's loop).
     #[serde(default = "one")]
     pub replan_every: usize,
-    /// Seed each plan with the episode's previous plan shifted to the current stage (its
-    /// last action repeated to fill the horizon), before the past episodes' actions.
+    /// Whether and how each plan starts from the episode's previous plan, before the past
+    /// episodes' actions.
     #[serde(default)]
-    pub warm_start: bool,
-    /// With [`Self::warm_start`], roll the previous plan out from the state reached
-    /// through its feedback law when the planner gave one (iLQR's with
-    /// [`IlqrConfig::feedback_law`](crate::ddp::IlqrConfig::feedback_law),
-    /// [`Feedback`](crate::ddp::Feedback)), instead of shifting its actions open-loop.
-    #[serde(default)]
-    pub feedback_warm_start: bool,
+    pub warm_start: WarmStart,
     /// Train each model on the change of the state, `x_{n+1} − x_n`, and predict
     /// `x_n + Δ` ([`StateChange`](crate::StateChange)); needs equal dimensions of
     /// consecutive states.
@@ -120,8 +159,7 @@ impl LearnerConfig {
             calibration: None,
             horizon: None,
             replan_every: 1,
-            warm_start: false,
-            feedback_warm_start: false,
+            warm_start: WarmStart::Off,
             predict_change: false,
             project_angles: false,
             plan_past_end: false,
@@ -148,7 +186,7 @@ impl LearnerConfig {
             best_episodes: 0,
             horizon: Some(horizon),
             replan_every: 1,
-            warm_start: true,
+            warm_start: WarmStart::Shifted,
             predict_change: true,
             project_angles: true,
             plan_past_end: true,

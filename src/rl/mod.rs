@@ -46,7 +46,7 @@ pub mod checkpoint;
 
 pub use act::StagePlan;
 pub use calibration::{Calibration, MAX_NOISE_SCALE, MIN_NOISE_SCALE, WIDENING_QUANTILE};
-pub use config::LearnerConfig;
+pub use config::{LearnerConfig, WarmStart};
 pub use exploration::{Exploration, NoveltyBonus, Regret, median};
 pub use health::{
     COVERAGE_BAND, MIN_FLAGGED_SCORES, ProcessHealth, model_health, shared_model_health,

@@ -10,6 +10,7 @@ use crate::ddp::{Chain, Feedback, PlanRequest, Planner, Process};
 use crate::error::Result;
 use crate::gaussian::Gaussian;
 use crate::model::ProcessModel;
+use crate::rl::config::WarmStart;
 use crate::rl::exploration::NoveltyBonus;
 use crate::rl::learner::OnlineLearner;
 use crate::rl::log::EpisodeRecord;
@@ -67,7 +68,7 @@ impl OnlineLearner {
         match current
             .feedback
             .as_ref()
-            .filter(|_| self.config.feedback_warm_start)
+            .filter(|_| self.config.warm_start == WarmStart::Feedback)
         {
             Some(law) => law
                 .roll_out(chain, stage, x, &current.actions, skip)
@@ -310,7 +311,7 @@ impl OnlineLearner {
             }
         }
         let start = Gaussian::point(x.clone())?;
-        if self.config.warm_start
+        if self.config.warm_start != WarmStart::Off
             && let Some(c) = current
             && let Some(shifted) = self.shifted(c, chain, (n, n - first), &start)?
         {

@@ -1,5 +1,5 @@
 //! The receding-horizon warm start through the previous plan's feedback law
-//! (`LearnerConfig::feedback_warm_start`): on a pendulum planned with a mismatched model
+//! (`WarmStart::Feedback`): on a pendulum planned with a mismatched model
 //! (mass 1.3 against the task's 1.0; a torque limit the plans do not reach), every re-plan is seeded with the law rolled out from
 //! the state reached, and without the setting with the actions shifted open-loop; the two
 //! differ because the states differ from the predictions.
@@ -8,7 +8,7 @@ use std::sync::Mutex;
 
 use nnddp::control::{Pendulum, PendulumConfig};
 use nnddp::ddp::{Chain, Criterion, IlqrConfig, IlqrPlanner, Plan, PlanRequest, Planner};
-use nnddp::rl::{FixedModel, LearnerConfig, OnlineLearner, OnlineModel};
+use nnddp::rl::{FixedModel, LearnerConfig, OnlineLearner, OnlineModel, WarmStart};
 use nnddp::task::Stepwise;
 
 /// iLQR that checks each request's first guess against the previous plan: the law's
@@ -72,7 +72,11 @@ fn seen_in_one_episode(feedback_warm_start: bool) -> Vec<(bool, bool, f64)> {
         seed: 4,
         predict_change: false,
         calibration: None,
-        feedback_warm_start,
+        warm_start: if feedback_warm_start {
+            WarmStart::Feedback
+        } else {
+            WarmStart::Shifted
+        },
         random_episodes: 0,
         ..LearnerConfig::receding_horizon(6)
     };
@@ -101,4 +105,24 @@ fn re_plans_start_from_the_feedback_law_when_asked_and_open_loop_otherwise() {
     let open_loop = seen_in_one_episode(false);
     assert_eq!(open_loop.len(), 11);
     assert!(open_loop.iter().all(|s| s.1), "{open_loop:?}");
+}
+
+/// A warm start is one of three, so a feedback roll-out without a warm start cannot be
+/// asked for; settings saved with the old `true`/`false` still load.
+#[test]
+fn warm_starts_are_one_setting_and_old_flags_still_load() {
+    let config = LearnerConfig::receding_horizon(6);
+    assert_eq!(config.warm_start, WarmStart::Shifted);
+    let mut json = serde_json::to_value(config).unwrap();
+    assert_eq!(json["warm_start"], "Shifted");
+    for (old, new) in [(true, WarmStart::Shifted), (false, WarmStart::Off)] {
+        json["warm_start"] = old.into();
+        let back: LearnerConfig = serde_json::from_value(json.clone()).unwrap();
+        assert_eq!(back.warm_start, new);
+    }
+    json["warm_start"] = "Feedback".into();
+    let back: LearnerConfig = serde_json::from_value(json.clone()).unwrap();
+    assert_eq!(back.warm_start, WarmStart::Feedback);
+    json["warm_start"] = "Sideways".into();
+    assert!(serde_json::from_value::<LearnerConfig>(json).is_err());
 }

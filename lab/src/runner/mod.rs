@@ -314,7 +314,7 @@ pub struct PlannerPreset {
     pub guesses: usize,
     /// CEM's samples per iteration.
     pub population: usize,
-    /// iLQR returns its feedback law (for `LearnerConfig::feedback_warm_start`).
+    /// iLQR returns its feedback law (for `WarmStart::Feedback`).
     pub feedback_law: bool,
     /// What CEM maximises (the gradient planners use their defaults).
     pub criterion: Criterion,
