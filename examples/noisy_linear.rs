@@ -18,9 +18,6 @@ use nnddp::nn::{NnModel, NnParams, Optimizer};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 
-/// The result type of `main`: an error prints its message and causes, not its debug form.
-type AppResult<T = ()> = anyhow::Result<T>;
-
 #[derive(Parser)]
 #[command(about = "Fig. 4: an error network on heteroscedastic noise")]
 struct Args {
@@ -57,7 +54,7 @@ fn data(seed: u64) -> Vec<(f64, f64)> {
         .collect()
 }
 
-fn train(data: &[(f64, f64)], beta: f64, updates: usize, seed: u64) -> AppResult<NnModel> {
+fn train(data: &[(f64, f64)], beta: f64, updates: usize, seed: u64) -> anyhow::Result<NnModel> {
     let mut params = NnParams::paper_training()
         .with_hidden(&[200, 200])
         .with_seed(seed);
@@ -75,7 +72,7 @@ fn train(data: &[(f64, f64)], beta: f64, updates: usize, seed: u64) -> AppResult
     Ok(model)
 }
 
-fn coverage(model: &NnModel, data: &[(f64, f64)]) -> AppResult<f64> {
+fn coverage(model: &NnModel, data: &[(f64, f64)]) -> anyhow::Result<f64> {
     let mut below = 0;
     for &(x, y) in data {
         let (f, e) = (
@@ -89,7 +86,7 @@ fn coverage(model: &NnModel, data: &[(f64, f64)]) -> AppResult<f64> {
     Ok(below as f64 / data.len() as f64)
 }
 
-fn main() -> AppResult {
+fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     if !(args.beta > 0.0 && args.beta < 1.0) {
         anyhow::bail!("--beta must be in (0, 1)");
@@ -146,7 +143,7 @@ fn coverage_by_beta(
     args: &Args,
     model: &NnModel,
     samples: &[(f64, f64)],
-) -> AppResult<Vec<Vec<f64>>> {
+) -> anyhow::Result<Vec<Vec<f64>>> {
     let mut cover_rows = Vec::new();
     for b in [0.05, 0.1, 0.2, 0.3, 0.5, 0.7] {
         let m = if b == args.beta {

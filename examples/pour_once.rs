@@ -12,9 +12,6 @@ use nnddp::plot::plotters::prelude::*;
 use nnddp::pour::{Frame, Place, PourConfig, PourTask, StateLayout};
 use nnddp::task::DecomposedTask;
 
-/// The result type of `main`: an error prints its message and causes, not its debug form.
-type AppResult<T = ()> = anyhow::Result<T>;
-
 #[derive(Parser)]
 #[command(about = "Run and draw one pouring episode")]
 struct Args {
@@ -52,7 +49,7 @@ struct Args {
 
 const SIZE: (u32, u32) = (900, 420);
 
-fn main() -> AppResult {
+fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     let out = prepare(&args.out)?;
     let mut task = PourTask::new(configure(&args)?)?;
@@ -104,7 +101,7 @@ fn main() -> AppResult {
 }
 
 /// The scene's configuration: the file's or the default, with the flags applied.
-fn configure(args: &Args) -> AppResult<PourConfig> {
+fn configure(args: &Args) -> anyhow::Result<PourConfig> {
     let mut config = match &args.config {
         Some(p) => PourConfig::from_json(&std::fs::read_to_string(p)?)?,
         None => PourConfig::default(),
@@ -126,7 +123,7 @@ fn configure(args: &Args) -> AppResult<PourConfig> {
 }
 
 /// `pour.gif`, and every sixth frame as `frames/frame_NNNN.png`.
-fn draw_animation(out: &std::path::Path, frames: &[Frame]) -> AppResult {
+fn draw_animation(out: &std::path::Path, frames: &[Frame]) -> anyhow::Result<()> {
     let frames_dir = out.join("frames");
     std::fs::create_dir_all(&frames_dir)?;
     let gif = BitMapBackend::gif(out.join("pour.gif"), SIZE, 60)?.into_drawing_area();
@@ -144,7 +141,7 @@ fn draw_animation(out: &std::path::Path, frames: &[Frame]) -> AppResult {
 }
 
 /// `contact_sheet.png`: six frames evenly spread over the episode.
-fn draw_contact_sheet(out: &std::path::Path, frames: &[Frame]) -> AppResult {
+fn draw_contact_sheet(out: &std::path::Path, frames: &[Frame]) -> anyhow::Result<()> {
     let sheet_path = out.join("contact_sheet.png");
     let sheet = BitMapBackend::new(&sheet_path, (SIZE.0 * 2, SIZE.1 * 3)).into_drawing_area();
     sheet.fill(&WHITE)?;
@@ -171,7 +168,7 @@ fn place_color(p: Place) -> RGBColor {
 type Area<'a> = DrawingArea<BitMapBackend<'a>, nnddp::plot::plotters::coord::Shift>;
 
 /// Side view (x-z) and top view (x-y) of one frame.
-fn draw_frame(area: &Area<'_>, f: &Frame) -> AppResult {
+fn draw_frame(area: &Area<'_>, f: &Frame) -> anyhow::Result<()> {
     area.fill(&WHITE)?;
     let (side, top) = area.split_horizontally(area.dim_in_pixel().0 / 2);
     let x_range = -0.32..0.2;

@@ -12,17 +12,17 @@
 //!
 //! `cargo run --release --example ddp_toy -- --out out/ddp_toy`
 
-use clap::Parser;
-use nnddp::fsio::write_csv;
-use nnddp::plot::{
-    BLUE_, ORANGE_, Panel, Series, draw_grid, padded_range, prepare_output as prepare,
-};
+mod figures;
 
-use nalgebra::{DMatrix, DVector, dmatrix, dvector};
+use clap::Parser;
+use figures::{criterion_panel, criterion_slice, trajectory_panel};
+use nnddp::fsio::write_csv;
+use nnddp::plot::{draw_grid, prepare_output as prepare};
+
+use nalgebra::{DMatrix, dmatrix, dvector};
 use nnddp::analytic::FnModel;
 use nnddp::ddp::{
-    CemConfig, CemPlanner, Chain, Criterion, DdpConfig, DdpPlanner, Plan, PlanRequest, Planner,
-    Process,
+    CemConfig, CemPlanner, Chain, DdpConfig, DdpPlanner, Plan, PlanRequest, Planner, Process,
 };
 use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward};
 use nnddp::{Gaussian, ProcessModel};
@@ -114,7 +114,8 @@ impl Toy {
 }
 
 /// One planner's plan: its JSON summary, best criterion per iteration and trajectory.
-struct Run {
+/// One planner's plan: its figures, its criterion per iteration and its rollout.
+pub struct Run {
     name: &'static str,
     result: serde_json::Value,
     history: Vec<f64>,
@@ -181,70 +182,6 @@ fn plan_with(planner: &dyn Planner, chain: &Chain<'_>, request: &PlanRequest) ->
     })
 }
 
-/// The best criterion so far per iteration, one line per planner.
-fn criterion_panel(runs: &[Run]) -> Panel {
-    let all: Vec<f64> = runs
-        .iter()
-        .flat_map(|r| r.history.iter().copied())
-        .collect();
-    let longest = runs.iter().map(|r| r.history.len()).max().unwrap_or(1) as f64;
-    Panel {
-        title: "best criterion so far".into(),
-        x_label: "iteration".into(),
-        y_label: "J (Sum)".into(),
-        x_range: (0.0, longest),
-        y_range: padded_range(all),
-        series: runs
-            .iter()
-            .zip([BLUE_, ORANGE_])
-            .map(|(r, color)| Series::Line {
-                points: r
-                    .history
-                    .iter()
-                    .enumerate()
-                    .map(|(i, v)| (i as f64, *v))
-                    .collect(),
-                color,
-                label: r.name.to_string(),
-            })
-            .collect(),
-    }
-}
-
-/// The planned trajectories' first state component, mean ± std-dev per stage.
-fn trajectory_panel(runs: &[Run]) -> Panel {
-    let mut series = Vec::new();
-    let mut values = Vec::new();
-    for (run, color) in runs.iter().zip([BLUE_, ORANGE_]) {
-        let pts: Vec<(f64, f64, f64)> = run
-            .states
-            .iter()
-            .enumerate()
-            .map(|(k, s)| (k as f64, s.mean()[0], s.cov()[(0, 0)].sqrt()))
-            .collect();
-        values.extend(pts.iter().flat_map(|p| [p.1 - p.2, p.1 + p.2]));
-        series.push(Series::Band {
-            lower: pts.iter().map(|p| (p.0, p.1 - p.2)).collect(),
-            upper: pts.iter().map(|p| (p.0, p.1 + p.2)).collect(),
-            color,
-            label: format!("{} ± std", run.name),
-        });
-        series.push(Series::Line {
-            points: pts.iter().map(|p| (p.0, p.1)).collect(),
-            color,
-            label: format!("{} mean", run.name),
-        });
-    }
-    Panel {
-        title: "planned trajectory (first state component)".into(),
-        x_label: "stage".into(),
-        y_label: "x_k[0]".into(),
-        x_range: (0.0, 3.0),
-        y_range: padded_range(values),
-        series,
-    }
-}
-
 /// The best criterion value after each iteration, over all phases.
 fn criterion_history(plan: &Plan) -> Vec<f64> {
     let mut best = plan
@@ -261,47 +198,4 @@ fn criterion_history(plan: &Plan) -> Vec<f64> {
         }
     }
     out
-}
-
-/// `J(a0, a1*)` over a0 with a1 at the DDP plan's value, the planners' a0 marked.
-fn criterion_slice(
-    chain: &Chain<'_>,
-    x0: &Gaussian,
-    results: &[serde_json::Value],
-) -> AppResult<Panel> {
-    let a1 = results[0]["actions"][1].as_f64().unwrap_or(0.0);
-    let curve: Vec<(f64, f64)> = (0..=300)
-        .map(|i| -> AppResult<(f64, f64)> {
-            let a0 = -1.5 + 3.0 * i as f64 / 300.0;
-            let a = vec![dvector![a0], dvector![a1], DVector::zeros(0)];
-            Ok((
-                a0,
-                chain.value(Criterion::Sum, &chain.rollout(0, x0, &a, false)?),
-            ))
-        })
-        .collect::<AppResult<_>>()?;
-    let mut series = vec![Series::Line {
-        points: curve.clone(),
-        color: nnddp::plot::GREY_,
-        label: format!("J(a0, a1 = {a1:.2})"),
-    }];
-    for (r, color) in results.iter().zip([BLUE_, ORANGE_]) {
-        let (a0, v) = (
-            r["actions"][0].as_f64().unwrap_or(0.0),
-            r["value"].as_f64().unwrap_or(0.0),
-        );
-        series.push(Series::Points {
-            points: vec![(a0, v)],
-            color,
-            label: r["planner"].as_str().unwrap_or("").to_string(),
-        });
-    }
-    Ok(Panel {
-        title: "criterion over a0".into(),
-        x_label: "a0".into(),
-        y_label: "J".into(),
-        x_range: (-1.5, 1.5),
-        y_range: padded_range(curve.iter().map(|p| p.1)),
-        series,
-    })
 }
