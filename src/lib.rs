@@ -101,8 +101,8 @@ pub use ensemble::{Bootstrap, Ensemble, Prior};
 pub use error::{Error, Result};
 pub use gaussian::{CovStructure, Gaussian, MAX_MAGNITUDE};
 pub use model::{
-    FitReport, FitStopReason, LearningModel, MeanGradient, MomentAdjoint, PointPrediction,
-    Prediction, ProcessModel,
+    Epistemic, FitReport, FitStopReason, LearningModel, MeanGradient, MomentAdjoint,
+    PointPrediction, Prediction, ProcessModel,
 };
 pub use state_change::StateChange;
 

@@ -37,5 +37,7 @@ pub use crate::rl::{
 pub use crate::task::{
     ActionBounds, ClosureReward, DecomposedTask, QuadraticReward, Reward, Step, StepTask, Stepwise,
 };
-pub use crate::{Ensemble, Error, Gaussian, LearningModel, Prior, ProcessModel, StateChange};
+pub use crate::{
+    Ensemble, Epistemic, Error, Gaussian, LearningModel, Prior, ProcessModel, StateChange,
+};
 pub use nalgebra::{DMatrix, DVector};

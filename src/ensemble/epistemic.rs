@@ -7,15 +7,11 @@ use nalgebra::{DMatrix, DVector};
 
 use super::{Ensemble, EpistemicPoint, MeanAndSpread, mean_of};
 use crate::error::Result;
-use crate::model::LearningModel;
+use crate::model::{Epistemic, LearningModel};
 
-impl<M: LearningModel> Ensemble<M> {
-    /// The members' mean and standard deviation about it at a point `x`, with their
-    /// Jacobians on request: what optimistic planning needs ([`crate::rl::Optimism`]).
-    ///
-    /// # Errors
-    /// As [`ProcessModel::predict_point`](crate::ProcessModel::predict_point) of the members.
-    pub fn epistemic_point(&self, x: &DVector<f64>, with_jacobian: bool) -> Result<EpistemicPoint> {
+/// The members' mean and their standard deviation about it (the module docs).
+impl<M: LearningModel> Epistemic for Ensemble<M> {
+    fn epistemic_point(&self, x: &DVector<f64>, with_jacobian: bool) -> Result<EpistemicPoint> {
         let points = self
             .members
             .iter()
@@ -62,13 +58,9 @@ impl<M: LearningModel> Ensemble<M> {
         })
     }
 
-    /// The members' mean `m̄` and spread `σ` (the std-dev about their mean, per output)
-    /// at several points, through each member's batch ([`ProcessModel::predict_points`](crate::ProcessModel::predict_points));
+    /// Through each member's batch ([`ProcessModel::predict_points`](crate::ProcessModel::predict_points)):
     /// `m̄` is [`ProcessModel::predict_points`](crate::ProcessModel::predict_points)' mean, bit for bit.
-    ///
-    /// # Errors
-    /// As [`ProcessModel::predict_points`](crate::ProcessModel::predict_points) of the members.
-    pub fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<MeanAndSpread>> {
+    fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<MeanAndSpread>> {
         let batches = self
             .members
             .iter()

@@ -15,27 +15,20 @@ use nalgebra::DVector;
 use crate::density::{self, DensitySpread};
 use crate::error::Result;
 use crate::lwr::Lwr;
-use crate::model::{EpistemicPoint, MeanAndSpread};
+use crate::model::{Epistemic, EpistemicPoint, MeanAndSpread};
 
-impl Lwr {
-    /// The mean and the posterior spread of the local mean `σ` ([`crate::density`]) at a
-    /// point, with their Jacobians on request.
-    ///
-    /// # Errors
-    /// As [`crate::ProcessModel::predict_point`].
-    pub fn epistemic_point(&self, x: &DVector<f64>, with_jacobian: bool) -> Result<EpistemicPoint> {
+/// The mean and the posterior spread of the local mean `σ` ([`crate::density`]).
+impl Epistemic for Lwr {
+    fn epistemic_point(&self, x: &DVector<f64>, with_jacobian: bool) -> Result<EpistemicPoint> {
         density::epistemic_point(self, self.density_spread(), x, with_jacobian)
     }
 
-    /// The mean and spread at several points (as [`Self::epistemic_point`], without
-    /// Jacobians).
-    ///
-    /// # Errors
-    /// As [`crate::ProcessModel::predict_points`].
-    pub fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<MeanAndSpread>> {
+    fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<MeanAndSpread>> {
         density::epistemic_points(self, self.density_spread(), inputs)
     }
+}
 
+impl Lwr {
     /// The spread over the stored samples (computed once per data set).
     fn density_spread(&self) -> &DensitySpread {
         self.spread.get_or_build(|| {

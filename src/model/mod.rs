@@ -228,6 +228,29 @@ pub struct EpistemicPoint {
 /// [`crate::Ensemble::epistemic_points`]).
 pub type MeanAndSpread = (DVector<f64>, DVector<f64>);
 
+/// A model that knows what it does not know: at a point input, its mean and the standard
+/// deviation of that mean, per output ([`EpistemicPoint`]): what optimistic planning
+/// ([`crate::rl::Optimism`]) pushes into and the episode log reports.
+///
+/// The library's learned models implement it: an [`crate::Ensemble`] by its members'
+/// disagreement, [`crate::lwr::Lwr`] and [`crate::nn::NnModel`] by the spread of a local
+/// mean of their samples ([`crate::density`]). A user's model offers it to the on-line
+/// loop through [`crate::rl::UserModel::epistemic`].
+pub trait Epistemic: ProcessModel {
+    /// The mean and its spread at a point, with their Jacobians on request.
+    ///
+    /// # Errors
+    /// As [`ProcessModel::predict_point`].
+    fn epistemic_point(&self, x: &DVector<f64>, with_jacobian: bool) -> Result<EpistemicPoint>;
+
+    /// The mean and its spread at several points, without Jacobians (as
+    /// [`Self::epistemic_point`] at each).
+    ///
+    /// # Errors
+    /// As [`ProcessModel::predict_points`].
+    fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<MeanAndSpread>>;
+}
+
 /// Which Jacobian `∂E[y]/∂μ` a model reports for a Gaussian input (its default is the
 /// model's own: the networks' is [`MeanGradient::Exact`], LWR's the paper's).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

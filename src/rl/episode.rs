@@ -214,7 +214,8 @@ impl OnlineLearner {
         let input = stage_input(x.as_slice(), a.as_slice());
         let model = &self.models.models()[self.models.model_of(n)];
         let epistemic_variance = model
-            .epistemic_point(&input, false)
+            .epistemic()
+            .map(|e| e.epistemic_point(&input, false))
             .transpose()?
             .map(|e| e.std.iter().map(|s| s * s).collect());
         let p = m.predict(&Gaussian::point(input)?, false)?;

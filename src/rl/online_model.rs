@@ -6,11 +6,11 @@ use std::path::Path;
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
-use crate::ensemble::{Bootstrap, Ensemble, EpistemicPoint, MeanAndSpread, Prior};
+use crate::ensemble::{Bootstrap, Ensemble, Prior};
 use crate::error::{Error, Result};
 use crate::gaussian::Gaussian;
 use crate::lwr::{Lwr, LwrParams};
-use crate::model::{FitReport, LearningModel, Prediction, ProcessModel};
+use crate::model::{Epistemic, FitReport, LearningModel, Prediction, ProcessModel};
 use crate::nn::{NnModel, NnParams};
 
 /// Which model learns each process.
@@ -140,41 +140,16 @@ impl OnlineModel {
         }
     }
 
-    /// The mean and spread at several points ([`Ensemble::epistemic_points`],
-    /// [`Lwr::epistemic_points`], [`NnModel::epistemic_points`]); `None` as for
-    /// [`Self::epistemic_point`].
-    pub fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Option<Result<Vec<MeanAndSpread>>> {
+    /// What the model does not know ([`Epistemic`]): an ensemble's members'
+    /// disagreement, the spread of a local mean of the samples for LWR and a single
+    /// network, a user's model's if it offers one ([`UserModel::epistemic`]); `None` for a
+    /// model that does not know what it does not know.
+    pub fn epistemic(&self) -> Option<&dyn Epistemic> {
         match self {
-            OnlineModel::Ensemble(m) => Some(m.epistemic_points(inputs)),
-            OnlineModel::Lwr(m) => Some(m.epistemic_points(inputs)),
-            OnlineModel::Nn(m) => Some(m.epistemic_points(inputs)),
-            _ => None,
-        }
-    }
-
-    /// Whether [`Self::epistemic_point`] answers (an ensemble, LWR or a network).
-    pub fn epistemic_point_supported(&self) -> bool {
-        matches!(
-            self,
-            OnlineModel::Ensemble(_) | OnlineModel::Lwr(_) | OnlineModel::Nn(_)
-        )
-    }
-
-    /// The mean and the spread of what the model does not know at a point: an
-    /// ensemble's members' ([`Ensemble::epistemic_point`]), the posterior spread of a
-    /// local mean of the samples for LWR and a single network
-    /// ([`Lwr::epistemic_point`], [`NnModel::epistemic_point`]); `None` for a model that
-    /// does not know what it does not know (a custom model).
-    pub fn epistemic_point(
-        &self,
-        x: &DVector<f64>,
-        with_jacobian: bool,
-    ) -> Option<Result<EpistemicPoint>> {
-        match self {
-            OnlineModel::Ensemble(m) => Some(m.epistemic_point(x, with_jacobian)),
-            OnlineModel::Lwr(m) => Some(m.epistemic_point(x, with_jacobian)),
-            OnlineModel::Nn(m) => Some(m.epistemic_point(x, with_jacobian)),
-            _ => None,
+            OnlineModel::Ensemble(m) => Some(m.as_ref()),
+            OnlineModel::Lwr(m) => Some(m.as_ref()),
+            OnlineModel::Nn(m) => Some(m.as_ref()),
+            OnlineModel::Custom(m) => m.epistemic(),
         }
     }
 
@@ -323,6 +298,12 @@ pub trait UserModel: LearningModel + Send {
 
     /// A copy of the model, or `None` (the default) when it cannot be copied.
     fn try_clone(&self) -> Option<Box<dyn UserModel>> {
+        None
+    }
+
+    /// What the model does not know ([`Epistemic`]), for optimism and the log; `None` (the
+    /// default) for a model without it.
+    fn epistemic(&self) -> Option<&dyn Epistemic> {
         None
     }
 }

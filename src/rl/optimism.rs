@@ -114,9 +114,9 @@ impl<M: ProcessModel> Hallucinated<'_, M> {
     /// The spread `σ` and `∂σ/∂[x; a]` at `x` (zero for a model without one).
     fn spread(&self, x: &DVector<f64>, jac: bool) -> Result<(DVector<f64>, Option<DMatrix<f64>>)> {
         let outputs = self.view.output_dim();
-        match self.model.epistemic_point(x, jac) {
-            Some(p) => {
-                let p = p?;
+        match self.model.epistemic() {
+            Some(e) => {
+                let p = e.epistemic_point(x, jac)?;
                 Ok((p.std, p.std_jacobian))
             }
             None => Ok((
@@ -200,27 +200,29 @@ impl<M: ProcessModel> ProcessModel for Hallucinated<'_, M> {
             .collect::<Result<Vec<_>>>()?
             .into_iter()
             .unzip();
-        let (means, stds): (Vec<_>, Vec<_>) =
-            match (self.shortcut, self.model.epistemic_points(&xs)) {
-                (Some(shortcut), Some(points)) => {
-                    let dy = self.view.output_dim();
-                    points?
-                        .into_iter()
-                        .zip(&xs)
-                        .map(|((mut m, s), x)| {
-                            if shortcut == Shortcut::Change {
-                                m += x.rows(0, dy);
-                            }
-                            (m, s)
-                        })
-                        .unzip()
-                }
-                (None, Some(points)) => {
-                    let stds = points?.into_iter().map(|(_, s)| s).collect();
-                    (self.view.predict_points(&xs)?, stds)
-                }
-                (_, None) => return self.view.predict_points(&xs),
-            };
+        let (means, stds): (Vec<_>, Vec<_>) = match (
+            self.shortcut,
+            self.model.epistemic().map(|e| e.epistemic_points(&xs)),
+        ) {
+            (Some(shortcut), Some(points)) => {
+                let dy = self.view.output_dim();
+                points?
+                    .into_iter()
+                    .zip(&xs)
+                    .map(|((mut m, s), x)| {
+                        if shortcut == Shortcut::Change {
+                            m += x.rows(0, dy);
+                        }
+                        (m, s)
+                    })
+                    .unzip()
+            }
+            (None, Some(points)) => {
+                let stds = points?.into_iter().map(|(_, s)| s).collect();
+                (self.view.predict_points(&xs)?, stds)
+            }
+            (_, None) => return self.view.predict_points(&xs),
+        };
         Ok(means
             .into_iter()
             .zip(stds)

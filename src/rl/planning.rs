@@ -151,7 +151,7 @@ impl OnlineLearner {
             let view = self.models.view(k);
             let model = &self.models.models()[self.models.model_of(k)];
             match self.config.optimism {
-                Some(o) if model.epistemic_point_supported() => {
+                Some(o) if model.epistemic().is_some() => {
                     bounds.push(hallucinated_bounds(&self.bounds[k], view.output_dim())?);
                     let shortcut = self.models.view_shortcut(k);
                     models.push(Box::new(Hallucinated {

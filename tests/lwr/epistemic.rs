@@ -3,6 +3,7 @@
 //! points.
 
 use nalgebra::{DVector, dvector};
+use nnddp::Epistemic;
 use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::{LearningModel, ProcessModel};
 

@@ -3,6 +3,7 @@
 //! determinism and its saved form.
 
 use nalgebra::{DMatrix, DVector};
+use nnddp::Epistemic;
 use nnddp::nn::{NnModel, NnParams};
 use nnddp::{Bootstrap, Ensemble, Gaussian, LearningModel, Prior, ProcessModel};
 use rand::RngExt;

@@ -3,10 +3,11 @@
 //! Jacobian against central differences; the on-line wrapper reports it.
 
 use nalgebra::{DVector, dvector};
+use nnddp::Epistemic;
 use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::nn::{NnModel, NnParams};
-use nnddp::rl::OnlineModel;
-use nnddp::{LearningModel, ProcessModel};
+use nnddp::rl::{OnlineModel, UserModel};
+use nnddp::{LearningModel, Prediction, ProcessModel};
 
 use crate::support::{finite_difference, rel_max_error};
 
@@ -119,7 +120,56 @@ fn the_online_wrapper_reports_a_networks_spread() {
     let x = dvector![0.0, 0.0];
     let expected = m.epistemic_point(&x, false).unwrap().std;
     let online = OnlineModel::Nn(Box::new(m));
-    assert!(online.epistemic_point_supported());
-    let got = online.epistemic_point(&x, false).unwrap().unwrap();
-    assert_eq!(got.std, expected);
+    let got = online.epistemic().expect("a network knows its spread");
+    assert_eq!(got.epistemic_point(&x, false).unwrap().std, expected);
+}
+
+/// A user's model that wraps a network and offers its spread, and one that does not.
+struct Offering(NnModel, bool);
+
+impl ProcessModel for Offering {
+    fn input_dim(&self) -> usize {
+        self.0.input_dim()
+    }
+    fn output_dim(&self) -> usize {
+        self.0.output_dim()
+    }
+    fn can_predict(&self) -> bool {
+        self.0.can_predict()
+    }
+    fn predict(&self, x: &nnddp::Gaussian, with_jacobian: bool) -> nnddp::Result<Prediction> {
+        self.0.predict(x, with_jacobian)
+    }
+}
+
+impl LearningModel for Offering {
+    fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> nnddp::Result<()> {
+        self.0.add_sample(x, y)
+    }
+    fn fit(&mut self) -> nnddp::Result<nnddp::FitReport> {
+        self.0.fit()
+    }
+    fn num_samples(&self) -> usize {
+        self.0.num_samples()
+    }
+}
+
+impl UserModel for Offering {
+    fn epistemic(&self) -> Option<&dyn Epistemic> {
+        self.1.then_some(&self.0 as &dyn Epistemic)
+    }
+}
+
+#[test]
+fn a_users_model_reports_its_spread_through_the_same_trait() {
+    let x = dvector![0.0, 0.0];
+    let expected = fitted().epistemic_point(&x, true).unwrap();
+    let offering = OnlineModel::Custom(Box::new(Offering(fitted(), true)));
+    let got = offering
+        .epistemic()
+        .expect("offered")
+        .epistemic_point(&x, true);
+    assert_eq!(got.unwrap(), expected);
+    let silent = OnlineModel::Custom(Box::new(Offering(fitted(), false)));
+    assert!(silent.epistemic().is_none());
 }

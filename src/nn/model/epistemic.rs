@@ -13,28 +13,21 @@ use nalgebra::DVector;
 use crate::density::{self, DensitySpread};
 use crate::error::Result;
 use crate::model::ProcessModel;
-use crate::model::{EpistemicPoint, MeanAndSpread};
+use crate::model::{Epistemic, EpistemicPoint, MeanAndSpread};
 use crate::nn::model::NnModel;
 
-impl NnModel {
-    /// The network's mean and the density spread `σ` of its samples at a point, with
-    /// their Jacobians on request.
-    ///
-    /// # Errors
-    /// As [`ProcessModel::predict_point`].
-    pub fn epistemic_point(&self, x: &DVector<f64>, with_jacobian: bool) -> Result<EpistemicPoint> {
+/// The network's mean and the density spread `σ` of its samples.
+impl Epistemic for NnModel {
+    fn epistemic_point(&self, x: &DVector<f64>, with_jacobian: bool) -> Result<EpistemicPoint> {
         density::epistemic_point(self, self.density_spread(), x, with_jacobian)
     }
 
-    /// The mean and spread at several points (as [`Self::epistemic_point`], without
-    /// Jacobians).
-    ///
-    /// # Errors
-    /// As [`ProcessModel::predict_points`].
-    pub fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<MeanAndSpread>> {
+    fn epistemic_points(&self, inputs: &[DVector<f64>]) -> Result<Vec<MeanAndSpread>> {
         density::epistemic_points(self, self.density_spread(), inputs)
     }
+}
 
+impl NnModel {
     /// The spread over the stored samples (computed once per data set).
     fn density_spread(&self) -> &DensitySpread {
         self.spread.get_or_build(|| {
