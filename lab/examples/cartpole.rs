@@ -127,10 +127,7 @@ fn main() -> AppResult {
     let make = swing_up(args.track_penalty)?;
     let study = StepStudy::new("cartpole", make, CartPoleSwingUp::true_model, config);
     let runs = study.run_all(&out)?;
-    let pose = Pose {
-        angle: |x| x[3].atan2(x[2]),
-        pivot: |x| x[0],
-    };
+    let pose = Pose::CART_POLE;
     let summary = write_outputs(&out, "cartpole", &runs, study.config.late.clone(), pose)?;
     println!("{}", serde_json::to_string(&summary)?);
     Ok(())

@@ -78,10 +78,7 @@ fn main() -> AppResult {
         config,
     );
     let runs = study.run_all(&out)?;
-    let pose = Pose {
-        angle: |x| x[1].atan2(x[0]),
-        pivot: |_| 0.0,
-    };
+    let pose = Pose::PENDULUM;
     let summary = write_outputs(&out, "pendulum", &runs, study.config.late.clone(), pose)?;
     println!("{}", serde_json::to_string(&summary)?);
     Ok(())

@@ -69,10 +69,7 @@ fn run(
     out: &std::path::Path,
 ) -> anyhow::Result<(Vec<Run>, serde_json::Value)> {
     let runs = study.run_all(out)?;
-    let pose = Pose {
-        angle: |x| x[0],
-        pivot: |_| 0.0,
-    };
+    let pose = Pose::FIRST_COMPONENT;
     let summary = write_outputs(out, "push", &runs, study.config.late.clone(), pose)?;
     Ok((runs, summary))
 }

@@ -185,8 +185,8 @@ impl OnlineLearner {
             return Ok((self.random_choice(n, seed), None));
         }
         let (first, end) = self.window_span(n);
-        let last = self.bounds.len() - 1;
-        let window: Vec<usize> = (first..end).map(|k| k.min(last)).collect();
+        let n_proc = self.bounds.len();
+        let window: Vec<usize> = (first..end).map(|k| k.min(n_proc - 1)).collect();
         let (models, bounds) = self.window_models(&window)?;
         let processes = models
             .iter()
@@ -202,7 +202,7 @@ impl OnlineLearner {
         let padded = self.padded_stage_rewards(task, &window, &bounds);
         let stage_rewards = stage_rewards(task, &window, &bonuses, &padded, 1.0 / scale);
         let dims: Vec<usize> = (first..=end)
-            .map(|k| self.state_dims[k.min(last + 1)])
+            .map(|k| self.state_dims[k.min(n_proc)])
             .collect();
         let rewards = state_rewards
             .iter()

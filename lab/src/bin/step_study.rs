@@ -59,29 +59,20 @@ fn run_task(
                 Pendulum::true_model,
                 config,
             );
-            let pose = Pose {
-                angle: |x| x[1].atan2(x[0]),
-                pivot: |_| 0.0,
-            };
+            let pose = Pose::PENDULUM;
             (study.run_all(out)?, pose)
         }
         Task::Cartpole => {
             CartPoleSwingUp::new(CartPoleConfig::default())?; // the constants, checked once
             let make = || CartPoleSwingUp::new(CartPoleConfig::default()).expect("checked above");
             let study = StepStudy::new("cartpole", make, CartPoleSwingUp::true_model, config);
-            let pose = Pose {
-                angle: |x| x[3].atan2(x[2]),
-                pivot: |x| x[0],
-            };
+            let pose = Pose::CART_POLE;
             (study.run_all(out)?, pose)
         }
         Task::MountainCar => {
             let exact = |_: &MountainCar| MountainCar::true_model();
             let study = StepStudy::new("mountain_car", MountainCar::gymnasium, exact, config);
-            let pose = Pose {
-                angle: |x| x[0],
-                pivot: |_| 0.0,
-            };
+            let pose = Pose::FIRST_COMPONENT;
             (study.run_all(out)?, pose)
         }
     })

@@ -23,6 +23,24 @@ pub struct Pose {
     pub pivot: fn(&[f64]) -> f64,
 }
 
+impl Pose {
+    /// A fixed pole whose state starts with `(cos θ, sin θ)` (Pendulum-v1).
+    pub const PENDULUM: Pose = Pose {
+        angle: |x| x[1].atan2(x[0]),
+        pivot: |_| 0.0,
+    };
+    /// A cart at `x[0]` with a pole at `(cos θ, sin θ) = (x[2], x[3])` (the cart-pole).
+    pub const CART_POLE: Pose = Pose {
+        angle: |x| x[3].atan2(x[2]),
+        pivot: |x| x[0],
+    };
+    /// The first state component drawn as the angle, a fixed pivot (any other task).
+    pub const FIRST_COMPONENT: Pose = Pose {
+        angle: |x| x[0],
+        pivot: |_| 0.0,
+    };
+}
+
 const COLORS: [RGBColor; 4] = [BLUE_, ORANGE_, GREEN_, GREY_];
 
 fn arm_color(arm: &str) -> RGBColor {

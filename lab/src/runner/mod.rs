@@ -13,8 +13,8 @@
 //! # fn run<T: nnddp::task::StepTask + Send + 'static>(make: fn() -> T, exact: fn(&T) -> nnddp::analytic::FnModel) -> nnddp_lab::AppResult {
 //! let study = StepStudy::new("mine", make, exact, StepStudyConfig::default());
 //! let runs = study.run_all("out/mine".as_ref())?;
-//! let pose = Pose { angle: |x| x[0], pivot: |_| 0.0 };
-//! let summary = write_outputs("out/mine".as_ref(), "mine", &runs, study.config.late.clone(), pose)?;
+//! let late = study.config.late.clone();
+//! let summary = write_outputs("out/mine".as_ref(), "mine", &runs, late, Pose::FIRST_COMPONENT)?;
 //! # Ok(()) }
 //! ```
 
