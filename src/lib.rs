@@ -59,6 +59,7 @@ mod adjoint;
 pub mod analytic;
 mod angles;
 mod check;
+mod clipped;
 pub mod control;
 pub mod ddp;
 pub mod density;
@@ -97,6 +98,7 @@ pub use rand;
 pub use rand_distr;
 
 pub use angles::{UnitCircle, check_angles, project_prediction};
+pub use clipped::{Clipped, StateRange};
 pub use ensemble::{Bootstrap, Ensemble, Prior};
 pub use error::{Error, Result};
 pub use gaussian::{CovStructure, Gaussian, MAX_MAGNITUDE};

@@ -223,6 +223,11 @@ impl<R: Pr2> DecomposedTask for Pr2Task<R> {
         }
     }
 
+    /// The outcome `(a_rcv, a_spill)`: amounts, never negative.
+    fn state_range(&self, k: usize) -> Option<crate::StateRange> {
+        (k == 3).then(|| crate::StateRange::non_negative(2))
+    }
+
     fn reset(&mut self, seed: u64) -> Result<DVector<f64>> {
         self.stage = None;
         self.amounts = None;

@@ -130,6 +130,14 @@ pub struct LearnerConfig {
     /// are in those units too.
     #[serde(default)]
     pub normalize_rewards: bool,
+    /// Clip each predicted state to the range the task states for it
+    /// ([`DecomposedTask::state_range`](crate::task::DecomposedTask::state_range), e.g.
+    /// amounts that cannot be negative) before the planner rates it
+    /// ([`Clipped`](crate::Clipped)); off in every preset. On the pouring task it cost
+    /// more than it gave: the outcome's rating is bounded, but fewer trials settled at the
+    /// optimum by episode 40 (docs/pouring.md).
+    #[serde(default)]
+    pub clip_to_ranges: bool,
 }
 
 fn one() -> usize {
@@ -168,6 +176,7 @@ impl LearnerConfig {
             exploration: None,
             optimism: None,
             normalize_rewards: false,
+            clip_to_ranges: false,
         }
     }
 

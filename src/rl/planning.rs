@@ -6,6 +6,7 @@ use nalgebra::DVector;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 
+use crate::clipped::Clipped;
 use crate::ddp::{Chain, Feedback, PlanRequest, Planner, Process};
 use crate::error::Result;
 use crate::gaussian::Gaussian;
@@ -143,8 +144,14 @@ impl OnlineLearner {
 
     /// The models and bounds the planner sees for the processes of `window`: each
     /// process's view, hallucinated ([`Optimism`](crate::rl::Optimism)) where the
-    /// configuration asks for it and the model has an epistemic spread.
-    fn window_models(&self, window: &[usize]) -> Result<(Vec<BoxedModel<'_>>, Vec<ActionBounds>)> {
+    /// configuration asks for it and the model has an epistemic spread, clipped to the
+    /// range of its output state ([`Clipped`]) where the task states one and
+    /// [`LearnerConfig::clip_to_ranges`](crate::rl::LearnerConfig::clip_to_ranges) is on.
+    fn window_models(
+        &self,
+        task: &dyn DecomposedTask,
+        window: &[usize],
+    ) -> Result<(Vec<BoxedModel<'_>>, Vec<ActionBounds>)> {
         let mut models: Vec<BoxedModel<'_>> = Vec::with_capacity(window.len());
         let mut bounds = Vec::with_capacity(window.len());
         for &k in window {
@@ -165,6 +172,11 @@ impl OnlineLearner {
                     bounds.push(self.bounds[k].clone());
                     models.push(Box::new(view));
                 }
+            }
+            let range = self.config.clip_to_ranges.then(|| task.state_range(k + 1));
+            if let Some(range) = range.flatten() {
+                let last = models.pop().expect("a model was pushed for this process");
+                models.push(Box::new(Clipped::new(last, range)?));
             }
         }
         Ok((models, bounds))
@@ -187,7 +199,7 @@ impl OnlineLearner {
         let (first, end) = self.window_span(n);
         let n_proc = self.bounds.len();
         let window: Vec<usize> = (first..end).map(|k| k.min(n_proc - 1)).collect();
-        let (models, bounds) = self.window_models(&window)?;
+        let (models, bounds) = self.window_models(task, &window)?;
         let processes = models
             .iter()
             .zip(&bounds)

@@ -97,6 +97,16 @@ pub trait DecomposedTask {
         n
     }
 
+    /// The range state `k` can take, where it is bounded (amounts that cannot be
+    /// negative): the learner clips its models' predictions of the state to it
+    /// ([`Clipped`](crate::Clipped), with
+    /// [`LearnerConfig::clip_to_ranges`](crate::rl::LearnerConfig::clip_to_ranges)). None
+    /// by default.
+    fn state_range(&self, k: usize) -> Option<crate::clipped::StateRange> {
+        let _ = k;
+        None
+    }
+
     /// Where state `k` holds angles as `(cos θ, sin θ)` pairs: the position of each
     /// cosine, its sine next to it. The learner keeps predicted pairs on the unit circle
     /// ([`UnitCircle`](crate::UnitCircle), with

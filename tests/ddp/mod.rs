@@ -1,6 +1,7 @@
 pub mod adjoint;
 mod batch;
 pub(crate) mod chain;
+mod clipped;
 mod edited_rollouts;
 mod feedback;
 mod ilqr;

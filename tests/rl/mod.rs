@@ -370,3 +370,62 @@ mod exploration;
 mod optimism;
 mod reliability;
 mod trial;
+
+/// [`ToyTask`] whose first state is stated to lie in `[0.5, ∞)`.
+struct RangedToy(ToyTask);
+
+impl DecomposedTask for RangedToy {
+    fn state_dims(&self) -> &[usize] {
+        self.0.state_dims()
+    }
+    fn action_bounds(&self) -> &[ActionBounds] {
+        self.0.action_bounds()
+    }
+    fn reward(&self, k: usize) -> Option<&dyn Reward> {
+        self.0.reward(k)
+    }
+    fn reset(&mut self, seed: u64) -> nnddp::Result<DVector<f64>> {
+        self.0.reset(seed)
+    }
+    fn execute(&mut self, a: &DVector<f64>) -> nnddp::Result<DVector<f64>> {
+        self.0.execute(a)
+    }
+    fn state_range(&self, k: usize) -> Option<nnddp::StateRange> {
+        let lower = DVector::from_element(1, 0.5);
+        (k == 1)
+            .then(|| nnddp::StateRange::new(lower, DVector::from_element(1, f64::INFINITY)))?
+            .ok()
+    }
+}
+
+/// The best planned value of each planned episode.
+fn planned_values(clip_to_ranges: bool) -> Vec<f64> {
+    let mut task = RangedToy(ToyTask::new());
+    let config = LearnerConfig {
+        seed: 4,
+        exploration: None,
+        normalize_rewards: false,
+        clip_to_ranges,
+        ..LearnerConfig::default()
+    };
+    let mut learner = OnlineLearner::new(&task, &ModelKind::lwr(), config).unwrap();
+    let ddp = DdpPlanner::new(DdpConfig::default()).unwrap();
+    (0..8)
+        .filter_map(|_| {
+            let record = learner.run_episode(&mut task, &ddp).unwrap();
+            let plan = record.plans[0].as_ref()?;
+            let best = plan.phases.iter().flat_map(|p| p.values.iter().copied());
+            Some(best.fold(f64::NEG_INFINITY, f64::max))
+        })
+        .collect()
+}
+
+#[test]
+fn the_planner_rates_states_clipped_to_the_tasks_ranges() {
+    // R1 = −x1² can reach 0 on the models, but not where x1 ≥ 0.5: −0.25 at best.
+    let clipped = planned_values(true);
+    assert!(clipped.len() >= 4, "{clipped:?}");
+    assert!(clipped.iter().all(|v| *v <= -0.25 + 1e-9), "{clipped:?}");
+    let plain = planned_values(false);
+    assert!(plain.iter().any(|v| *v > -0.2), "{plain:?}");
+}

@@ -134,6 +134,11 @@ pub struct StudyArgs {
     #[arg(long)]
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub mean_propagation: bool,
+    /// Clip the models' predictions of the poured and spilled amounts at 0 before the
+    /// planner rates them (`LearnerConfig::clip_to_ranges`).
+    #[arg(long)]
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub clip: bool,
 }
 
 impl Default for StudyArgs {
@@ -164,6 +169,7 @@ impl Default for StudyArgs {
             prior: None,
             optimism: None,
             mean_propagation: false,
+            clip: false,
         }
     }
 }

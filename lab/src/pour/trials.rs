@@ -91,6 +91,7 @@ fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppRe
         },
         optimism: args.optimism.map(|beta| Optimism { beta }),
         mean_propagation: args.mean_propagation || preset.mean_propagation,
+        clip_to_ranges: args.clip || preset.clip_to_ranges,
         ..preset
     };
     let kind = model_kind(args)?;

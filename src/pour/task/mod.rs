@@ -331,6 +331,11 @@ impl DecomposedTask for PourTask {
         }
     }
 
+    /// The outcome `x4 = (a_rcv, a_spill)`: amounts, never negative.
+    fn state_range(&self, k: usize) -> Option<crate::StateRange> {
+        (k == 4).then(|| crate::StateRange::non_negative(2))
+    }
+
     fn reset(&mut self, seed: u64) -> Result<DVector<f64>> {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let r = self.config.geometry.receiver_region;
