@@ -183,6 +183,18 @@ impl DdpConfig {
         }
     }
 
+    /// Receding-horizon control of a time-stepped task (docs/control.md): [`Self::plain`]
+    /// with the line search, 5 iterations from 3 starting guesses (the warm start and
+    /// random ones) and no gain tolerance, so that every control step costs the same.
+    pub fn receding_horizon() -> Self {
+        DdpConfig {
+            max_iterations: 5,
+            initial_guesses: 3,
+            tolerance: 0.0,
+            ..Self::plain()
+        }
+    }
+
     /// Checks every setting.
     ///
     /// # Errors

@@ -23,7 +23,7 @@ mod figures;
 use std::path::{Path, PathBuf};
 
 use nnddp::analytic::FnModel;
-use nnddp::ddp::{CemConfig, Criterion, DdpConfig, IlqrConfig, PlannerConfig, StepRule};
+use nnddp::ddp::{CemConfig, Criterion, DdpConfig, IlqrConfig, PlannerConfig};
 use nnddp::nn::NnParams;
 use nnddp::rl::{
     EpisodeRecord, FixedModel, LearnerConfig, ModelKind, OnlineLearner, OnlineModel, Trial,
@@ -351,11 +351,9 @@ pub fn control_planner(preset: &PlannerPreset) -> AppResult<PlannerConfig> {
         ..IlqrConfig::default()
     };
     let ddp = DdpConfig {
-        step: StepRule::LINE_SEARCH,
         max_iterations: preset.iterations,
         initial_guesses: preset.guesses,
-        tolerance: 0.0,
-        ..DdpConfig::plain()
+        ..DdpConfig::receding_horizon()
     };
     let cem = CemConfig {
         criterion: preset.criterion,

@@ -1,0 +1,13 @@
+"""nnddp: model-based reinforcement learning with probabilistic ReLU networks and
+stochastic DDP (Yamaguchi & Atkeson, ICRA 2016), from Python.
+
+- ``NnModel``, ``Lwr``: learned models on numpy float64 arrays (add samples, fit,
+  predict a point or a Gaussian input with its covariance and Jacobian, batches, JSON).
+- ``Reward``: rewards the planner knows (quadratic, Gymnasium's control tasks').
+- ``Learner``: the library's on-line receding-horizon loop on any Gymnasium environment
+  with ``Box`` spaces, with resumable, crash-safe trial folders.
+"""
+
+from ._nnddp import Learner, Lwr, NnModel, Reward, __version__
+
+__all__ = ["Learner", "Lwr", "NnModel", "Reward", "__version__"]

@@ -1,0 +1,208 @@
+//! The on-line learner on a Gymnasium environment: the library's receding-horizon loop
+//! (`LearnerConfig::receding_horizon`) with a network (or LWR) model of the state change
+//! shared by every step, planned by receding-horizon DDP (`DdpConfig::receding_horizon`);
+//! every setting overridable by a dict. `run` writes the library's crash-safe, resumable
+//! trial folder (episode log and checkpoints) when given one.
+
+use nnddp::ddp::{DdpConfig, Planner, PlannerConfig};
+use nnddp::rl::{LearnerConfig, ModelKind, OnlineLearner, Trial, TrialEvent, TrialOptions};
+use nnddp::task::Stepwise;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::env_task::EnvTask;
+use crate::errors::IntoPy;
+use crate::json::{settings, to_py};
+use crate::rewards::Reward;
+
+/// The library's on-line learner on a Gymnasium environment.
+#[pyclass(module = "nnddp")]
+pub struct Learner {
+    learner: OnlineLearner,
+    task: Stepwise<EnvTask>,
+    planner: Box<dyn Planner + Send + Sync>,
+    setup: serde_json::Value,
+}
+
+/// The model kind `model` names, with its settings overridden by `params`.
+fn model_kind(
+    py: Python<'_>,
+    model: &str,
+    hidden: Vec<usize>,
+    params: Option<&Bound<'_, PyDict>>,
+) -> PyResult<ModelKind> {
+    Ok(match model {
+        "nn" => {
+            let base = nnddp::nn::NnParams::default().with_hidden(&hidden);
+            ModelKind::Nn(Box::new(settings(py, "model params", &base, params)?))
+        }
+        "lwr" => ModelKind::Lwr(settings(
+            py,
+            "model params",
+            &nnddp::lwr::LwrParams::default(),
+            params,
+        )?),
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "model: \"nn\" or \"lwr\", got {other:?}"
+            )));
+        }
+    })
+}
+
+#[pymethods]
+impl Learner {
+    /// A learner of `env` (a Gymnasium `Env` with `Box` spaces) that plans on `reward`
+    /// (on `[x; u]`) and `arrival_reward` (on the state a step reaches) over `horizon`
+    /// steps. `model` is `"nn"` or `"lwr"`; `model_params`, `learner` and `planner` are
+    /// dicts over the library's settings (`NnParams`/`LwrParams`, `LearnerConfig`,
+    /// `PlannerConfig`); `angles` lists the observation's `(cos θ, sin θ)` pairs.
+    #[new]
+    #[pyo3(signature = (env, reward, *, arrival_reward=None, horizon=20, model="nn", hidden=vec![64, 64], seed=0, steps=None, angles=vec![], model_params=None, learner=None, planner=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        env: Py<PyAny>,
+        reward: &Reward,
+        arrival_reward: Option<&Reward>,
+        horizon: usize,
+        model: &str,
+        hidden: Vec<usize>,
+        seed: u64,
+        steps: Option<usize>,
+        angles: Vec<usize>,
+        model_params: Option<&Bound<'_, PyDict>>,
+        learner: Option<&Bound<'_, PyDict>>,
+        planner: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let arrival = arrival_reward.map(|r| r.inner.clone());
+        let env_id = env_id(env.bind(py));
+        let task = EnvTask::new(py, env, reward.inner.clone(), arrival, steps, angles)?;
+        let task = Stepwise::new(task).py_err(py)?;
+        let kind = model_kind(py, model, hidden, model_params)?;
+        let base = LearnerConfig {
+            seed,
+            ..LearnerConfig::receding_horizon(horizon)
+        };
+        let config = settings(py, "learner", &base, learner)?;
+        let base = PlannerConfig::Ddp(DdpConfig::receding_horizon());
+        let planner_config: PlannerConfig = settings(py, "planner", &base, planner)?;
+        let setup = serde_json::json!({
+            "nnddp": env!("CARGO_PKG_VERSION"),
+            "env": env_id,
+            "reward": reward.name,
+            "arrival_reward": arrival_reward.map(|r| r.name.clone()),
+            "model": kind,
+            "planner": planner_config,
+            "learner": config,
+        });
+        Ok(Learner {
+            learner: OnlineLearner::new(&task, &kind, config).py_err(py)?,
+            planner: planner_config.build().py_err(py)?,
+            task,
+            setup,
+        })
+    }
+
+    /// Runs one episode (planning with the GIL released) and returns its record as a
+    /// dict: states, actions, rewards, `total_reward` (the planner-known reward's
+    /// return), the model's one-step predictions, fits, timings, and in `outcome` the
+    /// environment's own return (`env_return`).
+    fn run_episode<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let (learner, task, planner) = (&mut self.learner, &mut self.task, self.planner.as_ref());
+        let record = py
+            .detach(|| learner.run_episode(task, planner))
+            .py_err(py)?;
+        to_py(py, &record)
+    }
+
+    /// Runs until the learner has `episodes` episodes and returns every record. With
+    /// `out`, the run is a resumable trial in that folder (episode log, checkpoints
+    /// every `checkpoint_every` episodes): a run killed and started again with the same
+    /// settings continues where it stopped, equal to one never interrupted. `callback`
+    /// is called with each new episode's record.
+    #[pyo3(signature = (episodes, *, out=None, checkpoint_every=10, callback=None))]
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        episodes: usize,
+        out: Option<std::path::PathBuf>,
+        checkpoint_every: usize,
+        callback: Option<Py<PyAny>>,
+    ) -> PyResult<Bound<'py, PyList>> {
+        match out {
+            Some(dir) => self.run_trial(py, episodes, dir, checkpoint_every, callback)?,
+            None => {
+                while self.learner.history().len() < episodes {
+                    let record = self.run_episode(py)?;
+                    if let Some(cb) = &callback {
+                        cb.call1(py, (record,))?;
+                    }
+                }
+            }
+        }
+        self.history(py)
+    }
+
+    /// Every episode's record so far.
+    fn history<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let records = self
+            .learner
+            .history()
+            .iter()
+            .map(|r| to_py(py, r))
+            .collect::<PyResult<Vec<_>>>()?;
+        PyList::new(py, records)
+    }
+
+    /// The settings that shape the run (the trial's setup), as a dict.
+    #[getter]
+    fn setup<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.setup)
+    }
+}
+
+impl Learner {
+    fn run_trial(
+        &mut self,
+        py: Python<'_>,
+        episodes: usize,
+        dir: std::path::PathBuf,
+        checkpoint_every: usize,
+        callback: Option<Py<PyAny>>,
+    ) -> PyResult<()> {
+        let trial = Trial::open(dir, &self.setup).py_err(py)?;
+        let options = TrialOptions {
+            episodes,
+            checkpoint_every,
+        };
+        let (learner, task, planner) = (&mut self.learner, &mut self.task, self.planner.as_ref());
+        let mut failure: Option<PyErr> = None;
+        let result = py.detach(|| {
+            trial.run(learner, task, planner, options, &mut |event| {
+                if let (TrialEvent::Episode { record, .. }, Some(cb)) = (event, &callback) {
+                    Python::attach(|py| {
+                        let called = to_py(py, record).and_then(|r| cb.call1(py, (r,)));
+                        if let Err(e) = called {
+                            failure.get_or_insert(e);
+                        }
+                    });
+                }
+            })
+        });
+        result.py_err(py)?;
+        failure.map_or(Ok(()), Err)
+    }
+}
+
+/// The environment's registered id, if it has one.
+fn env_id(env: &Bound<'_, PyAny>) -> Option<String> {
+    env.getattr("spec")
+        .ok()
+        .filter(|s| !s.is_none())?
+        .getattr("id")
+        .ok()?
+        .extract()
+        .ok()
+}
