@@ -6,8 +6,17 @@ stochastic DDP (Yamaguchi & Atkeson, ICRA 2016), from Python.
 - ``Reward``: rewards the planner knows (quadratic, Gymnasium's control tasks').
 - ``Learner``: the library's on-line receding-horizon loop on any Gymnasium environment
   with ``Box`` spaces, with resumable, crash-safe trial folders.
+- ``PourTask`` and, with Gymnasium installed, the environment ``nnddp/Pour-v0``
+  (``nnddp.envs``): the paper's pouring task for any RL library.
 """
 
-from ._nnddp import Learner, Lwr, NnModel, Reward, __version__
+from ._nnddp import Learner, Lwr, NnModel, PourTask, Reward, __version__
 
-__all__ = ["Learner", "Lwr", "NnModel", "Reward", "__version__"]
+__all__ = ["Learner", "Lwr", "NnModel", "PourTask", "Reward", "__version__"]
+
+try:
+    from . import envs as _envs
+except ImportError:  # Gymnasium is optional
+    pass
+else:
+    _envs.register()

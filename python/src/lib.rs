@@ -10,6 +10,7 @@ mod errors;
 mod json;
 mod learner;
 mod models;
+mod pour;
 mod rewards;
 
 #[pymodule]
@@ -18,6 +19,7 @@ fn _nnddp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<models::Lwr>()?;
     m.add_class::<rewards::Reward>()?;
     m.add_class::<learner::Learner>()?;
+    m.add_class::<pour::PourTask>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
