@@ -3,16 +3,17 @@ stochastic DDP (Yamaguchi & Atkeson, ICRA 2016), from Python.
 
 - ``NnModel``, ``Lwr``: learned models on numpy float64 arrays (add samples, fit,
   predict a point or a Gaussian input with its covariance and Jacobian, batches, JSON).
-- ``Reward``: rewards the planner knows (quadratic, Gymnasium's control tasks').
+- ``Reward``: rewards the planner knows (quadratic, Gymnasium's control tasks', a Python
+  function's); ``plan``: DDP, CEM or iLQR over a chain of models.
 - ``Learner``: the library's on-line receding-horizon loop on any Gymnasium environment
   with ``Box`` spaces, with resumable, crash-safe trial folders.
 - ``PourTask`` and, with Gymnasium installed, the environment ``nnddp/Pour-v0``
   (``nnddp.envs``): the paper's pouring task for any RL library.
 """
 
-from ._nnddp import Learner, Lwr, NnModel, PourTask, Reward, __version__
+from ._nnddp import Learner, Lwr, NnModel, PourTask, Reward, __version__, plan
 
-__all__ = ["Learner", "Lwr", "NnModel", "PourTask", "Reward", "__version__"]
+__all__ = ["Learner", "Lwr", "NnModel", "PourTask", "Reward", "__version__", "plan"]
 
 try:
     from . import envs as _envs

@@ -74,6 +74,13 @@ class Reward:
     @staticmethod
     def mountain_car_goal() -> "Reward":
         """MountainCarContinuous-v0's ``+100`` at the goal, on the state reached."""
+    @staticmethod
+    def from_function(
+        dim: int,
+        value: Callable[[_F64], float],
+        gradient: Optional[Callable[[_F64], _F64]] = None,
+    ) -> "Reward":
+        """A Python function's reward (its gradient by central differences unless given)."""
     @property
     def dim(self) -> int: ...
     def __call__(self, x: _F64) -> float: ...
@@ -119,3 +126,15 @@ class PourTask:
     def execute(self, action: _F64) -> _F64: ...
     def reward(self, k: int, state: _F64) -> Optional[float]: ...
     def outcome(self) -> list[Tuple[str, float]]: ...
+
+def plan(
+    models: Sequence[Union[NnModel, Lwr]],
+    bounds: Sequence[Tuple[_F64, _F64]],
+    rewards: Sequence[Optional[Reward]],
+    x0: _F64,
+    *,
+    x0_cov: Optional[_F64] = None,
+    planner: Optional[dict[str, Any]] = None,
+    seed: int = 0,
+) -> Tuple[list[_F64], Optional[float], dict[str, Any]]:
+    """``(actions, value, report)`` of the chain ``models`` from ``x0``."""

@@ -4,7 +4,7 @@
 //! every setting overridable by a dict. `run` writes the library's crash-safe, resumable
 //! trial folder (episode log and checkpoints) when given one.
 
-use nnddp::ddp::{DdpConfig, Planner, PlannerConfig};
+use nnddp::ddp::{DdpConfig, Planner};
 use nnddp::rl::{LearnerConfig, ModelKind, OnlineLearner, Trial, TrialEvent, TrialOptions};
 use nnddp::task::Stepwise;
 use pyo3::exceptions::PyValueError;
@@ -86,8 +86,8 @@ impl Learner {
             ..LearnerConfig::receding_horizon(horizon)
         };
         let config = settings(py, "learner", &base, learner)?;
-        let base = PlannerConfig::Ddp(DdpConfig::receding_horizon());
-        let planner_config: PlannerConfig = settings(py, "planner", &base, planner)?;
+        let planner_config =
+            crate::plan::planner_config(py, DdpConfig::receding_horizon(), planner)?;
         let setup = serde_json::json!({
             "nnddp": env!("CARGO_PKG_VERSION"),
             "env": env_id,

@@ -10,6 +10,7 @@ mod errors;
 mod json;
 mod learner;
 mod models;
+mod plan;
 mod pour;
 mod rewards;
 
@@ -20,6 +21,7 @@ fn _nnddp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<rewards::Reward>()?;
     m.add_class::<learner::Learner>()?;
     m.add_class::<pour::PourTask>()?;
+    m.add_function(wrap_pyfunction!(plan::plan, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

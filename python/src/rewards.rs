@@ -30,6 +30,23 @@ impl Reward {
 
 #[pymethods]
 impl Reward {
+    /// A reward on `dim`-dimensional states from a Python function `value(x) -> float` and
+    /// optionally its gradient `gradient(x) -> array` (else central differences).
+    /// Planning calls back into Python for every evaluation: for prototyping, and for
+    /// the gradient-free planner (`{"cem": {}}`) where a gradient is not needed.
+    #[staticmethod]
+    #[pyo3(signature = (dim, value, gradient=None))]
+    fn from_function(dim: usize, value: Py<PyAny>, gradient: Option<Py<PyAny>>) -> Self {
+        Reward::new(
+            FunctionReward {
+                dim,
+                value,
+                gradient,
+            },
+            "from_function".into(),
+        )
+    }
+
     /// `−Σ_i w_i (x_i − target_i)²`, `w_i ≥ 0`.
     #[staticmethod]
     fn quadratic(
@@ -93,5 +110,90 @@ impl Reward {
 
     fn __repr__(&self) -> String {
         format!("Reward.{}", self.name)
+    }
+}
+
+/// A reward given as a Python function `f(x) -> float`, with its gradient `g(x)` or, by
+/// default, central differences of `f` (step `1e-6 · max(1, |x_i|)`); the Hessian is the
+/// library's difference of the gradient.
+struct FunctionReward {
+    dim: usize,
+    value: Py<PyAny>,
+    gradient: Option<Py<PyAny>>,
+}
+
+/// A Python exception raised by a reward function, carried through nnddp's error.
+fn reward_error(e: PyErr) -> nnddp::Error {
+    nnddp::Error::user("python reward", e)
+}
+
+impl FunctionReward {
+    fn call(&self, f: &Py<PyAny>, x: &DVector<f64>) -> PyResult<Py<PyAny>> {
+        Python::attach(|py| f.call1(py, (to_vector(py, x),)))
+    }
+
+    fn check(&self, x: &DVector<f64>) -> nnddp::Result<()> {
+        if x.len() != self.dim {
+            return Err(nnddp::Error::DimensionMismatch {
+                what: "python reward state".into(),
+                expected: self.dim,
+                got: x.len(),
+            });
+        }
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(nnddp::Error::NonFinite {
+                what: "python reward state".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl RustReward for FunctionReward {
+    fn dim(&self) -> usize {
+        self.dim
+    }
+
+    fn value(&self, x: &DVector<f64>) -> nnddp::Result<f64> {
+        self.check(x)?;
+        let v: f64 =
+            Python::attach(|py| self.call(&self.value, x)?.extract(py)).map_err(reward_error)?;
+        if !v.is_finite() {
+            return Err(nnddp::Error::NonFinite {
+                what: "python reward value".into(),
+            });
+        }
+        Ok(v)
+    }
+
+    fn gradient(&self, x: &DVector<f64>) -> nnddp::Result<DVector<f64>> {
+        self.check(x)?;
+        let Some(g) = &self.gradient else {
+            let mut grad = DVector::zeros(self.dim);
+            let mut p = x.clone();
+            for i in 0..self.dim {
+                let h = 1e-6 * x[i].abs().max(1.0);
+                p[i] = x[i] + h;
+                let up = self.value(&p)?;
+                p[i] = x[i] - h;
+                let down = self.value(&p)?;
+                p[i] = x[i];
+                grad[i] = (up - down) / (2.0 * h);
+            }
+            return Ok(grad);
+        };
+        let v: Vec<f64> = Python::attach(|py| {
+            let out = self.call(g, x)?;
+            out.bind(py).call_method0("tolist")?.extract()
+        })
+        .map_err(reward_error)?;
+        if v.len() != self.dim {
+            return Err(nnddp::Error::DimensionMismatch {
+                what: "python reward gradient".into(),
+                expected: self.dim,
+                got: v.len(),
+            });
+        }
+        Ok(DVector::from_vec(v))
     }
 }
