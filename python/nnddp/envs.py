@@ -84,5 +84,7 @@ class PourEnv(gym.Env):
 
 def register() -> None:
     """Registers ``nnddp/Pour-v0`` with Gymnasium (done on ``import nnddp``)."""
-    if "nnddp/Pour-v0" not in gym.registry:
-        gym.register(id="nnddp/Pour-v0", entry_point="nnddp.envs:PourEnv")
+    from gymnasium.envs.registration import register as add, registry
+
+    if "nnddp/Pour-v0" not in registry:
+        add(id="nnddp/Pour-v0", entry_point="nnddp.envs:PourEnv")
