@@ -7,13 +7,14 @@ stochastic DDP (Yamaguchi & Atkeson, ICRA 2016), from Python.
   function's); ``plan``: DDP, CEM or iLQR over a chain of models.
 - ``Learner``: the library's on-line receding-horizon loop on any Gymnasium environment
   with ``Box`` spaces, with resumable, crash-safe trial folders.
-- ``PourTask`` and, with Gymnasium installed, the environment ``nnddp/Pour-v0``
-  (``nnddp.envs``): the paper's pouring task for any RL library.
+- ``PourTask``, ``ControlTask`` and, with Gymnasium installed, the environments
+  ``nnddp/Pour-v0``, ``nnddp/CartPoleSwingUp-v0``, ``nnddp/Pendulum-v1`` and
+  ``nnddp/MountainCarContinuous-v0`` (``nnddp.envs``) for any RL library.
 """
 
-from ._nnddp import Learner, Lwr, NnModel, PourTask, Reward, __version__, plan
+from ._nnddp import ControlTask, Learner, Lwr, NnModel, PourTask, Reward, __version__, plan
 
-__all__ = ["Learner", "Lwr", "NnModel", "PourTask", "Reward", "__version__", "plan"]
+__all__ = ["ControlTask", "Learner", "Lwr", "NnModel", "PourTask", "Reward", "__version__", "plan"]
 
 try:
     from . import envs as _envs

@@ -69,6 +69,9 @@ class Reward:
     def pendulum() -> "Reward":
         """Pendulum-v1's step reward on ``[cos θ, sin θ, θ̇, u]``."""
     @staticmethod
+    def cartpole_swingup() -> Tuple["Reward", "Reward"]:
+        """The swing-up's planner rewards: on ``[x; u]`` and, terminal, on ``x``."""
+    @staticmethod
     def mountain_car_action() -> "Reward":
         """MountainCarContinuous-v0's ``−0.1 u²`` on ``[p, v, u]``."""
     @staticmethod
@@ -93,6 +96,7 @@ class Learner:
         reward: Reward,
         *,
         arrival_reward: Optional[Reward] = None,
+        terminal_reward: Optional[Reward] = None,
         horizon: int = 20,
         model: str = "nn",
         hidden: Sequence[int] = (64, 64),
@@ -138,3 +142,17 @@ def plan(
     seed: int = 0,
 ) -> Tuple[list[_F64], Optional[float], dict[str, Any]]:
     """``(actions, value, report)`` of the chain ``models`` from ``x0``."""
+
+class ControlTask:
+    def __init__(self, name: str, config: Optional[dict[str, Any]] = None) -> None: ...
+    @property
+    def state_dim(self) -> int: ...
+    @property
+    def action_bounds(self) -> Tuple[list[float], list[float]]: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def angles(self) -> list[int]: ...
+    def reset(self, seed: int) -> _F64: ...
+    def step(self, action: _F64) -> Tuple[_F64, bool]: ...
+    def outcome(self) -> list[Tuple[str, float]]: ...

@@ -1,5 +1,13 @@
-"""The pouring task as a Gymnasium environment, ``nnddp/Pour-v0``: one step per decision
-stage of the paper's task (Section IV), so that any RL library can be run on it.
+"""The library's tasks as Gymnasium environments, so that any RL library can be run on
+them:
+
+- ``nnddp/Pour-v0``, the pouring task (``PourEnv``, below);
+- ``nnddp/CartPoleSwingUp-v0``, the cart-pole swing-up on CartPole-v1's equations
+  (docs/control.md), which Gymnasium does not have;
+- ``nnddp/Pendulum-v1`` and ``nnddp/MountainCarContinuous-v0``, the library's copies of
+  Gymnasium's, for cross-checks (``ControlEnv``).
+
+``nnddp/Pour-v0`` is one step per decision stage of the paper's task (Section IV):
 
 - Step 1 chooses the grasp height ``a_0``; step 2 the pouring position ``a_1 = (dx, dy)``,
   after which the flow runs under the task's state machine and the episode ends.
@@ -19,7 +27,7 @@ from typing import Any, Optional
 import gymnasium as gym
 import numpy as np
 
-from ._nnddp import PourTask
+from ._nnddp import ControlTask, PourTask
 
 STAGES = 2
 
@@ -82,9 +90,48 @@ class PourEnv(gym.Env):
         return self.obs.copy(), float(reward), self.stage == STAGES, False, info
 
 
+class ControlEnv(gym.Env):
+    """One of the library's control tasks (``ControlTask``): its state as the
+    observation, its action bounds, and per step the change of the task's own return (the
+    cost charged for the steps a cart-pole that left its track does not run included)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, name: str, config: Optional[dict[str, Any]] = None):
+        self.task = ControlTask(name, config)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.task.state_dim,), np.float64)
+        lo, hi = self.task.action_bounds
+        self.action_space = gym.spaces.Box(np.array(lo), np.array(hi), dtype=np.float64)
+        self.score = 0.0
+
+    def _score(self) -> float:
+        out = dict(self.task.outcome())
+        return out["return"] if "return" in out else -out["cost"]
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        x = self.task.reset(int(self.np_random.integers(0, 2**63 - 1)))
+        self.score = self._score()
+        return x, {}
+
+    def step(self, action):
+        a = np.clip(np.asarray(action, dtype=np.float64).ravel(), self.action_space.low, self.action_space.high)
+        x, done = self.task.step(a)
+        score = self._score()
+        reward, self.score = score - self.score, score
+        return x, float(reward), bool(done), False, {}
+
+
 def register() -> None:
-    """Registers ``nnddp/Pour-v0`` with Gymnasium (done on ``import nnddp``)."""
+    """Registers the environments with Gymnasium (done on ``import nnddp``)."""
     from gymnasium.envs.registration import register as add, registry
 
-    if "nnddp/Pour-v0" not in registry:
-        add(id="nnddp/Pour-v0", entry_point="nnddp.envs:PourEnv")
+    envs = {
+        "nnddp/Pour-v0": ("nnddp.envs:PourEnv", {}, None),
+        "nnddp/Pendulum-v1": ("nnddp.envs:ControlEnv", {"name": "pendulum"}, 200),
+        "nnddp/CartPoleSwingUp-v0": ("nnddp.envs:ControlEnv", {"name": "cartpole_swingup"}, 40),
+        "nnddp/MountainCarContinuous-v0": ("nnddp.envs:ControlEnv", {"name": "mountain_car"}, 999),
+    }
+    for env_id, (entry, kwargs, steps) in envs.items():
+        if env_id not in registry:
+            add(id=env_id, entry_point=entry, kwargs=kwargs, max_episode_steps=steps)

@@ -21,8 +21,20 @@ pub struct EnvTask {
     steps: usize,
     reward: Arc<dyn Reward>,
     arrival: Option<Arc<dyn Reward>>,
+    terminal: Option<Arc<dyn Reward>>,
     angles: Vec<usize>,
     env_return: f64,
+}
+
+/// The planner-known rewards of an environment: on `[x; u]`, on the state a step
+/// reaches, on the last state.
+pub struct EnvRewards {
+    /// On `[x_t; u_t]`.
+    pub step: Arc<dyn Reward>,
+    /// On `x_{t+1}`.
+    pub arrival: Option<Arc<dyn Reward>>,
+    /// On `x_T` at the time limit.
+    pub terminal: Option<Arc<dyn Reward>>,
 }
 
 /// The shape and bounds of a 1-D `gymnasium.spaces.Box`, refusing any other space.
@@ -46,13 +58,12 @@ fn box_space(what: &str, space: &Bound<'_, PyAny>) -> PyResult<(Vec<f64>, Vec<f6
 }
 
 impl EnvTask {
-    /// Wraps `env`, whose planner-known rewards are `reward` on `[x; u]` and `arrival`
-    /// on the state a step reaches; `steps` defaults to the environment's time limit.
+    /// Wraps `env` with its planner-known `rewards`; `steps` defaults to the
+    /// environment's time limit.
     pub fn new(
         py: Python<'_>,
         env: Py<PyAny>,
-        reward: Arc<dyn Reward>,
-        arrival: Option<Arc<dyn Reward>>,
+        rewards: EnvRewards,
         steps: Option<usize>,
         angles: Vec<usize>,
     ) -> PyResult<Self> {
@@ -76,8 +87,9 @@ impl EnvTask {
             state_dim: low.len(),
             bounds,
             steps,
-            reward,
-            arrival,
+            reward: rewards.step,
+            arrival: rewards.arrival,
+            terminal: rewards.terminal,
             angles,
             env_return: 0.0,
         })
@@ -149,6 +161,10 @@ impl StepTask for EnvTask {
 
     fn arrival_reward(&self) -> Option<&dyn Reward> {
         self.arrival.as_deref()
+    }
+
+    fn terminal_reward(&self) -> Option<&dyn Reward> {
+        self.terminal.as_deref()
     }
 
     fn reset(&mut self, seed: u64) -> nnddp::Result<DVector<f64>> {

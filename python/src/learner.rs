@@ -11,7 +11,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::env_task::EnvTask;
+use crate::env_task::{EnvRewards, EnvTask};
 use crate::errors::IntoPy;
 use crate::json::{settings, to_py};
 use crate::rewards::Reward;
@@ -54,18 +54,19 @@ fn model_kind(
 #[pymethods]
 impl Learner {
     /// A learner of `env` (a Gymnasium `Env` with `Box` spaces) that plans on `reward`
-    /// (on `[x; u]`) and `arrival_reward` (on the state a step reaches) over `horizon`
-    /// steps. `model` is `"nn"` or `"lwr"`; `model_params`, `learner` and `planner` are
+    /// (on `[x; u]`), `arrival_reward` (on the state a step reaches) and
+    /// `terminal_reward` (on the last state) over `horizon` steps. `model` is `"nn"` or `"lwr"`; `model_params`, `learner` and `planner` are
     /// dicts over the library's settings (`NnParams`/`LwrParams`, `LearnerConfig`,
     /// `PlannerConfig`); `angles` lists the observation's `(cos θ, sin θ)` pairs.
     #[new]
-    #[pyo3(signature = (env, reward, *, arrival_reward=None, horizon=20, model="nn", hidden=vec![64, 64], seed=0, steps=None, angles=vec![], model_params=None, learner=None, planner=None))]
+    #[pyo3(signature = (env, reward, *, arrival_reward=None, terminal_reward=None, horizon=20, model="nn", hidden=vec![64, 64], seed=0, steps=None, angles=vec![], model_params=None, learner=None, planner=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         env: Py<PyAny>,
         reward: &Reward,
         arrival_reward: Option<&Reward>,
+        terminal_reward: Option<&Reward>,
         horizon: usize,
         model: &str,
         hidden: Vec<usize>,
@@ -76,9 +77,13 @@ impl Learner {
         learner: Option<&Bound<'_, PyDict>>,
         planner: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let arrival = arrival_reward.map(|r| r.inner.clone());
+        let rewards = EnvRewards {
+            step: reward.inner.clone(),
+            arrival: arrival_reward.map(|r| r.inner.clone()),
+            terminal: terminal_reward.map(|r| r.inner.clone()),
+        };
         let env_id = env_id(env.bind(py));
-        let task = EnvTask::new(py, env, reward.inner.clone(), arrival, steps, angles)?;
+        let task = EnvTask::new(py, env, rewards, steps, angles)?;
         let task = Stepwise::new(task).py_err(py)?;
         let kind = model_kind(py, model, hidden, model_params)?;
         let base = LearnerConfig {
@@ -93,6 +98,7 @@ impl Learner {
             "env": env_id,
             "reward": reward.name,
             "arrival_reward": arrival_reward.map(|r| r.name.clone()),
+            "terminal_reward": terminal_reward.map(|r| r.name.clone()),
             "model": kind,
             "planner": planner_config,
             "learner": config,

@@ -5,6 +5,7 @@
 use pyo3::prelude::*;
 
 mod arrays;
+mod control;
 mod env_task;
 mod errors;
 mod json;
@@ -21,6 +22,7 @@ fn _nnddp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<rewards::Reward>()?;
     m.add_class::<learner::Learner>()?;
     m.add_class::<pour::PourTask>()?;
+    m.add_class::<control::ControlTask>()?;
     m.add_function(wrap_pyfunction!(plan::plan, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -68,6 +68,19 @@ impl Reward {
         Reward::new(nnddp::control::PendulumReward, "pendulum".into())
     }
 
+    /// The cart-pole swing-up's planner rewards (`nnddp/CartPoleSwingUp-v0`, default
+    /// settings): `(step reward on [x; u], terminal reward on x)`, PILCO's saturating
+    /// cost with the track's penalty folded in.
+    #[staticmethod]
+    fn cartpole_swingup(py: Python<'_>) -> PyResult<(Self, Self)> {
+        let task = nnddp::control::CartPoleSwingUp::new(Default::default()).py_err(py)?;
+        let (step, terminal) = task.planning_rewards();
+        Ok((
+            Reward::new(step, "cartpole_swingup".into()),
+            Reward::new(terminal, "cartpole_swingup_terminal".into()),
+        ))
+    }
+
     /// `−0.1 u²` on `[p, v, u]`: MountainCarContinuous-v0's step reward.
     #[staticmethod]
     fn mountain_car_action(py: Python<'_>) -> PyResult<Self> {

@@ -58,3 +58,36 @@ def test_seeds_fix_the_episode_and_wrappers_run():
     a, b, c = episode(7), episode(7), episode(8)
     assert np.array_equal(a[0], b[0]) and a[1] == b[1]
     assert not np.array_equal(a[0][:5], c[0][:5])
+
+
+CONTROL = ["nnddp/Pendulum-v1", "nnddp/CartPoleSwingUp-v0", "nnddp/MountainCarContinuous-v0"]
+
+
+@pytest.mark.parametrize("env_id", CONTROL)
+def test_the_control_tasks_pass_the_checker_and_sum_to_their_own_return(env_id):
+    env = gym.make(env_id)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*infinity.*")
+        check_env(env.unwrapped, skip_render_check=True)
+    env.reset(seed=2)
+    env.action_space.seed(2)
+    total, done = 0.0, False
+    while not done:
+        _, r, term, trunc, _ = env.step(env.action_space.sample())
+        total, done = total + r, term or trunc
+    out = dict(env.unwrapped.task.outcome())
+    assert total == pytest.approx(out.get("return", -out.get("cost", 0.0)), rel=1e-12, abs=1e-9)
+
+
+def test_the_pendulum_copy_steps_as_gymnasiums_own():
+    ours, theirs = gym.make("nnddp/Pendulum-v1"), gym.make("Pendulum-v1")
+    x, _ = ours.reset(seed=4)
+    theirs.reset(seed=0)
+    theirs.unwrapped.state = np.array([np.arctan2(x[1], x[0]), x[2]])
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        u = rng.uniform(-2.0, 2.0, 1)
+        x, r, *_ = ours.step(u)
+        y, s, *_ = theirs.step(u.astype(np.float32))
+        # Gymnasium observes in single precision; the dynamics are the same.
+        assert np.allclose(x, y, atol=1e-5) and r == pytest.approx(s, rel=1e-4, abs=1e-5)

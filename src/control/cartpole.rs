@@ -222,6 +222,13 @@ impl CartPoleSwingUp {
         &self.config
     }
 
+    /// The planner's step reward on `[x; u]` and terminal reward on `x` (PILCO's cost with
+    /// the track's penalty folded in): what a learner of this task run elsewhere (a
+    /// Gymnasium environment of it, from Python) plans on.
+    pub fn planning_rewards(&self) -> (CartPoleReward, CartPoleReward) {
+        (self.planned, self.planned_terminal)
+    }
+
     /// `[x, ẋ, θ, θ̇]`.
     pub fn physical_state(&self) -> [f64; 4] {
         self.state
