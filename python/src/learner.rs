@@ -25,18 +25,29 @@ pub struct Learner {
     setup: serde_json::Value,
 }
 
-/// The model kind `model` names, with its settings overridden by `params`.
-fn model_kind(
-    py: Python<'_>,
-    model: &str,
+/// What model learns the dynamics: its kind, hidden layers and settings.
+struct ModelChoice<'a, 'py> {
+    kind: &'a str,
     hidden: Vec<usize>,
-    params: Option<&Bound<'_, PyDict>>,
-) -> PyResult<ModelKind> {
-    Ok(match model {
-        "nn" => {
-            let base = nnddp::nn::NnParams::default().with_hidden(&hidden);
-            ModelKind::Nn(Box::new(settings(py, "model params", &base, params)?))
-        }
+    members: usize,
+    prior: f64,
+    params: Option<&'a Bound<'py, PyDict>>,
+}
+
+/// The model kind `choice` names, with its settings overridden by its params.
+fn model_kind(py: Python<'_>, choice: ModelChoice<'_, '_>) -> PyResult<ModelKind> {
+    let params = choice.params;
+    let network = || -> PyResult<Box<nnddp::nn::NnParams>> {
+        let base = nnddp::nn::NnParams::default().with_hidden(&choice.hidden);
+        Ok(Box::new(settings(py, "model params", &base, params)?))
+    };
+    Ok(match choice.kind {
+        "nn" => ModelKind::Nn(network()?),
+        "ensemble" => ModelKind::Ensemble {
+            members: choice.members,
+            params: network()?,
+            prior: choice.prior,
+        },
         "lwr" => ModelKind::Lwr(settings(
             py,
             "model params",
@@ -45,7 +56,7 @@ fn model_kind(
         )?),
         other => {
             return Err(PyValueError::new_err(format!(
-                "model: \"nn\" or \"lwr\", got {other:?}"
+                "model: \"nn\", \"ensemble\" or \"lwr\", got {other:?}"
             )));
         }
     })
@@ -59,7 +70,7 @@ impl Learner {
     /// dicts over the library's settings (`NnParams`/`LwrParams`, `LearnerConfig`,
     /// `PlannerConfig`); `angles` lists the observation's `(cos θ, sin θ)` pairs.
     #[new]
-    #[pyo3(signature = (env, reward, *, arrival_reward=None, terminal_reward=None, horizon=20, model="nn", hidden=vec![64, 64], seed=0, steps=None, angles=vec![], model_params=None, learner=None, planner=None))]
+    #[pyo3(signature = (env, reward, *, arrival_reward=None, terminal_reward=None, horizon=20, model="nn", hidden=vec![64, 64], members=5, prior=0.0, seed=0, steps=None, angles=vec![], model_params=None, learner=None, planner=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -70,6 +81,8 @@ impl Learner {
         horizon: usize,
         model: &str,
         hidden: Vec<usize>,
+        members: usize,
+        prior: f64,
         seed: u64,
         steps: Option<usize>,
         angles: Vec<usize>,
@@ -85,7 +98,14 @@ impl Learner {
         let env_id = env_id(env.bind(py));
         let task = EnvTask::new(py, env, rewards, steps, angles)?;
         let task = Stepwise::new(task).py_err(py)?;
-        let kind = model_kind(py, model, hidden, model_params)?;
+        let choice = ModelChoice {
+            kind: model,
+            hidden,
+            members,
+            prior,
+            params: model_params,
+        };
+        let kind = model_kind(py, choice)?;
         let base = LearnerConfig {
             seed,
             ..LearnerConfig::receding_horizon(horizon)
