@@ -76,3 +76,29 @@ def test_spaces_nnddp_cannot_learn_are_refused_by_name():
         nnddp.Learner(env, nnddp.Reward.quadratic(np.zeros(2), np.ones(2)))
     with pytest.raises(ValueError, match="model"):
         nnddp.Learner(env, nnddp.Reward.pendulum(), model="gp")
+
+
+def test_an_ensemble_learns_with_optimism_and_unknown_models_are_refused():
+    env = gym.make("nnddp/MountainCarContinuous-v0", max_episode_steps=40)
+    l = nnddp.Learner(
+        env,
+        nnddp.Reward.mountain_car_action(),
+        arrival_reward=nnddp.Reward.mountain_car_goal(),
+        horizon=5,
+        model="ensemble",
+        members=3,
+        prior=1.0,
+        hidden=[8, 8],
+        model_params={"train": {"max_updates": 100}},
+        learner={"mean_propagation": True, "optimism": {"beta": 2.0}, "project_angles": False},
+        planner={"cem": {"population": 8, "max_iterations": 2}},
+    )
+    records = l.run(2)
+    planned = records[1]
+    assert not planned["random"] and planned["plans"][0]["planner"]
+    # The ensemble reports what it does not know.
+    assert planned["predictions"][0]["epistemic_variance"] is not None
+    assert l.setup["model"]["Ensemble"]["members"] == 3
+    with pytest.raises(ValueError, match="optimism.beta"):
+        nnddp.Learner(env, nnddp.Reward.mountain_car_action(), model="ensemble",
+                      learner={"optimism": {"beta": -1.0}, "project_angles": False})
