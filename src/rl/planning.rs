@@ -157,27 +157,27 @@ impl OnlineLearner {
         for &k in window {
             let view = self.models.view(k);
             let model = &self.models.models()[self.models.model_of(k)];
-            match self.config.optimism {
+            let seen: BoxedModel<'_> = match self.config.optimism {
                 Some(o) if model.epistemic().is_some() => {
                     bounds.push(hallucinated_bounds(&self.bounds[k], view.output_dim())?);
                     let shortcut = self.models.view_shortcut(k);
-                    models.push(Box::new(Hallucinated {
+                    Box::new(Hallucinated {
                         view,
                         model,
                         beta: o.beta,
                         shortcut,
-                    }));
+                    })
                 }
                 _ => {
                     bounds.push(self.bounds[k].clone());
-                    models.push(Box::new(view));
+                    Box::new(view)
                 }
-            }
+            };
             let range = self.config.clip_to_ranges.then(|| task.state_range(k + 1));
-            if let Some(range) = range.flatten() {
-                let last = models.pop().expect("a model was pushed for this process");
-                models.push(Box::new(Clipped::new(last, range)?));
-            }
+            models.push(match range.flatten() {
+                Some(range) => Box::new(Clipped::new(seen, range)?),
+                None => seen,
+            });
         }
         Ok((models, bounds))
     }
