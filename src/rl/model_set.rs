@@ -159,6 +159,11 @@ impl ModelSet {
         }
     }
 
+    /// The angles of process `n`'s output state that its view keeps on the unit circle.
+    pub(crate) fn angles_of(&self, n: usize) -> &[usize] {
+        &self.angles[n]
+    }
+
     /// How process `n`'s view is made of its model when that is simple (no angles):
     /// what a hallucinated view may compute its batch's mean from.
     pub(crate) fn view_shortcut(&self, n: usize) -> Option<crate::rl::optimism::Shortcut> {

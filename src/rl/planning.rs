@@ -6,6 +6,7 @@ use nalgebra::DVector;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 
+use crate::angles::UnitCircle;
 use crate::clipped::Clipped;
 use crate::ddp::{Chain, Feedback, PlanRequest, Planner, Process};
 use crate::error::Result;
@@ -161,12 +162,17 @@ impl OnlineLearner {
                 Some(o) if model.epistemic().is_some() => {
                     bounds.push(hallucinated_bounds(&self.bounds[k], view.output_dim())?);
                     let shortcut = self.models.view_shortcut(k);
-                    Box::new(Hallucinated {
+                    let optimistic = Hallucinated {
                         view,
                         model,
                         beta: o.beta,
                         shortcut,
-                    })
+                    };
+                    // The shift moves a projected angle off the circle: project again.
+                    match self.models.angles_of(k) {
+                        [] => Box::new(optimistic),
+                        angles => Box::new(UnitCircle::new(optimistic, angles)?),
+                    }
                 }
                 _ => {
                     bounds.push(self.bounds[k].clone());

@@ -148,3 +148,77 @@ fn a_learner_keeps_the_declared_angles_on_the_circle() {
     assert!(off_circle_after_one_episode(true) < 1e-12);
     assert!(off_circle_after_one_episode(false) > 1e-6);
 }
+
+/// A planner that, before planning, rolls the chain it is given out at the corner of
+/// every stage's bounds (full force and full hallucinated optimism) and records how far
+/// the predicted `(cos θ, sin θ)` pairs leave the circle.
+struct CircleSpy {
+    inner: nnddp::ddp::CemPlanner,
+    worst: std::sync::Mutex<f64>,
+}
+
+impl nnddp::ddp::Planner for CircleSpy {
+    fn name(&self) -> &'static str {
+        "spy"
+    }
+    fn criterion(&self) -> nnddp::ddp::Criterion {
+        self.inner.criterion()
+    }
+    fn plan(
+        &self,
+        chain: &nnddp::ddp::Chain<'_>,
+        request: &nnddp::ddp::PlanRequest,
+    ) -> nnddp::Result<nnddp::ddp::Plan> {
+        let n = request.stage;
+        let corner: Vec<_> = chain.processes()[n..]
+            .iter()
+            .map(|p| p.bounds.upper().clone())
+            .collect();
+        let rollout = chain.rollout(n, &request.state, &corner, false)?;
+        let off = rollout.states[1..]
+            .iter()
+            .map(|x| (x.mean()[0].hypot(x.mean()[1]) - 1.0).abs())
+            .fold(0.0, f64::max);
+        let mut worst = self.worst.lock().unwrap();
+        *worst = worst.max(off);
+        self.inner.plan(chain, request)
+    }
+}
+
+#[test]
+fn hallucinated_optimism_keeps_the_angles_on_the_circle() {
+    // Regression: the optimistic shift was added after the projection, off the circle.
+    let config = PendulumConfig {
+        steps: 10,
+        ..PendulumConfig::default()
+    };
+    let mut task = Stepwise::new(Pendulum::new(config).unwrap()).unwrap();
+    let kind = ModelKind::Ensemble {
+        members: 3,
+        params: Box::new(NnParams::default().with_hidden(&[8, 8])),
+        prior: 1.0,
+    };
+    let config = LearnerConfig {
+        seed: 2,
+        mean_propagation: true,
+        optimism: Some(nnddp::rl::Optimism { beta: 2.0 }),
+        ..LearnerConfig::receding_horizon(4)
+    };
+    let mut learner = OnlineLearner::new(&task, &kind, config).unwrap();
+    let cem = nnddp::ddp::CemConfig {
+        population: 8,
+        max_iterations: 1,
+        ..nnddp::ddp::CemConfig::default()
+    };
+    let spy = CircleSpy {
+        inner: nnddp::ddp::CemPlanner::new(cem).unwrap(),
+        worst: std::sync::Mutex::new(0.0),
+    };
+    learner.run_episode(&mut task, &spy).unwrap(); // random actions, then a fit
+    learner.run_episode(&mut task, &spy).unwrap();
+    let worst = *spy.worst.lock().unwrap();
+    assert!(
+        worst < 1e-12,
+        "a hallucinated state {worst:e} off the circle"
+    );
+}
