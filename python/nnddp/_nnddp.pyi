@@ -100,6 +100,8 @@ class Learner:
         horizon: int = 20,
         model: str = "nn",
         hidden: Sequence[int] = (64, 64),
+        members: int = 5,
+        prior: float = 0.0,
         seed: int = 0,
         steps: Optional[int] = None,
         angles: Sequence[int] = (),
@@ -115,6 +117,7 @@ class Learner:
         out: Optional[_Path] = None,
         checkpoint_every: int = 10,
         callback: Optional[Callable[[dict[str, Any]], None]] = None,
+        progress: bool = False,
     ) -> list[dict[str, Any]]: ...
     def history(self) -> list[dict[str, Any]]: ...
     @property

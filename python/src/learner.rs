@@ -5,7 +5,9 @@
 //! trial folder (episode log and checkpoints) when given one.
 
 use nnddp::ddp::{DdpConfig, Planner};
-use nnddp::rl::{LearnerConfig, ModelKind, OnlineLearner, Trial, TrialEvent, TrialOptions};
+use nnddp::rl::{
+    EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Trial, TrialEvent, TrialOptions,
+};
 use nnddp::task::Stepwise;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -147,8 +149,9 @@ impl Learner {
     /// `out`, the run is a resumable trial in that folder (episode log, checkpoints
     /// every `checkpoint_every` episodes): a run killed and started again with the same
     /// settings continues where it stopped, equal to one never interrupted. `callback`
-    /// is called with each new episode's record.
-    #[pyo3(signature = (episodes, *, out=None, checkpoint_every=10, callback=None))]
+    /// is called with each new episode's record; with `progress`, a line per episode
+    /// goes to `sys.stderr`.
+    #[pyo3(signature = (episodes, *, out=None, checkpoint_every=10, callback=None, progress=false))]
     fn run<'py>(
         &mut self,
         py: Python<'py>,
@@ -156,14 +159,20 @@ impl Learner {
         out: Option<std::path::PathBuf>,
         checkpoint_every: usize,
         callback: Option<Py<PyAny>>,
+        progress: bool,
     ) -> PyResult<Bound<'py, PyList>> {
+        let each = OnEpisode {
+            callback,
+            progress,
+            total: episodes,
+        };
         match out {
-            Some(dir) => self.run_trial(py, episodes, dir, checkpoint_every, callback)?,
+            Some(dir) => self.run_trial(py, dir, checkpoint_every, &each)?,
             None => {
                 while self.learner.history().len() < episodes {
-                    let record = self.run_episode(py)?;
-                    if let Some(cb) = &callback {
-                        cb.call1(py, (record,))?;
+                    self.run_episode(py)?;
+                    if let Some(record) = self.learner.history().last() {
+                        each.call(py, record)?;
                     }
                 }
             }
@@ -189,28 +198,56 @@ impl Learner {
     }
 }
 
+/// What `run` does after each episode: the user's callback, a progress line.
+struct OnEpisode {
+    callback: Option<Py<PyAny>>,
+    progress: bool,
+    total: usize,
+}
+
+impl OnEpisode {
+    fn call(&self, py: Python<'_>, record: &EpisodeRecord) -> PyResult<()> {
+        if self.progress {
+            let t = &record.timings;
+            let line = format!(
+                "episode {}/{}: return {:.3}, planning {:.2} s, training {:.2} s\n",
+                record.episode + 1,
+                self.total,
+                record.total_reward,
+                t.plan,
+                t.train
+            );
+            py.import("sys")?
+                .getattr("stderr")?
+                .call_method1("write", (line,))?;
+        }
+        if let Some(cb) = &self.callback {
+            cb.call1(py, (to_py(py, record)?,))?;
+        }
+        Ok(())
+    }
+}
+
 impl Learner {
     fn run_trial(
         &mut self,
         py: Python<'_>,
-        episodes: usize,
         dir: std::path::PathBuf,
         checkpoint_every: usize,
-        callback: Option<Py<PyAny>>,
+        each: &OnEpisode,
     ) -> PyResult<()> {
         let trial = Trial::open(dir, &self.setup).py_err(py)?;
         let options = TrialOptions {
-            episodes,
+            episodes: each.total,
             checkpoint_every,
         };
         let (learner, task, planner) = (&mut self.learner, &mut self.task, self.planner.as_ref());
         let mut failure: Option<PyErr> = None;
         let result = py.detach(|| {
             trial.run(learner, task, planner, options, &mut |event| {
-                if let (TrialEvent::Episode { record, .. }, Some(cb)) = (event, &callback) {
+                if let TrialEvent::Episode { record, .. } = event {
                     Python::attach(|py| {
-                        let called = to_py(py, record).and_then(|r| cb.call1(py, (r,)));
-                        if let Err(e) = called {
+                        if let Err(e) = each.call(py, record) {
                             failure.get_or_insert(e);
                         }
                     });

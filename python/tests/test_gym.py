@@ -26,8 +26,11 @@ def learner(seed=0, **kw):
     )
 
 
-def test_the_learner_runs_on_gymnasiums_pendulum_and_reports_its_return():
-    records = learner().run(3)
+def test_the_learner_runs_on_gymnasiums_pendulum_and_reports_its_return(capsys):
+    seen = []
+    records = learner().run(3, callback=seen.append, progress=True)
+    assert [r["episode"] for r in seen] == [0, 1, 2]
+    assert "episode 3/3: return" in capsys.readouterr().err
     assert [r["episode"] for r in records] == [0, 1, 2]
     for r in records:
         assert len(r["actions"]) == 30 and len(r["states"]) == 31
