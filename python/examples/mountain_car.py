@@ -11,8 +11,6 @@ as its last line. Each seed is a resumable trial folder.
 """
 
 import argparse
-import csv
-import json
 import sys
 from pathlib import Path
 
@@ -20,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 import nnddp
+from _outputs import finish, pyplot, write_csv
 
 LEARNER = {
     "mean_propagation": True,
@@ -77,10 +76,7 @@ def main():
                          "plan_ms_per_step": 1e3 * r["timings"]["plan"] / steps})
         mine = [x for x in rows if x["seed"] == seed]
         print(f"seed {seed}: returns {[round(x['return'], 1) for x in mine]}", file=sys.stderr, flush=True)
-    with open(args.out / "episodes.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(args.out / "episodes.csv", rows)
     seeds = sorted({r["seed"] for r in rows})
     late = lambda s: [r for r in rows if r["seed"] == s and r["episode"] >= args.episodes // 2]
     summary = {
@@ -91,13 +87,8 @@ def main():
         "late_episodes": [args.episodes // 2, args.episodes - 1],
         "plan_ms_per_step_median": float(np.median([r["plan_ms_per_step"] for r in rows if r["episode"] > 0])),
     }
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
+    plt = pyplot()
+    if plt is not None:
         fig, ax = plt.subplots(figsize=(6, 4))
         for s in seeds:
             ax.plot([r["return"] for r in rows if r["seed"] == s], color="0.7", lw=0.8)
@@ -105,9 +96,7 @@ def main():
         ax.set(xlabel="episode", ylabel="return", title="MountainCarContinuous-v0 from Python")
         ax.legend()
         fig.savefig(args.out / "return.png", dpi=120, bbox_inches="tight")
-    except ImportError:
-        print("matplotlib is not installed: no return.png", file=sys.stderr)
-    print(json.dumps(summary))
+    finish(args.out, summary)
 
 
 if __name__ == "__main__":

@@ -9,8 +9,6 @@ seed is a resumable trial folder: a killed run started again continues where it 
 """
 
 import argparse
-import csv
-import json
 import sys
 import time
 from pathlib import Path
@@ -19,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 import nnddp
+from _outputs import finish, pyplot, write_csv
 
 
 def run_seed(seed, args, out):
@@ -63,10 +62,7 @@ def main():
                 task.append(t["task"] / steps)
         late.append(np.mean([-r["total_reward"] for r in records[args.episodes // 2 :]]))
         print(f"seed {seed}: late cost {late[-1]:.1f}", file=sys.stderr, flush=True)
-    with open(args.out / "episodes.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(args.out / "episodes.csv", rows)
     summary = {
         "env": "Pendulum-v1 (gymnasium)",
         "seeds": args.seeds,
@@ -79,23 +75,17 @@ def main():
         "env_share_of_plan": float(np.median(task) / np.median(plan)),
         "wall_seconds": wall,
     }
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        costs = np.array([[r["cost"] for r in rows if r["seed"] == s] for s in sorted({r["seed"] for r in rows})])
+    plt = pyplot()
+    if plt is not None:
+        seeds = sorted({r["seed"] for r in rows})
+        costs = np.array([[r["cost"] for r in rows if r["seed"] == s] for s in seeds])
         fig, ax = plt.subplots(figsize=(6, 4))
         ax.plot(costs.T, color="0.8", lw=0.8)
         ax.plot(costs.mean(axis=0), color="C0", lw=2, label="networks, mean over seeds")
         ax.set(xlabel="episode", ylabel="cost", yscale="log", title="Pendulum-v1 from Python")
         ax.legend()
         fig.savefig(args.out / "cost.png", dpi=120, bbox_inches="tight")
-    except ImportError:
-        print("matplotlib is not installed: no cost.png", file=sys.stderr)
-    print(json.dumps(summary))
+    finish(args.out, summary)
 
 
 if __name__ == "__main__":

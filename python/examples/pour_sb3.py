@@ -9,8 +9,6 @@ and, with matplotlib, ``return.png``; prints the summary as its last line.
 """
 
 import argparse
-import csv
-import json
 import sys
 from pathlib import Path
 
@@ -20,6 +18,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 
 import nnddp  # noqa: F401  (registers nnddp/Pour-v0)
+from _outputs import finish, pyplot, write_csv
 
 
 class Episodes(BaseCallback):
@@ -54,23 +53,15 @@ def main():
     log = Episodes()
     model.learn(total_timesteps=2 * args.episodes, callback=log)
     rows = log.rows
-    with open(args.out / "episodes.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(args.out / "episodes.csv", rows)
     last = rows[-100:]
     first_at_optimum = next((r["episode"] for r in rows if r["return"] > -0.05), None)
     summary = {"agent": "stable-baselines3 SAC (defaults, learning_starts 100)", "episodes": len(rows),
                "last100_return_mean": float(np.mean([r["return"] for r in last])),
                "last100_spill_free": float(np.mean([r["spilled_particles"] == 0 for r in last])),
                "first_episode_above_minus_0_05": first_at_optimum}
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
+    plt = pyplot()
+    if plt is not None:
         ret = np.array([r["return"] for r in rows])
         smooth = np.convolve(ret, np.ones(50) / 50, mode="valid")
         fig, ax = plt.subplots(figsize=(6, 4))
@@ -79,9 +70,7 @@ def main():
         ax.set(xlabel="episode", ylabel="return", title="SAC on nnddp/Pour-v0")
         ax.legend()
         fig.savefig(args.out / "return.png", dpi=120, bbox_inches="tight")
-    except ImportError:
-        print("matplotlib is not installed: no return.png", file=sys.stderr)
-    print(json.dumps(summary))
+    finish(args.out, summary)
 
 
 if __name__ == "__main__":
