@@ -16,11 +16,7 @@ pub fn shape_error(what: &str, expected: &str, got: &[usize]) -> PyErr {
 }
 
 /// A vector of length `n` (any `n` when `None`).
-pub fn vector(
-    what: &str,
-    a: &PyReadonlyArray1<'_, f64>,
-    n: Option<usize>,
-) -> PyResult<DVector<f64>> {
+fn vector(what: &str, a: &PyReadonlyArray1<'_, f64>, n: Option<usize>) -> PyResult<DVector<f64>> {
     let len = a.len();
     if n.is_some_and(|n| n != len) {
         return Err(shape_error(
@@ -36,7 +32,7 @@ pub fn vector(
 }
 
 /// A `rows × cols` matrix (C order in numpy, any order in nalgebra).
-pub fn matrix(
+fn matrix(
     what: &str,
     a: &PyReadonlyArray2<'_, f64>,
     rows: Option<usize>,
@@ -56,7 +52,7 @@ pub fn matrix(
 }
 
 /// The rows of an `n × cols` matrix as vectors.
-pub fn rows(what: &str, a: &PyReadonlyArray2<'_, f64>, cols: usize) -> PyResult<Vec<DVector<f64>>> {
+fn rows(what: &str, a: &PyReadonlyArray2<'_, f64>, cols: usize) -> PyResult<Vec<DVector<f64>>> {
     let shape = a.shape();
     if shape[1] != cols {
         return Err(shape_error(what, &format!("(n, {cols})"), shape));
@@ -70,7 +66,7 @@ pub fn rows(what: &str, a: &PyReadonlyArray2<'_, f64>, cols: usize) -> PyResult<
 }
 
 /// `n` square `d × d` matrices from an `(n, d, d)` array.
-pub fn stack(
+fn stack(
     what: &str,
     a: &PyReadonlyArray3<'_, f64>,
     n: usize,

@@ -141,8 +141,9 @@ fn reward_error(e: PyErr) -> nnddp::Error {
 }
 
 impl FunctionReward {
-    fn call(&self, f: &Py<PyAny>, x: &DVector<f64>) -> PyResult<Py<PyAny>> {
-        Python::attach(|py| f.call1(py, (to_vector(py, x),)))
+    /// `f(x)`, with the GIL the caller holds.
+    fn call<'py>(py: Python<'py>, f: &Py<PyAny>, x: &DVector<f64>) -> PyResult<Bound<'py, PyAny>> {
+        f.bind(py).call1((to_vector(py, x),))
     }
 
     fn check(&self, x: &DVector<f64>) -> nnddp::Result<()> {
@@ -170,7 +171,7 @@ impl RustReward for FunctionReward {
     fn value(&self, x: &DVector<f64>) -> nnddp::Result<f64> {
         self.check(x)?;
         let v: f64 =
-            Python::attach(|py| self.call(&self.value, x)?.extract(py)).map_err(reward_error)?;
+            Python::attach(|py| Self::call(py, &self.value, x)?.extract()).map_err(reward_error)?;
         if !v.is_finite() {
             return Err(nnddp::Error::NonFinite {
                 what: "python reward value".into(),
@@ -195,11 +196,9 @@ impl RustReward for FunctionReward {
             }
             return Ok(grad);
         };
-        let v: Vec<f64> = Python::attach(|py| {
-            let out = self.call(g, x)?;
-            out.bind(py).call_method0("tolist")?.extract()
-        })
-        .map_err(reward_error)?;
+        let v: Vec<f64> =
+            Python::attach(|py| Self::call(py, g, x)?.call_method0("tolist")?.extract())
+                .map_err(reward_error)?;
         if v.len() != self.dim {
             return Err(nnddp::Error::DimensionMismatch {
                 what: "python reward gradient".into(),
