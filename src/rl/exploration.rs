@@ -70,6 +70,12 @@ pub struct Exploration {
     /// [`Regret::Mean`]).
     #[serde(default)]
     pub regret: Regret,
+    /// The weight `π` of the promise term `π μ_k(u)`: the Gaussian process' posterior mean
+    /// of the past returns (centred on their mean, in units of their scale `S`) at the
+    /// stage's action, divided over the stages with actions (0: none, the behaviour
+    /// before it existed; files written before it read as 0).
+    #[serde(default)]
+    pub promise: f64,
 }
 
 /// The statistic of the latest returns that sets the regret `G = max(0, R* − stat)`.
@@ -138,6 +144,7 @@ impl Default for Exploration {
             window: 5,
             caution: CAUTION,
             regret: Regret::Best,
+            promise: 0.0,
         }
     }
 }
@@ -155,6 +162,7 @@ impl Exploration {
     pub fn validate(&self) -> Result<()> {
         non_negative("exploration.kappa", self.kappa)?;
         non_negative("exploration.caution", self.caution)?;
+        non_negative("exploration.promise", self.promise)?;
         check_finite("exploration.best_return", [self.best_return].iter())?;
         at_least("exploration.window", self.window, 1)?;
         in_range(
@@ -226,6 +234,7 @@ impl Exploration {
             lower: bounds.lower().clone(),
             scale,
             points,
+            alpha: DVector::zeros(m),
             inverse,
             ell2,
             weight,
@@ -245,6 +254,8 @@ pub struct NoveltyBonus<'a> {
     scale: DVector<f64>,
     points: Vec<DVector<f64>>,
     inverse: DMatrix<f64>,
+    /// `π M (R − R̄) / S`: the promise term's weights on the tried actions' kernels.
+    alpha: DVector<f64>,
     ell2: f64,
     weight: f64,
 }
@@ -265,6 +276,21 @@ struct Derivatives {
 }
 
 impl NoveltyBonus<'_> {
+    /// Adds the promise term `weight · μ(u)`, `μ(u) = k(u)ᵀ M v`, the Gaussian process'
+    /// posterior mean of `values`, one per tried action (centred returns in units of
+    /// their scale).
+    ///
+    /// # Errors
+    /// A count of `values` other than the tried actions', or a value or weight that is
+    /// not finite.
+    pub fn with_promise(mut self, values: &[f64], weight: f64) -> Result<Self> {
+        check_dim("promise values", self.points.len(), values.len())?;
+        check_finite("promise values", values.iter())?;
+        check_finite("promise weight", [weight].iter())?;
+        self.alpha = &self.inverse * DVector::from_row_slice(values) * weight;
+        Ok(self)
+    }
+
     /// The posterior standard deviation `σ(u(a))` at the action `a` (1 with no tried
     /// actions).
     pub fn sigma(&self, action: &DVector<f64>) -> f64 {
@@ -306,10 +332,52 @@ impl NoveltyBonus<'_> {
         out
     }
 
-    /// `w σ` at the action and, as asked, its gradient and Hessian in the action (σ
+    /// `w σ + μ` at the action and, as asked, its gradient and Hessian in the action (σ
     /// floored at 1e-12 in the derivatives).
     fn bonus(&self, action: &DVector<f64>, order: Order) -> Derivatives {
-        let v = self.variance(&self.unit(action), order);
+        let u = self.unit(action);
+        let mut out = self.novelty(&u, order);
+        let promise = self.promise(&u, order);
+        out.value += promise.value;
+        out.gradient += promise.gradient.component_mul(&self.scale);
+        if order == Order::Hessian {
+            let scale = DMatrix::from_diagonal(&self.scale);
+            out.hessian += &scale * promise.hessian * &scale;
+        }
+        out
+    }
+
+    /// `μ(u) = Σ_i α_i k_i(u)` and, as asked, its gradient and Hessian in `u`.
+    fn promise(&self, u: &DVector<f64>, order: Order) -> Derivatives {
+        let d = u.len();
+        let mut out = Derivatives {
+            value: 0.0,
+            gradient: DVector::zeros(d),
+            hessian: DMatrix::zeros(d, d),
+        };
+        for (p, &a) in self.points.iter().zip(self.alpha.iter()) {
+            if a == 0.0 {
+                continue;
+            }
+            let k = kernel(u, p, self.ell2);
+            let delta = u - p;
+            out.value += a * k;
+            if order != Order::Value {
+                // ∂k/∂u = −k δ / ℓ², ∂²k/∂u² = k (δ δᵀ / ℓ² − I) / ℓ².
+                out.gradient -= &delta * (a * k / self.ell2);
+            }
+            if order == Order::Hessian {
+                let outer = &delta * delta.transpose() / self.ell2 - DMatrix::identity(d, d);
+                out.hessian += outer * (a * k / self.ell2);
+            }
+        }
+        out
+    }
+
+    /// `w σ` at the unit-box point `u` and, as asked, its gradient and Hessian in the
+    /// action.
+    fn novelty(&self, u: &DVector<f64>, order: Order) -> Derivatives {
+        let v = self.variance(u, order);
         let s2 = v.value.max(1e-24);
         let s = s2.sqrt();
         let mut out = Derivatives {

@@ -109,26 +109,34 @@ impl OnlineLearner {
         };
         let returns: Vec<f64> = self.history.iter().map(|r| r.total_reward).collect();
         let weight = exploration.scaled_weight(&returns, scale);
+        let mean = returns.iter().sum::<f64>() / returns.len().max(1) as f64;
+        let acting = self.bounds.iter().filter(|b| b.dim() > 0).count().max(1);
+        let promise = exploration.promise / acting as f64;
         (first..end)
             .map(|k| {
                 if self.bounds[k].dim() == 0 {
                     return Ok(None);
                 }
-                let tried: Vec<&[f64]> = self
+                let (tried, values): (Vec<&[f64]>, Vec<f64>) = self
                     .history
                     .iter()
-                    .filter_map(|r| r.actions.get(k).map(Vec::as_slice))
-                    .filter(|a| !a.is_empty())
-                    .collect();
-                exploration
-                    .bonus(
-                        &self.bounds[k],
-                        self.state_dims[k],
-                        &tried,
-                        weight,
-                        task.planning_stage_reward(k),
-                    )
-                    .map(Some)
+                    .filter_map(|r| {
+                        let a = r.actions.get(k).filter(|a| !a.is_empty())?;
+                        Some((a.as_slice(), (r.total_reward - mean) / scale))
+                    })
+                    .unzip();
+                let bonus = exploration.bonus(
+                    &self.bounds[k],
+                    self.state_dims[k],
+                    &tried,
+                    weight,
+                    task.planning_stage_reward(k),
+                )?;
+                if promise > 0.0 {
+                    bonus.with_promise(&values, promise).map(Some)
+                } else {
+                    Ok(Some(bonus))
+                }
             })
             .collect()
     }

@@ -55,6 +55,43 @@ fn the_bonus_gradient_and_hessian_match_central_differences() {
     }
 }
 
+#[test]
+fn the_promise_is_the_posterior_mean_of_the_returns_with_exact_derivatives() {
+    let e = Exploration {
+        length_scale: 0.3,
+        nugget: 0.05,
+        ..Exploration::default()
+    };
+    let tried = [[0.0, 1.2], [0.1, 2.5], [0.4, 1.9], [0.55, 2.9]];
+    let tried: Vec<&[f64]> = tried.iter().map(|a| &a[..]).collect();
+    let values = [1.5, -0.5, -2.0, 0.25];
+    // With no novelty weight the bonus is π kᵀ(K + λI)⁻¹ v: one tried action, alone,
+    // gets π v k(u, u) / (1 + λ) = π v / (1 + λ) at itself.
+    let one = e.bonus(&bounds(), 0, &tried[..1], 0.0, None).unwrap();
+    let one = one.with_promise(&values[..1], 2.0).unwrap();
+    let at = one.value(&DVector::from_row_slice(tried[0])).unwrap();
+    assert!((at - 2.0 * 1.5 / 1.05).abs() < 1e-12, "{at}");
+    // Far from every tried action the mean returns to the prior's 0.
+    let far = one.value(&DVector::from_vec(vec![0.6, 3.0])).unwrap();
+    assert!(far.abs() < 1e-2, "{far}");
+    let inner = QuadraticReward::target(
+        DVector::from_vec(vec![0.5, -1.0, 0.2, 2.0]),
+        &DVector::from_vec(vec![1.0, 2.0, 0.5, 0.1]),
+    )
+    .unwrap();
+    for weight in [0.0, 2.5, -0.7] {
+        let bonus = e.bonus(&bounds(), 2, &tried, weight, Some(&inner)).unwrap();
+        check_bonus_derivatives(&bonus.with_promise(&values, 0.8).unwrap());
+    }
+    let bonus = e.bonus(&bounds(), 2, &tried, 1.0, None).unwrap();
+    assert!(matches!(
+        bonus.with_promise(&values[..2], 1.0),
+        Err(Error::DimensionMismatch { .. })
+    ));
+    let bonus = e.bonus(&bounds(), 2, &tried, 1.0, None).unwrap();
+    assert!(bonus.with_promise(&[f64::NAN, 0.0, 0.0, 0.0], 1.0).is_err());
+}
+
 fn check_bonus_derivatives(bonus: &dyn Reward) {
     for x in [
         [0.1, 0.3, 0.2, 2.2],
@@ -221,6 +258,7 @@ fn bad_exploration_input_is_an_error() {
         Exploration { nugget: 0.0, ..e },
         Exploration { window: 0, ..e },
         Exploration { caution: -0.1, ..e },
+        Exploration { promise: -1.0, ..e },
         Exploration {
             caution: f64::INFINITY,
             ..e

@@ -115,6 +115,11 @@ pub struct StudyArgs {
     #[arg(long)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub regret: Option<nnddp::rl::Regret>,
+    /// The exploration's promise weight π: the Gaussian process' mean of the past returns
+    /// at a stage's action, beside its novelty (default: the preset's; 0: none).
+    #[arg(long)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub promise: Option<f64>,
     /// The networks as an ensemble of this many members (`nnddp::Ensemble`; default: one
     /// network).
     #[arg(long)]
@@ -164,6 +169,7 @@ impl Default for StudyArgs {
             explore: None,
             explore_length: None,
             caution: None,
+            promise: None,
             regret: None,
             members: None,
             prior: None,

@@ -59,7 +59,7 @@ pub fn run_trials(out: &Path, args: &StudyArgs, trials: &[usize], jobs: usize) -
 }
 
 /// The learner's exploration: the preset's with `--explore`, `--explore-length`,
-/// `--caution` and `--regret` applied (`--explore 0`: none).
+/// `--caution`, `--regret` and `--promise` applied (`--explore 0`: none).
 fn exploration(args: &StudyArgs, preset: Option<Exploration>) -> Option<Exploration> {
     let base = preset.unwrap_or_default();
     match args.explore {
@@ -71,6 +71,7 @@ fn exploration(args: &StudyArgs, preset: Option<Exploration>) -> Option<Explorat
         length_scale: args.explore_length.unwrap_or(e.length_scale),
         caution: args.caution.unwrap_or(e.caution),
         regret: args.regret.unwrap_or(e.regret),
+        promise: args.promise.unwrap_or(e.promise),
         ..e
     })
 }
