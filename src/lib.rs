@@ -59,6 +59,7 @@ mod adjoint;
 pub mod analytic;
 mod angles;
 mod check;
+mod checksum;
 mod clipped;
 pub mod control;
 pub mod ddp;

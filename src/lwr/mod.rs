@@ -357,20 +357,23 @@ impl Lwr {
         jac
     }
 
-    /// Serialises the model (settings and samples) as JSON; widths are recomputed on load.
+    /// Serialises the model (settings and samples) as JSON with a checksum; widths are
+    /// recomputed on load.
     ///
     /// # Errors
     /// Serialisation failure (not expected).
     pub fn to_json(&self) -> Result<String> {
-        Ok(serde_json::to_string(self)?)
+        crate::checksum::to_checked_json(self)
     }
 
-    /// Loads a model written by [`Lwr::to_json`], validating it.
+    /// Loads a model written by [`Lwr::to_json`], validating it (and the checksum, when the
+    /// text has one).
     ///
     /// # Errors
-    /// [`Error::Serialization`] for malformed JSON or inconsistent contents.
+    /// [`Error::Serialization`] for malformed JSON, a checksum that does not match, or
+    /// inconsistent contents.
     pub fn from_json(json: &str) -> Result<Self> {
-        Ok(serde_json::from_str(json)?)
+        crate::checksum::from_checked_json(json)
     }
 
     /// Writes [`Lwr::to_json`] to a file.

@@ -10,7 +10,9 @@
 //! every float is stored exactly. It carries a format tag, the learner's configuration and
 //! a key (episode, seed, return) of every episode it covers; a checkpoint is taken only
 //! when those keys match the log it is resumed with, and every model passes the same
-//! validation as a model file loaded on its own. It is written atomically
+//! validation as a model file loaded on its own. It ends in a CRC-32 trailer
+//! (`crate::checksum`), so a file changed after it was written is ignored (the run
+//! replays the log) rather than read with other numbers. It is written atomically
 //! ([`crate::fsio::write_atomic`]) and read bounded ([`MAX_CHECKPOINT_BYTES`]).
 
 use std::path::Path;
@@ -27,7 +29,7 @@ use crate::rl::log::EpisodeRecord;
 use crate::rl::online_model::OnlineModel;
 
 /// The format tag of a checkpoint file.
-pub const CHECKPOINT_FORMAT: &str = "nnddp-checkpoint-1";
+pub const CHECKPOINT_FORMAT: &str = "nnddp-checkpoint-2";
 
 /// The largest checkpoint that is read (1 GiB; the pouring task's four network models
 /// take about 50 MB).
@@ -126,7 +128,7 @@ pub(crate) fn save(
     };
     let bytes = rmp_serde::to_vec_named(&out)
         .map_err(|e| Error::Serialization(format!("checkpoint: {e}")))?;
-    crate::fsio::write_atomic(path, &bytes)
+    crate::fsio::write_atomic(path, &crate::checksum::with_trailer(bytes))
 }
 
 /// A checkpoint read back and checked against the learner and the log.
@@ -197,8 +199,10 @@ fn mismatch(path: &Path, what: String) -> Error {
 
 /// The checkpoint file at `path`, bounded in size, decoded and of this format.
 fn read_checkpoint(path: &Path) -> Result<CheckpointIn> {
-    let bytes = crate::fsio::read_bounded_bytes(path, MAX_CHECKPOINT_BYTES)?;
-    let c: CheckpointIn = rmp_serde::from_slice(&bytes).map_err(|e| match e {
+    let file = crate::fsio::read_bounded_bytes(path, MAX_CHECKPOINT_BYTES)?;
+    let bytes = crate::checksum::strip_trailer(&file)
+        .map_err(|e| Error::Serialization(format!("{}: {e}", path.display())))?;
+    let c: CheckpointIn = rmp_serde::from_slice(bytes).map_err(|e| match e {
         // A file of the right shape whose contents fail validation or do not fit.
         rmp_serde::decode::Error::Syntax(msg) => {
             Error::Serialization(format!("{}: {msg}", path.display()))

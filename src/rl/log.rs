@@ -5,7 +5,9 @@
 //! by an fsync, so a kill or a full disk can leave at most one unterminated last line. A
 //! log opened for writing ([`EpisodeLog::with_setup`]) repairs such a tail: a complete
 //! record gets its newline, a fragment is cut off (that episode runs again), and
-//! [`EpisodeLog::repaired`] says which; every other line stays strict. The writer holds an
+//! [`EpisodeLog::repaired`] says which; every other line stays strict, and carries a
+//! checksum (`crate::checksum`): a line changed after it was written is an error, not
+//! a record with other numbers. The writer holds an
 //! exclusive lock on the log's folder (a second run on the same trial is refused); the
 //! setup file is replaced atomically ([`crate::fsio::write_atomic`]); reads are bounded in
 //! size ([`MAX_LOG_BYTES`]).
@@ -287,7 +289,7 @@ impl EpisodeLog {
     /// I/O errors (a partial write leaves an unterminated line that the next
     /// [`Self::with_setup`] repairs).
     pub fn append(&self, record: &EpisodeRecord) -> Result<()> {
-        let mut line = serde_json::to_string(record)?;
+        let mut line = crate::checksum::to_checked_json(record)?;
         line.push('\n');
         let mut f = std::fs::OpenOptions::new()
             .create(true)
@@ -323,7 +325,7 @@ impl EpisodeLog {
             let bad = |e: &dyn std::fmt::Display| {
                 Error::Serialization(format!("{}: line {}: {e}", self.path.display(), i + 1))
             };
-            let r: EpisodeRecord = serde_json::from_str(line).map_err(|e| bad(&e))?;
+            let r: EpisodeRecord = crate::checksum::from_checked_json(line).map_err(|e| bad(&e))?;
             if let Some(p) = r
                 .predictions
                 .iter()
@@ -354,7 +356,7 @@ impl EpisodeLog {
         let tail = &bytes[start..];
         let complete = std::str::from_utf8(tail)
             .ok()
-            .and_then(|t| serde_json::from_str::<EpisodeRecord>(t).ok())
+            .and_then(|t| crate::checksum::from_checked_json::<EpisodeRecord>(t).ok())
             .is_some();
         let mut f = std::fs::OpenOptions::new().append(true).open(&self.path)?;
         let repair = if complete {

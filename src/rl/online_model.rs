@@ -209,7 +209,7 @@ impl OnlineModel {
             OnlineModel::Nn(m) => m.save(path),
             OnlineModel::Lwr(m) => m.save(path),
             OnlineModel::Ensemble(m) => {
-                let json = serde_json::to_string(m.as_ref())
+                let json = crate::checksum::to_checked_json(m.as_ref())
                     .map_err(|e| Error::Serialization(format!("ensemble: {e}")))?;
                 crate::fsio::write_atomic(path, json.as_bytes())
             }

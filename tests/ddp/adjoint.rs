@@ -95,7 +95,7 @@ fn target(x: &DVector<f64>, dy: usize) -> DVector<f64> {
     })
 }
 
-fn train<M: LearningModel>(mut model: M, seed: u64, n: usize) -> M {
+pub fn train<M: LearningModel>(mut model: M, seed: u64, n: usize) -> M {
     let mut r = rng(seed);
     let (dx, dy) = (model.input_dim(), model.output_dim());
     for _ in 0..n {

@@ -262,8 +262,10 @@ fn the_noise_scale_is_validated_and_saved() {
     let back = NnModel::from_json(&nn.to_json().unwrap()).unwrap();
     assert_eq!(back.noise_scale(), 0.7);
     assert_eq!(back, nn);
-    // A file from before calibration existed reads with scale 1; a bad scale is refused.
+    // A file from before calibration existed (and before checksums) reads with scale 1;
+    // a bad scale is refused.
     let mut v: serde_json::Value = serde_json::from_str(&nn.to_json().unwrap()).unwrap();
+    v.as_object_mut().unwrap().remove("crc32");
     v.as_object_mut().unwrap().remove("noise_scale");
     let old = NnModel::from_json(&v.to_string()).unwrap();
     assert_eq!(old.noise_scale(), 1.0);
@@ -367,7 +369,11 @@ fn a_logged_noise_scale_that_is_not_positive_is_refused_on_load() {
             .noise_scale,
         0.5
     );
-    let text = std::fs::read_to_string(&path).unwrap();
+    // A line written by hand (without a checksum) with a bad scale is refused by name.
+    let mut line: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    line.as_object_mut().unwrap().remove("crc32");
+    let text = format!("{line}\n");
     for bad in ["0.0", "-0.5"] {
         std::fs::write(
             &path,

@@ -366,6 +366,7 @@ fn the_loop_drives_the_pouring_simulation() {
 }
 mod act;
 mod calibration;
+mod corrupted_files;
 mod exploration;
 mod optimism;
 mod reliability;

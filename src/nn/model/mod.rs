@@ -322,20 +322,23 @@ impl NnModel {
         m
     }
 
-    /// Serialises the whole model (settings, both networks, optimiser state, data) as JSON.
+    /// Serialises the whole model (settings, both networks, optimiser state, data) as JSON,
+    /// with a checksum that makes a file changed after it was written an error on load.
     ///
     /// # Errors
     /// Serialisation failure (not expected for a valid model).
     pub fn to_json(&self) -> Result<String> {
-        Ok(serde_json::to_string(self)?)
+        crate::checksum::to_checked_json(self)
     }
 
-    /// Loads a model saved by [`NnModel::to_json`], validating shapes and values.
+    /// Loads a model saved by [`NnModel::to_json`], validating shapes and values (and the
+    /// checksum, when the text has one).
     ///
     /// # Errors
-    /// [`Error::Serialization`] for malformed JSON or any inconsistency.
+    /// [`Error::Serialization`] for malformed JSON, a checksum that does not match, or any
+    /// inconsistency.
     pub fn from_json(json: &str) -> Result<Self> {
-        Ok(serde_json::from_str(json)?)
+        crate::checksum::from_checked_json(json)
     }
 
     /// Writes [`NnModel::to_json`] to a file.
