@@ -44,7 +44,8 @@ fn held<'py>(k: usize, obj: &Bound<'py, PyAny>) -> PyResult<Held<'py>> {
 }
 
 /// A planner's settings from a dict `{"ddp" | "cem" | "ilqr": {…}}` over that planner's
-/// defaults (DDP's are `ddp`), or `{"refined": {"first": …, "then": …}}` in full.
+/// defaults (DDP's are `ddp`), or `{"refined": {"first": {…}, "then": {…}}}`, a plan
+/// refined by a second planner, each part such a dict itself.
 pub fn planner_config(
     py: Python<'_>,
     ddp: DdpConfig,
@@ -58,11 +59,7 @@ pub fn planner_config(
         [k] if k == "ddp" => PlannerConfig::Ddp(ddp),
         [k] if k == "cem" => PlannerConfig::Cem(CemConfig::default()),
         [k] if k == "ilqr" => PlannerConfig::Ilqr(IlqrConfig::default()),
-        [k] if k == "refined" => {
-            let value = crate::json::to_value(py, o.as_any())?;
-            return serde_json::from_value(value)
-                .map_err(|e| PyValueError::new_err(format!("planner: {e}")));
-        }
+        [k] if k == "refined" => return refined(py, ddp, &o.get_item("refined")?),
         _ => {
             return Err(PyValueError::new_err(format!(
                 "planner: one of \"ddp\", \"cem\", \"ilqr\" or \"refined\", got {keys:?}"
@@ -70,6 +67,36 @@ pub fn planner_config(
         }
     };
     crate::json::settings(py, "planner", &base, Some(o))
+}
+
+/// `{"first": {…}, "then": {…}}`: both parts as [`planner_config`] reads them.
+fn refined(
+    py: Python<'_>,
+    ddp: DdpConfig,
+    parts: &Option<Bound<'_, PyAny>>,
+) -> PyResult<PlannerConfig> {
+    let parts = parts
+        .as_ref()
+        .and_then(|p| p.cast::<PyDict>().ok())
+        .ok_or_else(|| PyValueError::new_err("planner.refined: expected a dict"))?;
+    let keys: Vec<String> = parts.keys().extract()?;
+    if keys.len() != 2 || !keys.iter().all(|k| k == "first" || k == "then") {
+        return Err(PyValueError::new_err(format!(
+            "planner.refined: expected the keys \"first\" and \"then\", got {keys:?}"
+        )));
+    }
+    let part = |name: &str| -> PyResult<Box<PlannerConfig>> {
+        let item = parts.get_item(name)?;
+        let dict = item
+            .as_ref()
+            .and_then(|d| d.cast::<PyDict>().ok())
+            .ok_or_else(|| PyValueError::new_err(format!("planner.refined.{name}: expected a dict")))?;
+        Ok(Box::new(planner_config(py, ddp.clone(), Some(dict))?))
+    };
+    Ok(PlannerConfig::Refined {
+        first: part("first")?,
+        then: part("then")?,
+    })
 }
 
 /// `(actions, value, report)`: the plan of `a_0 … a_{N−1}` for the chain of `models`

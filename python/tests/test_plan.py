@@ -22,7 +22,13 @@ def linear_model():
 TARGET = nnddp.Reward.quadratic(np.array([0.3]), np.array([1.0]))
 
 
-@pytest.mark.parametrize("planner", [None, {"cem": {}}, {"ilqr": {}}, {"ddp": {"criterion": {"Ucb": {"kappa": 1.0}}}}])
+REFINED = {"refined": {"first": {"cem": {"population": 24}}, "then": {"ilqr": {"max_iterations": 5}}}}
+
+
+@pytest.mark.parametrize(
+    "planner",
+    [None, {"cem": {}}, {"ilqr": {}}, {"ddp": {"criterion": {"Ucb": {"kappa": 1.0}}}}, REFINED],
+)
 def test_every_planner_finds_the_known_optimum(planner):
     actions, value, report = nnddp.plan(
         [linear_model()], BOUNDS, [None, TARGET], np.zeros(1), planner=planner
@@ -60,3 +66,8 @@ def test_a_chain_that_does_not_fit_is_refused():
         nnddp.plan([m], BOUNDS, [None, TARGET], np.zeros(2))
     with pytest.raises(ValueError, match="planner"):
         nnddp.plan([m], BOUNDS, [None, TARGET], np.zeros(1), planner={"pso": {}})
+    with pytest.raises(ValueError, match="refined"):
+        nnddp.plan([m], BOUNDS, [None, TARGET], np.zeros(1), planner={"refined": {"first": {}}})
+    with pytest.raises(ValueError, match="population"):
+        bad = {"refined": {"first": {"cem": {"population": "many"}}, "then": {"ilqr": {}}}}
+        nnddp.plan([m], BOUNDS, [None, TARGET], np.zeros(1), planner=bad)
