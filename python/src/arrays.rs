@@ -1,9 +1,11 @@
 //! numpy arrays in and out: shapes checked with a `ValueError` that names the argument,
-//! float64 only (numpy's own `TypeError` for another dtype), read without a copy where the
-//! array is contiguous.
+//! float64 only (numpy's own `TypeError` for another dtype). A contiguous input is read
+//! as one slice and copied once into the library's own vectors and matrices (whose
+//! buffers nalgebra owns); a vector or matrix result is handed to numpy with its buffer,
+//! without a copy (a matrix as a Fortran-ordered array, nalgebra's column-major layout).
 
 use nnddp::nalgebra::{DMatrix, DVector};
-use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::ndarray::{Array2, Array3, ShapeBuilder};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
 use numpy::{PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::conversion::FromPyObjectOwned;
@@ -82,14 +84,18 @@ fn stack(
         .collect())
 }
 
-/// A vector as a new numpy array.
-pub fn to_vector<'py>(py: Python<'py>, v: &DVector<f64>) -> Bound<'py, PyArray1<f64>> {
-    Array1::from_iter(v.iter().copied()).into_pyarray(py)
+/// A vector as a numpy array that takes over its buffer (no copy).
+pub fn to_vector<'py>(py: Python<'py>, v: DVector<f64>) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_vec(py, v.data.into())
 }
 
-/// A matrix as a new C-ordered numpy array.
-pub fn to_matrix<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Bound<'py, PyArray2<f64>> {
-    Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py)
+/// A matrix as a Fortran-ordered numpy array that takes over its column-major buffer (no
+/// copy).
+pub fn to_matrix<'py>(py: Python<'py>, m: DMatrix<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let shape = (m.nrows(), m.ncols()).f();
+    let a = Array2::from_shape_vec(shape, m.data.into())
+        .map_err(|e| PyValueError::new_err(format!("matrix layout: {e}")))?;
+    Ok(a.into_pyarray(py))
 }
 
 /// Vectors of one length as the rows of a numpy array.

@@ -78,7 +78,7 @@ impl ControlTask {
 
     /// Starts an episode; every random choice follows from `seed`.
     fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        Ok(to_vector(py, &self.inner.reset(seed).py_err(py)?))
+        Ok(to_vector(py, self.inner.reset(seed).py_err(py)?))
     }
 
     /// One step: `(next state, done)`.
@@ -89,7 +89,7 @@ impl ControlTask {
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, bool)> {
         let a = vector_of("action", action, Some(self.inner.action_bounds().dim()))?;
         let step = self.inner.step(&a).py_err(py)?;
-        Ok((to_vector(py, &step.state), step.done))
+        Ok((to_vector(py, step.state), step.done))
     }
 
     /// The episode's named outcomes so far (its cost or return among them).

@@ -107,8 +107,8 @@ macro_rules! model_methods {
             ) -> PyResult<PredictionArrays<'py>> {
                 let x = gaussian(py, mean, cov, self.inner.input_dim())?;
                 let p = self.inner.predict(&x, jacobian).py_err(py)?;
-                let j = p.jacobian.as_ref().map(|j| to_matrix(py, j));
-                Ok((to_vector(py, &p.mean), to_matrix(py, &p.cov), j))
+                let j = p.jacobian.map(|j| to_matrix(py, j)).transpose()?;
+                Ok((to_vector(py, p.mean), to_matrix(py, p.cov)?, j))
             }
 
             /// The predictions for the rows of `means` (`n × D_x`), with covariances `covs`

@@ -90,8 +90,10 @@ fn refined(
         let dict = item
             .as_ref()
             .and_then(|d| d.cast::<PyDict>().ok())
-            .ok_or_else(|| PyValueError::new_err(format!("planner.refined.{name}: expected a dict")))?;
-        Ok(Box::new(planner_config(py, ddp.clone(), Some(dict))?))
+            .ok_or_else(|| {
+                PyValueError::new_err(format!("planner.refined.{name}: expected a dict"))
+            })?;
+        Ok(Box::new(planner_config(py, ddp, Some(dict))?))
     };
     Ok(PlannerConfig::Refined {
         first: part("first")?,
@@ -176,8 +178,8 @@ pub fn plan<'py>(
         .py_err(py)?;
     let actions = plan
         .actions
-        .iter()
-        .map(|a: &DVector<f64>| to_vector(py, a))
+        .into_iter()
+        .map(|a: DVector<f64>| to_vector(py, a))
         .collect();
     Ok((actions, plan.value, crate::json::to_py(py, &plan.report)?))
 }

@@ -51,7 +51,7 @@ impl PourTask {
     fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let inner = &mut self.inner;
         let x = py.detach(|| inner.reset(seed)).py_err(py)?;
-        Ok(to_vector(py, &x))
+        Ok(to_vector(py, x))
     }
 
     /// Executes the current stage's action (within its bounds) and returns the next
@@ -64,7 +64,7 @@ impl PourTask {
         let a = vector_of("action", action, None)?;
         let inner = &mut self.inner;
         let x = py.detach(|| inner.execute(&a)).py_err(py)?;
-        Ok(to_vector(py, &x))
+        Ok(to_vector(py, x))
     }
 
     /// The task's reward on state `k` (`None` where it has none).

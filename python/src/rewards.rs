@@ -118,7 +118,7 @@ impl Reward {
         x: &Bound<'_, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let x = vector_of("x", x, Some(self.inner.dim()))?;
-        Ok(to_vector(py, &self.inner.gradient(&x).py_err(py)?))
+        Ok(to_vector(py, self.inner.gradient(&x).py_err(py)?))
     }
 
     fn __repr__(&self) -> String {
@@ -143,7 +143,7 @@ fn reward_error(e: PyErr) -> nnddp::Error {
 impl FunctionReward {
     /// `f(x)`, with the GIL the caller holds.
     fn call<'py>(py: Python<'py>, f: &Py<PyAny>, x: &DVector<f64>) -> PyResult<Bound<'py, PyAny>> {
-        f.bind(py).call1((to_vector(py, x),))
+        f.bind(py).call1((to_vector(py, x.clone()),))
     }
 
     fn check(&self, x: &DVector<f64>) -> nnddp::Result<()> {

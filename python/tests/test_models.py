@@ -39,6 +39,21 @@ def test_predictions_have_the_documented_shapes_and_learn(kind):
     assert model.predict(np.array([0.1, 0.2]))[2] is None
 
 
+def test_the_jacobian_is_laid_out_rows_by_outputs_and_handed_over_without_a_copy():
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-1.0, 1.0, (40, 2))
+    model = nnddp.Lwr(2, 2, params={"ridge": 1e-12})
+    model.add_samples(x, np.column_stack([x[:, 0] + 2.0 * x[:, 1], 3.0 * x[:, 0]]))
+    model.fit()
+    mean, cov, jac = model.predict(np.zeros(2), jacobian=True)
+    assert np.allclose(jac, [[1.0, 2.0], [3.0, 0.0]], atol=1e-6)
+    # The results are numpy arrays over the library's own buffers (a matrix in its
+    # column-major order), not copies.
+    for a in (mean, cov, jac):
+        assert not a.flags["OWNDATA"] and a.base is not None
+    assert jac.flags["F_CONTIGUOUS"]
+
+
 @pytest.mark.parametrize("kind", ["nn", "lwr"])
 def test_batches_equal_single_predictions_and_saved_models_predict_the_same(kind, tmp_path):
     model = fitted(kind)
