@@ -302,7 +302,9 @@ impl StepTask for CartPoleSwingUp {
         self.reset_to(state)
     }
 
-    /// One control step; the force is clipped to `±max_force`.
+    /// One control step; the force is clipped to `±max_force`. A step whose integration
+    /// overflows (from a start set far outside the physical range) is an error, and the
+    /// task stays where it was.
     fn step(&mut self, action: &DVector<f64>) -> Result<Step> {
         if !self.started || self.done || self.step >= self.config.steps {
             return Err(Error::state(
@@ -315,10 +317,14 @@ impl StepTask for CartPoleSwingUp {
         let f = action[0].clamp(-self.config.max_force, self.config.max_force);
         let mut input = observe(&self.state).as_slice().to_vec();
         input.push(f);
-        self.cost -= self.reward.value(&DVector::from_vec(input))?;
+        let reward = self.reward.value(&DVector::from_vec(input))?;
+        let next = self.config.control_step(self.state, f);
+        // A start far outside the physical range can overflow the integration.
+        check_finite("cart-pole state after the step", next.iter())?;
+        self.cost -= reward;
         let theta = (self.state[2] + PI).rem_euclid(2.0 * PI) - PI;
         self.upright.push(theta.abs() < UPRIGHT);
-        self.state = self.config.control_step(self.state, f);
+        self.state = next;
         self.step += 1;
         self.done = self.state[0].abs() > self.config.track_limit;
         if self.done {

@@ -176,9 +176,21 @@ impl MountainCar {
     /// Starts an episode at `(p, v)` (Gymnasium's `reset` with a given state).
     ///
     /// # Errors
-    /// [`Error::NonFinite`] for a non-finite state.
+    /// [`Error::NonFinite`] for a non-finite state; [`Error::InvalidParameter`] for one
+    /// outside Gymnasium's observation space (`p ∈ [−1.2, 0.6]`, `|v| ≤ 0.07`).
     pub fn reset_to(&mut self, position: f64, velocity: f64) -> Result<DVector<f64>> {
+        use crate::check::{Interval, in_range};
         check_finite("mountain car state", [position, velocity].iter())?;
+        in_range(
+            "mountain car position",
+            position,
+            Interval::closed(MIN_POSITION, MAX_POSITION),
+        )?;
+        in_range(
+            "mountain car velocity",
+            velocity,
+            Interval::closed(-MAX_SPEED, MAX_SPEED),
+        )?;
         (self.position, self.velocity) = (position, velocity);
         (self.step, self.done, self.started) = (0, false, true);
         (self.reached, self.episode_return) = (None, 0.0);
@@ -263,6 +275,9 @@ impl StepTask for MountainCar {
         check_dim("mountain car action", 1, action.len())?;
         check_finite("mountain car action", action.iter())?;
         let u = action[0];
+        // Gymnasium charges the action before its clipping: one so large that −0.1 u²
+        // overflows would make the return −∞ there; here it is refused.
+        check_finite("mountain car action cost", [0.1 * u * u].iter())?;
         let (p, v) = numpy_step(self.position, self.velocity, u, self.step > 0);
         let goal = at_goal(p, v);
         self.position = f64::from(p as f32);

@@ -148,9 +148,16 @@ impl Pendulum {
     /// Starts an episode at `(θ, θ̇)` (Gymnasium's `reset` with a given state).
     ///
     /// # Errors
-    /// [`Error::NonFinite`] for a non-finite state.
+    /// [`Error::NonFinite`] for a non-finite state; [`Error::InvalidParameter`] for a speed
+    /// beyond `max_speed` (outside Gymnasium's observation space).
     pub fn reset_to(&mut self, theta: f64, theta_dot: f64) -> Result<DVector<f64>> {
         check_finite("pendulum state", [theta, theta_dot].iter())?;
+        let max = self.config.max_speed;
+        crate::check::in_range(
+            "pendulum speed",
+            theta_dot,
+            crate::check::Interval::closed(-max, max),
+        )?;
         (self.theta, self.theta_dot) = (theta, theta_dot);
         (self.step, self.cost, self.upright, self.started) = (0, 0.0, 0, true);
         Ok(self.observe())

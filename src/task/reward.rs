@@ -73,8 +73,9 @@ pub trait Reward: Send + Sync {
             });
         }
         let hs = self.hessian(mu)? * x.cov();
-        let mean = value + 0.5 * hs.trace();
+        let mean = finite_output("reward mean", value + 0.5 * hs.trace())?;
         let variance = (g.dot(&(x.cov() * &g)) + 0.5 * (&hs * &hs).trace()).max(0.0);
+        let variance = finite_output("reward variance", variance)?;
         Ok(RewardMoments {
             at_mean: value,
             mean,
@@ -226,6 +227,13 @@ impl QuadraticReward {
     }
 }
 
+/// `v` when it is finite; [`crate::Error::NonFinite`] naming `what` when a finite input
+/// overflowed it.
+pub(crate) fn finite_output(what: &str, v: f64) -> Result<f64> {
+    check_finite(what, [v].iter())?;
+    Ok(v)
+}
+
 pub(crate) fn check_state(dim: usize, x: &DVector<f64>) -> Result<()> {
     check_dim("reward state", dim, x.len())?;
     check_finite("reward state", x.iter())
@@ -239,17 +247,24 @@ impl Reward for QuadraticReward {
     fn value(&self, x: &DVector<f64>) -> Result<f64> {
         check_state(self.dim(), x)?;
         let d = x - &self.target;
-        Ok(self.offset + self.linear.dot(x) - d.dot(&(&self.weight * &d)))
+        finite_output(
+            "quadratic reward value",
+            self.offset + self.linear.dot(x) - d.dot(&(&self.weight * &d)),
+        )
     }
 
     fn gradient(&self, x: &DVector<f64>) -> Result<DVector<f64>> {
         check_state(self.dim(), x)?;
-        Ok(&self.linear - (&self.weight * (x - &self.target)) * 2.0)
+        let g = &self.linear - (&self.weight * (x - &self.target)) * 2.0;
+        check_finite("quadratic reward gradient", g.iter())?;
+        Ok(g)
     }
 
     fn hessian(&self, x: &DVector<f64>) -> Result<DMatrix<f64>> {
         check_state(self.dim(), x)?;
-        Ok(&self.weight * -2.0)
+        let h = &self.weight * -2.0;
+        check_finite("quadratic reward Hessian", h.iter())?;
+        Ok(h)
     }
 
     /// Exact: `H = −2Q` is constant, so `∂E/∂μ = ∇R(μ)` and `∂var/∂μ = 2 H Σ ∇R(μ)`.

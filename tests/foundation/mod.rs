@@ -3,3 +3,4 @@ mod gaussian;
 mod limits;
 mod modules;
 mod properties;
+mod properties_tasks;

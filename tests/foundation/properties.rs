@@ -16,7 +16,7 @@ use crate::ddp::adjoint::trained_nn;
 use crate::ddp::chain::{ACTION_DIMS, STATE_DIMS, bounds, chain, rewards};
 
 /// A seeded runner of `cases` cases that writes no regression files.
-fn runner(seed: u8, cases: u32) -> TestRunner {
+pub fn runner(seed: u8, cases: u32) -> TestRunner {
     let config = Config {
         cases,
         failure_persistence: None,
@@ -29,7 +29,7 @@ fn runner(seed: u8, cases: u32) -> TestRunner {
 }
 
 /// Floats a user can build: ordinary ones and every edge.
-fn float() -> impl Strategy<Value = f64> {
+pub fn float() -> impl Strategy<Value = f64> {
     prop_oneof![
         4 => -3.0..3.0f64,
         1 => Just(f64::NAN),
@@ -42,11 +42,11 @@ fn float() -> impl Strategy<Value = f64> {
     ]
 }
 
-fn vector(dims: std::ops::RangeInclusive<usize>) -> impl Strategy<Value = DVector<f64>> {
+pub fn vector(dims: std::ops::RangeInclusive<usize>) -> impl Strategy<Value = DVector<f64>> {
     prop::collection::vec(float(), dims).prop_map(DVector::from_vec)
 }
 
-fn all_finite<'a>(values: impl IntoIterator<Item = &'a f64>) -> bool {
+pub fn all_finite<'a>(values: impl IntoIterator<Item = &'a f64>) -> bool {
     values.into_iter().all(|v| v.is_finite())
 }
 

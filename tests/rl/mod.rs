@@ -18,7 +18,7 @@ use rand::{RngExt, SeedableRng};
 
 /// x0 ~ U[−1, 1]; x1 = x0 + a0 + ε; x2 = x1 + 0.5 a1 + ε (ε ~ U[±0.02]);
 /// R1 = −x1², R2 = −4 (x2 − 0.3)². The best actions score about 0, random ones far less.
-struct ToyTask {
+pub struct ToyTask {
     bounds: Vec<ActionBounds>,
     r1: QuadraticReward,
     r2: QuadraticReward,
@@ -28,7 +28,7 @@ struct ToyTask {
 }
 
 impl ToyTask {
-    fn new() -> Self {
+    pub fn new() -> Self {
         Self::scaled(1.0)
     }
 
