@@ -18,9 +18,10 @@
 //!    `max_iterations`. The best plan ever evaluated (true criterion) is returned.
 
 use nalgebra::DVector;
+use rand::RngExt;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
-use rand_distr::{Distribution, Normal};
+use rand_distr::StandardNormal;
 
 use crate::ddp::chain::{Actions, Chain, Rollout};
 use crate::ddp::criterion::Criterion;
@@ -149,9 +150,7 @@ impl<'c, 'a> Search<'c, 'a> {
                 for i in 0..ak.len() {
                     let sd = s.config.jump_scale * r[i];
                     if sd > 0.0 {
-                        ak[i] += Normal::new(0.0, sd)
-                            .expect("sd is finite and positive")
-                            .sample(rng);
+                        ak[i] += sd * rng.sample::<f64, _>(StandardNormal);
                     }
                 }
                 p.bounds.clip_fitted(ak);

@@ -14,9 +14,10 @@
 //!   motion at `arm_speed`, the shaking as simulated, fixed overheads for planning, going
 //!   home and the operator).
 
+use rand::RngExt;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
-use rand_distr::{Distribution, Normal};
+use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use nalgebra::DVector;
@@ -138,9 +139,7 @@ impl SimPr2 {
 
     fn noise(&mut self, sd: f64) -> f64 {
         if sd > 0.0 {
-            Normal::new(0.0, sd)
-                .expect("finite sd")
-                .sample(&mut self.rng)
+            sd * self.rng.sample::<f64, _>(StandardNormal)
         } else {
             0.0
         }

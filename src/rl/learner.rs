@@ -47,10 +47,9 @@ impl OnlineLearner {
         let (model_of, count) = model_set::model_indices(task)?;
         let models = (0..count)
             .map(|m| {
-                let k = model_of
-                    .iter()
-                    .position(|&i| i == m)
-                    .expect("every index is used");
+                let k = model_of.iter().position(|&i| i == m).ok_or_else(|| {
+                    Error::state("learner", format!("model {m} is used by no process"))
+                })?;
                 let seed = derive_seed(config.seed, 1, m as u64);
                 kind.build(state_dims[k] + bounds[k].dim(), state_dims[k + 1], seed)
             })

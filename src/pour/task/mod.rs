@@ -6,7 +6,7 @@ use nalgebra::DVector;
 use rand::RngExt;
 use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
-use rand_distr::{Distribution, Normal};
+use rand_distr::StandardNormal;
 
 use crate::error::{Error, Result};
 use crate::pour::config::PourConfig;
@@ -149,9 +149,7 @@ impl PourTask {
     }
 
     fn episode(&mut self) -> Result<&mut Episode> {
-        self.episode
-            .as_mut()
-            .ok_or_else(|| Error::state("pour task", "call reset before execute"))
+        self.episode.as_mut().ok_or_else(not_started)
     }
 
     /// Steps the physics until `done(phase)`; returns an error if it never happens.
@@ -234,14 +232,19 @@ impl PourTask {
         s.flow_stop = machine.stop_reason();
         let step = s.steps;
         if record.is_some_and(|e| step % e == 0) {
-            self.push_frame(pose, places, positions);
+            self.push_frame(pose, places, positions)?;
         }
         Ok(())
     }
 
-    fn push_frame(&mut self, gripper: GripperPose, places: Vec<Place>, particles: Vec<[f64; 3]>) {
-        let ep = self.episode.as_ref().expect("recording inside an episode");
-        let scene = ep.scene.as_ref().expect("recording after the grasp");
+    fn push_frame(
+        &mut self,
+        gripper: GripperPose,
+        places: Vec<Place>,
+        particles: Vec<[f64; 3]>,
+    ) -> Result<()> {
+        let ep = self.episode.as_ref().ok_or_else(not_started)?;
+        let scene = ep.scene.as_ref().ok_or_else(not_grasped)?;
         let frame = Frame::new(
             &self.config,
             scene,
@@ -255,6 +258,7 @@ impl PourTask {
             },
         );
         self.frames.push(frame);
+        Ok(())
     }
 
     fn grasp(&mut self, ratio: f64) -> Result<()> {
@@ -263,10 +267,10 @@ impl PourTask {
         let config = self.config.clone();
         let snapshot = self.snapshot.clone();
         let ep = self.episode()?;
+        // `slip z` with `z ~ N(0, 1)`: the draw `Normal::new(0, slip)` makes, without a
+        // constructor that could fail.
         let noise = if slip > 0.0 {
-            Normal::new(0.0, slip)
-                .expect("finite slip")
-                .sample(&mut ep.rng)
+            slip * ep.rng.sample::<f64, _>(StandardNormal)
         } else {
             0.0
         };
@@ -308,7 +312,7 @@ impl PourTask {
         ];
         ep.machine
             .as_mut()
-            .expect("grasped in stage 0")
+            .ok_or_else(not_grasped)?
             .start_move(pivot);
         Ok(())
     }
@@ -365,7 +369,7 @@ impl DecomposedTask for PourTask {
             pour_height: None,
             summary: EpisodeSummary::default(),
         });
-        Ok(self.observe(0))
+        self.observe(0)
     }
 
     fn execute(&mut self, action: &DVector<f64>) -> Result<DVector<f64>> {
@@ -383,10 +387,10 @@ impl DecomposedTask for PourTask {
                     .episode
                     .as_ref()
                     .map(|ep| self.mouth_corners(ep.scene.as_ref(), ep.receiver_start))
-                    .expect("inside an episode");
+                    .ok_or_else(not_started)?;
                 let ep = self.episode()?;
                 ep.corners_after_move = corners;
-                let scene = ep.scene.as_ref().expect("grasped");
+                let scene = ep.scene.as_ref().ok_or_else(not_grasped)?;
                 let p = scene.receiver_position();
                 ep.summary.receiver_displacement =
                     [p[0] - ep.receiver_start[0], p[1] - ep.receiver_start[1]];
@@ -396,12 +400,16 @@ impl DecomposedTask for PourTask {
             _ => {
                 self.run_until(|p| p == Phase::Done, 3)?;
                 let ep = self.episode()?;
-                let p = ep.scene.as_ref().expect("grasped").receiver_position();
+                let p = ep
+                    .scene
+                    .as_ref()
+                    .ok_or_else(not_grasped)?
+                    .receiver_position();
                 ep.summary.final_displacement =
                     [p[0] - ep.receiver_start[0], p[1] - ep.receiver_start[1]];
             }
         }
-        let observed = self.observe(stage + 1);
+        let observed = self.observe(stage + 1)?;
         self.episode()?.stage += 1;
         Ok(observed)
     }
@@ -427,4 +435,17 @@ impl DecomposedTask for PourTask {
             ("sim_time".into(), s.sim_time),
         ]
     }
+}
+
+/// The error of a call before [`PourTask::reset`] (`DecomposedTask::reset`).
+fn not_started() -> Error {
+    Error::state("pour task", "call reset before execute")
+}
+
+/// The error of a stage that needs the source container grasped (stage 0) first.
+fn not_grasped() -> Error {
+    Error::state(
+        "pour task",
+        "the stages run in order: grasp (stage 0) first",
+    )
 }

@@ -3,6 +3,8 @@
 
 use nalgebra::DVector;
 
+use crate::error::Result;
+
 use crate::pour::outcome::StateLayout;
 use crate::pour::scene::Scene;
 use crate::pour::task::PourTask;
@@ -41,8 +43,8 @@ impl PourTask {
         }
     }
 
-    pub(super) fn observe(&self, stage: usize) -> DVector<f64> {
-        let ep = self.episode.as_ref().expect("observing inside an episode");
+    pub(super) fn observe(&self, stage: usize) -> Result<DVector<f64>> {
+        let ep = self.episode.as_ref().ok_or_else(super::not_started)?;
         let scene = ep.scene.as_ref();
         let corners = self.mouth_corners(scene, ep.receiver_start);
         let reference = self.receiver_reference(&corners, scene, ep.receiver_start);
@@ -55,7 +57,7 @@ impl PourTask {
             0 => receiver,
             1 => [receiver, vec![ep.grasp_ratio]].concat(),
             2 => {
-                let scene = scene.expect("the scene exists after stage 0");
+                let scene = scene.ok_or_else(super::not_grasped)?;
                 let lip = scene.lip_position();
                 let rel = [lip[0] - reference[0], lip[1] - reference[1]];
                 match self.config.states {
@@ -99,7 +101,7 @@ impl PourTask {
                 ]
             }
         };
-        DVector::from_vec(values)
+        Ok(DVector::from_vec(values))
     }
 
     /// Flow statistics are accumulated relative to the receiver's origin; this is the
