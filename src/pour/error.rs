@@ -30,3 +30,16 @@ impl From<SimulationError> for crate::Error {
         crate::Error::task("pouring simulation", e)
     }
 }
+
+/// The error of a call before `PourTask::reset` (`DecomposedTask::reset`).
+pub(crate) fn not_started() -> crate::Error {
+    crate::Error::state("pour task", "call reset before execute")
+}
+
+/// The error of a stage that needs the source container grasped (stage 0) first.
+pub(crate) fn not_grasped() -> crate::Error {
+    crate::Error::state(
+        "pour task",
+        "the stages run in order: grasp (stage 0) first",
+    )
+}

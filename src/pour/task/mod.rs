@@ -10,7 +10,7 @@ use rand_distr::StandardNormal;
 
 use crate::error::{Error, Result};
 use crate::pour::config::PourConfig;
-use crate::pour::error::SimulationError;
+use crate::pour::error::{SimulationError, not_grasped, not_started};
 use crate::pour::machine::{FlowStatus, GripperPose, Phase, StateMachine};
 use crate::pour::outcome::SPILLED_PARTICLES;
 use crate::pour::record::{EpisodeSummary, Frame, FrameContent};
@@ -435,17 +435,4 @@ impl DecomposedTask for PourTask {
             ("sim_time".into(), s.sim_time),
         ]
     }
-}
-
-/// The error of a call before [`PourTask::reset`] (`DecomposedTask::reset`).
-fn not_started() -> Error {
-    Error::state("pour task", "call reset before execute")
-}
-
-/// The error of a stage that needs the source container grasped (stage 0) first.
-fn not_grasped() -> Error {
-    Error::state(
-        "pour task",
-        "the stages run in order: grasp (stage 0) first",
-    )
 }

@@ -44,7 +44,10 @@ impl PourTask {
     }
 
     pub(super) fn observe(&self, stage: usize) -> Result<DVector<f64>> {
-        let ep = self.episode.as_ref().ok_or_else(super::not_started)?;
+        let ep = self
+            .episode
+            .as_ref()
+            .ok_or_else(crate::pour::error::not_started)?;
         let scene = ep.scene.as_ref();
         let corners = self.mouth_corners(scene, ep.receiver_start);
         let reference = self.receiver_reference(&corners, scene, ep.receiver_start);
@@ -57,7 +60,7 @@ impl PourTask {
             0 => receiver,
             1 => [receiver, vec![ep.grasp_ratio]].concat(),
             2 => {
-                let scene = scene.ok_or_else(super::not_grasped)?;
+                let scene = scene.ok_or_else(crate::pour::error::not_grasped)?;
                 let lip = scene.lip_position();
                 let rel = [lip[0] - reference[0], lip[1] - reference[1]];
                 match self.config.states {
