@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs benches/peers/pets.py (nnddp against mbrl-lib's PETS on Pendulum-v1) in a virtual
+# Runs benches/peers/pets.py (nnddp against mbrl-lib's PETS on Pendulum-v1 or the cart-pole swing-up) in a virtual
 # environment made on first use (target/pets-venv, or $PETS_VENV) from the package
 # registry: torch (CPU use only), mbrl, and the package of python/. mbrl 0.2.0 pins
 # hydra-core 1.0 and omegaconf 2.0, which do not import on Python 3.11, and its
