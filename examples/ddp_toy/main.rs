@@ -178,7 +178,7 @@ fn plan_with(planner: &dyn Planner, chain: &Chain<'_>, request: &PlanRequest) ->
             "seconds": seconds,
         }),
         history: criterion_history(&plan),
-        states: roll.states,
+        states: roll.states().to_vec(),
     })
 }
 

@@ -50,22 +50,56 @@ pub struct Chain<'a> {
 /// An action sequence `a_n … a_{N−1}` (empty vectors for stages without action).
 pub type Actions = Vec<DVector<f64>>;
 
-/// The forward pass of a chain from some stage.
+/// The forward pass of a chain from some stage, made by [`Chain::rollout`] (and the
+/// planners): its parts are read-only, so a rollout always holds the states, Jacobians
+/// and reward moments of its own actions.
 #[derive(Debug, Clone)]
 pub struct Rollout {
+    pub(crate) start: usize,
+    pub(crate) states: Vec<Gaussian>,
+    pub(crate) jacobians: Vec<DMatrix<f64>>,
+    pub(crate) actions: Actions,
+    pub(crate) rewards: Vec<Option<RewardMoments>>,
+    pub(crate) stage_rewards: Vec<Option<RewardMoments>>,
+}
+
+impl Rollout {
     /// The stage `n` the rollout starts from.
-    pub start: usize,
+    pub fn start(&self) -> usize {
+        self.start
+    }
+
     /// `N(μ_k, Σ_k)` for `k = n … N` (the first is the given start state).
-    pub states: Vec<Gaussian>,
-    /// `∂μ_{k+1}/∂[μ_k; a_k]` for `k = n … N−1`, when requested.
-    pub jacobians: Vec<DMatrix<f64>>,
+    pub fn states(&self) -> &[Gaussian] {
+        &self.states
+    }
+
+    /// `∂μ_{k+1}/∂[μ_k; a_k]` for `k = n … N−1`, when requested (else empty).
+    pub fn jacobians(&self) -> &[DMatrix<f64>] {
+        &self.jacobians
+    }
+
     /// The actions `a_n … a_{N−1}` of the rollout.
-    pub actions: Actions,
-    /// The reward moments of states `n+1 … N` (index 0 is state `n+1`); `None` without reward.
-    pub rewards: Vec<Option<RewardMoments>>,
+    pub fn actions(&self) -> &[DVector<f64>] {
+        &self.actions
+    }
+
+    /// The reward moments of states `n+1 … N` (index 0 is state `n+1`); `None` without
+    /// reward.
+    pub fn rewards(&self) -> &[Option<RewardMoments>] {
+        &self.rewards
+    }
+
     /// The moments of the stage rewards on `[x_k; a_k]`, `k = n … N−1` (index 0 is stage
     /// `n`); `None` where a stage has none.
-    pub stage_rewards: Vec<Option<RewardMoments>>,
+    pub fn stage_rewards(&self) -> &[Option<RewardMoments>] {
+        &self.stage_rewards
+    }
+
+    /// The actions, taken out of the rollout.
+    pub fn into_actions(self) -> Actions {
+        self.actions
+    }
 }
 
 impl<'a> Chain<'a> {

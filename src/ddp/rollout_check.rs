@@ -1,7 +1,8 @@
 //! The checks of what a chain is asked: a start stage, state and actions before a forward
 //! pass ([`Chain::check_request`]), and a [`Rollout`] before its gradients are taken. A
-//! rollout's fields are public (a planner edits them), so [`Chain::gradient`] and
-//! [`Chain::total_gradient`] check that the one they are given fits the chain, and their
+//! rollout's parts are read-only outside the crate, so one always holds the moments of
+//! its own actions; it may still come from another chain, so [`Chain::gradient`] and
+//! [`Chain::total_gradient`] check that the one they are given fits theirs, and their
 //! pull references the rollout, before any index or product.
 
 use nalgebra::DVector;

@@ -175,7 +175,7 @@ impl nnddp::ddp::Planner for CircleSpy {
             .map(|p| p.bounds.upper().clone())
             .collect();
         let rollout = chain.rollout(n, &request.state, &corner, false)?;
-        let off = rollout.states[1..]
+        let off = rollout.states()[1..]
             .iter()
             .map(|x| (x.mean()[0].hypot(x.mean()[1]) - 1.0).abs())
             .fold(0.0, f64::max);

@@ -46,16 +46,16 @@ fn stage_rewards_enter_the_value_and_its_exact_gradient() {
     // The value counts the stage rewards on [x_k; a_k], the start stage's included.
     let stage_sum: f64 = (0..3)
         .map(|k| {
-            let m = roll.states[k].mean();
+            let m = roll.states()[k].mean();
             stage.value(&dvector![m[0], m[1], actions[k][0]]).unwrap()
         })
         .sum();
-    let terminal_value = terminal.value(roll.states[3].mean()).unwrap();
+    let terminal_value = terminal.value(roll.states()[3].mean()).unwrap();
     let value = chain.value(Criterion::Sum, &roll);
     assert!((value - stage_sum - terminal_value).abs() < 1e-12);
     // The linear model's means do not depend on the covariances: for every criterion the
     // mean-path gradient is checked against differences with the covariances frozen.
-    let covs: Vec<DMatrix<f64>> = roll.states[1..].iter().map(|s| s.cov().clone()).collect();
+    let covs: Vec<DMatrix<f64>> = roll.states()[1..].iter().map(|s| s.cov().clone()).collect();
     for criterion in [
         Criterion::Sum,
         Criterion::ESum,

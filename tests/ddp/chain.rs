@@ -156,7 +156,7 @@ fn check_gradients(chain: &Chain<'_>, tolerance: f64) -> f64 {
             let roll = chain.rollout(n, &x, &a, true).unwrap();
             let grad = chain.gradient(criterion, &roll, None).unwrap();
             let covs: Vec<DMatrix<f64>> =
-                roll.states[1..].iter().map(|s| s.cov().clone()).collect();
+                roll.states()[1..].iter().map(|s| s.cov().clone()).collect();
             let frozen = |b: &Actions| {
                 let r = chain.rollout_with_covariances(n, &x, b, &covs).unwrap();
                 chain.value(criterion, &r)
@@ -204,20 +204,20 @@ fn rollout_reports_every_stage() {
     let (q, c) = rewards();
     let chain = chain(&models, &b, &q, &c);
     let roll = chain.rollout(0, &start_state(), &actions(), true).unwrap();
-    assert_eq!(roll.states.len(), 4);
-    assert_eq!(roll.jacobians.len(), 3);
+    assert_eq!(roll.states().len(), 4);
+    assert_eq!(roll.jacobians().len(), 3);
     assert_eq!(
-        roll.jacobians[1].shape(),
+        roll.jacobians()[1].shape(),
         (2, 3),
         "zero-dim action stage: D_y × D_x"
     );
-    assert!(roll.rewards[1].is_none() && roll.rewards[0].is_some());
+    assert!(roll.rewards()[1].is_none() && roll.rewards()[0].is_some());
     // Sum is R at the means; ESum differs once the states are uncertain.
     let sum = chain.value(Criterion::Sum, &roll);
     let at_means =
-        q.value(roll.states[1].mean()).unwrap() + c.value(roll.states[3].mean()).unwrap();
+        q.value(roll.states()[1].mean()).unwrap() + c.value(roll.states()[3].mean()).unwrap();
     assert!((sum - at_means).abs() < 1e-12);
-    assert!(roll.states[3].cov()[(0, 0)] > 0.0);
+    assert!(roll.states()[3].cov()[(0, 0)] > 0.0);
     assert_ne!(chain.value(Criterion::ESum, &roll), sum);
 }
 

@@ -1,6 +1,7 @@
-//! Rollouts edited through their public fields, and bad pulls, get typed errors from both
-//! gradients instead of a panic, a wrapped-around dimension or an all-NaN `Ok` (one
-//! regression test per case found from outside the crate).
+//! What used to be edited into a rollout through its public fields (its parts are
+//! read-only now) is refused where the rollout is made, and bad pulls get typed errors
+//! from both gradients instead of a panic or an all-NaN `Ok` (one regression test per
+//! case found from outside the crate).
 
 use nalgebra::{DVector, dvector};
 use nnddp::Error;
@@ -51,35 +52,22 @@ fn edited_rollouts_and_bad_pulls_are_refused_by_both_gradients() {
         .total_gradient(Criterion::Sum, &good, Some((0.3, &refs)))
         .unwrap();
 
-    let edit = |f: &dyn Fn(&mut Rollout)| {
-        let mut r = good.clone();
-        f(&mut r);
-        r
-    };
-    // A NaN action (it passed the models' magnitude check and panicked in the adjoint).
-    let nan_action = edit(&|r| r.actions[0][0] = f64::NAN);
-    for e in both_refuse(&chain, &nan_action, None) {
-        assert!(matches!(e, Error::NonFinite { .. }), "{e}");
-    }
-    // An action outside its bounds (its gradient was taken at the rollout's stale states).
-    let outside = edit(&|r| r.actions[2][1] = 5.0);
-    for e in both_refuse(&chain, &outside, None) {
-        assert!(e.to_string().contains("outside the action bounds"), "{e}");
-    }
-    // A start whose steps run past the chain (an index panic in both).
-    let late = edit(&|r| r.start = 1);
-    for e in both_refuse(&chain, &late, None) {
-        assert!(matches!(e, Error::DimensionMismatch { .. }), "{e}");
-    }
-    // No states at all (a dimension of 2⁶⁴ − 1 was reported).
-    let empty = edit(&|r| r.states.clear());
-    for e in both_refuse(&chain, &empty, None) {
-        assert!(e.to_string().contains("no states"), "{e}");
-    }
-    // A missing Jacobian (the mean path only).
-    let short = edit(&|r| {
-        r.jacobians.pop();
-    });
+    // A rollout's parts are read-only: what used to be edited into one (a NaN action
+    // that panicked in the adjoint, an action outside its bounds whose gradient was taken
+    // at stale states, a start whose steps ran past the chain, no states) is refused where
+    // the rollout is made.
+    let mut nan_action = actions.clone();
+    nan_action[0][0] = f64::NAN;
+    let e = chain.rollout(0, &x0, &nan_action, true).unwrap_err();
+    assert!(matches!(e, Error::NonFinite { .. }), "{e}");
+    let mut outside = actions.clone();
+    outside[2][1] = 5.0;
+    let e = chain.rollout(0, &x0, &outside, true).unwrap_err();
+    assert!(e.to_string().contains("outside the action bounds"), "{e}");
+    let e = chain.rollout(1, &x0, &actions, true).unwrap_err();
+    assert!(matches!(e, Error::DimensionMismatch { .. }), "{e}");
+    // A rollout taken without Jacobians has none for the mean path.
+    let short = chain.rollout(0, &x0, &actions, false).unwrap();
     assert!(matches!(
         chain.gradient(Criterion::Sum, &short, None).unwrap_err(),
         Error::DimensionMismatch { .. }

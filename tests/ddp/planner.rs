@@ -175,8 +175,10 @@ fn expected_criteria_on_a_noisy_linear_chain() {
     let roll = chain.rollout(0, &x0, &a, false).unwrap();
     let correction: f64 = (0..2)
         .map(|k| {
-            let h = task.rewards[k].hessian(roll.states[k + 1].mean()).unwrap();
-            0.5 * (h * roll.states[k + 1].cov()).trace()
+            let h = task.rewards[k]
+                .hessian(roll.states()[k + 1].mean())
+                .unwrap();
+            0.5 * (h * roll.states()[k + 1].cov()).trace()
         })
         .sum();
     let diff = chain.value(Criterion::ESum, &roll) - chain.value(Criterion::Sum, &roll);

@@ -1,11 +1,11 @@
 //! Property tests (proptest, seeded): inputs drawn over dimensions (0, 1, mismatched) and
 //! floats (NaN, ±∞, ±1e308, subnormals, −0) get a typed error or a finite result from
-//! Gaussians, action bounds, models' predictions and samples, and both gradients of a
-//! chain, and models read from mangled JSON, never a panic and never a non-finite value
+//! Gaussians, action bounds, models' predictions and samples, and both gradients of
+//! rollouts of any actions, and models read from mangled JSON, never a panic and never a non-finite value
 //! inside `Ok`.
 
 use nalgebra::{DMatrix, DVector, dvector};
-use nnddp::ddp::{Criterion, Rollout};
+use nnddp::ddp::Criterion;
 use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::task::ActionBounds;
 use nnddp::{Gaussian, LearningModel, ProcessModel};
@@ -115,7 +115,7 @@ fn model_predictions_and_samples_are_typed_errors_or_finite() {
 }
 
 #[test]
-fn gradients_of_edited_rollouts_are_typed_errors_or_finite() {
+fn rollouts_of_any_actions_and_their_gradients_are_typed_errors_or_finite() {
     let models: Vec<_> = (0..3)
         .map(|k| {
             trained_nn(
@@ -130,7 +130,6 @@ fn gradients_of_edited_rollouts_are_typed_errors_or_finite() {
     let chain = chain(&models, &b, &q, &c);
     let x0 = Gaussian::diagonal(dvector![0.1, -0.3], &dvector![0.01, 0.02]).unwrap();
     let actions = vec![dvector![0.3], dvector![], dvector![-0.1, 0.8]];
-    let good = chain.rollout(0, &x0, &actions, true).unwrap();
     let cases = (
         0usize..=3,
         vector(0..=2),
@@ -140,11 +139,18 @@ fn gradients_of_edited_rollouts_are_typed_errors_or_finite() {
     );
     runner(3, 192)
         .run(&cases, |(stage, action, start, weight, refs)| {
-            let mut r: Rollout = good.clone();
-            if let Some(a) = r.actions.get_mut(stage) {
+            let mut drawn = actions.clone();
+            if let Some(a) = drawn.get_mut(stage) {
                 *a = action;
             }
-            r.start = start;
+            let x = if start == 0 {
+                x0.clone()
+            } else {
+                Gaussian::point(DVector::from_element(STATE_DIMS[start.min(3)], 0.1)).unwrap()
+            };
+            let Ok(r) = chain.rollout(start, &x, &drawn[start.min(3)..], true) else {
+                return Ok(());
+            };
             for pull in [None, Some((weight, refs.as_slice()))] {
                 let grads = [
                     chain.gradient(Criterion::Sum, &r, pull),
