@@ -10,15 +10,13 @@ step), ``summary.json`` and, with matplotlib installed, ``return.png``; prints t
 as its last line. Each seed is a resumable trial folder.
 """
 
-import argparse
 import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 import nnddp
-from _outputs import finish, pyplot, write_csv
+from _outputs import finish, pyplot, seed_args, write_csv
 
 LEARNER = {
     "mean_propagation": True,
@@ -58,13 +56,7 @@ def run_seed(seed, args):
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", type=Path, default=Path("out/python_mountain_car"))
-    p.add_argument("--seeds", type=int, default=10)
-    p.add_argument("--first-seed", type=int, default=0)
-    p.add_argument("--episodes", type=int, default=10)
-    args = p.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = seed_args(__doc__, "out/python_mountain_car", 10, 10)
     rows = []
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         for r in run_seed(seed, args):

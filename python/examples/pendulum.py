@@ -8,16 +8,14 @@ and, with matplotlib installed, ``cost.png``; prints the summary as its last lin
 seed is a resumable trial folder: a killed run started again continues where it stopped.
 """
 
-import argparse
 import sys
 import time
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 import nnddp
-from _outputs import finish, pyplot, write_csv
+from _outputs import finish, pyplot, seed_args, write_csv
 
 
 def run_seed(seed, args, out):
@@ -31,14 +29,10 @@ def run_seed(seed, args, out):
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", type=Path, default=Path("out/python_pendulum"))
-    p.add_argument("--seeds", type=int, default=10)
-    p.add_argument("--first-seed", type=int, default=0)
-    p.add_argument("--episodes", type=int, default=10)
-    p.add_argument("--horizon", type=int, default=20)
-    args = p.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
+    def flags(p):
+        p.add_argument("--horizon", type=int, default=20)
+
+    args = seed_args(__doc__, "out/python_pendulum", 10, 10, flags)
     rows, late, plan, task, wall = [], [], [], [], 0.0
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         records, seconds = run_seed(seed, args, args.out)

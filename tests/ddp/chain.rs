@@ -36,6 +36,17 @@ pub fn nn_models(seed: u64) -> Vec<NnModel> {
         .collect()
 }
 
+/// The on-line network model trained for each of the chain's three processes (seeds
+/// `seed`, `seed + 1`, `seed + 2`).
+pub fn trained_nns(seed: u64) -> Vec<NnModel> {
+    (0..3)
+        .map(|k| {
+            let (dx, dy) = (STATE_DIMS[k] + ACTION_DIMS[k], STATE_DIMS[k + 1]);
+            crate::ddp::adjoint::trained_nn(dx, dy, seed + k as u64)
+        })
+        .collect()
+}
+
 /// LWR models of smooth maps, fitted on 60 random samples each, with the exact gradient.
 pub fn lwr_models(seed: u64) -> Vec<Lwr> {
     let mut r = rng(seed);

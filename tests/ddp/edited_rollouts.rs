@@ -8,7 +8,7 @@ use nnddp::Error;
 use nnddp::ddp::{Chain, Criterion, Rollout};
 
 use crate::ddp::adjoint::trained_nn;
-use crate::ddp::chain::{ACTION_DIMS, STATE_DIMS, bounds, chain, rewards};
+use crate::ddp::chain::{STATE_DIMS, bounds, chain, rewards};
 
 fn references() -> Vec<DVector<f64>> {
     (1..=3)
@@ -29,15 +29,7 @@ fn both_refuse(
 
 #[test]
 fn edited_rollouts_and_bad_pulls_are_refused_by_both_gradients() {
-    let models: Vec<_> = (0..3)
-        .map(|k| {
-            trained_nn(
-                STATE_DIMS[k] + ACTION_DIMS[k],
-                STATE_DIMS[k + 1],
-                30 + k as u64,
-            )
-        })
-        .collect();
+    let models = crate::ddp::chain::trained_nns(30);
     let b = bounds();
     let (q, c) = rewards();
     let chain = chain(&models, &b, &q, &c);

@@ -13,7 +13,7 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
 use crate::ddp::adjoint::trained_nn;
-use crate::ddp::chain::{ACTION_DIMS, STATE_DIMS, bounds, chain, rewards};
+use crate::ddp::chain::{STATE_DIMS, bounds, chain, rewards};
 
 /// A seeded runner of `cases` cases that writes no regression files.
 pub fn runner(seed: u8, cases: u32) -> TestRunner {
@@ -116,15 +116,7 @@ fn model_predictions_and_samples_are_typed_errors_or_finite() {
 
 #[test]
 fn rollouts_of_any_actions_and_their_gradients_are_typed_errors_or_finite() {
-    let models: Vec<_> = (0..3)
-        .map(|k| {
-            trained_nn(
-                STATE_DIMS[k] + ACTION_DIMS[k],
-                STATE_DIMS[k + 1],
-                50 + k as u64,
-            )
-        })
-        .collect();
+    let models = crate::ddp::chain::trained_nns(50);
     let b = bounds();
     let (q, c) = rewards();
     let chain = chain(&models, &b, &q, &c);

@@ -14,7 +14,7 @@ use proptest::prelude::*;
 
 use super::properties::{all_finite, float, runner, vector};
 use crate::ddp::adjoint::trained_nn;
-use crate::ddp::chain::{ACTION_DIMS, STATE_DIMS, bounds, chain, rewards};
+use crate::ddp::chain::{bounds, chain, rewards};
 
 /// A reward's value and derivatives at `x`, and its moments at `N(x, diag |x|)`, are
 /// errors or finite.
@@ -94,15 +94,7 @@ fn step_tasks_stepped_with_any_action_from_any_state_are_errors_or_finite() {
 #[test]
 fn batches_and_differenced_gradients_are_errors_or_finite() {
     let nn = trained_nn(3, 2, 61);
-    let models: Vec<_> = (0..3)
-        .map(|k| {
-            trained_nn(
-                STATE_DIMS[k] + ACTION_DIMS[k],
-                STATE_DIMS[k + 1],
-                70 + k as u64,
-            )
-        })
-        .collect();
+    let models = crate::ddp::chain::trained_nns(70);
     let b = bounds();
     let (q, c) = rewards();
     let chain = chain(&models, &b, &q, &c);
