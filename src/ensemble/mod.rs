@@ -48,6 +48,7 @@ use serde::{Deserialize, Serialize};
 
 mod epistemic;
 mod prior;
+mod repr;
 pub use prior::Prior;
 
 pub use crate::model::{EpistemicPoint, MeanAndSpread};
@@ -84,6 +85,10 @@ pub struct SplitPrediction {
 /// An ensemble of `K ≥ 2` learned models of one kind, predicting their mixture (see the
 /// module docs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(
+    try_from = "repr::EnsembleRepr<M>",
+    bound(deserialize = "M: LearningModel + serde::Deserialize<'de>")
+)]
 pub struct Ensemble<M> {
     members: Vec<M>,
     bootstrap: Bootstrap,

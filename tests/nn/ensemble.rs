@@ -244,6 +244,25 @@ fn saved_ensemble_predicts_the_same() {
         e.predict(&x, true).unwrap(),
         back.predict(&x, true).unwrap()
     );
+    // A file with fewer than two members, or members of other sizes, is refused on load
+    // (an ensemble of none panicked when it predicted).
+    let mut v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let members = v["members"].as_array().unwrap().clone();
+    for few in [vec![], members[..1].to_vec()] {
+        v["members"] = serde_json::Value::Array(few);
+        let e = serde_json::from_value::<Ensemble<NnModel>>(v.clone()).unwrap_err();
+        assert!(e.to_string().contains("at least 2"), "{e}");
+    }
+    let other = serde_json::to_value(trained(3, 1, Bootstrap::Poisson, 9)).unwrap();
+    let mut mixed = members.clone();
+    mixed.push(other["members"][0].clone());
+    let odd = mixed.len() - 1;
+    v["members"] = serde_json::Value::Array(mixed);
+    let e = serde_json::from_value::<Ensemble<NnModel>>(v).unwrap_err();
+    assert!(
+        e.to_string().contains(&format!("member {odd} input")),
+        "{e}"
+    );
 }
 
 #[test]
