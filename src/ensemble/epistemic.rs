@@ -24,10 +24,7 @@ impl<M: LearningModel> Epistemic for Ensemble<M> {
         }) / k;
         let std = var.map(f64::sqrt);
         let (mean_jacobian, std_jacobian) = if with_jacobian {
-            let jacobians: Vec<&DMatrix<f64>> = points
-                .iter()
-                .map(|p| p.jacobian.as_ref().expect("requested"))
-                .collect();
+            let jacobians = super::member_jacobians(points.iter().map(|p| p.jacobian.as_ref()))?;
             let jbar = mean_of(jacobians.iter().copied());
             let mut dstd = DMatrix::zeros(jbar.nrows(), jbar.ncols());
             for (p, j) in points.iter().zip(&jacobians) {

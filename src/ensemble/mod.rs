@@ -187,8 +187,29 @@ impl<M: LearningModel> Ensemble<M> {
             .iter()
             .map(|m| m.predict(x, with_jacobian))
             .collect::<Result<Vec<_>>>()?;
+        if with_jacobian {
+            member_jacobians(preds.iter().map(|p| p.jacobian.as_ref()))?;
+        }
         Ok(mixture(&preds))
     }
+}
+
+/// Every member's Jacobian, asked for; a member that gave none breaks its
+/// [`ProcessModel`] contract, and that is an error, not a panic.
+fn member_jacobians<'a>(
+    jacobians: impl Iterator<Item = Option<&'a DMatrix<f64>>>,
+) -> Result<Vec<&'a DMatrix<f64>>> {
+    jacobians
+        .enumerate()
+        .map(|(k, j)| {
+            j.ok_or_else(|| {
+                Error::state(
+                    "ensemble",
+                    format!("member {k} gave no Jacobian when asked for one"),
+                )
+            })
+        })
+        .collect()
 }
 
 /// The mean of equally shaped vectors or matrices, summed in order.
@@ -224,13 +245,12 @@ fn mixture(preds: &[Prediction]) -> SplitPrediction {
         let d = &p.mean - &mean;
         epistemic.ger(1.0 / k, &d, &d, 1.0);
     }
-    let jacobian = preds[0].jacobian.is_some().then(|| {
-        mean_of(
-            preds
-                .iter()
-                .map(|p| p.jacobian.as_ref().expect("all asked")),
-        )
-    });
+    // The members' mean Jacobian when every member gave one.
+    let jacobian = preds
+        .iter()
+        .map(|p| p.jacobian.as_ref())
+        .collect::<Option<Vec<_>>>()
+        .map(|js| mean_of(js.into_iter()));
     SplitPrediction {
         prediction: Prediction {
             mean,
@@ -280,10 +300,15 @@ impl<M: LearningModel> ProcessModel for Ensemble<M> {
             .iter()
             .map(|m| m.predict_point(x, with_jacobian))
             .collect::<Result<Vec<_>>>()?;
+        let jacobian = if with_jacobian {
+            let js = member_jacobians(points.iter().map(|p| p.jacobian.as_ref()))?;
+            Some(mean_of(js.into_iter()))
+        } else {
+            None
+        };
         Ok(PointPrediction {
             mean: mean_of(points.iter().map(|p| &p.mean)),
-            jacobian: with_jacobian
-                .then(|| mean_of(points.iter().map(|p| p.jacobian.as_ref().expect("asked")))),
+            jacobian,
         })
     }
 

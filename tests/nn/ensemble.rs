@@ -358,3 +358,63 @@ fn priors_widen_the_spread_off_the_data_and_keep_the_trait_contracts() {
         .is_err()
     );
 }
+
+/// A member that breaks the `ProcessModel` contract: it never gives a Jacobian.
+struct NoJacobian(nnddp::lwr::Lwr);
+
+impl ProcessModel for NoJacobian {
+    fn input_dim(&self) -> usize {
+        self.0.input_dim()
+    }
+    fn output_dim(&self) -> usize {
+        self.0.output_dim()
+    }
+    fn can_predict(&self) -> bool {
+        self.0.can_predict()
+    }
+    fn predict(&self, x: &Gaussian, _: bool) -> nnddp::Result<nnddp::Prediction> {
+        self.0.predict(x, false)
+    }
+    fn predict_point(&self, x: &DVector<f64>, _: bool) -> nnddp::Result<nnddp::PointPrediction> {
+        self.0.predict_point(x, false)
+    }
+}
+
+impl LearningModel for NoJacobian {
+    fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> nnddp::Result<()> {
+        self.0.add_sample(x, y)
+    }
+    fn fit(&mut self) -> nnddp::Result<nnddp::FitReport> {
+        self.0.fit()
+    }
+    fn num_samples(&self) -> usize {
+        self.0.num_samples()
+    }
+}
+
+/// Found on review: such a member panicked the ensemble (an `expect` on its Jacobian);
+/// it is a typed error naming the member.
+#[test]
+fn a_member_without_the_jacobian_it_was_asked_for_is_an_error() {
+    let members = (0..3)
+        .map(|_| NoJacobian(nnddp::lwr::Lwr::new(1, 1, Default::default()).unwrap()))
+        .collect();
+    let mut e = Ensemble::new(members, Bootstrap::Shared, 1).unwrap();
+    let mut r = rng(4);
+    for _ in 0..20 {
+        let x = DVector::from_element(1, r.random_range(-1.0..1.0));
+        e.add_sample(&x, &(&x * 2.0)).unwrap();
+    }
+    e.fit().unwrap();
+    let x = DVector::from_element(1, 0.3);
+    for result in [
+        e.predict_point(&x, true).map(|_| ()),
+        e.predict(&Gaussian::point(x.clone()).unwrap(), true)
+            .map(|_| ()),
+        e.epistemic_point(&x, true).map(|_| ()),
+    ] {
+        let msg = result.unwrap_err().to_string();
+        assert!(msg.contains("member 0 gave no Jacobian"), "{msg}");
+    }
+    assert!(e.predict_point(&x, false).is_ok());
+}
