@@ -46,15 +46,7 @@ fn learned(task: &mut CartPoleSwingUp, samples: usize, ridge: Option<f64>) -> St
 struct FullOnly<'a>(&'a dyn ProcessModel);
 
 impl ProcessModel for FullOnly<'_> {
-    fn input_dim(&self) -> usize {
-        self.0.input_dim()
-    }
-    fn output_dim(&self) -> usize {
-        self.0.output_dim()
-    }
-    fn can_predict(&self) -> bool {
-        self.0.can_predict()
-    }
+    crate::support::forward_dims!();
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> nnddp::Result<Prediction> {
         self.0.predict(x, with_jacobian)
     }

@@ -16,15 +16,7 @@ use crate::support::rng;
 struct OneAtATime<'a>(&'a dyn ProcessModel);
 
 impl ProcessModel for OneAtATime<'_> {
-    fn input_dim(&self) -> usize {
-        self.0.input_dim()
-    }
-    fn output_dim(&self) -> usize {
-        self.0.output_dim()
-    }
-    fn can_predict(&self) -> bool {
-        self.0.can_predict()
-    }
+    crate::support::forward_dims!();
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> nnddp::Result<Prediction> {
         self.0.predict(x, with_jacobian)
     }

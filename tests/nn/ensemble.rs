@@ -363,15 +363,7 @@ fn priors_widen_the_spread_off_the_data_and_keep_the_trait_contracts() {
 struct NoJacobian(nnddp::lwr::Lwr);
 
 impl ProcessModel for NoJacobian {
-    fn input_dim(&self) -> usize {
-        self.0.input_dim()
-    }
-    fn output_dim(&self) -> usize {
-        self.0.output_dim()
-    }
-    fn can_predict(&self) -> bool {
-        self.0.can_predict()
-    }
+    crate::support::forward_dims!();
     fn predict(&self, x: &Gaussian, _: bool) -> nnddp::Result<nnddp::Prediction> {
         self.0.predict(x, false)
     }
@@ -380,17 +372,7 @@ impl ProcessModel for NoJacobian {
     }
 }
 
-impl LearningModel for NoJacobian {
-    fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> nnddp::Result<()> {
-        self.0.add_sample(x, y)
-    }
-    fn fit(&mut self) -> nnddp::Result<nnddp::FitReport> {
-        self.0.fit()
-    }
-    fn num_samples(&self) -> usize {
-        self.0.num_samples()
-    }
-}
+crate::support::forward_learning!(NoJacobian);
 
 /// Found on review: such a member panicked the ensemble (an `expect` on its Jacobian);
 /// it is a typed error naming the member.

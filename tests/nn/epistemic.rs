@@ -128,31 +128,13 @@ fn the_online_wrapper_reports_a_networks_spread() {
 struct Offering(NnModel, bool);
 
 impl ProcessModel for Offering {
-    fn input_dim(&self) -> usize {
-        self.0.input_dim()
-    }
-    fn output_dim(&self) -> usize {
-        self.0.output_dim()
-    }
-    fn can_predict(&self) -> bool {
-        self.0.can_predict()
-    }
+    crate::support::forward_dims!();
     fn predict(&self, x: &nnddp::Gaussian, with_jacobian: bool) -> nnddp::Result<Prediction> {
         self.0.predict(x, with_jacobian)
     }
 }
 
-impl LearningModel for Offering {
-    fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> nnddp::Result<()> {
-        self.0.add_sample(x, y)
-    }
-    fn fit(&mut self) -> nnddp::Result<nnddp::FitReport> {
-        self.0.fit()
-    }
-    fn num_samples(&self) -> usize {
-        self.0.num_samples()
-    }
-}
+crate::support::forward_learning!(Offering);
 
 impl UserModel for Offering {
     fn epistemic(&self) -> Option<&dyn Epistemic> {

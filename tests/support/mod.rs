@@ -138,3 +138,42 @@ pub fn one_stage_chain<'a>(
     )
     .unwrap()
 }
+
+/// Inside `impl ProcessModel for W`: `input_dim`, `output_dim` and `can_predict` of the
+/// wrapped model `self.0` (the part every test wrapper forwards unchanged).
+macro_rules! forward_dims {
+    () => {
+        fn input_dim(&self) -> usize {
+            self.0.input_dim()
+        }
+        fn output_dim(&self) -> usize {
+            self.0.output_dim()
+        }
+        fn can_predict(&self) -> bool {
+            self.0.can_predict()
+        }
+    };
+}
+pub(crate) use forward_dims;
+
+/// `LearningModel` for the wrapper `$wrapper`, forwarded to the wrapped model `self.0`.
+macro_rules! forward_learning {
+    ($wrapper:ty) => {
+        impl nnddp::LearningModel for $wrapper {
+            fn add_sample(
+                &mut self,
+                x: &nalgebra::DVector<f64>,
+                y: &nalgebra::DVector<f64>,
+            ) -> nnddp::Result<()> {
+                self.0.add_sample(x, y)
+            }
+            fn fit(&mut self) -> nnddp::Result<nnddp::FitReport> {
+                self.0.fit()
+            }
+            fn num_samples(&self) -> usize {
+                self.0.num_samples()
+            }
+        }
+    };
+}
+pub(crate) use forward_learning;
