@@ -75,10 +75,7 @@ fn refined(
     ddp: DdpConfig,
     parts: &Option<Bound<'_, PyAny>>,
 ) -> PyResult<PlannerConfig> {
-    let parts = parts
-        .as_ref()
-        .and_then(|p| p.cast::<PyDict>().ok())
-        .ok_or_else(|| PyValueError::new_err("planner.refined: expected a dict"))?;
+    let parts = dict_of("planner.refined", parts)?;
     let keys: Vec<String> = parts.keys().extract()?;
     if keys.len() != 2 || !keys.iter().all(|k| k == "first" || k == "then") {
         return Err(PyValueError::new_err(format!(
@@ -87,18 +84,23 @@ fn refined(
     }
     let part = |name: &str| -> PyResult<Box<PlannerConfig>> {
         let item = parts.get_item(name)?;
-        let dict = item
-            .as_ref()
-            .and_then(|d| d.cast::<PyDict>().ok())
-            .ok_or_else(|| {
-                PyValueError::new_err(format!("planner.refined.{name}: expected a dict"))
-            })?;
+        let dict = dict_of(&format!("planner.refined.{name}"), &item)?;
         Ok(Box::new(planner_config(py, ddp, Some(dict))?))
     };
     Ok(PlannerConfig::Refined {
         first: part("first")?,
         then: part("then")?,
     })
+}
+
+/// `item` as a dict, or a `ValueError` saying that `what` should be one.
+fn dict_of<'a, 'py>(
+    what: &str,
+    item: &'a Option<Bound<'py, PyAny>>,
+) -> PyResult<&'a Bound<'py, PyDict>> {
+    item.as_ref()
+        .and_then(|d| d.cast::<PyDict>().ok())
+        .ok_or_else(|| PyValueError::new_err(format!("{what}: expected a dict")))
 }
 
 /// `(actions, value, report)`: the plan of `a_0 … a_{N−1}` for the chain of `models`
