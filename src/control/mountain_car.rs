@@ -28,6 +28,7 @@ use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 
 use crate::analytic::FnModel;
+use crate::check::{Interval, in_range};
 use crate::error::{Error, Result, check_dim, check_finite};
 use crate::gaussian::Gaussian;
 use crate::task::{ActionBounds, QuadraticReward, Reward, RewardMoments, Step, StepTask};
@@ -179,7 +180,6 @@ impl MountainCar {
     /// [`Error::NonFinite`] for a non-finite state; [`Error::InvalidParameter`] for one
     /// outside Gymnasium's observation space (`p ∈ [−1.2, 0.6]`, `|v| ≤ 0.07`).
     pub fn reset_to(&mut self, position: f64, velocity: f64) -> Result<DVector<f64>> {
-        use crate::check::{Interval, in_range};
         check_finite("mountain car state", [position, velocity].iter())?;
         in_range(
             "mountain car position",

@@ -23,7 +23,7 @@ use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::analytic::FnModel;
-use crate::check::{all_positive, at_least};
+use crate::check::{Interval, all_positive, at_least, in_range};
 use crate::error::{Error, Result, check_dim, check_finite};
 use crate::task::{ActionBounds, Reward, Step, StepTask};
 
@@ -153,11 +153,7 @@ impl Pendulum {
     pub fn reset_to(&mut self, theta: f64, theta_dot: f64) -> Result<DVector<f64>> {
         check_finite("pendulum state", [theta, theta_dot].iter())?;
         let max = self.config.max_speed;
-        crate::check::in_range(
-            "pendulum speed",
-            theta_dot,
-            crate::check::Interval::closed(-max, max),
-        )?;
+        in_range("pendulum speed", theta_dot, Interval::closed(-max, max))?;
         (self.theta, self.theta_dot) = (theta, theta_dot);
         (self.step, self.cost, self.upright, self.started) = (0, 0.0, 0, true);
         Ok(self.observe())

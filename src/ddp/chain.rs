@@ -95,11 +95,6 @@ impl Rollout {
     pub fn stage_rewards(&self) -> &[Option<RewardMoments>] {
         &self.stage_rewards
     }
-
-    /// The actions, taken out of the rollout.
-    pub fn into_actions(self) -> Actions {
-        self.actions
-    }
 }
 
 impl<'a> Chain<'a> {
