@@ -7,6 +7,9 @@
 //! * [`archive`]: a study arm's compact CSV archive, from which every table is recomputed;
 //! * [`stats`]: bootstrap intervals of means, paired t and Wilcoxon tests, Holm's
 //!   correction and the paired TOST of equivalence;
+//! * [`endpoints`]: the pre-stated per-trial endpoints of the pouring studies;
+//! * [`power`]: the pre-stated tests' power at a number of trials, simulated from archives;
+//! * [`provenance`]: the build (commit, profile, compiler) every trial and archive records;
 //! * [`study`]: per-arm summaries and the smoothed learning curves of the paper's Figs. 7-8;
 //! * [`report`]: the tables of `RESULTS.md`, rendered from archived arms in place;
 //! * [`pour`]: the pouring study's harness (trials in parallel, merge, compare), behind the
@@ -18,7 +21,10 @@
 //! The crate is not published; the library does not depend on it.
 
 pub mod archive;
+pub mod endpoints;
 pub mod pour;
+pub mod power;
+pub mod provenance;
 pub mod report;
 pub mod runner;
 pub mod stats;

@@ -14,7 +14,9 @@ use statrs::distribution::{ContinuousCDF, StudentsT};
 use crate::check_finite;
 use nnddp::{Error, Result};
 
-pub use crate::tost::{Equivalence, holm_adjust, paired_tost};
+pub use crate::tost::{
+    Equivalence, NonInferiority, holm_adjust, paired_non_inferiority, paired_tost,
+};
 
 /// Mean and sample standard deviation (`n − 1`; 0 for one value).
 ///

@@ -102,3 +102,46 @@ pub fn paired_tost(a: &[f64], b: &[f64], margin: f64) -> Result<Equivalence> {
         p,
     })
 }
+
+/// A paired non-inferiority test (module docs: the lower of TOST's two tests).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NonInferiority {
+    /// Pairs.
+    pub n: usize,
+    /// The margin `Δ`, in the values' units.
+    pub margin: f64,
+    /// `d̄ = mean(a − b)`.
+    pub mean_difference: f64,
+    /// The lower end of the one-sided 95 % interval of the mean difference.
+    pub lower95: f64,
+    /// `p₁`: "`a` is not worse than `b` by `Δ` or more" is shown at level `α` when below it.
+    pub p: f64,
+}
+
+/// The paired test that `a` is not worse than `b` by `margin` or more (higher is better):
+/// the null `mean(a − b) ≤ −Δ` against `t₁ = (d̄ + Δ)/se`, upper tail.
+///
+/// # Errors
+/// As [`paired_tost`].
+pub fn paired_non_inferiority(a: &[f64], b: &[f64], margin: f64) -> Result<NonInferiority> {
+    let both = paired_tost(a, b, margin)?;
+    let n = both.n as f64;
+    let se = (both.ci90.1 - both.ci90.0) / 2.0;
+    let (p, lower95) = if se > 0.0 {
+        let t = StudentsT::new(0.0, 1.0, n - 1.0)
+            .map_err(|e| Error::invalid("degrees of freedom", e.to_string()))?;
+        // ci90's half-width is q₀.₉₅ · se, which is also the one-sided 95 % bound's.
+        let se = se / t.inverse_cdf(0.95);
+        (t.sf((both.mean_difference + margin) / se), both.ci90.0)
+    } else {
+        let sure = both.mean_difference > -margin;
+        (if sure { 0.0 } else { 1.0 }, both.mean_difference)
+    };
+    Ok(NonInferiority {
+        n: both.n,
+        margin,
+        mean_difference: both.mean_difference,
+        lower95,
+        p,
+    })
+}

@@ -71,6 +71,7 @@ fn arm(label: &str, trials: &[usize], level: &dyn Fn(usize) -> f64, seed: u64) -
         seed: 1000,
         command: "test".into(),
         commit: "abc".into(),
+        builds: Vec::new(),
     };
     ArmArchive::from_trials(meta, &["spilled_particles", "poured"], &logged).unwrap()
 }
@@ -103,6 +104,7 @@ fn pooled_checks_equal_the_logs_model_health() {
         seed: 0,
         command: String::new(),
         commit: String::new(),
+        builds: Vec::new(),
     };
     let a = ArmArchive::from_trials(meta, &["poured"], &[(0, records.clone())]).unwrap();
     let pooled = a.health(20);
@@ -286,4 +288,49 @@ fn the_results_tables_equal_the_archive() {
             rendered.lines().nth(first).unwrap_or("")
         );
     }
+}
+
+/// An archived arm names the build that ran its trials (not a flag) and carries each
+/// trial's setup beside it; a trial resumed by the same build records it once.
+#[test]
+fn a_merged_arm_records_its_build_and_its_trials_setups() {
+    use nnddp_lab::pour::{ArchiveTarget, ModelChoice, StudyArgs, merge, run_trials, setups_path};
+    use nnddp_lab::provenance::Build;
+    let dir = std::env::temp_dir().join(format!("nnddp-provenance-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let args = StudyArgs {
+        model: ModelChoice::Lwr,
+        episodes: 2,
+        seed: 7,
+        quiet: true,
+        ..StudyArgs::default()
+    };
+    run_trials(&dir, &args, &[0, 1], 2).unwrap();
+    let longer = StudyArgs {
+        episodes: 3,
+        ..args.clone()
+    };
+    run_trials(&dir, &longer, &[0], 1).unwrap();
+    let path = dir.join("archive").join("lwr.csv");
+    let target = ArchiveTarget {
+        path: path.clone(),
+        label: Some("LWR".into()),
+    };
+    merge(&dir, &args, Some(&target), "test").unwrap();
+    let archive = ArmArchive::read(&path).unwrap();
+    let build = Build::current();
+    assert_eq!(archive.meta.builds, vec![build.clone()]);
+    assert_eq!(archive.meta.commit, build.label());
+    assert_eq!(archive.meta.seed, 7);
+    let setups: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(setups_path(&path)).unwrap()).unwrap();
+    for k in [0u64, 1] {
+        assert_eq!(setups[k.to_string()]["learner"]["seed"], 7 + k, "{setups}");
+    }
+    assert!(
+        setups["0"]["model"].get("Lwr").is_some(),
+        "{}",
+        setups["0"]["model"]
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -37,11 +37,14 @@ impl ArmArchive {
         Ok(text)
     }
 
-    /// Writes the archive to `path`, atomically.
+    /// Writes the archive to `path`, atomically, creating its folder.
     ///
     /// # Errors
     /// I/O errors.
     pub fn write(&self, path: impl AsRef<Path>) -> Result<()> {
+        if let Some(dir) = path.as_ref().parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)?;
+        }
         write_atomic(path, self.to_csv()?.as_bytes())
     }
 

@@ -4,7 +4,8 @@
 //! episodes is well under a megabyte).
 //!
 //! One CSV file per arm. Its first line is `# ` and a JSON object ([`ArchiveMeta`]: the
-//! arm's label, its base seed, the command and commit that produced it); then a header and
+//! arm's label, its base seed, the command, and the commit and builds of the binary that
+//! ran its trials); then a header and
 //! one row per episode:
 //!
 //! `trial, episode, random, return, <outcomes…>, p0_sse, p0_inside, p0_dims, p1_sse, …`
@@ -22,6 +23,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::provenance::Build;
 use nnddp::rl::EpisodeRecord;
 use nnddp::{Error, Result};
 
@@ -40,9 +42,13 @@ pub struct ArchiveMeta {
     /// The command that ran the arm.
     #[serde(default)]
     pub command: String,
-    /// The commit of the binary that ran it.
+    /// The commit of the binary that ran it (the distinct [`Build::label`]s of `builds`,
+    /// comma-separated; archives before the builds were recorded name it by hand).
     #[serde(default)]
     pub commit: String,
+    /// The distinct builds that ran the arm's trials, as the trials recorded them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub builds: Vec<Build>,
 }
 
 /// One process's one-step check in one episode (module docs).

@@ -38,13 +38,11 @@ struct Args {
     /// Labels for --compare (comma-separated); with --archive, the arm's label.
     #[arg(long, value_delimiter = ',')]
     labels: Vec<String>,
-    /// Also write the merged study's compact archive (`nnddp_lab::archive`) to this file
-    /// (the study folder always gets `archive.csv`).
+    /// Also write the merged study's compact archive (`nnddp_lab::archive`) to this file,
+    /// and the trials' setups beside it (`NAME.setups.json`); the study folder always gets
+    /// `archive.csv`. Both name the builds that ran the trials, as the trials recorded them.
     #[arg(long)]
     archive: Option<PathBuf>,
-    /// The commit of the binary that ran the study, recorded in the --archive file.
-    #[arg(long, default_value = "")]
-    commit: String,
     /// Recompute the archive tables of a Markdown file in place (`nnddp_lab::report`) and
     /// exit.
     #[arg(long)]
@@ -106,7 +104,6 @@ fn run(args: &Args) -> AppResult<serde_json::Value> {
     let target = args.archive.as_ref().map(|path| ArchiveTarget {
         path: path.clone(),
         label: args.labels.first().cloned(),
-        commit: args.commit.clone(),
     });
     let study = merge(&out, &args.study, target.as_ref(), "pour_study")?;
     let stuck = &study.summary["stuck_trials"];

@@ -9,11 +9,13 @@ use nnddp::plot::draw_grid;
 use nnddp::pour::SPILLED_PARTICLES;
 use nnddp::rl::{EpisodeRecord, model_health};
 
+use super::trials::trial_builds;
 use super::{
     ArchiveTarget, LAST, ModelChoice, PlannerChoice, Study, StudyArgs, curves, health,
     spill_penalty,
 };
 use crate::AppResult;
+use crate::provenance::Build;
 
 /// Per-trial series of one quantity.
 pub(crate) struct Trials {
@@ -70,8 +72,41 @@ fn archive(
         seed,
         command: std::env::args().collect::<Vec<_>>().join(" "),
         commit: String::new(),
+        builds: Vec::new(),
     };
     Ok(ArmArchive::from_trials(meta, &ARCHIVED_OUTCOMES, trials)?)
+}
+
+/// The distinct builds that ran the trials in `dir`, in the order first seen.
+fn builds_of(dir: &Path, numbers: &[usize]) -> AppResult<Vec<Build>> {
+    let mut builds = Vec::new();
+    for k in numbers {
+        for b in trial_builds(&dir.join(format!("trial_{k}")))? {
+            if !builds.contains(&b) {
+                builds.push(b);
+            }
+        }
+    }
+    Ok(builds)
+}
+
+/// Where an archive's trial setups are written: `dnn.csv` → `dnn.setups.json`.
+pub fn setups_path(archive: &Path) -> std::path::PathBuf {
+    archive.with_extension("setups.json")
+}
+
+/// Writes the setup file of every trial in `dir` (what shaped its episodes: the task, the
+/// model, the planner, the learner) into one JSON object keyed by trial number.
+fn write_setups(dir: &Path, numbers: &[usize], path: &Path) -> AppResult {
+    let mut setups = serde_json::Map::new();
+    for k in numbers {
+        let file = dir.join(format!("trial_{k}")).join("episodes.setup.json");
+        let text = nnddp::fsio::read_bounded(&file, 1 << 20)?;
+        setups.insert(k.to_string(), serde_json::from_str(&text)?);
+    }
+    let text = serde_json::to_string_pretty(&serde_json::Value::Object(setups))?;
+    nnddp::fsio::write_atomic(path, text.as_bytes())?;
+    Ok(())
 }
 
 /// Checks that each trial `K` in `dir` ran on seed `base + K` (its setup file says which).
@@ -128,11 +163,19 @@ pub fn merge(
         .map(|(k, r)| (*k, r.as_slice()))
         .collect();
     let mut archive = archive(&label, args.seed, &logged)?;
+    archive.meta.builds = builds_of(out, &t.numbers)?;
+    archive.meta.commit = archive
+        .meta
+        .builds
+        .iter()
+        .map(|b| b.label())
+        .collect::<Vec<_>>()
+        .join(",");
     archive.write(out.join("archive.csv"))?;
     if let Some(target) = target {
         archive.meta.label = target.label.clone().unwrap_or(label.clone());
-        archive.meta.commit = target.commit.clone();
         archive.write(&target.path)?;
+        write_setups(out, &t.numbers, &setups_path(&target.path))?;
     }
     let mut panels = curves::curve_panels(&[(label.clone(), &archive)])?;
     panels.extend(health::health_panels(&t));

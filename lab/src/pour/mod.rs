@@ -13,7 +13,7 @@ mod merge;
 mod trials;
 
 pub use curves::compare;
-pub use merge::merge;
+pub use merge::{merge, setups_path};
 pub use trials::run_trials;
 
 use nnddp::ddp::{CemConfig, Criterion, DdpConfig, PlannerConfig};
@@ -48,6 +48,12 @@ pub struct StudyArgs {
     /// gradient, the one it has) instead of the diagonal one.
     #[arg(long)]
     pub correlated: bool,
+    /// The authors' loop (`nnddp::rl::LearnerConfig::paper`): no exploration bonus, no
+    /// calibration, the planner's rewards in their own units; the other flags change it
+    /// as they change the default learner.
+    #[arg(long)]
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub paper_loop: bool,
     /// Use the models' error bars as trained (the paper), without the on-line calibration
     /// against the run's one-step checks (`nnddp::rl::Calibration`).
     #[arg(long)]
@@ -156,6 +162,7 @@ impl Default for StudyArgs {
             seed: 0,
             redundant: false,
             correlated: false,
+            paper_loop: false,
             uncalibrated: false,
             no_cross_fit: false,
             paper_optimizer: false,
@@ -181,14 +188,12 @@ impl Default for StudyArgs {
 }
 
 /// Where a merge also writes the study's archive ([`crate::archive`]), e.g. for the lab's
-/// `results/archive/`.
+/// `results/archive/`, and beside it the trials' setups ([`setups_path`]).
 pub struct ArchiveTarget {
     /// The archive file.
     pub path: std::path::PathBuf,
     /// The arm's label in tables (default: the method's, e.g. `DNN-Sum/Grad`).
     pub label: Option<String>,
-    /// The commit of the binary that ran the study.
-    pub commit: String,
 }
 
 /// A merged study's key figures.

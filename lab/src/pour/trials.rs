@@ -9,12 +9,12 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use nnddp::fsio::write_csv;
 use nnddp::pour::PourTask;
 use nnddp::rl::{
-    Calibration, Exploration, LearnerConfig, OnlineLearner, Optimism, Trial, TrialEvent,
-    TrialOptions,
+    Exploration, LearnerConfig, OnlineLearner, Optimism, Trial, TrialEvent, TrialOptions,
 };
 
 use super::{COLUMNS, StudyArgs, WINDOW, episode_row, model_kind, planner, pour_config};
 use crate::AppResult;
+use crate::provenance::Build;
 
 /// Runs the given trials on `jobs` worker threads.
 pub fn run_trials(out: &Path, args: &StudyArgs, trials: &[usize], jobs: usize) -> AppResult {
@@ -81,10 +81,14 @@ fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppRe
     let mut task = PourTask::new(pour_config(args))?;
     let planner_setup = planner(args);
     let planner = planner_setup.build()?;
-    let preset = LearnerConfig::default();
+    let preset = if args.paper_loop {
+        LearnerConfig::paper()
+    } else {
+        LearnerConfig::default()
+    };
     let config = LearnerConfig {
         seed: args.seed + k as u64,
-        calibration: (!args.uncalibrated).then(Calibration::default),
+        calibration: preset.calibration.filter(|_| !args.uncalibrated),
         random_episodes: args.random_episodes.unwrap_or(preset.random_episodes),
         exploration: match args.optimism {
             Some(_) => None,
@@ -107,6 +111,7 @@ fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppRe
         "learner": config,
     });
     let trial = Trial::open(dir, &setup)?;
+    record_build(dir, args, k)?;
     let options = TrialOptions {
         episodes: args.episodes,
         checkpoint_every: args.checkpoint_every,
@@ -146,9 +151,38 @@ fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppRe
     }
     let rows: Vec<Vec<f64>> = learner.history().iter().map(episode_row).collect();
     write_csv(&dir.join("episodes.csv"), &COLUMNS, &rows)?;
-    nnddp::fsio::write_atomic(
-        dir.join("trial.json"),
-        serde_json::to_string_pretty(&serde_json::json!({"args": args, "trial": k}))?.as_bytes(),
-    )?;
     Ok(())
+}
+
+/// The largest `trial.json` that is read (1 MiB).
+const MAX_TRIAL_FILE: u64 = 1 << 20;
+
+/// Writes `trial.json`: the trial's arguments and every build that has run part of it
+/// ([`Build`]), this one added when it is new, so that a trial resumed by another binary
+/// says so.
+fn record_build(dir: &Path, args: &StudyArgs, k: usize) -> AppResult {
+    let path = dir.join("trial.json");
+    let mut builds = trial_builds(dir)?;
+    let current = Build::current();
+    if !builds.contains(&current) {
+        builds.push(current);
+    }
+    let record = serde_json::json!({"args": args, "trial": k, "builds": builds});
+    nnddp::fsio::write_atomic(path, serde_json::to_string_pretty(&record)?.as_bytes())?;
+    Ok(())
+}
+
+/// The builds a trial's `trial.json` records (none for a trial without the file, or from
+/// before builds were recorded).
+pub(crate) fn trial_builds(dir: &Path) -> AppResult<Vec<Build>> {
+    let path = dir.join("trial.json");
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text = nnddp::fsio::read_bounded(&path, MAX_TRIAL_FILE)?;
+    let record: serde_json::Value = serde_json::from_str(&text)?;
+    Ok(match record.get("builds") {
+        Some(b) => serde_json::from_value(b.clone())?,
+        None => Vec::new(),
+    })
 }
