@@ -9,7 +9,7 @@ use nnddp::Error;
 use nnddp::rl::{EpisodeRecord, PredictionRecord, model_health};
 use nnddp_lab::archive::{ArchiveMeta, ArmArchive};
 use nnddp_lab::report::{
-    POURING, ReportSpec, Verdict, arm_figures, family, render_blocks, significant,
+    POURING, Pairing, ReportSpec, Verdict, arm_figures, family, render_blocks, significant,
 };
 use rand::RngExt;
 
@@ -170,7 +170,7 @@ fn verdicts_follow_the_pre_stated_rule() {
         &SPEC,
     )
     .unwrap();
-    let tests = family(&[(&a, &b), (&a, &c), (&a, &d)], &SPEC).unwrap();
+    let tests = family(&[(&a, &b), (&a, &c), (&a, &d)], &SPEC, Pairing::All).unwrap();
     assert_eq!(tests.len(), 6);
     assert_eq!(tests[0].verdict, Verdict::FirstBetter);
     assert_eq!(tests[2].verdict, Verdict::Equivalent);
@@ -185,7 +185,7 @@ fn verdicts_follow_the_pre_stated_rule() {
     assert_eq!(smallest.holm_p, (6.0 * smallest.paired.wilcoxon_p).min(1.0));
     assert!(tests.iter().all(|t| t.holm_p >= t.paired.wilcoxon_p));
     // Swapped, the better arm is the second.
-    let swapped = family(&[(&b, &a)], &SPEC).unwrap();
+    let swapped = family(&[(&b, &a)], &SPEC, Pairing::All).unwrap();
     assert_eq!(swapped[0].verdict, Verdict::SecondBetter);
 }
 
@@ -201,7 +201,7 @@ fn arms_with_fewer_trials_pair_on_the_common_ones() {
         &SPEC,
     )
     .unwrap();
-    let tests = family(&[(&a, &b)], &SPEC).unwrap();
+    let tests = family(&[(&a, &b)], &SPEC, Pairing::All).unwrap();
     assert_eq!(tests[0].paired.n, 6);
     assert!((tests[0].paired.mean_difference - 0.5).abs() < 0.01);
     assert_eq!(a.stuck, vec![5, 6, 7, 8, 9, 10, 11], "late return ≤ −0.05");

@@ -2,6 +2,7 @@
 //! studies' statistics against closed forms and published values.
 
 mod archive;
+mod endpoints;
 mod power;
 mod runner;
 mod stats;

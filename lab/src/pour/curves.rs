@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::archive::ArmArchive;
-use crate::report::{POURING, arm_figures, arms_table, family, family_table};
+use crate::report::{POURING, Pairing, arm_figures, arms_table, family, family_table};
 use crate::stats::MeanCi;
 use crate::study::{moving_average, smoothed_curve};
 use nnddp::plot::plotters::style::RGBColor;
@@ -167,11 +167,11 @@ pub fn compare(out: &Path, paths: &[PathBuf], labels: &[String]) -> AppResult<se
         .map(|a| arm_figures(a, &POURING))
         .collect::<Result<Vec<_>, _>>()?;
     let pairs: Vec<_> = figures.iter().skip(1).map(|b| (&figures[0], b)).collect();
-    let tests = family(&pairs, &POURING)?;
+    let tests = family(&pairs, &POURING, Pairing::All)?;
     let table = format!(
         "{}\n{}",
         arms_table(&figures, &POURING),
-        family_table(&tests, &POURING)
+        family_table(&tests, &POURING, Pairing::All)
     );
     nnddp::fsio::write_atomic(out.join("compare.md"), table.as_bytes())?;
     let arm_json: Vec<serde_json::Value> = figures
