@@ -19,9 +19,10 @@ use nnddp::plot::prepare_output as prepare;
 
 use nnddp::ddp::{DdpConfig, DdpPlanner};
 use nnddp::nn::NnParams;
-use nnddp::pr2::{Pr2, Pr2Task, RemotePr2, SafetyBounds, SimPr2, SimPr2Config};
+use nnddp::pr2::{Pr2, Pr2Task, RemotePr2, SafetyBounds, SimPr2, SimPr2Config, TARGET_RETURN};
 use nnddp::rl::{
-    EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Trial, TrialEvent, TrialOptions,
+    EpisodeRecord, Exploration, LearnerConfig, ModelKind, OnlineLearner, Trial, TrialEvent,
+    TrialOptions,
 };
 use nnddp::task::DecomposedTask;
 
@@ -70,8 +71,15 @@ fn run<R: Pr2>(
     if let Some(cap) = args.updates {
         params.train.max_updates = cap;
     }
+    // The exploration's regret is measured from the return of pouring the target exactly
+    // (the default's best return, 0, is the pouring task's; this task's returns reach
+    // about +1.5, where a best return of 0 would make the bonus a pure penalty).
     let config = LearnerConfig {
         seed: args.seed + k as u64,
+        exploration: Some(Exploration {
+            best_return: TARGET_RETURN,
+            ..Exploration::default()
+        }),
         ..LearnerConfig::default()
     };
     let kind = ModelKind::Nn(Box::new(params));

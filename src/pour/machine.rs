@@ -65,6 +65,9 @@ pub struct FlowStatus {
     pub flowing: usize,
     /// Of those in the air, how many will miss the receiver (ballistic prediction).
     pub missing: usize,
+    /// Particles still in the cup's box but past the inner face of its front wall (on the
+    /// wall's top or the lip): on their way out ([`FlowControl::Shaking`]'s stop counts them).
+    pub leaving: usize,
 }
 
 /// How far short of the tilt at which particles last left the cup the tipping slows down
@@ -288,7 +291,14 @@ impl StateMachine {
                 }
             }
         }
-        self.stop = if status.poured + landing_in >= self.target_count {
+        // Shaking throws the material over the lip in bursts: what is on the lip when the
+        // target is reached still pours, so the shaking stop counts it as on its way, as a
+        // robot's camera sees the flow at the lip.
+        let on_the_way = match self.flow {
+            FlowControl::Shaking { .. } => landing_in + status.leaving,
+            _ => landing_in,
+        };
+        self.stop = if status.poured + on_the_way >= self.target_count {
             Some(FlowStop::TargetReached)
         } else if status.spilled + status.missing >= self.spill_limit {
             Some(FlowStop::SpillLimit)

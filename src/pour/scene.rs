@@ -257,6 +257,22 @@ impl Scene {
 }
 
 impl Scene {
+    /// How many of the particles in the source cup (`places[i] == Source`) are past the
+    /// inner face of its front wall, on the wall's top or the lip: on their way out.
+    pub fn leaving(&self, places: &[Place]) -> usize {
+        let front = 0.5 * self.config.geometry.source_inner[0];
+        let src = *self.world.bodies[self.source].position();
+        self.particles
+            .iter()
+            .zip(places)
+            .filter(|(_, place)| **place == Place::Source)
+            .filter(|(h, _)| {
+                let l = to_f64(src.inverse_transform_point(self.world.bodies[**h].translation()));
+                l[0] > front
+            })
+            .count()
+    }
+
     /// How many of the particles in flight (`places[i] == Flowing`) will miss the
     /// receiver: on a ballistic path (gravity only) from their position and velocity, where
     /// they come down through the height of the receiver's rim, measured in its frame, lies

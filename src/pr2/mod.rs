@@ -129,15 +129,17 @@ pub struct SafetyBounds {
 
 impl Default for SafetyBounds {
     fn default() -> Self {
-        // The lip stays outside the receiver's footprint (its half width is 4.4 cm): closer,
-        // the cup's bottom would hit the rim at any of these heights. Shaking below 3 mm moves
-        // nothing on the simulated robot (0-2 mm pour 0-1 particles, 2.5 mm 3-8, 3 mm
-        // 11-12), a region where every action looks alike and a learner can stay for good.
-        // Below a lip 7 cm above the rim the cup's bottom would be below the table (the
-        // simulated robot refuses such a pose, as a real one's planner would).
+        // The pose is the lip's while shaking (the simulated robot's cup tilted at 1.5 rad).
+        // Measured on the simulated robot (3 seeds per cell, amplitudes 3, 6 and 12 mm): the
+        // flow lands about 5 cm beyond the lip, so a lip over the receiver's centre spills
+        // 6-15 particles of 100, one 2-8 cm from it pours with 0-5 spilled, 6 cm being the
+        // best; 2 cm is the nearest, 9 cm the farthest the scene's stage-1 action reaches.
+        // Shaking below 3 mm moves almost nothing (2 mm pours 0-2 particles in the 4 s
+        // timeout); 3 mm stops within a particle or two of the target of 10; the stronger
+        // shaking throws more over the lip than the stop can catch (12 mm: 14-20).
         SafetyBounds {
             height: [0.07, 0.15],
-            distance: [0.045, 0.12],
+            distance: [0.02, 0.09],
             amplitude: [0.003, 0.012],
         }
     }
@@ -195,12 +197,21 @@ impl<R: Pr2> Pr2Task<R> {
     }
 }
 
+/// The target amount of Section V, as a fraction of the material.
+pub const TARGET_AMOUNT: f64 = 0.1;
+
+/// The return of an episode that pours the target amount exactly, spills nothing and does
+/// not move the receiver: the reward at `x3`, `1 − 5 (0.1 − 0.1) − 0 = 1`. The reward pays
+/// 5 per unit poured past the target, so it is a reference for the returns' scale (e.g.
+/// [`crate::rl::Exploration::best_return`]), not their maximum.
+pub const TARGET_RETURN: f64 = 1.0;
+
 /// `(1 − 5 (0.1 − c(a_rcv))) − 100 c(a_spill)`, `c` clipping to `[0, 1]`.
 fn paper_reward() -> Result<ClosureReward> {
     use crate::task::{clip_unit as clip, unit_slope as inside};
     Ok(ClosureReward::new(
         2,
-        move |x| 1.0 - 5.0 * (0.1 - clip(x[0])) - 100.0 * clip(x[1]),
+        move |x| 1.0 - 5.0 * (TARGET_AMOUNT - clip(x[0])) - 100.0 * clip(x[1]),
         move |x| dvector![5.0 * inside(x[0]), -100.0 * inside(x[1])],
     )?
     .with_hessian(|_| DMatrix::zeros(2, 2)))

@@ -145,7 +145,40 @@ impl SimPr2 {
         }
     }
 
-    /// Where the lip would be for `pose`, and the checks of the workspace model.
+    /// A point of the cup's frame (`x` forward, `z` up, origin at the grip) seen from the
+    /// grip with the cup tilted by the shaking angle: `(x cos θ + z sin θ, −x sin θ + z cos θ)`.
+    fn tilted(&self, [x, z]: [f64; 2]) -> [f64; 2] {
+        let (s, c) = self.config.shake_angle.sin_cos();
+        [x * c + z * s, -x * s + z * c]
+    }
+
+    /// The lip tip from the grip, upright (`[x, z]`) and at the shaking tilt.
+    fn lip_offsets(&self) -> ([f64; 2], [f64; 2]) {
+        let lip = self.config.scene.lip_tip(GRASP * self.cup_height());
+        ([lip[0], lip[2]], self.tilted([lip[0], lip[2]]))
+    }
+
+    fn cup_height(&self) -> f64 {
+        let g = &self.config.scene.geometry;
+        g.source_inner[2] + g.wall
+    }
+
+    /// The lowest point of the cup below the grip at the shaking tilt (its bottom corners,
+    /// its top edge and the lip).
+    fn lowest_tilted(&self) -> f64 {
+        let g = &self.config.scene.geometry;
+        let (half, grasp) = (0.5 * g.source_inner[0] + g.wall, GRASP * self.cup_height());
+        let top = self.cup_height() - grasp;
+        let (_, lip) = self.lip_offsets();
+        [[half, -grasp], [-half, -grasp], [half, top], [-half, top]]
+            .into_iter()
+            .map(|p| self.tilted(p)[1])
+            .fold(lip[1], f64::min)
+    }
+
+    /// Where the lip would be while shaking for `pose` (its height above the rim and its
+    /// distance from the receiver's centre are the pose's at the shaking tilt, as on the
+    /// robot), the grip's height, and the checks of the workspace model.
     fn check_reachable(&self, pose: PourPose) -> Result<([f64; 3], f64)> {
         let g = &self.config.scene.geometry;
         let rim = g.wall + g.receiver_inner[2];
@@ -173,28 +206,28 @@ impl SimPr2 {
             }
             .into());
         }
-        let height = g.source_inner[2] + g.wall;
-        let lip_local = self.config.scene.lip_tip(GRASP * height);
-        let pivot_z = lip[2] - lip_local[2];
-        let bottom = pivot_z - GRASP * height;
-        if bottom < GROUND_CLEARANCE {
+        let (_, tilted_lip) = self.lip_offsets();
+        let grip_z = lip[2] - tilted_lip[1];
+        // Upright, on its way in, the cup's bottom is higher than anything of it tilted.
+        let lowest = grip_z + self.lowest_tilted();
+        if lowest < GROUND_CLEARANCE {
             return Err(RobotError::Unreachable {
                 reason: format!(
-                    "the cup's bottom ({bottom:.3} m) would be below the table (clearance {GROUND_CLEARANCE} m)"
+                    "the cup's lowest point ({lowest:.3} m) would be below the table (clearance {GROUND_CLEARANCE} m)"
                 ),
             }
             .into());
         }
         let over_receiver = pose.distance < 0.5 * g.receiver_inner[0] + g.wall;
-        if over_receiver && bottom < rim + 0.005 {
+        if over_receiver && lowest < rim + 0.005 {
             return Err(RobotError::Unreachable {
                 reason: format!(
-                    "the cup's bottom ({bottom:.3} m) would hit the receiver's rim ({rim:.3} m)"
+                    "the cup's lowest point ({lowest:.3} m) would hit the receiver's rim ({rim:.3} m)"
                 ),
             }
             .into());
         }
-        Ok((lip, pivot_z))
+        Ok((lip, grip_z))
     }
 }
 
@@ -221,12 +254,16 @@ impl Pr2 for SimPr2 {
     }
 
     fn move_to(&mut self, pose: PourPose) -> Result<PourPose> {
-        let (lip, pivot_z) = self.check_reachable(pose)?;
+        let (lip, grip_z) = self.check_reachable(pose)?;
+        let (upright, tilted) = self.lip_offsets();
         self.task.execute(&DVector::from_element(1, GRASP))?;
-        self.task.set_pour_height(pivot_z)?;
+        self.task.set_pour_height(grip_z)?;
+        // The scene places the upright lip at the action's offset from the receiver; the
+        // pose is the tilted lip's, `tilted[0] − upright[0]` further forward.
+        let shift = tilted[0] - upright[0];
         let x2 = self
             .task
-            .execute(&DVector::from_vec(vec![-pose.distance, 0.0]))?;
+            .execute(&DVector::from_vec(vec![-pose.distance - shift, 0.0]))?;
         let start = self.config.scene.geometry.source_start;
         let travel = (lip[0] - start[0]).hypot(lip[1] - start[1])
             + 2.0 * self.config.scene.motion.travel_height;
@@ -237,7 +274,7 @@ impl Pr2 for SimPr2 {
         );
         Ok(PourPose {
             height: pose.height + nh,
-            distance: -x2[3] + nd,
+            distance: -(x2[3] + shift) + nd,
         })
     }
 

@@ -239,6 +239,35 @@ fn tipping_slows_down_near_the_flow_and_backs_off_from_predicted_misses() {
     assert_eq!(m.stop_reason(), None);
 }
 
+/// The shaking stop counts the material on the lip as on its way (shaking throws it over
+/// in bursts); the tipping stop, whose flow feedback meters it, does not.
+#[test]
+fn the_shaking_stop_counts_what_is_on_the_lip() {
+    let shaking = FlowControl::Shaking {
+        angle: 1.5,
+        amplitude: 0.004,
+        frequency: 4.0,
+        tilt_speed: 0.8,
+    };
+    let on_lip = FlowStatus {
+        poured: 50,
+        flowing: 2,
+        leaving: 3,
+        ..FlowStatus::default()
+    };
+    let mut m = flowing_machine();
+    m.set_flow(shaking);
+    m.advance(DT, on_lip);
+    assert_eq!(m.stop_reason(), Some(FlowStop::TargetReached));
+    let mut m = flowing_machine();
+    m.advance(DT, on_lip);
+    assert_eq!(
+        m.stop_reason(),
+        None,
+        "tipping waits for them to leave the cup"
+    );
+}
+
 #[test]
 fn stops_count_particles_where_they_will_land() {
     // 50 in the receiver and 5 in the air headed into it: the target (55) is reached.
@@ -293,6 +322,7 @@ fn the_plain_stop_counts_only_landed_spill() {
                 spilled,
                 flowing,
                 missing,
+                leaving: 0,
             },
         );
         m

@@ -1,5 +1,9 @@
 //! The robot task: Section V end to end on the simulated robot, the TCP bridge against a
-//! fake robot server (a full episode and each fault), unreachable poses.
+//! fake robot server (a full episode and each fault), unreachable poses; the simulated
+//! robot's pouring pose and stop (`sim_pose`).
+
+#[cfg(feature = "sim")]
+mod sim_pose;
 
 use std::io::{BufRead, BufReader, Write};
 use std::net::TcpListener;
@@ -61,8 +65,9 @@ fn section_five_task_runs_on_the_simulated_robot_with_the_online_loop() {
 fn unreachable_poses_are_rejected_with_the_reason() {
     let mut robot = sim();
     robot.wait_for_operator(1).unwrap();
+    // The lip at the rim's height over the receiver: the tilted cup would hit the rim.
     match robot.move_to(PourPose {
-        height: 0.09,
+        height: 0.0,
         distance: 0.0,
     }) {
         Err(e) => match e.task_error::<RobotError>() {
@@ -407,57 +412,4 @@ fn a_hostile_robot_server_cannot_hold_flood_or_fool_the_client() {
         fault(connect(&addr).unwrap().move_to(pose)),
         Some(RobotError::Protocol { .. })
     ));
-}
-
-/// Regression: the pouring height `SimPr2::move_to` plans (`PourTask::set_pour_height`)
-/// was ignored, the cup always moved at `motion.pour_height`, so the robot's height action
-/// changed nothing.
-#[cfg(feature = "sim")]
-#[test]
-fn the_pour_height_set_for_an_episode_is_where_the_cup_pours() {
-    use nnddp::pour::PourTask;
-    let mut scene = SimPr2Config::robot_scene();
-    scene.material.particles = 40;
-    let lip_z = |height: Option<f64>| {
-        let mut task = PourTask::new(scene.clone()).unwrap();
-        task.reset(1).unwrap();
-        task.execute(&DVector::from_element(1, 0.5)).unwrap();
-        if let Some(h) = height {
-            task.set_pour_height(h).unwrap();
-        }
-        task.execute(&DVector::from_vec(vec![-0.06, 0.0])).unwrap();
-        task.execute(&DVector::zeros(0)).unwrap()[3]
-    };
-    let (low, high) = (lip_z(Some(0.12)), lip_z(Some(0.17)));
-    assert!((high - low - 0.05).abs() < 0.005, "lip at {low} and {high}");
-    assert_eq!(lip_z(None), lip_z(Some(scene.motion.pour_height)));
-}
-
-/// A pose whose cup would end below the table is refused with the reason (the planned
-/// height is in effect since the fix above).
-#[cfg(feature = "sim")]
-#[test]
-fn a_cup_below_the_table_is_unreachable() {
-    let mut robot = sim();
-    robot.wait_for_operator(1).unwrap();
-    let err = robot
-        .move_to(PourPose {
-            height: 0.03,
-            distance: 0.08,
-        })
-        .map(|_| ())
-        .unwrap_err();
-    match err.task_error::<RobotError>() {
-        Some(RobotError::Unreachable { reason }) => assert!(reason.contains("table"), "{reason}"),
-        _ => panic!("{err:?}"),
-    }
-    assert!(
-        robot
-            .move_to(PourPose {
-                height: SafetyBounds::default().height[0],
-                distance: 0.08,
-            })
-            .is_ok(),
-        "the lowest height of the safety bounds is reachable"
-    );
 }

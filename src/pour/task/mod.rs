@@ -119,6 +119,11 @@ impl PourTask {
         Some([p[0] - ep.receiver_start[0], p[1] - ep.receiver_start[1]])
     }
 
+    /// The lip tip of the source cup now (world frame; `None` before the grasp).
+    pub fn lip_position(&self) -> Option<[f64; 3]> {
+        Some(self.episode.as_ref()?.scene.as_ref()?.lip_position())
+    }
+
     /// The configuration.
     pub fn config(&self) -> &PourConfig {
         &self.config
@@ -186,6 +191,7 @@ impl PourTask {
         scene.step();
         let places = scene.classify(&mut ep.entered);
         let missing = scene.predicted_misses(&places);
+        let leaving = scene.leaving(&places);
         let (mut poured, mut spilled, mut in_source, mut bounced) = (0, 0, 0, 0);
         let positions = scene.particle_positions();
         let origin = scene.receiver_position();
@@ -223,6 +229,7 @@ impl PourTask {
             spilled,
             flowing: count as usize,
             missing,
+            leaving,
         };
         let s = &mut ep.summary;
         (s.poured, s.spilled, s.in_source, s.bounced) = (poured, spilled, in_source, bounced);
