@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# Issue 25's arms on seeds 1000+ (RESULTS.md, "Issue 25's runs on test seeds 1000
-# onwards", fixed in 6ceb9ee), one after another, two trials at a time. Re-run it to
+# The arms on seeds 1000+ (RESULTS.md, "The runs on test seeds 1000 onwards", fixed in
+# 6ceb9ee), one after another, two trials at a time. Re-run it to
 # continue after an interruption: finished arms are skipped, trials resume from their logs.
 #   BIN=path/to/pour_study OUT=/path/to/studies lab/results/run_s1000.sh
 # Then archive each finished arm (from the repository's root), e.g.
 #   $BIN --out $OUT/dnn --merge --seed 1000 --episodes 100 --labels DNN \
-#        --commit 6ceb9ee --archive lab/results/archive/s1000/dnn.csv
+#        --archive lab/results/archive/s1000/dnn.csv
 # (with the arm's own flags, e.g. --model lwr) and run `$BIN --report lab/RESULTS.md`.
+# (These arms' archives name their commit by hand: their trials predate the recorded
+# builds of run_s3000.sh.)
 set -u
 BIN=${BIN:-target/release/pour_study}
 OUT=${OUT:-out/s1000}
