@@ -9,6 +9,7 @@
 //! below `min_std · range`, and returns the best sequence ever evaluated.
 
 use nalgebra::DVector;
+use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
@@ -129,12 +130,18 @@ impl Planner for CemPlanner {
         self.config.criterion
     }
 
-    fn plan(&self, chain: &Chain<'_>, request: &PlanRequest) -> Result<Plan> {
+    fn initial_guesses(&self) -> usize {
+        self.config.initial_guesses
+    }
+
+    fn search(
+        &self,
+        chain: &Chain<'_>,
+        request: &PlanRequest,
+        guesses: Vec<Actions>,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<Plan> {
         let c = self.config;
-        let mut rng = request.rng();
-        let Some(guesses) = request.starting_guesses(chain, c.initial_guesses, &mut rng)? else {
-            return Ok(Plan::random(chain, request, self.name()));
-        };
         let n = request.stage;
         let procs = &chain.processes()[n..];
         let mut report = PlanReport::new(self.name(), StopReason::IterationLimit);
@@ -151,7 +158,7 @@ impl Planner for CemPlanner {
         }
         if procs.iter().all(|p| p.bounds.dim() == 0) {
             report.stop = StopReason::NothingToOptimise;
-            return finish(n, best, report).checked();
+            return Ok(finish(n, best, report));
         }
         let ranges: Vec<DVector<f64>> = procs.iter().map(|p| p.bounds.range()).collect();
         let mut mean = best.1.clone();
@@ -166,7 +173,7 @@ impl Planner for CemPlanner {
             // Drawn in order from the request's generator, then evaluated (possibly in
             // parallel) and taken in order: the plan does not depend on the threads.
             let population: Vec<Actions> = (0..c.population)
-                .map(|_| sample(&mean, &std, procs, c.correlation, &mut rng))
+                .map(|_| sample(&mean, &std, procs, c.correlation, &mut *rng))
                 .collect();
             report.evaluations += population.len();
             let values = evaluate_all(chain, request, c.criterion, &population)?;
@@ -191,7 +198,7 @@ impl Planner for CemPlanner {
             }
         }
         report.phases.push(phase);
-        finish(n, best, report).checked()
+        Ok(finish(n, best, report))
     }
 }
 

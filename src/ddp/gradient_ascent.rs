@@ -72,13 +72,17 @@ impl Planner for DdpPlanner {
         self.config.criterion
     }
 
-    fn plan(&self, chain: &Chain<'_>, request: &PlanRequest) -> Result<Plan> {
-        let mut rng = request.rng();
-        let Some(guesses) =
-            request.starting_guesses(chain, self.config.initial_guesses, &mut rng)?
-        else {
-            return Ok(Plan::random(chain, request, self.name()));
-        };
+    fn initial_guesses(&self) -> usize {
+        self.config.initial_guesses
+    }
+
+    fn search(
+        &self,
+        chain: &Chain<'_>,
+        request: &PlanRequest,
+        guesses: Vec<Actions>,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<Plan> {
         Search::new(chain, request, self.config).run(guesses, rng)
     }
 }
@@ -121,7 +125,7 @@ impl<'c, 'a> Search<'c, 'a> {
         Ok((v, r))
     }
 
-    fn run(mut self, guesses: Vec<Actions>, mut rng: Xoshiro256PlusPlus) -> Result<Plan> {
+    fn run(mut self, guesses: Vec<Actions>, rng: &mut Xoshiro256PlusPlus) -> Result<Plan> {
         let n = self.request.stage;
         // The guesses in one batch of model evaluations (`Chain::rollouts`).
         let rollouts = self.chain.rollouts(n, &self.request.state, &guesses)?;
@@ -137,7 +141,7 @@ impl<'c, 'a> Search<'c, 'a> {
         }
         if self.ranges.iter().all(|r| r.is_empty()) {
             self.report.stop = StopReason::NothingToOptimise;
-            return self.finish().checked();
+            return Ok(self.finish());
         }
         evaluated.sort_by(|a, b| b.0.total_cmp(&a.0));
         let references = match self.config.multi_criteria {
@@ -164,7 +168,7 @@ impl<'c, 'a> Search<'c, 'a> {
             };
             if phase > 0 {
                 start = self.best.1.clone();
-                jump(&mut start, &mut rng, &self);
+                jump(&mut start, rng, &self);
             }
             let report = self.phase(start.clone(), kind, references.as_deref())?;
             self.report.stop = if report.converged {
@@ -174,7 +178,7 @@ impl<'c, 'a> Search<'c, 'a> {
             };
             self.report.phases.push(report);
         }
-        self.finish().checked()
+        Ok(self.finish())
     }
 
     fn finish(self) -> Plan {

@@ -32,9 +32,10 @@
 //! search would only fail), or after `max_iterations`.
 
 use nalgebra::{DMatrix, DVector};
+use rand::rngs::Xoshiro256PlusPlus;
 
 use crate::ddp::box_qp::BoxQp;
-use crate::ddp::chain::{Chain, Rollout};
+use crate::ddp::chain::{Actions, Chain, Rollout};
 use crate::ddp::criterion::Criterion;
 use crate::ddp::feedback::Feedback;
 use crate::ddp::forward::stage_input;
@@ -133,12 +134,18 @@ impl Planner for IlqrPlanner {
         Criterion::Sum
     }
 
-    fn plan(&self, chain: &Chain<'_>, request: &PlanRequest) -> Result<Plan> {
+    fn initial_guesses(&self) -> usize {
+        self.config.initial_guesses
+    }
+
+    fn search(
+        &self,
+        chain: &Chain<'_>,
+        request: &PlanRequest,
+        guesses: Vec<Actions>,
+        _rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<Plan> {
         let c = self.config;
-        let mut rng = request.rng();
-        let Some(guesses) = request.starting_guesses(chain, c.initial_guesses, &mut rng)? else {
-            return Ok(Plan::random(chain, request, self.name()));
-        };
         let n = request.stage;
         let mut report = PlanReport::new(self.name(), StopReason::IterationLimit);
         let mut best: Option<(f64, Rollout)> = None;
@@ -154,7 +161,7 @@ impl Planner for IlqrPlanner {
         let (mut value, mut roll) = best.expect("at least one guess");
         if chain.processes()[n..].iter().all(|p| p.bounds.dim() == 0) {
             report.stop = StopReason::NothingToOptimise;
-            return finish(n, value, roll, report).checked();
+            return Ok(finish(n, value, roll, report));
         }
         let mut phase = PhaseReport {
             kind: PhaseKind::Ilqr,
@@ -204,7 +211,7 @@ impl Planner for IlqrPlanner {
         };
         let mut plan = finish(n, value, roll, report);
         plan.feedback = feedback;
-        plan.checked()
+        Ok(plan)
     }
 }
 

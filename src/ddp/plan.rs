@@ -18,12 +18,14 @@ use crate::gaussian::Gaussian;
 /// A planner over a [`Chain`].
 ///
 /// # The planner rules
-/// Every planner of the crate follows them, and a user's planner can with the same public
-/// calls (tests/ddp/rules.rs checks them for every planner, one written outside the crate
-/// among them):
+/// Every planner of the crate follows them, and a user's planner gets them by writing only
+/// its search ([`Planner::search`]) and leaving [`Planner::plan`] as provided
+/// (tests/ddp/rules.rs checks them for every planner, one written outside the crate among
+/// them):
 /// 1. It starts from [`PlanRequest::starting_guesses`]: the request is checked against the
 ///    chain (typed errors for a bad stage, state, guess or reference), the caller's
-///    guesses are clipped to the bounds and topped up with random ones.
+///    guesses are clipped to the bounds and topped up with random ones to
+///    [`Planner::initial_guesses`].
 /// 2. When a model from stage `n` on cannot predict yet, it answers [`Plan::random`]:
 ///    uniform random actions inside the bounds ([`StopReason::ModelsNotReady`]), as the
 ///    paper does for its first episodes.
@@ -32,6 +34,10 @@ use crate::gaussian::Gaussian;
 /// 4. Its actions lie inside the bounds, one per remaining stage; its value is at least the
 ///    best of its starting guesses' values ([`PlanReport::initial_values`]).
 /// 5. It returns through [`Plan::checked`]: never a non-finite plan as `Ok`.
+///
+/// Rules 1, 2, 3 (the generator is handed to the search) and 5 are [`Planner::plan`]'s;
+/// rule 4 is the search's. A planner that combines others (e.g. [`crate::ddp::Refined`])
+/// overrides `plan` instead.
 pub trait Planner {
     /// A short name for reports ("ddp", "cem").
     fn name(&self) -> &'static str;
@@ -39,12 +45,47 @@ pub trait Planner {
     /// The criterion the planner maximises.
     fn criterion(&self) -> Criterion;
 
-    /// Plans actions for stages `request.stage … N−1`.
+    /// How many starting guesses the search wants: the request's, then random ones up to
+    /// this count (default 1).
+    fn initial_guesses(&self) -> usize {
+        1
+    }
+
+    /// The planner's own search over stages `request.stage … N−1` from `guesses` (at least
+    /// one, each inside the bounds), drawing every random choice from `rng`.
+    ///
+    /// # Errors
+    /// Any model or reward error met while searching. The default, for a planner that
+    /// overrides [`Planner::plan`] instead, is [`Error::InvalidState`](crate::Error::InvalidState).
+    fn search(
+        &self,
+        chain: &Chain<'_>,
+        request: &PlanRequest,
+        guesses: Vec<Actions>,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<Plan> {
+        let _ = (chain, request, guesses, rng);
+        Err(crate::Error::state(
+            "planner",
+            format!("{} implements neither `search` nor `plan`", self.name()),
+        ))
+    }
+
+    /// Plans actions for stages `request.stage … N−1` by the planner rules: the starting
+    /// guesses, random actions while the models cannot predict, then [`Planner::search`],
+    /// whose plan is [`Plan::checked`].
     ///
     /// # Errors
     /// A stage beyond the chain, a state or guess of the wrong dimension, non-finite input,
-    /// and any model or reward error met while planning.
-    fn plan(&self, chain: &Chain<'_>, request: &PlanRequest) -> Result<Plan>;
+    /// a non-finite plan, and any model or reward error met while planning.
+    fn plan(&self, chain: &Chain<'_>, request: &PlanRequest) -> Result<Plan> {
+        let mut rng = request.rng();
+        let Some(guesses) = request.starting_guesses(chain, self.initial_guesses(), &mut rng)?
+        else {
+            return Ok(Plan::random(chain, request, self.name()));
+        };
+        self.search(chain, request, guesses, &mut rng)?.checked()
+    }
 }
 
 /// A boxed planner plans as the planner in the box (so that, e.g., [`crate::ddp::Refined`]
@@ -56,6 +97,20 @@ impl<P: Planner + ?Sized> Planner for Box<P> {
 
     fn criterion(&self) -> Criterion {
         (**self).criterion()
+    }
+
+    fn initial_guesses(&self) -> usize {
+        (**self).initial_guesses()
+    }
+
+    fn search(
+        &self,
+        chain: &Chain<'_>,
+        request: &PlanRequest,
+        guesses: Vec<Actions>,
+        rng: &mut Xoshiro256PlusPlus,
+    ) -> Result<Plan> {
+        (**self).search(chain, request, guesses, rng)
     }
 
     fn plan(&self, chain: &Chain<'_>, request: &PlanRequest) -> Result<Plan> {
@@ -123,7 +178,7 @@ impl PlanRequest {
     /// uniform random ones to `count`, drawn from `rng`; `None` when a model from the stage
     /// on cannot predict yet (the planner then answers [`Plan::random`]).
     ///
-    /// Every planner starts here (the rules of [`Planner`]).
+    /// Every planner starts here ([`Planner::plan`], the rules of [`Planner`]).
     ///
     /// # Errors
     /// A stage beyond the chain, a state, guess or reference of the wrong dimension, or a

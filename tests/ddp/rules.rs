@@ -4,12 +4,14 @@
 use nalgebra::{DVector, dvector};
 use nnddp::analytic::{FnModel, LinearModel};
 use nnddp::ddp::{
-    CemConfig, CemPlanner, Chain, Criterion, DdpConfig, DdpPlanner, IlqrConfig, IlqrPlanner,
-    PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, Process, Refined, StopReason,
+    Actions, CemConfig, CemPlanner, Chain, Criterion, DdpConfig, DdpPlanner, IlqrConfig,
+    IlqrPlanner, PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, Process, Refined,
+    StopReason,
 };
 use nnddp::lwr::{Lwr, LwrParams};
 use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use nnddp::{Error, Gaussian, ProcessModel};
+use rand::rngs::Xoshiro256PlusPlus;
 
 use super::chain::{bounds, chain, nn_models, rewards};
 
@@ -28,11 +30,20 @@ impl Planner for RandomSearch {
         Criterion::Sum
     }
 
-    fn plan(&self, chain: &Chain<'_>, request: &PlanRequest) -> nnddp::Result<Plan> {
-        let mut rng = request.rng();
-        let Some(candidates) = request.starting_guesses(chain, self.samples, &mut rng)? else {
-            return Ok(Plan::random(chain, request, self.name()));
-        };
+    fn initial_guesses(&self) -> usize {
+        self.samples
+    }
+
+    // Only the search: `Planner::plan` as provided checks the request, tops the guesses
+    // up with random ones, answers random actions while the models cannot predict and
+    // checks the plan (the rules).
+    fn search(
+        &self,
+        chain: &Chain<'_>,
+        request: &PlanRequest,
+        candidates: Vec<Actions>,
+        _rng: &mut Xoshiro256PlusPlus,
+    ) -> nnddp::Result<Plan> {
         let mut report = PlanReport::new(self.name(), StopReason::IterationLimit);
         let mut best = (f64::NEG_INFINITY, candidates[0].clone());
         for a in &candidates {
@@ -50,14 +61,13 @@ impl Planner for RandomSearch {
             values: vec![best.0],
             converged: false,
         });
-        Plan {
+        Ok(Plan {
             stage: request.stage,
             actions: best.1,
             value: Some(best.0),
             report,
             feedback: None,
-        }
-        .checked()
+        })
     }
 }
 
