@@ -40,7 +40,8 @@ use crate::task::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use crate::task::{DecomposedTask, check_action};
 
 /// A pouring pose: the lip's height above the receiver's rim and its horizontal distance
-/// from the receiver's centre (metres).
+/// from the receiver's centre (metres), with the cup tilted for the flow control (where the
+/// material leaves it).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PourPose {
     /// Height of the lip above the rim.
