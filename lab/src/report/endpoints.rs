@@ -166,17 +166,7 @@ pub fn endpoint_table(tests: &[EndpointTest], pairing: Pairing) -> String {
             ),
             TestKind::NonInferiority => (format!("non-inferiority ({})", x.margin), "–".into()),
         };
-        let verdict = match x.verdict {
-            Verdict::FirstBetter => format!("{} better", x.a),
-            Verdict::SecondBetter => format!("{} better", x.b),
-            Verdict::Equivalent => "equivalent".into(),
-            Verdict::NotInferior => format!("{} not inferior", x.a),
-            Verdict::Inconclusive => "inconclusive".into(),
-        };
-        let verdict = match pairing {
-            Pairing::All => verdict,
-            Pairing::ExcludingStuck => format!("(sensitivity) {verdict}"),
-        };
+        let verdict = x.verdict.text(&x.a, &x.b, pairing);
         let _ = writeln!(
             t,
             "| {} − {} | {} | {} | {} ({}, {}) | {test} | {} | {} | {tost} | {verdict} |",

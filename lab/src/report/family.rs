@@ -31,6 +31,23 @@ pub enum Verdict {
     Inconclusive,
 }
 
+impl Verdict {
+    /// The verdict in a table for the comparison `a − b`; a sensitivity analysis says so.
+    pub fn text(self, a: &str, b: &str, pairing: Pairing) -> String {
+        let verdict = match self {
+            Verdict::FirstBetter => format!("{a} better"),
+            Verdict::SecondBetter => format!("{b} better"),
+            Verdict::Equivalent => "equivalent".into(),
+            Verdict::NotInferior => format!("{a} not inferior"),
+            Verdict::Inconclusive => "inconclusive".into(),
+        };
+        match pairing {
+            Pairing::All => verdict,
+            Pairing::ExcludingStuck => format!("(sensitivity) {verdict}"),
+        }
+    }
+}
+
 /// One test of a family.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FamilyTest {
@@ -149,17 +166,7 @@ pub fn family_table(tests: &[FamilyTest], spec: &ReportSpec, pairing: Pairing) -
             Endpoint::Return => ("return", spec.return_margin),
             Endpoint::Failures => (spec.failure_label, spec.failure_margin),
         };
-        let verdict = match x.verdict {
-            Verdict::FirstBetter => format!("{} better", x.a),
-            Verdict::SecondBetter => format!("{} better", x.b),
-            Verdict::Equivalent => "equivalent".into(),
-            Verdict::NotInferior => format!("{} not inferior", x.a),
-            Verdict::Inconclusive => "inconclusive".into(),
-        };
-        let verdict = match pairing {
-            Pairing::All => verdict,
-            Pairing::ExcludingStuck => format!("(sensitivity) {verdict}"),
-        };
+        let verdict = x.verdict.text(&x.a, &x.b, pairing);
         let _ = writeln!(
             t,
             "| {} − {} | {endpoint} | {} | {} ({}, {}) | {} | {} | {} | {} | {} (±{margin}) | {verdict} |",
