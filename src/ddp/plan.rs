@@ -35,8 +35,9 @@ use crate::gaussian::Gaussian;
 ///    best of its starting guesses' values ([`PlanReport::initial_values`]).
 /// 5. It returns through [`Plan::checked`]: never a non-finite plan as `Ok`.
 ///
-/// Rules 1, 2, 3 (the generator is handed to the search) and 5 are [`Planner::plan`]'s;
-/// rule 4 is the search's. A planner that combines others (e.g. [`crate::ddp::Refined`])
+/// Rules 1, 2, 3 (the generator is handed to the search) and 5 are [`Planner::plan`]'s, and
+/// so is the first half of rule 4: a search whose plan leaves the bounds gets an error, not
+/// a plan. The second half (no worse than the guesses) is the search's. A planner that combines others (e.g. [`crate::ddp::Refined`])
 /// overrides `plan` instead.
 pub trait Planner {
     /// A short name for reports ("ddp", "cem").
@@ -73,7 +74,7 @@ pub trait Planner {
 
     /// Plans actions for stages `request.stage … N−1` by the planner rules: the starting
     /// guesses, random actions while the models cannot predict, then [`Planner::search`],
-    /// whose plan is [`Plan::checked`].
+    /// whose plan is [`Plan::checked_for`] the chain.
     ///
     /// # Errors
     /// A stage beyond the chain, a state or guess of the wrong dimension, non-finite input,
@@ -84,7 +85,8 @@ pub trait Planner {
         else {
             return Ok(Plan::random(chain, request, self.name()));
         };
-        self.search(chain, request, guesses, &mut rng)?.checked()
+        self.search(chain, request, guesses, &mut rng)?
+            .checked_for(chain, request.stage)
     }
 }
 
@@ -256,6 +258,35 @@ impl Plan {
             actions.chain(self.value.iter()),
         )?;
         Ok(self)
+    }
+
+    /// [`Self::checked`], and the plan fits `chain` from `stage`: it starts there, has one
+    /// action per remaining stage, each of its stage's dimension and inside its bounds.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`](crate::Error::NonFinite) as [`Self::checked`];
+    /// [`Error::DimensionMismatch`](crate::Error::DimensionMismatch) for a wrong count or
+    /// dimension; [`Error::InvalidParameter`](crate::Error::InvalidParameter) for a wrong
+    /// stage or an action outside its bounds.
+    pub fn checked_for(self, chain: &Chain<'_>, stage: usize) -> crate::Result<Plan> {
+        if self.stage != stage {
+            return Err(crate::Error::invalid(
+                "plan",
+                format!("starts at stage {}, asked for stage {stage}", self.stage),
+            ));
+        }
+        let processes = chain.processes().get(stage..).unwrap_or_default();
+        check_dim("actions in a plan", processes.len(), self.actions.len())?;
+        for (k, (a, p)) in self.actions.iter().zip(processes).enumerate() {
+            check_dim("planned action", p.bounds.dim(), a.len())?;
+            if !p.bounds.contains(a) && a.iter().all(|v| v.is_finite()) {
+                return Err(crate::Error::invalid(
+                    "plan",
+                    format!("the action of stage {} leaves its bounds", stage + k),
+                ));
+            }
+        }
+        self.checked()
     }
 
     /// The action to execute now, `a_n`.

@@ -289,3 +289,72 @@ fn a_chain_that_overflows_everywhere_is_an_error() {
         );
     }
 }
+
+/// A search that breaks rule 4's bounds, or answers the wrong number of actions: the
+/// provided `Planner::plan` turns its plan into a typed error, so no planner's search can
+/// hand an out-of-bounds plan to the learner.
+struct Reckless {
+    push: f64,
+    drop_last: bool,
+}
+
+impl Planner for Reckless {
+    fn name(&self) -> &'static str {
+        "reckless"
+    }
+
+    fn criterion(&self) -> Criterion {
+        Criterion::Sum
+    }
+
+    fn search(
+        &self,
+        _chain: &Chain<'_>,
+        request: &PlanRequest,
+        mut guesses: Vec<Actions>,
+        _rng: &mut Xoshiro256PlusPlus,
+    ) -> nnddp::Result<Plan> {
+        let mut actions = guesses.swap_remove(0);
+        actions[0][0] += self.push;
+        if self.drop_last {
+            actions.pop();
+        }
+        Ok(Plan {
+            stage: request.stage,
+            actions,
+            value: Some(0.0),
+            report: PlanReport::new(self.name(), StopReason::IterationLimit),
+            feedback: None,
+        })
+    }
+}
+
+#[test]
+fn a_search_that_leaves_the_bounds_is_an_error() {
+    let models = nn_models(5);
+    let b = bounds();
+    let (q, c) = rewards();
+    let chain = chain(&models, &b, &q, &c);
+    let x = Gaussian::point(DVector::from_element(chain.state_dim(0).unwrap(), 0.1)).unwrap();
+    let request = PlanRequest::new(0, x).with_seed(3);
+    let plan = |push, drop_last| Reckless { push, drop_last }.plan(&chain, &request);
+    assert!(plan(0.0, false).is_ok());
+    match plan(5.0, false) {
+        Err(Error::InvalidParameter { name, reason }) => {
+            assert_eq!(name, "plan");
+            assert!(
+                reason.contains("stage 0") && reason.contains("bounds"),
+                "{reason}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(
+        plan(0.0, true),
+        Err(Error::DimensionMismatch { .. })
+    ));
+    assert!(matches!(
+        plan(f64::NAN, false),
+        Err(Error::NonFinite { .. })
+    ));
+}
