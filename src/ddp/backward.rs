@@ -18,6 +18,7 @@ use nalgebra::DVector;
 use crate::ddp::chain::{Actions, Chain, Rollout};
 use crate::ddp::criterion::Criterion;
 use crate::ddp::forward::stage_input;
+use crate::ddp::pull::Pull;
 use crate::error::Result;
 use crate::gaussian::Gaussian;
 
@@ -36,11 +37,14 @@ impl Chain<'_> {
         n: usize,
         x: &Gaussian,
         actions: &[DVector<f64>],
-        pull: Option<(f64, &[DVector<f64>])>,
+        pull: Option<&Pull<'_>>,
         step: f64,
     ) -> Result<(Actions, usize)> {
         crate::check::positive("difference step", step)?;
         self.check_request(n, x, actions)?;
+        if let Some(pull) = pull {
+            pull.check_start(n)?;
+        }
         let mut a = actions.to_vec();
         let mut passes = 0;
         let mut grads = Vec::with_capacity(a.len());
@@ -56,7 +60,7 @@ impl Chain<'_> {
                 let at = |v: f64, a: &mut Actions| -> Result<f64> {
                     a[k][i] = v;
                     let r = self.propagate(n, x, a, false, None)?;
-                    Ok(self.pulled_value(criterion, &r, pull))
+                    self.pulled_value(criterion, &r, pull)
                 };
                 let plus = at(centre + h, &mut a)?;
                 let minus = at(centre - h, &mut a)?;
@@ -70,7 +74,7 @@ impl Chain<'_> {
     }
 
     /// The gradient of `criterion − w Σ_k ‖μ_k − r_k‖²` w.r.t. every action of a rollout made
-    /// with Jacobians; `pull = Some((w, r))` with `r` the reference means of states `n+1 … N`.
+    /// with Jacobians, with a [`Pull`] toward reference means of states `n+1 … N`.
     /// A stage reward on `[x_k; a_k]` adds its gradient's action part to `∂J/∂a_k` and its
     /// state part to `λ_k`.
     ///
@@ -80,7 +84,7 @@ impl Chain<'_> {
         &self,
         criterion: Criterion,
         rollout: &Rollout,
-        pull: Option<(f64, &[DVector<f64>])>,
+        pull: Option<&Pull<'_>>,
     ) -> Result<Actions> {
         let steps = self.check_rollout(rollout, true, pull)?;
         let n = rollout.start;
@@ -94,8 +98,8 @@ impl Chain<'_> {
                 Some(r) => criterion.stage_gradient(r, state, rollout.rewards[i].as_ref())?,
                 None => DVector::zeros(state.dim()),
             };
-            if let Some((w, refs)) = pull {
-                dk -= (state.mean() - &refs[i]) * (2.0 * w);
+            if let Some(pull) = pull {
+                dk -= (state.mean() - &pull.references()[i]) * (2.0 * pull.weight());
             }
             if let Some(c) = carry.take() {
                 dk += c;

@@ -296,25 +296,21 @@ impl<'a> Chain<'a> {
             .sum()
     }
 
-    /// `criterion − w Σ_k ‖μ_k − r_k‖²` of a rollout, with `pull = Some((w, r))` and `r` the
-    /// reference means of states `n+1 … N`; the plain criterion without a pull.
+    /// `criterion − w Σ_k ‖μ_k − r_k‖²` of a rollout with a [`Pull`](crate::ddp::Pull);
+    /// the plain criterion without one.
+    ///
+    /// # Errors
+    /// A pull made for another stage than the rollout's.
     pub fn pulled_value(
         &self,
         criterion: Criterion,
         rollout: &Rollout,
-        pull: Option<(f64, &[DVector<f64>])>,
-    ) -> f64 {
+        pull: Option<&crate::ddp::Pull<'_>>,
+    ) -> crate::error::Result<f64> {
         let value = self.value(criterion, rollout);
         match pull {
-            Some((w, refs)) => {
-                let d: f64 = rollout.states[1..]
-                    .iter()
-                    .zip(refs)
-                    .map(|(s, r)| (s.mean() - r).norm_squared())
-                    .sum();
-                value - w * d
-            }
-            None => value,
+            Some(pull) => Ok(value - pull.penalty(rollout)?),
+            None => Ok(value),
         }
     }
 }

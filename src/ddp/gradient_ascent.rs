@@ -29,6 +29,7 @@ use crate::ddp::gradient_ascent_config::{DdpConfig, Differentiation, MultiCriter
 use crate::ddp::plan::{
     PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason,
 };
+use crate::ddp::pull::Pull;
 use crate::ddp::reference::{means_after_start, random_states, select_references};
 use crate::error::Result;
 
@@ -243,22 +244,10 @@ impl<'c, 'a> Search<'c, 'a> {
         Ok(refs.states)
     }
 
-    /// The pull of an ideal phase, `None` in true phases.
-    fn pull<'r>(
-        &self,
-        kind: PhaseKind,
-        refs: Option<&'r [DVector<f64>]>,
-    ) -> Option<(f64, &'r [DVector<f64>])> {
-        match (kind, refs, self.config.multi_criteria) {
-            (PhaseKind::Ideal, Some(refs), Some(m)) => Some((m.pull_weight, refs)),
-            _ => None,
-        }
-    }
-
     /// Phase objective: the true criterion, minus the pull in ideal phases.
-    fn objective(&self, kind: PhaseKind, r: &Rollout, refs: Option<&[DVector<f64>]>) -> f64 {
-        self.chain
-            .pulled_value(self.config.criterion, r, self.pull(kind, refs))
+    fn objective(&self, kind: PhaseKind, r: &Rollout, pull: Option<&Pull<'_>>) -> Result<f64> {
+        let pull = pull.filter(|_| kind == PhaseKind::Ideal);
+        self.chain.pulled_value(self.config.criterion, r, pull)
     }
 
     /// The gradient of the criterion with an optional pull, by the configured mode.
@@ -266,7 +255,7 @@ impl<'c, 'a> Search<'c, 'a> {
         &mut self,
         a: &Actions,
         roll: &Rollout,
-        pull: Option<(f64, &[DVector<f64>])>,
+        pull: Option<&Pull<'_>>,
     ) -> Result<Actions> {
         let criterion = self.config.criterion;
         match self.differentiation() {
@@ -306,7 +295,13 @@ impl<'c, 'a> Search<'c, 'a> {
     ) -> Result<PhaseReport> {
         let mut a = start;
         let (mut value, mut roll) = self.rollout(&a, self.needs_jacobians())?;
-        let mut objective = self.objective(kind, &roll, refs);
+        let pull = match (refs, self.config.multi_criteria) {
+            (Some(refs), Some(m)) => {
+                Some(self.chain.pull(self.request.stage, m.pull_weight, refs)?)
+            }
+            _ => None,
+        };
+        let mut objective = self.objective(kind, &roll, pull.as_ref())?;
         let mut report = PhaseReport {
             kind,
             values: vec![value],
@@ -316,19 +311,19 @@ impl<'c, 'a> Search<'c, 'a> {
             StepRule::Normalized { size } => size,
             StepRule::LineSearch { initial, .. } => initial,
         };
-        let pull = self.config.multi_criteria.map(|m| m.pull_weight);
         for _ in 0..self.config.max_iterations {
             self.report.iterations += 1;
             let mut directions = vec![self.gradient(&a, &roll, None)?];
-            if let (Some(refs), Some(w)) = (refs, pull) {
-                directions.push(self.gradient(&a, &roll, Some((w, refs)))?);
+            if let Some(pull) = &pull {
+                directions.push(self.gradient(&a, &roll, Some(pull))?);
                 if kind == PhaseKind::Ideal {
                     directions.swap(0, 1);
                 }
             }
             let mut best: Option<(f64, Actions, f64)> = None;
             for d in &directions {
-                let candidate = self.try_direction(&a, d, length, objective, kind, refs)?;
+                let candidate =
+                    self.try_direction(&a, d, length, objective, kind, pull.as_ref())?;
                 if let Some(c) = candidate.filter(|c| best.as_ref().is_none_or(|b| c.0 > b.0)) {
                     best = Some(c);
                 }
@@ -338,7 +333,7 @@ impl<'c, 'a> Search<'c, 'a> {
                     let gain = obj - objective;
                     a = cand;
                     (value, roll) = self.rollout(&a, self.needs_jacobians())?;
-                    objective = self.objective(kind, &roll, refs);
+                    objective = self.objective(kind, &roll, pull.as_ref())?;
                     report.values.push(value);
                     if let StepRule::LineSearch { initial, .. } = self.config.step {
                         length = (2.0 * len).min(initial);
@@ -368,7 +363,7 @@ impl<'c, 'a> Search<'c, 'a> {
         length: f64,
         objective: f64,
         kind: PhaseKind,
-        refs: Option<&[DVector<f64>]>,
+        pull: Option<&Pull<'_>>,
     ) -> Result<Option<(f64, Actions, f64)>> {
         let Some((u, norm)) = self.scaled_direction(a, direction) else {
             return Ok(None);
@@ -384,7 +379,7 @@ impl<'c, 'a> Search<'c, 'a> {
         for _ in 0..tries {
             let cand = self.step(a, &u, len / norm);
             let (_, r) = self.rollout(&cand, false)?;
-            let obj = self.objective(kind, &r, refs);
+            let obj = self.objective(kind, &r, pull)?;
             if obj > objective + armijo * len {
                 return Ok(Some((obj, cand, len)));
             }

@@ -61,6 +61,7 @@ mod ilqr;
 mod ilqr_config;
 mod plan;
 mod planner_config;
+mod pull;
 mod reference;
 mod refine;
 mod rollout_check;
@@ -76,4 +77,5 @@ pub use gradient_ascent_config::{DdpConfig, GradientMode, MultiCriteria, StepRul
 pub use ilqr::{IlqrConfig, IlqrPlanner};
 pub use plan::{PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, StopReason};
 pub use planner_config::PlannerConfig;
+pub use pull::Pull;
 pub use refine::Refined;

@@ -61,7 +61,7 @@ impl Chain<'_> {
         &self,
         rollout: &Rollout,
         jacobians: bool,
-        pull: Option<(f64, &[DVector<f64>])>,
+        pull: Option<&crate::ddp::Pull<'_>>,
     ) -> Result<usize> {
         let start = rollout
             .states
@@ -103,19 +103,8 @@ impl Chain<'_> {
                 check_finite(&what, j.iter())?;
             }
         }
-        if let Some((w, refs)) = pull {
-            if !(w.is_finite() && w >= 0.0) {
-                return Err(Error::invalid(
-                    "pull weight",
-                    format!("{w}: must be finite and ≥ 0"),
-                ));
-            }
-            check_dim("reference states", steps, refs.len())?;
-            for (i, r) in refs.iter().enumerate() {
-                let what = format!("reference state {}", n + 1 + i);
-                check_dim(&what, self.state_dims()[n + 1 + i], r.len())?;
-                check_finite(&what, r.iter())?;
-            }
+        if let Some(pull) = pull {
+            pull.check_start(n)?;
         }
         Ok(steps)
     }

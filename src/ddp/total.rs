@@ -41,7 +41,7 @@ impl Chain<'_> {
 
     /// The total derivative of `criterion − w Σ_k ‖μ_k − r_k‖²` w.r.t. every action of a
     /// rollout (with or without Jacobians), covariance paths included (module docs);
-    /// `pull = Some((w, r))` with `r` the reference means of states `n+1 … N`.
+    /// with a [`Pull`](crate::ddp::Pull) toward reference means of states `n+1 … N`.
     ///
     /// ```
     /// use nalgebra::{dmatrix, dvector};
@@ -77,7 +77,7 @@ impl Chain<'_> {
         &self,
         criterion: Criterion,
         rollout: &Rollout,
-        pull: Option<(f64, &[DVector<f64>])>,
+        pull: Option<&crate::ddp::Pull<'_>>,
     ) -> Result<Actions> {
         let steps = self.check_rollout(rollout, false, pull)?;
         let n = rollout.start;
@@ -95,8 +95,8 @@ impl Chain<'_> {
             if let Some(r) = self.reward(p + 1) {
                 add_term(&mut seed, criterion, r, state, rollout.rewards[i].as_ref())?;
             }
-            if let Some((w, refs)) = pull {
-                seed.mean -= (state.mean() - &refs[i]) * (2.0 * w);
+            if let Some(pull) = pull {
+                seed.mean -= (state.mean() - &pull.references()[i]) * (2.0 * pull.weight());
             }
             if self.mean_propagation() {
                 seed.cov.fill(0.0);

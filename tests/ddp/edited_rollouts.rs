@@ -1,11 +1,11 @@
 //! What used to be edited into a rollout through its public fields (its parts are
-//! read-only now) is refused where the rollout is made, and bad pulls get typed errors
-//! from both gradients instead of a panic or an all-NaN `Ok` (one regression test per
-//! case found from outside the crate).
+//! read-only now) is refused where the rollout is made, and bad pulls (which reached the
+//! gradients as a weight and a slice) are refused where a `Pull` is made, instead of a
+//! panic or an all-NaN `Ok` (one regression test per case found from outside the crate).
 
 use nalgebra::{DVector, dvector};
 use nnddp::Error;
-use nnddp::ddp::{Chain, Criterion, Rollout};
+use nnddp::ddp::Criterion;
 
 use crate::ddp::adjoint::trained_nn;
 use crate::ddp::chain::{STATE_DIMS, bounds, chain, rewards};
@@ -14,17 +14,6 @@ fn references() -> Vec<DVector<f64>> {
     (1..=3)
         .map(|k| DVector::from_element(STATE_DIMS[k], 0.1))
         .collect()
-}
-
-/// Both gradients of `rollout` with `pull`: each must be a typed error.
-fn both_refuse(
-    chain: &Chain<'_>,
-    rollout: &Rollout,
-    pull: Option<(f64, &[DVector<f64>])>,
-) -> Vec<Error> {
-    let mean_path = chain.gradient(Criterion::Sum, rollout, pull);
-    let total = chain.total_gradient(Criterion::Sum, rollout, pull);
-    vec![mean_path.unwrap_err(), total.unwrap_err()]
 }
 
 #[test]
@@ -37,12 +26,26 @@ fn edited_rollouts_and_bad_pulls_are_refused_by_both_gradients() {
     let actions = vec![dvector![0.3], dvector![], dvector![-0.1, 0.8]];
     let good = chain.rollout(0, &x0, &actions, true).unwrap();
     let refs = references();
+    let pull = chain.pull(0, 0.3, &refs).unwrap();
+    chain.gradient(Criterion::Sum, &good, Some(&pull)).unwrap();
     chain
-        .gradient(Criterion::Sum, &good, Some((0.3, &refs)))
+        .total_gradient(Criterion::Sum, &good, Some(&pull))
         .unwrap();
-    chain
-        .total_gradient(Criterion::Sum, &good, Some((0.3, &refs)))
-        .unwrap();
+    // A pull made for another stage is refused by the value and both gradients.
+    let late = chain.pull(1, 0.3, &refs[1..]).unwrap();
+    assert!(chain.gradient(Criterion::Sum, &good, Some(&late)).is_err());
+    assert!(
+        chain
+            .total_gradient(Criterion::Sum, &good, Some(&late))
+            .is_err()
+    );
+    assert!(
+        chain
+            .pulled_value(Criterion::Sum, &good, Some(&late))
+            .is_err()
+    );
+    let d = chain.differenced_gradient(Criterion::Sum, 0, &x0, &actions, Some(&late), 1e-4);
+    assert!(d.is_err());
 
     // A rollout's parts are read-only: what used to be edited into one (a NaN action
     // that panicked in the adjoint, an action outside its bounds whose gradient was taken
@@ -64,26 +67,24 @@ fn edited_rollouts_and_bad_pulls_are_refused_by_both_gradients() {
         chain.gradient(Criterion::Sum, &short, None).unwrap_err(),
         Error::DimensionMismatch { .. }
     ));
-    // Too few references, a reference of the wrong length, a NaN reference or weight.
+    // Too few references, a reference of the wrong length, a NaN reference or weight, a
+    // stage beyond the chain: no pull is made.
     let few = &refs[..2];
-    for e in both_refuse(&chain, &good, Some((0.3, few))) {
-        assert!(matches!(e, Error::DimensionMismatch { .. }), "{e}");
-    }
+    let e = chain.pull(0, 0.3, few).unwrap_err();
+    assert!(matches!(e, Error::DimensionMismatch { .. }), "{e}");
     let mut wrong = refs.clone();
     wrong[1] = dvector![0.1];
-    for e in both_refuse(&chain, &good, Some((0.3, &wrong))) {
-        assert!(matches!(e, Error::DimensionMismatch { .. }), "{e}");
-    }
+    let e = chain.pull(0, 0.3, &wrong).unwrap_err();
+    assert!(matches!(e, Error::DimensionMismatch { .. }), "{e}");
     let mut nan_ref = refs.clone();
     nan_ref[0][0] = f64::NAN;
-    for e in both_refuse(&chain, &good, Some((0.3, &nan_ref))) {
-        assert!(matches!(e, Error::NonFinite { .. }), "{e}");
-    }
+    let e = chain.pull(0, 0.3, &nan_ref).unwrap_err();
+    assert!(matches!(e, Error::NonFinite { .. }), "{e}");
     for w in [f64::NAN, -1.0, f64::INFINITY] {
-        for e in both_refuse(&chain, &good, Some((w, &refs))) {
-            assert!(e.to_string().contains("pull weight"), "{e}");
-        }
+        let e = chain.pull(0, w, &refs).unwrap_err();
+        assert!(e.to_string().contains("pull weight"), "{e}");
     }
+    assert!(chain.pull(3, 0.3, &[]).is_err());
 }
 
 #[test]

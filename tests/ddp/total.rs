@@ -71,7 +71,8 @@ fn check(chain: &Chain<'_>, tolerance: f64) -> f64 {
             let refs: Vec<DVector<f64>> = (n + 1..=3)
                 .map(|k| DVector::from_element(STATE_DIMS[k], 0.1))
                 .collect();
-            for pull in [None, Some((0.3, refs.as_slice()))] {
+            let pulled = chain.pull(n, 0.3, &refs).unwrap();
+            for pull in [None, Some(&pulled)] {
                 let roll = chain.rollout(n, &x, &a, false).unwrap();
                 let got = chain.total_gradient(criterion, &roll, pull).unwrap();
                 let (want, _) = chain

@@ -143,7 +143,10 @@ fn rollouts_of_any_actions_and_their_gradients_are_typed_errors_or_finite() {
             let Ok(r) = chain.rollout(start, &x, &drawn[start.min(3)..], true) else {
                 return Ok(());
             };
-            for pull in [None, Some((weight, refs.as_slice()))] {
+            // A pull is checked where it is made; a drawn one that passes reaches both
+            // gradients.
+            let pulled = chain.pull(start.min(3), weight, &refs).ok();
+            for pull in [None, pulled.as_ref()] {
                 let grads = [
                     chain.gradient(Criterion::Sum, &r, pull),
                     chain.total_gradient(Criterion::Ucb { kappa: 1.0 }, &r, pull),
