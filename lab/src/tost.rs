@@ -60,12 +60,16 @@ pub struct Equivalence {
     pub p: f64,
 }
 
-/// The paired TOST of `a` against `b` within `±margin` (module docs).
-///
-/// # Errors
-/// Fewer than 2 pairs, different lengths, non-finite values, a margin that is not a
-/// positive number.
-pub fn paired_tost(a: &[f64], b: &[f64], margin: f64) -> Result<Equivalence> {
+/// The paired differences' count, mean, standard error and `t` distribution (`n − 1`
+/// degrees of freedom), after the checks both tests share.
+struct PairedMoments {
+    n: usize,
+    mean: f64,
+    se: f64,
+    t: StudentsT,
+}
+
+fn paired_moments(a: &[f64], b: &[f64], margin: f64) -> Result<PairedMoments> {
     if a.len() != b.len() || a.len() < 2 {
         return Err(Error::invalid(
             "paired values",
@@ -82,9 +86,23 @@ pub fn paired_tost(a: &[f64], b: &[f64], margin: f64) -> Result<Equivalence> {
     let n = d.len() as f64;
     let mean = d.iter().sum::<f64>() / n;
     let sd = (d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-    let se = sd / n.sqrt();
     let t = StudentsT::new(0.0, 1.0, n - 1.0)
         .map_err(|e| Error::invalid("degrees of freedom", e.to_string()))?;
+    Ok(PairedMoments {
+        n: d.len(),
+        mean,
+        se: sd / n.sqrt(),
+        t,
+    })
+}
+
+/// The paired TOST of `a` against `b` within `±margin` (module docs).
+///
+/// # Errors
+/// Fewer than 2 pairs, different lengths, non-finite values, a margin that is not a
+/// positive number.
+pub fn paired_tost(a: &[f64], b: &[f64], margin: f64) -> Result<Equivalence> {
+    let PairedMoments { n, mean, se, t } = paired_moments(a, b, margin)?;
     let (p, ci90) = if se > 0.0 {
         let p1 = t.sf((mean + margin) / se);
         let p2 = t.cdf((mean - margin) / se);
@@ -95,7 +113,7 @@ pub fn paired_tost(a: &[f64], b: &[f64], margin: f64) -> Result<Equivalence> {
         (if mean.abs() < margin { 0.0 } else { 1.0 }, (mean, mean))
     };
     Ok(Equivalence {
-        n: d.len(),
+        n,
         margin,
         mean_difference: mean,
         ci90,
@@ -124,23 +142,16 @@ pub struct NonInferiority {
 /// # Errors
 /// As [`paired_tost`].
 pub fn paired_non_inferiority(a: &[f64], b: &[f64], margin: f64) -> Result<NonInferiority> {
-    let both = paired_tost(a, b, margin)?;
-    let n = both.n as f64;
-    let se = (both.ci90.1 - both.ci90.0) / 2.0;
+    let PairedMoments { n, mean, se, t } = paired_moments(a, b, margin)?;
     let (p, lower95) = if se > 0.0 {
-        let t = StudentsT::new(0.0, 1.0, n - 1.0)
-            .map_err(|e| Error::invalid("degrees of freedom", e.to_string()))?;
-        // ci90's half-width is q₀.₉₅ · se, which is also the one-sided 95 % bound's.
-        let se = se / t.inverse_cdf(0.95);
-        (t.sf((both.mean_difference + margin) / se), both.ci90.0)
+        (t.sf((mean + margin) / se), mean - t.inverse_cdf(0.95) * se)
     } else {
-        let sure = both.mean_difference > -margin;
-        (if sure { 0.0 } else { 1.0 }, both.mean_difference)
+        (if mean > -margin { 0.0 } else { 1.0 }, mean)
     };
     Ok(NonInferiority {
-        n: both.n,
+        n,
         margin,
-        mean_difference: both.mean_difference,
+        mean_difference: mean,
         lower95,
         p,
     })
