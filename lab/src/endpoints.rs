@@ -95,9 +95,25 @@ impl Endpoint {
     /// # Errors
     /// No shared trials, or one too short.
     pub fn paired(&self, a: &ArmArchive, b: &ArmArchive) -> Result<(Vec<f64>, Vec<f64>)> {
+        self.paired_where(a, b, |_, _| Ok(true))
+    }
+
+    /// [`Self::paired`] on the shared trials that `keep` accepts.
+    ///
+    /// # Errors
+    /// No such trials, a trial too short, or `keep`'s error.
+    pub fn paired_where(
+        &self,
+        a: &ArmArchive,
+        b: &ArmArchive,
+        keep: impl Fn(&ArchivedTrial, &ArchivedTrial) -> Result<bool>,
+    ) -> Result<(Vec<f64>, Vec<f64>)> {
         let mut pairs = (Vec::new(), Vec::new());
         for ta in &a.trials {
-            if let Some(tb) = b.trials.iter().find(|t| t.number == ta.number) {
+            let Some(tb) = b.trials.iter().find(|t| t.number == ta.number) else {
+                continue;
+            };
+            if keep(ta, tb)? {
                 pairs.0.push(self.of_trial(ta)?);
                 pairs.1.push(self.of_trial(tb)?);
             }
@@ -105,7 +121,10 @@ impl Endpoint {
         if pairs.0.is_empty() {
             return Err(Error::invalid(
                 "archived arms",
-                format!("{} and {} share no trial", a.meta.label, b.meta.label),
+                format!(
+                    "{} and {} share no trial to pair",
+                    a.meta.label, b.meta.label
+                ),
             ));
         }
         Ok(pairs)

@@ -75,19 +75,10 @@ fn paired(
     b: &ArmArchive,
     pairing: Pairing,
 ) -> Result<(Vec<f64>, Vec<f64>)> {
-    let mut values = (Vec::new(), Vec::new());
-    for ta in &a.trials {
-        let Some(tb) = b.trials.iter().find(|t| t.number == ta.number) else {
-            continue;
-        };
-        let stuck = AT_OPTIMUM.of_trial(ta)? == 0.0 || AT_OPTIMUM.of_trial(tb)? == 0.0;
-        if pairing == Pairing::ExcludingStuck && stuck {
-            continue;
-        }
-        values.0.push(endpoint.of_trial(ta)?);
-        values.1.push(endpoint.of_trial(tb)?);
-    }
-    Ok(values)
+    endpoint.paired_where(a, b, |ta, tb| {
+        let both_at_optimum = AT_OPTIMUM.of_trial(ta)? == 1.0 && AT_OPTIMUM.of_trial(tb)? == 1.0;
+        Ok(pairing == Pairing::All || both_at_optimum)
+    })
 }
 
 /// The family of the comparisons `a − b` (module docs).
