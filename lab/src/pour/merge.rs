@@ -95,27 +95,33 @@ pub fn setups_path(archive: &Path) -> std::path::PathBuf {
     archive.with_extension("setups.json")
 }
 
-/// Writes the setup file of every trial in `dir` (what shaped its episodes: the task, the
-/// model, the planner, the learner) into one JSON object keyed by trial number.
-fn write_setups(dir: &Path, numbers: &[usize], path: &Path) -> AppResult {
+/// The largest trial setup file that is read (1 MiB).
+const MAX_SETUP_BYTES: u64 = 1 << 20;
+
+/// The setup file of every trial in `dir` (what shaped its episodes: the task, the model,
+/// the planner, the learner), keyed by trial number.
+fn read_setups(
+    dir: &Path,
+    numbers: &[usize],
+) -> AppResult<serde_json::Map<String, serde_json::Value>> {
     let mut setups = serde_json::Map::new();
     for k in numbers {
         let file = dir.join(format!("trial_{k}")).join("episodes.setup.json");
-        let text = nnddp::fsio::read_bounded(&file, 1 << 20)?;
+        let text = nnddp::fsio::read_bounded(&file, MAX_SETUP_BYTES)?;
         setups.insert(k.to_string(), serde_json::from_str(&text)?);
     }
-    let text = serde_json::to_string_pretty(&serde_json::Value::Object(setups))?;
-    nnddp::fsio::write_atomic(path, text.as_bytes())?;
-    Ok(())
+    Ok(setups)
 }
 
-/// Checks that each trial `K` in `dir` ran on seed `base + K` (its setup file says which).
-fn check_seeds(dir: &Path, numbers: &[usize], base: u64) -> AppResult {
-    for k in numbers {
-        let setup = dir.join(format!("trial_{k}")).join("episodes.setup.json");
-        let text = nnddp::fsio::read_bounded(&setup, 1 << 20)?;
-        let ran: serde_json::Value = serde_json::from_str(&text)?;
-        if ran["learner"]["seed"].as_u64() != Some(base + *k as u64) {
+/// Checks that each trial `K` ran on seed `base + K`, as its setup says.
+fn check_seeds(
+    dir: &Path,
+    setups: &serde_json::Map<String, serde_json::Value>,
+    base: u64,
+) -> AppResult {
+    for (k, ran) in setups {
+        let k: u64 = k.parse()?;
+        if ran["learner"]["seed"].as_u64() != Some(base + k) {
             anyhow::bail!(
                 "{}: trial {k} ran on seed {}, not --seed {base} + {k}",
                 dir.display(),
@@ -155,7 +161,8 @@ pub fn merge(
             PlannerChoice::Cem => "CEM",
         }
     );
-    check_seeds(out, &t.numbers, args.seed)?;
+    let setups = read_setups(out, &t.numbers)?;
+    check_seeds(out, &setups, args.seed)?;
     let logged: Vec<(usize, &[EpisodeRecord])> = t
         .numbers
         .iter()
@@ -175,7 +182,8 @@ pub fn merge(
     if let Some(target) = target {
         archive.meta.label = target.label.clone().unwrap_or(label.clone());
         archive.write(&target.path)?;
-        write_setups(out, &t.numbers, &setups_path(&target.path))?;
+        let text = serde_json::to_string_pretty(&setups)?;
+        nnddp::fsio::write_atomic(setups_path(&target.path), text.as_bytes())?;
     }
     let mut panels = curves::curve_panels(&[(label.clone(), &archive)])?;
     panels.extend(health::health_panels(&t));
