@@ -37,6 +37,22 @@ use nnddp::{Error, Result};
 /// message and causes, and prints them (not its debug form) when `main` returns it.
 pub type AppResult<T = ()> = anyhow::Result<T>;
 
+/// The end of a command-line program of the lab: its key figures as one JSON line (the
+/// last it prints), or its error on stderr (the crate's errors name their causes in their
+/// message) and a failing exit code.
+pub fn exit_with(program: &str, result: AppResult<serde_json::Value>) -> std::process::ExitCode {
+    match result {
+        Ok(summary) => {
+            println!("{summary}");
+            std::process::ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{program}: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
 /// Checks that every value is finite, naming `what` in the error.
 pub(crate) fn check_finite<'a>(
     what: &str,

@@ -115,14 +115,5 @@ fn run(args: &Args) -> AppResult<serde_json::Value> {
 }
 
 fn main() -> std::process::ExitCode {
-    match run(&Args::parse()) {
-        Ok(summary) => {
-            println!("{summary}");
-            std::process::ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("pour_study: {e}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    nnddp_lab::exit_with("pour_study", run(&Args::parse()))
 }

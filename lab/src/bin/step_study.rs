@@ -10,7 +10,6 @@
 //! their defaults. The last line printed is the study's summary as JSON.
 
 use std::path::PathBuf;
-use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
 use nnddp::control::{CartPoleConfig, CartPoleSwingUp, MountainCar, Pendulum};
@@ -101,15 +100,6 @@ fn run(args: &Args) -> AppResult<serde_json::Value> {
     write_outputs(&out, &name, &runs, late, pose)
 }
 
-fn main() -> ExitCode {
-    match run(&Args::parse()) {
-        Ok(summary) => {
-            println!("{summary}");
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("step_study: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+fn main() -> std::process::ExitCode {
+    nnddp_lab::exit_with("step_study", run(&Args::parse()))
 }

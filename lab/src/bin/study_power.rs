@@ -132,14 +132,5 @@ fn run(args: &Args) -> AppResult<serde_json::Value> {
 }
 
 fn main() -> std::process::ExitCode {
-    match run(&Args::parse()) {
-        Ok(summary) => {
-            println!("{summary}");
-            std::process::ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("study_power: {e}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    nnddp_lab::exit_with("study_power", run(&Args::parse()))
 }
