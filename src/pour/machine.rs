@@ -66,7 +66,8 @@ pub struct FlowStatus {
     /// Of those in the air, how many will miss the receiver (ballistic prediction).
     pub missing: usize,
     /// Particles still in the cup's box but past the inner face of its front wall (on the
-    /// wall's top or the lip): on their way out ([`FlowControl::Shaking`]'s stop counts them).
+    /// wall's top or the lip): on their way out ([`FlowControl::Shaking`]'s stop counts them;
+    /// the pouring task counts them only while [`StateMachine::counts_leaving`]).
     pub leaving: usize,
 }
 
@@ -152,6 +153,12 @@ impl StateMachine {
     /// Why the flow stopped, once it has.
     pub fn stop_reason(&self) -> Option<FlowStop> {
         self.stop
+    }
+
+    /// Whether the stop counts [`FlowStatus::leaving`] (the shaking flow control's does):
+    /// a caller need count those particles only then.
+    pub fn counts_leaving(&self) -> bool {
+        matches!(self.flow, FlowControl::Shaking { .. })
     }
 
     /// The particle count that stops the flow as "target reached".
@@ -294,9 +301,10 @@ impl StateMachine {
         // Shaking throws the material over the lip in bursts: what is on the lip when the
         // target is reached still pours, so the shaking stop counts it as on its way, as a
         // robot's camera sees the flow at the lip.
-        let on_the_way = match self.flow {
-            FlowControl::Shaking { .. } => landing_in + status.leaving,
-            _ => landing_in,
+        let on_the_way = if self.counts_leaving() {
+            landing_in + status.leaving
+        } else {
+            landing_in
         };
         self.stop = if status.poured + on_the_way >= self.target_count {
             Some(FlowStop::TargetReached)

@@ -191,7 +191,11 @@ impl PourTask {
         scene.step();
         let places = scene.classify(&mut ep.entered);
         let missing = scene.predicted_misses(&places);
-        let leaving = scene.leaving(&places);
+        let leaving = if machine.counts_leaving() {
+            scene.leaving(&places)
+        } else {
+            0
+        };
         let (mut poured, mut spilled, mut in_source, mut bounced) = (0, 0, 0, 0);
         let positions = scene.particle_positions();
         let origin = scene.receiver_position();
