@@ -33,7 +33,7 @@ use nnddp::ddp::{
     CemConfig, CemPlanner, Chain, DdpConfig, DdpPlanner, IlqrConfig, IlqrPlanner, PlanRequest,
     Planner, Process, Refined, StepRule,
 };
-use nnddp::nn::{NnModel, NnParams};
+use nnddp::nn::{NnConfig, NnModel};
 use nnddp::rl::{LearnerConfig, ModelKind, OnlineLearner, Optimism, StagePlan};
 use nnddp::task::{DecomposedTask, StepTask, Stepwise};
 use nnddp::{Gaussian, LearningModel, ProcessModel, StateChange, UnitCircle};
@@ -45,7 +45,7 @@ use std::hint::black_box;
 /// the task's angles on the unit circle.
 fn trained<T: StepTask>(task: &mut T, samples: usize) -> UnitCircle<StateChange<NnModel>> {
     let (dx, du) = (task.state_dim(), task.action_bounds().dim());
-    let params = NnParams::default().with_hidden(&[64, 64]).with_seed(3);
+    let params = NnConfig::default().with_hidden(&[64, 64]).with_seed(3);
     let mut model =
         StateChange::new(NnModel::new(dx + du, dx, params).expect("params")).expect("dims");
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
@@ -171,9 +171,9 @@ fn mountain_car_episode(c: &mut Criterion, steps: usize) -> nnddp::Result<()> {
     let mut task = Stepwise::new(MountainCar::gymnasium())?;
     let kind = ModelKind::Ensemble {
         members: 5,
-        params: Box::new(NnParams {
+        params: Box::new(NnConfig {
             linear_ridge: None,
-            ..NnParams::default().with_hidden(&[32, 32])
+            ..NnConfig::default().with_hidden(&[32, 32])
         }),
         prior: 1.0,
     };

@@ -29,10 +29,10 @@ use nalgebra::{DMatrix, DVector};
 use nnddp::ddp::{
     CemConfig, CemPlanner, Chain, DdpConfig, DdpPlanner, PlanRequest, Planner, Process,
 };
-use nnddp::lwr::{Lwr, LwrParams};
-use nnddp::nn::{Init, Loss, MeanGradient, Mlp, OptimizerState, Propagation, TrainParams, train};
-use nnddp::nn::{NnModel, NnParams};
-use nnddp::pour::{FlowControl, PourConfig, PourTask, TaskSettings};
+use nnddp::lwr::{Lwr, LwrConfig};
+use nnddp::nn::{Init, Loss, MeanGradient, Mlp, OptimizerState, Propagation, TrainConfig, train};
+use nnddp::nn::{NnConfig, NnModel};
+use nnddp::pour::{FlowControl, PourConfig, PourTask, TaskConfig};
 use nnddp::task::DecomposedTask;
 use nnddp::task::{ActionBounds, QuadraticReward, Reward};
 use nnddp::{Gaussian, LearningModel, ProcessModel};
@@ -95,7 +95,7 @@ fn propagation(c: &mut Criterion) {
 /// One training update of the 16 → 200×3 → 4 network on a minibatch of 10 (the PyTorch
 /// peer times the same step), and one warm re-fit of the on-line model on 40 samples.
 fn training(c: &mut Criterion) {
-    use nnddp::nn::{NnModel, NnParams, Optimizer};
+    use nnddp::nn::{NnConfig, NnModel, Optimizer};
     let (net, _) = network();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
     let xs = DMatrix::from_fn(16, 10, |_, _| rng.random_range(-1.0..1.0));
@@ -107,7 +107,7 @@ fn training(c: &mut Criterion) {
         ("train_50_updates_batch10_adadelta", Optimizer::PAPER),
         ("train_50_updates_batch10_adam", Optimizer::ADAM),
     ] {
-        let mut params = TrainParams::paper().fixed_updates(50);
+        let mut params = TrainConfig::paper().fixed_updates(50);
         params.optimizer = optimizer;
         // Each sample starts from the same network and fresh accumulators: trained on for
         // thousands of updates against one minibatch, the gradients (and Adam's and
@@ -131,7 +131,7 @@ fn training(c: &mut Criterion) {
             )
         });
     }
-    let mut model = NnModel::new(16, 4, NnParams::default()).expect("valid params");
+    let mut model = NnModel::new(16, 4, NnConfig::default()).expect("valid params");
     for _ in 0..40 {
         let x: DVector<f64> = DVector::from_fn(16, |_, _| rng.random_range(-1.0..1.0));
         let y = DVector::from_fn(4, |i, _| x[i] + 0.3 * (2.0 * x[i + 4]).sin());
@@ -180,9 +180,9 @@ fn rectified(c: &mut Criterion) {
 fn lwr(c: &mut Criterion) {
     use nnddp::LearningModel;
     use nnddp::MeanGradient;
-    use nnddp::lwr::{Lwr, LwrParams};
+    use nnddp::lwr::{Lwr, LwrConfig};
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(4);
-    let mut model = Lwr::new(8, 2, LwrParams::default()).expect("valid params");
+    let mut model = Lwr::new(8, 2, LwrConfig::default()).expect("valid params");
     for _ in 0..1000 {
         let x: DVector<f64> = DVector::from_fn(8, |_, _| rng.random_range(-1.0..1.0));
         let y = DVector::from_vec(vec![x.sum().sin(), x[0] * x[1]]);
@@ -263,10 +263,10 @@ fn pour_models(kind: &str) -> Vec<Box<dyn ProcessModel>> {
                 let mean = Mlp::random(&sizes, Init::MEAN_NET, &mut rng).expect("sizes");
                 let error = Mlp::random(&sizes, Init::ERROR_NET, &mut rng).expect("sizes");
                 Box::new(
-                    NnModel::from_networks(mean, error, NnParams::paper_training()).expect("nets"),
+                    NnModel::from_networks(mean, error, NnConfig::paper_training()).expect("nets"),
                 )
             } else {
-                let mut m = Lwr::new(dx, dy, LwrParams::default()).expect("params");
+                let mut m = Lwr::new(dx, dy, LwrConfig::default()).expect("params");
                 for _ in 0..100 {
                     let x = DVector::from_fn(dx, |_, _| rng.random_range(-1.0..1.0));
                     let y = DVector::from_fn(dy, |i, _| (x.sum() + i as f64).sin());
@@ -350,9 +350,9 @@ fn previous_scene() -> PourConfig {
         max_angle: 2.4,
         hold_fraction: 0.01,
     };
-    c.task = TaskSettings {
+    c.task = TaskConfig {
         timeout: 4.0,
-        ..TaskSettings::normalised()
+        ..TaskConfig::normalised()
     };
     c
 }

@@ -11,8 +11,8 @@ use nnddp::plot::{
 };
 
 use nalgebra::DVector;
-use nnddp::lwr::{Lwr, LwrParams};
-use nnddp::nn::{NnModel, NnParams};
+use nnddp::lwr::{Lwr, LwrConfig};
+use nnddp::nn::{NnConfig, NnModel};
 use nnddp::{Gaussian, LearningModel, ProcessModel};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
@@ -173,11 +173,11 @@ fn fit_both(
     data: &[(DVector<f64>, f64)],
     seed: u64,
 ) -> AppResult<(NnModel, Lwr)> {
-    let params = NnParams::paper_training()
+    let params = NnConfig::paper_training()
         .with_hidden(&[200, 200])
         .with_seed(seed);
     let mut nn = NnModel::new(problem.dim, 1, params)?;
-    let mut lwr = Lwr::new(problem.dim, 1, LwrParams::default())?;
+    let mut lwr = Lwr::new(problem.dim, 1, LwrConfig::default())?;
     for (x, y) in data {
         let y = DVector::from_element(1, *y);
         nn.add_sample(x, &y)?;

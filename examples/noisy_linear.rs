@@ -14,7 +14,7 @@ use nnddp::plot::{
 
 use nalgebra::DVector;
 use nnddp::LearningModel;
-use nnddp::nn::{NnModel, NnParams, Optimizer};
+use nnddp::nn::{NnConfig, NnModel, Optimizer};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 
@@ -55,7 +55,7 @@ fn data(seed: u64) -> Vec<(f64, f64)> {
 }
 
 fn train(data: &[(f64, f64)], beta: f64, updates: usize, seed: u64) -> anyhow::Result<NnModel> {
-    let mut params = NnParams::paper_training()
+    let mut params = NnConfig::paper_training()
         .with_hidden(&[200, 200])
         .with_seed(seed);
     params.error_beta = beta;

@@ -12,7 +12,7 @@ use nnddp::plot::{
 };
 
 use nalgebra::DVector;
-use nnddp::nn::{MeanGradient, NnModel, NnParams, Propagation};
+use nnddp::nn::{MeanGradient, NnConfig, NnModel, Propagation};
 use nnddp::{Gaussian, LearningModel};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
@@ -74,7 +74,7 @@ fn learn_step(
     seed: u64,
     rng: &mut Xoshiro256PlusPlus,
 ) -> AppResult<(NnModel, Samples, nnddp::FitReport)> {
-    let params = NnParams::paper_training()
+    let params = NnConfig::paper_training()
         .with_hidden(&[200, 200])
         .with_seed(seed);
     let mut model = NnModel::new(1, 1, params)?;

@@ -15,11 +15,11 @@
 //! ```
 //! use nalgebra::DVector;
 //! use nnddp::{Gaussian, LearningModel, ProcessModel};
-//! use nnddp::nn::{NnModel, NnParams};
+//! use nnddp::nn::{NnModel, NnConfig};
 //!
 //! # fn main() -> nnddp::Result<()> {
 //! // A small model of y = 2x learned from 20 samples.
-//! let mut params = NnParams::default().with_hidden(&[16, 16]).with_seed(7);
+//! let mut params = NnConfig::default().with_hidden(&[16, 16]).with_seed(7);
 //! params.train.max_updates = 500;
 //! let mut model = NnModel::new(1, 1, params)?;
 //! for i in 0..20 {

@@ -6,7 +6,7 @@
 //! [`Criterion`], the [`Planner`] trait, its request and plan, and the DDP, CEM and iLQR
 //! planners with their configurations), on-line learning ([`OnlineLearner`],
 //! [`LearnerConfig`], [`ModelKind`], [`OnlineModel`], [`FixedModel`], [`Optimism`],
-//! [`StagePlan`], [`Trial`] with its [`TrialOptions`] and [`TrialEvent`]s), a step task's
+//! [`StagePlan`], [`Trial`] with its [`TrialConfig`] and [`TrialEvent`]s), a step task's
 //! [`Step`], [`Gaussian`], the crate's [`Error`], and nalgebra's [`DVector`] and
 //! [`DMatrix`]. The crate's `Result` alias is not in it, so that a program's own
 //! `fn main() -> Result<(), Box<dyn Error>>` keeps meaning what it says; name it
@@ -28,11 +28,11 @@ pub use crate::ddp::{
     CemConfig, CemPlanner, Chain, Criterion, DdpConfig, DdpPlanner, IlqrConfig, IlqrPlanner, Plan,
     PlanRequest, Planner, Process,
 };
-pub use crate::lwr::{Lwr, LwrParams};
-pub use crate::nn::{NnModel, NnParams};
+pub use crate::lwr::{Lwr, LwrConfig};
+pub use crate::nn::{NnConfig, NnModel};
 pub use crate::rl::{
     FixedModel, LearnerConfig, ModelKind, OnlineLearner, OnlineModel, Optimism, StagePlan, Trial,
-    TrialEvent, TrialOptions,
+    TrialConfig, TrialEvent,
 };
 pub use crate::task::{
     ActionBounds, ClosureReward, DecomposedTask, QuadraticReward, Reward, Step, StepTask, Stepwise,

@@ -7,7 +7,7 @@
 
 use clap::Parser;
 use nnddp::control::{CartPoleConfig, CartPoleSwingUp};
-use nnddp::nn::NnParams;
+use nnddp::nn::NnConfig;
 use nnddp::rl::{LearnerConfig, WarmStart};
 use nnddp_lab::AppResult;
 use nnddp_lab::runner::{
@@ -51,11 +51,11 @@ struct Args {
     /// Hidden layer widths of the network model.
     #[arg(long, value_delimiter = ',', default_values_t = [64, 64])]
     hidden: Vec<usize>,
-    /// Weight decay of the mean network's training (`TrainParams::weight_decay`).
-    #[arg(long, default_value_t = nnddp::nn::TrainParams::default().weight_decay)]
+    /// Weight decay of the mean network's training (`TrainConfig::weight_decay`).
+    #[arg(long, default_value_t = nnddp::nn::TrainConfig::default().weight_decay)]
     weight_decay: f64,
-    /// Most updates per training call of the mean network (`TrainParams::max_updates`).
-    #[arg(long, default_value_t = nnddp::nn::TrainParams::default().max_updates)]
+    /// Most updates per training call of the mean network (`TrainConfig::max_updates`).
+    #[arg(long, default_value_t = nnddp::nn::TrainConfig::default().max_updates)]
     max_updates: usize,
     /// Re-fit the learned models every this many steps within an episode (default: after
     /// each episode).
@@ -87,8 +87,8 @@ fn swing_up(track_penalty: f64) -> AppResult<impl Fn() -> CartPoleSwingUp + Sync
 }
 
 /// The network model: the default settings with the widths and training budget asked for.
-fn network(args: &Args) -> NnParams {
-    let mut nn = NnParams::default().with_hidden(&args.hidden);
+fn network(args: &Args) -> NnConfig {
+    let mut nn = NnConfig::default().with_hidden(&args.hidden);
     nn.train.weight_decay = args.weight_decay;
     nn.train.max_updates = args.max_updates;
     nn

@@ -6,7 +6,7 @@
 
 use clap::Parser;
 use nnddp::control::Pendulum;
-use nnddp::nn::NnParams;
+use nnddp::nn::NnConfig;
 use nnddp::rl::LearnerConfig;
 use nnddp_lab::AppResult;
 use nnddp_lab::runner::{
@@ -54,7 +54,7 @@ fn main() -> AppResult {
     let args = Args::parse();
     let out = nnddp::plot::prepare_output(&args.out)?;
     let config = StepStudyConfig {
-        nn: NnParams::default().with_hidden(&[64, 64]),
+        nn: NnConfig::default().with_hidden(&[64, 64]),
         ensemble: None,
         learner: LearnerConfig {
             mean_propagation: args.mean_propagation,

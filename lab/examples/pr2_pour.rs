@@ -18,11 +18,11 @@ use nnddp::fsio::write_csv;
 use nnddp::plot::prepare_output as prepare;
 
 use nnddp::ddp::{DdpConfig, DdpPlanner};
-use nnddp::nn::NnParams;
+use nnddp::nn::NnConfig;
 use nnddp::pr2::{Pr2, Pr2Task, RemotePr2, SafetyBounds, SimPr2, SimPr2Config, TARGET_RETURN};
 use nnddp::rl::{
-    EpisodeRecord, Exploration, LearnerConfig, ModelKind, OnlineLearner, Trial, TrialEvent,
-    TrialOptions,
+    EpisodeRecord, Exploration, LearnerConfig, ModelKind, OnlineLearner, Trial, TrialConfig,
+    TrialEvent,
 };
 use nnddp::task::DecomposedTask;
 
@@ -67,7 +67,7 @@ fn run<R: Pr2>(
 ) -> AppResult<(Vec<EpisodeRecord>, Pr2Task<R>)> {
     let safety = SafetyBounds::default();
     let mut task = Pr2Task::new(robot, safety, 100.0)?;
-    let mut params = NnParams::default();
+    let mut params = NnConfig::default();
     if let Some(cap) = args.updates {
         params.train.max_updates = cap;
     }
@@ -100,7 +100,7 @@ fn run<R: Pr2>(
         &mut learner,
         &mut task,
         &planner,
-        TrialOptions::new(episodes),
+        TrialConfig::new(episodes),
         &mut |event| match event {
             TrialEvent::Repaired(repair) => eprintln!(
                 "warning: run {k}: the log's last line was unterminated ({repair:?}); that episode runs again"

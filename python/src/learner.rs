@@ -6,7 +6,7 @@
 
 use nnddp::ddp::{DdpConfig, Planner};
 use nnddp::rl::{
-    EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Trial, TrialEvent, TrialOptions,
+    EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Trial, TrialConfig, TrialEvent,
 };
 use nnddp::task::Stepwise;
 use pyo3::exceptions::PyValueError;
@@ -39,8 +39,8 @@ struct ModelChoice<'a, 'py> {
 /// The model kind `choice` names, with its settings overridden by its params.
 fn model_kind(py: Python<'_>, choice: ModelChoice<'_, '_>) -> PyResult<ModelKind> {
     let params = choice.params;
-    let network = || -> PyResult<Box<nnddp::nn::NnParams>> {
-        let base = nnddp::nn::NnParams::default().with_hidden(&choice.hidden);
+    let network = || -> PyResult<Box<nnddp::nn::NnConfig>> {
+        let base = nnddp::nn::NnConfig::default().with_hidden(&choice.hidden);
         Ok(Box::new(settings(py, "model params", &base, params)?))
     };
     Ok(match choice.kind {
@@ -53,7 +53,7 @@ fn model_kind(py: Python<'_>, choice: ModelChoice<'_, '_>) -> PyResult<ModelKind
         "lwr" => ModelKind::Lwr(settings(
             py,
             "model params",
-            &nnddp::lwr::LwrParams::default(),
+            &nnddp::lwr::LwrConfig::default(),
             params,
         )?),
         other => {
@@ -69,7 +69,7 @@ impl Learner {
     /// A learner of `env` (a Gymnasium `Env` with `Box` spaces) that plans on `reward`
     /// (on `[x; u]`), `arrival_reward` (on the state a step reaches) and
     /// `terminal_reward` (on the last state) over `horizon` steps. `model` is `"nn"` or `"lwr"`; `model_params`, `learner` and `planner` are
-    /// dicts over the library's settings (`NnParams`/`LwrParams`, `LearnerConfig`,
+    /// dicts over the library's settings (`NnConfig`/`LwrConfig`, `LearnerConfig`,
     /// `PlannerConfig`); `angles` lists the observation's `(cos θ, sin θ)` pairs.
     #[new]
     #[pyo3(signature = (env, reward, *, arrival_reward=None, terminal_reward=None, horizon=20, model="nn", hidden=vec![64, 64], members=5, prior=0.0, seed=0, steps=None, angles=vec![], model_params=None, learner=None, planner=None))]
@@ -237,7 +237,7 @@ impl Learner {
         each: &OnEpisode,
     ) -> PyResult<()> {
         let trial = Trial::open(dir, &self.setup).py_err(py)?;
-        let options = TrialOptions {
+        let options = TrialConfig {
             episodes: each.total,
             checkpoint_every,
         };

@@ -182,7 +182,7 @@ pub struct NnModel {
 }
 
 model_methods!(NnModel, nnddp::nn::NnModel, {
-    /// A model of `input_dim → output_dim` with the on-line settings (`NnParams::default`);
+    /// A model of `input_dim → output_dim` with the on-line settings (`NnConfig::default`);
     /// `hidden` sets the hidden layers, `seed` the initialisation, `params` (a dict)
     /// overrides any other setting.
     #[new]
@@ -195,7 +195,7 @@ model_methods!(NnModel, nnddp::nn::NnModel, {
         seed: Option<u64>,
         params: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let mut p = nnddp::nn::NnParams::default();
+        let mut p = nnddp::nn::NnConfig::default();
         if let Some(h) = hidden {
             p = p.with_hidden(&h);
         }
@@ -231,7 +231,7 @@ model_methods!(Lwr, nnddp::lwr::Lwr, {
         output_dim: usize,
         params: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let p = crate::json::settings(py, "Lwr params", &nnddp::lwr::LwrParams::default(), params)?;
+        let p = crate::json::settings(py, "Lwr params", &nnddp::lwr::LwrConfig::default(), params)?;
         let inner = nnddp::lwr::Lwr::new(input_dim, output_dim, p).py_err(py)?;
         Ok(Lwr { inner })
     }

@@ -51,7 +51,7 @@ pub const MAX_DIM: usize = 10_000;
 
 /// Settings of an [`Lwr`] model; the defaults are the authors' (docs/method.md §6).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct LwrParams {
+pub struct LwrConfig {
     /// Kernel width as a multiple of the nearest-neighbour distance (0.7).
     pub width_gain: f64,
     /// Smallest kernel width (0.01).
@@ -68,9 +68,9 @@ pub struct LwrParams {
     pub gradient: MeanGradient,
 }
 
-impl Default for LwrParams {
+impl Default for LwrConfig {
     fn default() -> Self {
-        LwrParams {
+        LwrConfig {
             width_gain: 0.7,
             width_min: 0.01,
             width_max: 1e6,
@@ -82,7 +82,7 @@ impl Default for LwrParams {
     }
 }
 
-impl LwrParams {
+impl LwrConfig {
     /// Checks every value.
     ///
     /// # Errors
@@ -110,7 +110,7 @@ impl LwrParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "LwrRepr", into = "LwrRepr")]
 pub struct Lwr {
-    params: LwrParams,
+    params: LwrConfig,
     input_dim: usize,
     output_dim: usize,
     /// `(D + 1) × N`: column `n` is `x̃_n = [x_n, 1]`.
@@ -148,7 +148,7 @@ impl Lwr {
     ///
     /// # Errors
     /// Invalid parameters or a zero dimension.
-    pub fn new(input_dim: usize, output_dim: usize, params: LwrParams) -> Result<Self> {
+    pub fn new(input_dim: usize, output_dim: usize, params: LwrConfig) -> Result<Self> {
         params.validate()?;
         if input_dim > MAX_DIM || output_dim > MAX_DIM {
             return Err(Error::invalid(
@@ -194,7 +194,7 @@ impl Lwr {
     }
 
     /// The settings.
-    pub fn params(&self) -> &LwrParams {
+    pub fn params(&self) -> &LwrConfig {
         &self.params
     }
 

@@ -4,7 +4,7 @@
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
-use super::{LWR_FORMAT, Lwr, LwrParams};
+use super::{LWR_FORMAT, Lwr, LwrConfig};
 use crate::error::{Error, Result, check_dim, check_format};
 use crate::model::LearningModel;
 
@@ -13,7 +13,7 @@ use crate::model::LearningModel;
 #[derive(Serialize, Deserialize)]
 pub(super) struct LwrRepr {
     format: String,
-    params: LwrParams,
+    params: LwrConfig,
     input_dim: usize,
     output_dim: usize,
     inputs: Vec<Vec<f64>>,

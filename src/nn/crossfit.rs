@@ -1,5 +1,5 @@
 //! Fitting the mean network `F` and its cross-fitting copies, and the error network's
-//! targets from them ([`NnParams::error_folds`](crate::nn::NnParams::error_folds)).
+//! targets from them ([`NnConfig::error_folds`](crate::nn::NnConfig::error_folds)).
 //!
 //! With `K` folds, sample `i` belongs to fold `i mod K` (stable as samples arrive, so each
 //! copy keeps warm-starting on nearly the same data); copy `k` is trained on every sample
@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::Result;
 use crate::nn::affine::Affine;
 use crate::nn::mlp::Mlp;
-use crate::nn::train::{Loss, OptimizerState, TrainParams, TrainReport, train};
+use crate::nn::train::{Loss, OptimizerState, TrainConfig, TrainReport, train};
 
 /// A copy of the mean network trained without one fold of the samples.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -83,7 +83,7 @@ pub(crate) fn fit_mean(
     folds: &mut [FoldNet],
     (xn, yn): (&DMatrix<f64>, &DMatrix<f64>),
     ridge: Option<f64>,
-    params: &TrainParams,
+    params: &TrainConfig,
     stream: u64,
 ) -> Result<MeanFit> {
     let n = xn.ncols();
@@ -137,7 +137,7 @@ pub(crate) fn fit_mean(
 }
 
 /// Trains every job, the first on this thread and the others on scoped threads.
-fn run_parallel(jobs: &mut [Job<'_>], params: &TrainParams) -> Result<Vec<TrainReport>> {
+fn run_parallel(jobs: &mut [Job<'_>], params: &TrainConfig) -> Result<Vec<TrainReport>> {
     let run = |job: &mut Job<'_>| {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(job.seed);
         train(

@@ -11,7 +11,7 @@
 //!   on-line and implementing [`ProcessModel`](crate::ProcessModel).
 //!
 //! # Presets
-//! [`NnParams::paper`] is the authors' model and training; [`NnParams::default`] the
+//! [`NnConfig::paper`] is the authors' model and training; [`NnConfig::default`] the
 //! settings that learn on-line from a few dozen samples, which depart from the paper in
 //! four documented ways (`docs/model-learning.md` has the measurements): an affine part
 //! under the networks ([`Affine`], `F(x) = A x + c + MLP(x)`), `ΔF` trained on cross-fitted
@@ -91,6 +91,6 @@ mod train;
 pub use affine::Affine;
 pub use mlp::{Init, Layer, MAX_PARAMETERS, Mlp};
 pub use model::{MODEL_FORMAT, NnModel, Scaling};
-pub use params::{NnParams, Normalization};
+pub use params::{NnConfig, Normalization};
 pub use propagate::{MAX_INPUT_VARIANCE, MeanGradient, Moments, Propagation};
-pub use train::{Loss, Optimizer, OptimizerState, StopRule, TrainParams, TrainReport, train};
+pub use train::{Loss, Optimizer, OptimizerState, StopRule, TrainConfig, TrainReport, train};

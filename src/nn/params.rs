@@ -6,7 +6,7 @@ use crate::check::{UNIT_OPEN, at_least, at_most, in_range, non_negative, positiv
 use crate::error::{Error, Result};
 use crate::nn::mlp::Init;
 use crate::nn::propagate::{MeanGradient, Propagation};
-use crate::nn::train::TrainParams;
+use crate::nn::train::TrainConfig;
 
 /// Whether inputs and outputs are standardised before they reach the networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -16,26 +16,26 @@ pub enum Normalization {
     /// Per-dimension `(v − mean) / max(std, min_std)` from all stored samples, refreshed at
     /// every fit. The change of statistics is folded into the first and last layers, so a
     /// warm start continues from exactly the same function. The floor
-    /// [`NnParams::min_std`] (absolute, in the data's units) keeps a dimension that barely
+    /// [`NnConfig::min_std`] (absolute, in the data's units) keeps a dimension that barely
     /// varies in the data (numerical noise) from being blown up into a large input.
     Standardize,
 }
 
 /// All settings of an [`NnModel`](crate::nn::NnModel).
 ///
-/// Three presets: [`NnParams::paper`], the authors' settings (Section II and their code);
-/// [`NnParams::paper_training`], the same on standardised data; and [`Default`], the
+/// Three presets: [`NnConfig::paper`], the authors' settings (Section II and their code);
+/// [`NnConfig::paper_training`], the same on standardised data; and [`Default`], the
 /// settings that learn on-line: standardised data, an affine part, training to convergence
 /// and cross-fitted error targets (`docs/model-learning.md` has the measurements).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct NnParams {
+pub struct NnConfig {
     /// Hidden layer widths (paper: `[200, 200, 200]`).
     pub hidden: Vec<usize>,
     /// Training of the mean network `F` (and of `ΔF` unless `error_train` is set).
-    pub train: TrainParams,
+    pub train: TrainConfig,
     /// Training of the error network `ΔF`, when it should differ from `train` (e.g. to train
     /// the envelope to convergence while `F` keeps the early stop that limits overfitting).
-    pub error_train: Option<TrainParams>,
+    pub error_train: Option<TrainConfig>,
     /// `β` of the error network's asymmetric loss, Eq. 23 (0.1).
     pub error_beta: f64,
     /// Folds of the cross-fitted residuals the error network is trained on: with `K ≥ 2`,
@@ -73,13 +73,13 @@ fn default_min_std() -> f64 {
     1e-3
 }
 
-impl NnParams {
+impl NnConfig {
     /// The authors' settings: 3×200 hidden units, AdaDelta, dropout 0.01, β = 0.1, no
     /// normalisation, diagonal propagation with the exact gradient.
     pub fn paper() -> Self {
-        NnParams {
+        NnConfig {
             hidden: vec![200, 200, 200],
-            train: TrainParams::paper(),
+            train: TrainConfig::paper(),
             error_train: None,
             error_beta: 0.1,
             error_folds: 0,
@@ -95,12 +95,12 @@ impl NnParams {
         }
     }
 
-    /// The authors' networks and training ([`NnParams::paper`]) on standardised data
+    /// The authors' networks and training ([`NnConfig::paper`]) on standardised data
     /// ([`Normalization::Standardize`]): the paper's learning, made scale-free.
     pub fn paper_training() -> Self {
-        NnParams {
+        NnConfig {
             normalization: Normalization::Standardize,
-            ..NnParams::paper()
+            ..NnConfig::paper()
         }
     }
 
@@ -152,29 +152,29 @@ impl NnParams {
     }
 
     /// The training settings of the error network.
-    pub fn error_train_params(&self) -> &TrainParams {
+    pub fn error_train_params(&self) -> &TrainConfig {
         self.error_train.as_ref().unwrap_or(&self.train)
     }
 }
 
-impl Default for NnParams {
+impl Default for NnConfig {
     /// The settings that learn on-line (see `docs/model-learning.md` for the measurements):
-    /// the paper's networks with standardised data, [`TrainParams::default`] (Adam to
+    /// the paper's networks with standardised data, [`TrainConfig::default`] (Adam to
     /// convergence with weight decay), and `ΔF` trained on 4-fold cross-fitted residuals.
     fn default() -> Self {
-        NnParams {
+        NnConfig {
             normalization: Normalization::Standardize,
-            train: TrainParams::default(),
+            train: TrainConfig::default(),
             // The envelope is smoother than the mean: ten times the weight decay keeps ΔF
             // from interpolating the residual magnitudes of a few dozen samples.
-            error_train: Some(TrainParams {
+            error_train: Some(TrainConfig {
                 weight_decay: 1e-2,
-                ..TrainParams::default()
+                ..TrainConfig::default()
             }),
             error_folds: 4,
             error_beta: 0.3,
             linear_ridge: Some(1e-3),
-            ..NnParams::paper()
+            ..NnConfig::paper()
         }
     }
 }

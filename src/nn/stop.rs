@@ -12,7 +12,7 @@ use crate::error::Result;
 pub enum StopRule {
     /// Never early: always `max_updates` updates.
     None,
-    /// The authors' early stop (see [`crate::nn::TrainParams`]): the moving std-dev of the window loss falls
+    /// The authors' early stop (see [`crate::nn::TrainConfig`]): the moving std-dev of the window loss falls
     /// below `stop_std`.
     LossSpread {
         /// Rate of the loss moving average (0.4).
@@ -22,7 +22,7 @@ pub enum StopRule {
         /// Initial moving std-dev, as a multiple of `stop_std` (2).
         init_std_factor: f64,
     },
-    /// Convergence of the objective with a halving step size (see [`crate::nn::TrainParams`]).
+    /// Convergence of the objective with a halving step size (see [`crate::nn::TrainConfig`]).
     Plateau {
         /// Smallest relative improvement per window that counts as progress.
         rel_tol: f64,

@@ -11,14 +11,14 @@
 //!
 //! Two presets:
 //!
-//! * [`TrainParams::paper`], the authors' settings (Section II and their code): AdaDelta
+//! * [`TrainConfig::paper`], the authors' settings (Section II and their code): AdaDelta
 //!   (`ρ = 0.9`, `ε = 1e-6`), minibatches of 10, dropout 0.01, at most 5000 updates, and
 //!   their early stop [`StopRule::LossSpread`]: every `check_every` updates the window's
 //!   mean loss `m` feeds a moving average with rate `α` whose running variance
 //!   `v ← (1 − α) v + α (m − mean_old)²` starts at `(init_std_factor · stop_std)²`; training
 //!   stops once `√v < stop_std`. That fires when the loss is *flat in absolute terms*, which
 //!   for a loss of 1e-2 still falling by 1 % per window is long before convergence.
-//! * [`TrainParams::default`], the settings the on-line learner uses (a deviation from the
+//! * [`TrainConfig::default`], the settings the on-line learner uses (a deviation from the
 //!   paper, measured in `docs/model-learning.md`): Adam on the full data set while it has
 //!   at most `batch_size` samples, weight decay, no dropout, and [`StopRule::Plateau`], a
 //!   convergence test: every `check_every` updates the window's mean objective is compared
@@ -44,9 +44,9 @@ pub use crate::nn::optim::{Optimizer, OptimizerState};
 pub use crate::nn::stop::StopRule;
 
 /// Training hyper-parameters; [`Default`] is the on-line learner's preset,
-/// [`TrainParams::paper`] the authors' (module docs).
+/// [`TrainConfig::paper`] the authors' (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct TrainParams {
+pub struct TrainConfig {
     /// The optimiser.
     pub optimizer: Optimizer,
     /// Minibatch size; a data set no larger is trained on in full batches.
@@ -63,11 +63,11 @@ pub struct TrainParams {
     pub weight_decay: f64,
 }
 
-impl TrainParams {
+impl TrainConfig {
     /// The authors' settings: AdaDelta, minibatch 10, at most 5000 updates, dropout 0.01,
     /// their early stop every 50 updates, no weight decay.
     pub fn paper() -> Self {
-        TrainParams {
+        TrainConfig {
             optimizer: Optimizer::PAPER,
             batch_size: 10,
             max_updates: 5000,
@@ -110,9 +110,9 @@ impl TrainParams {
     }
 }
 
-impl Default for TrainParams {
+impl Default for TrainConfig {
     fn default() -> Self {
-        TrainParams {
+        TrainConfig {
             optimizer: Optimizer::Adam {
                 lr: 3e-3,
                 beta1: 0.9,
@@ -159,7 +159,7 @@ pub fn train<R: rand::Rng + ?Sized>(
     x: &DMatrix<f64>,
     y: &DMatrix<f64>,
     loss: Loss,
-    params: &TrainParams,
+    params: &TrainConfig,
     rng: &mut R,
 ) -> Result<TrainReport> {
     let start = Instant::now();

@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
-use crate::pour::outcome::{StateLayout, TaskSettings};
+use crate::pour::outcome::{StateLayout, TaskConfig};
 
 /// Everything that defines a pouring episode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -22,7 +22,7 @@ pub struct PourConfig {
     /// How the flow is controlled.
     pub flow: FlowControl,
     /// Stop rules and the reward weights.
-    pub task: TaskSettings,
+    pub task: TaskConfig,
     /// The paper's compact states (2, 3, 5, 4, 2) or the redundant ones (12, 13, 16, 4, 2).
     pub states: StateLayout,
 }
@@ -35,7 +35,7 @@ impl Default for PourConfig {
             solver: Solver::default(),
             motion: Motion::default(),
             flow: FlowControl::default(),
-            task: TaskSettings::default(),
+            task: TaskConfig::default(),
             states: StateLayout::Compact,
         }
     }

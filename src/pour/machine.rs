@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::pour::config::{FlowControl, Motion};
-use crate::pour::outcome::TaskSettings;
+use crate::pour::outcome::TaskConfig;
 
 /// The grip point and the cup's tilt.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -100,7 +100,7 @@ impl StateMachine {
     pub fn new(
         motion: Motion,
         flow: FlowControl,
-        task: &TaskSettings,
+        task: &TaskConfig,
         particles: usize,
         start: GripperPose,
     ) -> Self {
@@ -248,7 +248,7 @@ impl StateMachine {
         // receiver towards the target, outside it towards the spill limit. Counting only
         // what has landed stops the flow too late: by the time the limit's particles are on
         // the ground, the ones behind them are already in the air. Without the prediction
-        // (`TaskSettings::landing_prediction`), nothing in the air counts as missing.
+        // (`TaskConfig::landing_prediction`), nothing in the air counts as missing.
         let landing_in = status.flowing.saturating_sub(status.missing);
         match self.flow {
             FlowControl::Tipping {

@@ -25,7 +25,7 @@
 //! of its mouth (`x, y, z` each; in `x2` their displacements; relative positions are then
 //! taken to the corners' centre) and adds the lip's absolute `y` to `x2`.
 //!
-//! Units and rewards ([`TaskSettings`]): a particle in the receiver counts 0.0055 towards
+//! Units and rewards ([`TaskConfig`]): a particle in the receiver counts 0.0055 towards
 //! `a_rcv`, a spilled one 0.1 towards `a_spill`; the target is `a_rcv = 0.3` (55 particles).
 //! At `x4` the authors' `R = −100 max(0, 0.3 − a_rcv)² − max(0, a_rcv − 0.3)² −
 //! max(0, a_spill)²`: pouring nothing costs −9, 5 spilled particles 0.25. At `x2`,
@@ -66,7 +66,7 @@ pub use config::{
 };
 pub use error::SimulationError;
 pub use machine::{FlowStatus, FlowStop, GripperPose, Phase, StateMachine};
-pub use outcome::{OutcomeReward, SPILLED_PARTICLES, StateLayout, TaskSettings};
+pub use outcome::{OutcomeReward, SPILLED_PARTICLES, StateLayout, TaskConfig};
 pub use record::{EpisodeSummary, Frame};
 pub use scene::Place;
 pub use task::PourTask;

@@ -67,7 +67,7 @@ pub enum OutcomeReward {
 /// Units, stop rules and reward weights.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
-pub struct TaskSettings {
+pub struct TaskConfig {
     /// Target amount in the receiver, in amount units (0.3).
     pub target: f64,
     /// Amount one particle in the receiver adds to `a_rcv` (0.0055).
@@ -102,9 +102,9 @@ fn is_unit(v: &f64) -> bool {
     *v == 1.0
 }
 
-impl Default for TaskSettings {
+impl Default for TaskConfig {
     fn default() -> Self {
-        TaskSettings {
+        TaskConfig {
             target: 0.3,
             amount_per_particle: 0.0055,
             spill_per_particle: 0.1,
@@ -119,12 +119,12 @@ impl Default for TaskSettings {
     }
 }
 
-impl TaskSettings {
+impl TaskConfig {
     /// The earlier defaults: amounts as fractions of 100 particles, target 0.4, the
     /// [`OutcomeReward::Normalised`] reward with spill weight 8, movement weights 250 (per
     /// m² of corner displacement, i.e. 1000 per m² of receiver displacement) and 10.
     pub fn normalised() -> Self {
-        TaskSettings {
+        TaskConfig {
             target: 0.4,
             amount_per_particle: 0.01,
             spill_per_particle: 0.01,

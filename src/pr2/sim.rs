@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 use nalgebra::DVector;
 
 use crate::error::Result;
-use crate::pour::{FlowControl, PourConfig, PourTask, TaskSettings};
+use crate::pour::{FlowControl, PourConfig, PourTask, TaskConfig};
 use crate::pr2::RobotError;
 use crate::pr2::{Amounts, CameraReading, PourPose, Pr2};
 use crate::task::DecomposedTask;
@@ -67,12 +67,12 @@ impl SimPr2Config {
         scene.motion.travel_height = 0.25;
         scene.motion.approach = 0.0;
         scene.motion.settle_time = 0.4;
-        scene.task = TaskSettings {
+        scene.task = TaskConfig {
             target: 0.1,
             amount_per_particle: 0.01,
             spill_per_particle: 0.01,
             timeout: 4.0,
-            ..TaskSettings::normalised()
+            ..TaskConfig::normalised()
         };
         scene
     }

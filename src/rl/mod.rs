@@ -60,4 +60,4 @@ pub use online_model::{FixedModel, ModelKind, OnlineModel, UserModel};
 pub use optimism::Optimism;
 pub use restore::Restored;
 pub use scaled::return_scale;
-pub use trial::{Trial, TrialEvent, TrialOptions, TrialReport, load_trials};
+pub use trial::{Trial, TrialConfig, TrialEvent, TrialReport, load_trials};

@@ -9,24 +9,24 @@ use serde::{Deserialize, Serialize};
 use crate::ensemble::{Bootstrap, Ensemble, Prior};
 use crate::error::{Error, Result};
 use crate::gaussian::Gaussian;
-use crate::lwr::{Lwr, LwrParams};
+use crate::lwr::{Lwr, LwrConfig};
 use crate::model::{Epistemic, FitReport, LearningModel, Prediction, ProcessModel};
-use crate::nn::{NnModel, NnParams};
+use crate::nn::{NnConfig, NnModel};
 
 /// Which model learns each process.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum ModelKind {
     /// The network model `F + ΔF` (the paper's DNN).
-    Nn(Box<NnParams>),
+    Nn(Box<NnConfig>),
     /// Locally weighted regression (the paper's LWR baseline).
-    Lwr(LwrParams),
+    Lwr(LwrConfig),
     /// An ensemble of `members` network models ([`Ensemble`]), each with its own seed and
     /// on-line bootstrap: the networks with what they do not know apart from the noise.
     Ensemble {
         /// The number of members `K` (at least 2).
         members: usize,
         /// Every member's settings (the seeds differ).
-        params: Box<NnParams>,
+        params: Box<NnConfig>,
         /// The scale of each member's randomised prior function ([`Prior`]), in standard
         /// deviations of the targets (0: none).
         #[serde(default)]
@@ -35,14 +35,14 @@ pub enum ModelKind {
 }
 
 impl ModelKind {
-    /// The network model with the settings that learn on-line ([`NnParams::default`]).
+    /// The network model with the settings that learn on-line ([`NnConfig::default`]).
     pub fn nn() -> Self {
         ModelKind::Nn(Box::default())
     }
 
-    /// The LWR baseline with its default settings ([`LwrParams::default`]).
+    /// The LWR baseline with its default settings ([`LwrConfig::default`]).
     pub fn lwr() -> Self {
-        ModelKind::Lwr(LwrParams::default())
+        ModelKind::Lwr(LwrConfig::default())
     }
 
     /// An ensemble of `members` networks with the settings that learn on-line.

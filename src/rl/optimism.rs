@@ -277,7 +277,7 @@ mod tests {
 
     /// A trained 3-member ensemble of `[x; a] ↦ x'` (2 + 1 → 2).
     fn trained() -> OnlineModel {
-        let mut p = crate::nn::NnParams::default().with_hidden(&[8, 8]);
+        let mut p = crate::nn::NnConfig::default().with_hidden(&[8, 8]);
         p.train.max_updates = 200;
         let kind = ModelKind::Ensemble {
             members: 3,
@@ -377,9 +377,9 @@ mod frontier {
     /// mountain car's goal from the valley in the hallucinated model, within 80 steps,
     /// after one episode of random forces.
     fn steps_to_goal_in_imagination(prior: f64, beta: f64) -> Option<usize> {
-        let params = crate::nn::NnParams {
+        let params = crate::nn::NnConfig {
             linear_ridge: None,
-            ..crate::nn::NnParams::default().with_hidden(&[32, 32])
+            ..crate::nn::NnConfig::default().with_hidden(&[32, 32])
         };
         let kind = ModelKind::Ensemble {
             members: 5,

@@ -5,7 +5,7 @@
 //! (`checkpoint.msgpack`, see [`crate::rl::checkpoint`]). Running a trial first restores
 //! the episodes already logged — the checkpoint's without re-fitting, the rest by replay —
 //! then runs episodes until the trial has the requested number, appending each to the log
-//! before the next starts and checkpointing every [`TrialOptions::checkpoint_every`]
+//! before the next starts and checkpointing every [`TrialConfig::checkpoint_every`]
 //! episodes and at the end. A trial killed at any point and run again is the same run as
 //! one never interrupted, and resuming costs at most `checkpoint_every − 1` re-fits
 //! whatever the number of past episodes. A checkpoint that does not fit the log (another
@@ -23,7 +23,7 @@ use crate::task::DecomposedTask;
 
 /// How long a trial runs and how often it checkpoints.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct TrialOptions {
+pub struct TrialConfig {
     /// Episodes the trial has when it ends (logged episodes beyond it are not used).
     pub episodes: usize,
     /// A checkpoint every this many episodes, and one at the end; 0 for none (resuming
@@ -31,10 +31,10 @@ pub struct TrialOptions {
     pub checkpoint_every: usize,
 }
 
-impl TrialOptions {
+impl TrialConfig {
     /// `episodes` episodes, a checkpoint every 10.
     pub fn new(episodes: usize) -> Self {
-        TrialOptions {
+        TrialConfig {
             episodes,
             checkpoint_every: 10,
         }
@@ -133,7 +133,7 @@ impl Trial {
         learner: &mut OnlineLearner,
         task: &mut dyn DecomposedTask,
         planner: &dyn Planner,
-        options: TrialOptions,
+        options: TrialConfig,
         on_event: &mut dyn FnMut(TrialEvent<'_>),
     ) -> Result<TrialReport> {
         if !learner.history().is_empty() {

@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, DVector, dvector};
 use nnddp::analytic::{FnModel, LinearModel};
 use nnddp::control::{Pendulum, PendulumConfig};
 use nnddp::ddp::{DdpConfig, DdpPlanner};
-use nnddp::nn::NnParams;
+use nnddp::nn::NnConfig;
 use nnddp::rl::{LearnerConfig, ModelKind, OnlineLearner};
 use nnddp::task::Stepwise;
 use nnddp::{Gaussian, ProcessModel, UnitCircle, check_angles};
@@ -121,7 +121,7 @@ fn off_circle_after_one_episode(project_angles: bool) -> f64 {
         ..PendulumConfig::default()
     };
     let mut task = Stepwise::new(Pendulum::new(config).unwrap()).unwrap();
-    let nn = ModelKind::Nn(Box::new(NnParams::default().with_hidden(&[16, 16])));
+    let nn = ModelKind::Nn(Box::new(NnConfig::default().with_hidden(&[16, 16])));
     let config = LearnerConfig {
         seed: 3,
         project_angles,
@@ -195,7 +195,7 @@ fn hallucinated_optimism_keeps_the_angles_on_the_circle() {
     let mut task = Stepwise::new(Pendulum::new(config).unwrap()).unwrap();
     let kind = ModelKind::Ensemble {
         members: 3,
-        params: Box::new(NnParams::default().with_hidden(&[8, 8])),
+        params: Box::new(NnConfig::default().with_hidden(&[8, 8])),
         prior: 1.0,
     };
     let config = LearnerConfig {

@@ -6,9 +6,9 @@ use nalgebra::{DMatrix, DVector, dmatrix, dvector};
 use nnddp::analytic::LinearModel;
 use nnddp::control::{Pendulum, PendulumConfig};
 use nnddp::ddp::{Chain, Criterion, DdpConfig, DdpPlanner, Process};
-use nnddp::lwr::LwrParams;
-use nnddp::nn::NnParams;
-use nnddp::rl::{LearnerConfig, ModelKind, OnlineLearner, OnlineModel, Trial, TrialOptions};
+use nnddp::lwr::LwrConfig;
+use nnddp::nn::NnConfig;
+use nnddp::rl::{LearnerConfig, ModelKind, OnlineLearner, OnlineModel, Trial, TrialConfig};
 use nnddp::task::{ActionBounds, DecomposedTask, QuadraticReward, Reward, Stepwise};
 use nnddp::{Error, FitReport, Gaussian, LearningModel, Prediction, ProcessModel, StateChange};
 
@@ -114,7 +114,7 @@ fn short_pendulum() -> Stepwise<Pendulum> {
 }
 
 fn small_nn() -> ModelKind {
-    ModelKind::Nn(Box::new(NnParams::default().with_hidden(&[16, 16])))
+    ModelKind::Nn(Box::new(NnConfig::default().with_hidden(&[16, 16])))
 }
 
 fn planner() -> DdpPlanner {
@@ -171,7 +171,7 @@ fn trial_run(dir: &std::path::Path, episodes: usize) -> (OnlineLearner, nnddp::r
     let mut task = short_pendulum();
     let mut learner = OnlineLearner::new(&task, &small_nn(), rh_config(5)).unwrap();
     let trial = Trial::open(dir, &serde_json::json!({ "pendulum": 25 })).unwrap();
-    let options = TrialOptions {
+    let options = TrialConfig {
         episodes,
         checkpoint_every: 2,
     };
@@ -293,7 +293,7 @@ impl LearningModel for FailsFourthFit {
 fn an_episode_whose_fit_fails_changes_nothing() {
     let task = TwoStage::new();
     let lwr = OnlineModel::Lwr(Box::new(
-        nnddp::lwr::Lwr::new(2, 1, LwrParams::default()).unwrap(),
+        nnddp::lwr::Lwr::new(2, 1, LwrConfig::default()).unwrap(),
     ));
     let linear = LinearModel::new(dmatrix![1.0, 1.0], dvector![0.0]).unwrap();
     let failing = OnlineModel::Custom(Box::new(FailsFourthFit(linear, 0)));

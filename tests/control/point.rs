@@ -9,7 +9,7 @@ use nnddp::control::{CartPoleConfig, CartPoleSwingUp};
 use nnddp::ddp::{
     CemConfig, CemPlanner, Chain, IlqrConfig, IlqrPlanner, PlanRequest, Planner, Process, Refined,
 };
-use nnddp::nn::{NnModel, NnParams};
+use nnddp::nn::{NnConfig, NnModel};
 use nnddp::task::StepTask;
 use nnddp::{Error, Gaussian, LearningModel, Prediction, ProcessModel, StateChange, UnitCircle};
 use rand::rngs::Xoshiro256PlusPlus;
@@ -18,9 +18,9 @@ use rand::{RngExt, SeedableRng};
 /// The change of the cart-pole's state learned from `samples` random-action steps, with
 /// (`ridge`) or without the affine part.
 fn learned(task: &mut CartPoleSwingUp, samples: usize, ridge: Option<f64>) -> StateChange<NnModel> {
-    let params = NnParams {
+    let params = NnConfig {
         linear_ridge: ridge,
-        ..NnParams::default().with_hidden(&[24, 24]).with_seed(4)
+        ..NnConfig::default().with_hidden(&[24, 24]).with_seed(4)
     };
     let mut model = StateChange::new(NnModel::new(6, 5, params).unwrap()).unwrap();
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(8);
@@ -186,7 +186,7 @@ fn bad_point_queries_are_typed_errors() {
         model.predict_point(&huge, false),
         Err(Error::TooLarge { .. })
     ));
-    let fresh = NnModel::new(6, 5, NnParams::default()).unwrap();
+    let fresh = NnModel::new(6, 5, NnConfig::default()).unwrap();
     assert!(matches!(
         fresh.predict_point(&DVector::zeros(6), false),
         Err(Error::NotEnoughSamples { .. })

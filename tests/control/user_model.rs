@@ -6,7 +6,7 @@ use nalgebra::{DMatrix, DVector, dvector};
 use nnddp::control::{Pendulum, PendulumConfig};
 use nnddp::ddp::{DdpConfig, DdpPlanner};
 use nnddp::rl::{
-    Calibration, LearnerConfig, OnlineLearner, OnlineModel, Trial, TrialOptions, UserModel,
+    Calibration, LearnerConfig, OnlineLearner, OnlineModel, Trial, TrialConfig, UserModel,
 };
 use nnddp::task::Stepwise;
 use nnddp::{Error, FitReport, FitStopReason, Gaussian, LearningModel, Prediction, ProcessModel};
@@ -145,7 +145,7 @@ fn run(dir: &std::path::Path, episodes: usize) -> (OnlineLearner, nnddp::rl::Tri
     })
     .unwrap();
     let trial = Trial::open(dir, &serde_json::json!({ "ridge": 25 })).unwrap();
-    let options = TrialOptions {
+    let options = TrialConfig {
         episodes,
         checkpoint_every: 2,
     };

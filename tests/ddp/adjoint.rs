@@ -6,8 +6,8 @@
 use nalgebra::{DMatrix, DVector};
 use nnddp::MeanGradient;
 use nnddp::analytic::{FnModel, LinearModel};
-use nnddp::lwr::{Lwr, LwrParams};
-use nnddp::nn::{NnModel, NnParams};
+use nnddp::lwr::{Lwr, LwrConfig};
+use nnddp::nn::{NnConfig, NnModel};
 use nnddp::{Gaussian, LearningModel, MomentAdjoint, ProcessModel, StateChange, UnitCircle};
 use rand::RngExt;
 
@@ -108,14 +108,14 @@ pub fn train<M: LearningModel>(mut model: M, seed: u64, n: usize) -> M {
 
 /// The on-line network model (standardised, affine part, cross-fitted error network).
 pub fn trained_nn(dx: usize, dy: usize, seed: u64) -> NnModel {
-    let params = NnParams::default().with_hidden(&[16, 16]).with_seed(seed);
+    let params = NnConfig::default().with_hidden(&[16, 16]).with_seed(seed);
     train(NnModel::new(dx, dy, params).unwrap(), seed, 40)
 }
 
 pub fn trained_lwr(dx: usize, dy: usize, gradient: MeanGradient, seed: u64) -> Lwr {
-    let params = LwrParams {
+    let params = LwrConfig {
         gradient,
-        ..LwrParams::default()
+        ..LwrConfig::default()
     };
     train(Lwr::new(dx, dy, params).unwrap(), seed, 50)
 }
@@ -196,9 +196,9 @@ fn adjoints_reject_bad_sensitivities_and_unsupported_models() {
     let correlated = NnModel::new(
         3,
         2,
-        NnParams {
+        NnConfig {
             propagation: nnddp::nn::Propagation::Correlated,
-            ..NnParams::default()
+            ..NnConfig::default()
         },
     )
     .unwrap();

@@ -4,8 +4,8 @@
 use nalgebra::{DMatrix, DVector, dmatrix, dvector};
 use nnddp::MeanGradient;
 use nnddp::ddp::{Actions, Chain, Criterion, Process};
-use nnddp::lwr::{Lwr, LwrParams};
-use nnddp::nn::{Init, Mlp, NnModel, NnParams};
+use nnddp::lwr::{Lwr, LwrConfig};
+use nnddp::nn::{Init, Mlp, NnConfig, NnModel};
 use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use nnddp::{Error, Gaussian, LearningModel, ProcessModel};
 use rand::RngExt;
@@ -31,7 +31,7 @@ pub fn nn_models(seed: u64) -> Vec<NnModel> {
             let mut r = rng(seed + k as u64);
             let mean = Mlp::random(&sizes, Init::MEAN_NET, &mut r).unwrap();
             let error = Mlp::random(&sizes, Init::ERROR_NET, &mut r).unwrap();
-            NnModel::from_networks(mean, error, NnParams::paper_training()).unwrap()
+            NnModel::from_networks(mean, error, NnConfig::paper_training()).unwrap()
         })
         .collect()
 }
@@ -53,9 +53,9 @@ pub fn lwr_models(seed: u64) -> Vec<Lwr> {
     (0..3)
         .map(|k| {
             let (dx, dy) = (STATE_DIMS[k] + ACTION_DIMS[k], STATE_DIMS[k + 1]);
-            let params = LwrParams {
+            let params = LwrConfig {
                 gradient: MeanGradient::Exact,
-                ..LwrParams::default()
+                ..LwrConfig::default()
             };
             let mut m = Lwr::new(dx, dy, params).unwrap();
             for _ in 0..60 {

@@ -8,7 +8,7 @@ use nnddp::ddp::{
     CemConfig, CemPlanner, Chain, Criterion, DdpConfig, DdpPlanner, GradientMode, MultiCriteria,
     PlanRequest, Planner, Process, StepRule, StopReason,
 };
-use nnddp::lwr::{Lwr, LwrParams};
+use nnddp::lwr::{Lwr, LwrConfig};
 use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use nnddp::{Error, Gaussian, ProcessModel};
 
@@ -359,7 +359,7 @@ fn stages_without_actions_and_unready_models() {
     assert!((plan.value.unwrap() + 0.36).abs() < 1e-12);
 
     // A downstream model without samples: random actions inside the bounds.
-    let unready = Lwr::new(1, 1, LwrParams::default()).unwrap();
+    let unready = Lwr::new(1, 1, LwrConfig::default()).unwrap();
     let chain = Chain::new(
         &[1, 1, 1],
         vec![

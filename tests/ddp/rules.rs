@@ -8,7 +8,7 @@ use nnddp::ddp::{
     IlqrPlanner, PhaseKind, PhaseReport, Plan, PlanReport, PlanRequest, Planner, Process, Refined,
     StopReason,
 };
-use nnddp::lwr::{Lwr, LwrParams};
+use nnddp::lwr::{Lwr, LwrConfig};
 use nnddp::task::{ActionBounds, ClosureReward, QuadraticReward, Reward};
 use nnddp::{Error, Gaussian, ProcessModel};
 use rand::rngs::Xoshiro256PlusPlus;
@@ -165,7 +165,7 @@ fn unready_chain<'a>(
 #[test]
 fn unready_models_give_seeded_random_plans() {
     let m0 = LinearModel::new(nalgebra::dmatrix![1.0, 1.0], dvector![0.0]).unwrap();
-    let unready = Lwr::new(2, 1, LwrParams::default()).unwrap();
+    let unready = Lwr::new(2, 1, LwrConfig::default()).unwrap();
     let b = [
         ActionBounds::from_pairs(&[(-1.0, 1.0)]).unwrap(),
         ActionBounds::from_pairs(&[(0.0, 0.5)]).unwrap(),

@@ -58,29 +58,29 @@ fn a_worlds_error_is_a_task_error_found_by_its_type() {
 
 #[test]
 fn a_bad_parameter_is_named_by_its_full_path() {
-    use nnddp::nn::{NnParams, StopRule, TrainParams};
+    use nnddp::nn::{NnConfig, StopRule, TrainConfig};
     let bad_stop = StopRule::Plateau {
         rel_tol: 2.0,
         halvings: 3,
         abs_tol: 0.0,
     };
-    let mut params = NnParams::default();
+    let mut params = NnConfig::default();
     params.train.stop = bad_stop;
     let e = params.validate().unwrap_err().to_string();
     assert!(
         e.contains("`train.stop.rel_tol`") && e.contains("2 is not in (0, 1)"),
         "{e}"
     );
-    let params = NnParams {
-        error_train: Some(TrainParams {
+    let params = NnConfig {
+        error_train: Some(TrainConfig {
             stop: bad_stop,
-            ..TrainParams::default()
+            ..TrainConfig::default()
         }),
-        ..NnParams::default()
+        ..NnConfig::default()
     };
     let e = params.validate().unwrap_err().to_string();
     assert!(e.contains("`error_train.stop.rel_tol`"), "{e}");
-    let mut params = NnParams::default();
+    let mut params = NnConfig::default();
     params.train.optimizer = nnddp::nn::Optimizer::Adam {
         lr: -1.0,
         beta1: 0.9,
@@ -146,7 +146,7 @@ mod prelude_leaves_result_alone {
         assert_eq!(parse("2.5").unwrap(), 2.5);
         assert!(parse("x").is_err());
         // The names a trial driver needs are in the prelude too.
-        let _ = TrialOptions {
+        let _ = TrialConfig {
             episodes: 1,
             checkpoint_every: 0,
         };

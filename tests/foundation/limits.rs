@@ -4,8 +4,8 @@
 use nalgebra::{DMatrix, DVector, dmatrix, dvector};
 use nnddp::ddp::{CemConfig, CemPlanner, PlanRequest, Planner};
 use nnddp::ddp::{DdpConfig, DdpPlanner};
-use nnddp::lwr::{Lwr, LwrParams};
-use nnddp::nn::{MeanGradient, Mlp, NnModel, NnParams, Propagation};
+use nnddp::lwr::{Lwr, LwrConfig};
+use nnddp::nn::{MeanGradient, Mlp, NnConfig, NnModel, Propagation};
 #[cfg(feature = "sim")]
 use nnddp::pour::PourConfig;
 use nnddp::task::ActionBounds;
@@ -52,8 +52,8 @@ fn every_model_refuses_a_propagated_input_beyond_the_bound() {
     use nnddp::analytic::{FnModel, LinearModel};
     use nnddp::ddp::{Chain, Process};
     let blow_up = LinearModel::new(DMatrix::from_element(1, 2, 1e60), dvector![0.0]).unwrap();
-    let mut nn = NnModel::new(2, 1, NnParams::default().with_hidden(&[4])).unwrap();
-    let mut lwr = Lwr::new(2, 1, LwrParams::default()).unwrap();
+    let mut nn = NnModel::new(2, 1, NnConfig::default().with_hidden(&[4])).unwrap();
+    let mut lwr = Lwr::new(2, 1, LwrConfig::default()).unwrap();
     for i in 0..8 {
         let x = dvector![i as f64 * 0.1, 0.2];
         nn.add_sample(&x, &dvector![i as f64]).unwrap();
@@ -100,8 +100,8 @@ fn predictions_after_a_failed_fit_say_so() {
         )
     };
     let probe = Gaussian::point(dvector![0.5]).unwrap();
-    let mut nn = NnModel::new(1, 1, NnParams::default().with_hidden(&[4])).unwrap();
-    let mut lwr = Lwr::new(1, 1, LwrParams::default()).unwrap();
+    let mut nn = NnModel::new(1, 1, NnConfig::default().with_hidden(&[4])).unwrap();
+    let mut lwr = Lwr::new(1, 1, LwrConfig::default()).unwrap();
     for i in 0..6 {
         let (x, y) = huge(i);
         nn.add_sample(&x, &y).unwrap();
@@ -148,7 +148,7 @@ fn the_correlated_mode_refuses_an_exact_gradient_it_cannot_give() {
 
 #[test]
 fn data_whose_scale_overflows_leaves_the_model_as_it_was() {
-    let mut m = NnModel::new(1, 1, NnParams::default().with_hidden(&[8])).unwrap();
+    let mut m = NnModel::new(1, 1, NnConfig::default().with_hidden(&[8])).unwrap();
     for i in 0..5 {
         let v = 1e300 * (i as f64 - 2.0);
         m.add_sample(&dvector![v], &dvector![v]).unwrap();
@@ -167,7 +167,7 @@ fn a_fit_that_diverges_is_an_error_and_is_rolled_back() {
     let mut json: serde_json::Value = serde_json::to_value(&mean).unwrap();
     json["layers"][0]["weights"][0][0] = serde_json::json!(1e300);
     mean = serde_json::from_value(json).unwrap();
-    let mut m = NnModel::from_networks(mean, error, NnParams::paper()).unwrap();
+    let mut m = NnModel::from_networks(mean, error, NnConfig::paper()).unwrap();
     for i in 0..4 {
         m.add_sample(&dvector![i as f64], &dvector![1.0]).unwrap();
     }
@@ -178,7 +178,7 @@ fn a_fit_that_diverges_is_an_error_and_is_rolled_back() {
 
 #[test]
 fn a_model_file_with_a_short_optimiser_state_is_refused() {
-    let mut m = NnModel::new(2, 1, NnParams::paper_training().with_hidden(&[6, 6])).unwrap();
+    let mut m = NnModel::new(2, 1, NnConfig::paper_training().with_hidden(&[6, 6])).unwrap();
     for i in 0..4 {
         m.add_sample(&dvector![i as f64, 1.0], &dvector![0.5 * i as f64])
             .unwrap();
@@ -196,15 +196,15 @@ fn a_model_file_with_a_short_optimiser_state_is_refused() {
 #[test]
 fn oversized_models_are_refused_before_anything_is_allocated() {
     assert!(matches!(
-        NnModel::new(100_000_000, 1, NnParams::default()),
+        NnModel::new(100_000_000, 1, NnConfig::default()),
         Err(Error::InvalidParameter { .. })
     ));
     let json = serde_json::json!({
-        "format": "nnddp.lwr.v1", "params": LwrParams::default(),
+        "format": "nnddp.lwr.v1", "params": LwrConfig::default(),
         "input_dim": 100_000_000usize, "output_dim": 1, "inputs": [], "outputs": []
     });
     assert!(Lwr::from_json(&json.to_string()).is_err());
-    assert!(Lwr::new(100_000_000, 1, LwrParams::default()).is_err());
+    assert!(Lwr::new(100_000_000, 1, LwrConfig::default()).is_err());
 }
 
 #[cfg(feature = "sim")]

@@ -6,7 +6,7 @@
 
 use nalgebra::{DMatrix, DVector, dvector};
 use nnddp::ddp::Criterion;
-use nnddp::lwr::{Lwr, LwrParams};
+use nnddp::lwr::{Lwr, LwrConfig};
 use nnddp::task::ActionBounds;
 use nnddp::{Gaussian, LearningModel, ProcessModel};
 use proptest::prelude::*;
@@ -84,7 +84,7 @@ fn gaussians_and_bounds_are_typed_errors_or_finite() {
 #[test]
 fn model_predictions_and_samples_are_typed_errors_or_finite() {
     let nn = trained_nn(3, 2, 41);
-    let mut lwr = Lwr::new(3, 2, LwrParams::default()).unwrap();
+    let mut lwr = Lwr::new(3, 2, LwrConfig::default()).unwrap();
     for i in 0..10 {
         let x = dvector![i as f64 * 0.1, 0.5 - i as f64 * 0.05, (i as f64).sin()];
         lwr.add_sample(&x, &dvector![x[0] + x[1], x[2]]).unwrap();
@@ -192,7 +192,7 @@ fn mutated(text: &str, edits: &[(usize, usize)]) -> String {
 #[test]
 fn models_read_from_mangled_json_are_typed_errors_or_predict_finitely() {
     let nn = trained_nn(2, 1, 43).to_json().unwrap();
-    let mut lwr = Lwr::new(2, 1, LwrParams::default()).unwrap();
+    let mut lwr = Lwr::new(2, 1, LwrConfig::default()).unwrap();
     for i in 0..4 {
         let x = dvector![i as f64 * 0.3, 1.0 - i as f64 * 0.2];
         lwr.add_sample(&x, &dvector![x[0] * x[1]]).unwrap();

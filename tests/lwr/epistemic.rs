@@ -4,14 +4,14 @@
 
 use nalgebra::{DVector, dvector};
 use nnddp::Epistemic;
-use nnddp::lwr::{Lwr, LwrParams};
+use nnddp::lwr::{Lwr, LwrConfig};
 use nnddp::{LearningModel, ProcessModel};
 
 use crate::support::{finite_difference, rel_max_error};
 
 /// `y = [sin x, 0.5 x, 3]` at `xs`.
 fn model_at(xs: &[f64]) -> Lwr {
-    let mut m = Lwr::new(1, 3, LwrParams::default()).unwrap();
+    let mut m = Lwr::new(1, 3, LwrConfig::default()).unwrap();
     for &x in xs {
         m.add_sample(&dvector![x], &dvector![x.sin(), 0.5 * x, 3.0])
             .unwrap();

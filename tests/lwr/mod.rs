@@ -2,7 +2,7 @@
 
 use nalgebra::{DMatrix, DVector, dvector};
 use nnddp::MeanGradient;
-use nnddp::lwr::{LWR_FORMAT, Lwr, LwrParams};
+use nnddp::lwr::{LWR_FORMAT, Lwr, LwrConfig};
 use nnddp::{Error, Gaussian, LearningModel, ProcessModel};
 use rand::RngExt;
 
@@ -10,7 +10,7 @@ use crate::support::{finite_difference, rel_max_error, rng};
 
 mod epistemic;
 
-fn model_from(samples: &[(DVector<f64>, DVector<f64>)], params: LwrParams) -> Lwr {
+fn model_from(samples: &[(DVector<f64>, DVector<f64>)], params: LwrConfig) -> Lwr {
     let (dx, dy) = (samples[0].0.len(), samples[0].1.len());
     let mut m = Lwr::new(dx, dy, params).unwrap();
     for (x, y) in samples {
@@ -50,9 +50,9 @@ fn linear_data_is_reproduced_exactly_with_its_slope() {
         .collect();
     let m = model_from(
         &samples,
-        LwrParams {
+        LwrConfig {
             ridge: 1e-12,
-            ..LwrParams::default()
+            ..LwrConfig::default()
         },
     );
     for q in [dvector![0.1, 0.2, -0.3], dvector![-0.9, 0.5, 0.8]] {
@@ -95,12 +95,12 @@ fn smooth_function_is_learned_and_variance_follows_the_noise() {
             .sum::<f64>()
             / grid.len() as f64
     };
-    let clean = model_from(&sine_data(100, 0.0, 2), LwrParams::default());
+    let clean = model_from(&sine_data(100, 0.0, 2), LwrConfig::default());
     let err = error_of(&clean);
     assert!(err < 0.05, "max error on sin: {err}");
     let vars: Vec<f64> = [0.0, 0.05, 0.2]
         .iter()
-        .map(|&noise| mean_var(&model_from(&sine_data(100, noise, 2), LwrParams::default())))
+        .map(|&noise| mean_var(&model_from(&sine_data(100, noise, 2), LwrConfig::default())))
         .collect();
     assert!(
         vars[0] < vars[1] && vars[1] < vars[2],
@@ -110,7 +110,7 @@ fn smooth_function_is_learned_and_variance_follows_the_noise() {
 
 #[test]
 fn input_variance_adds_the_slope_term() {
-    let m = model_from(&sine_data(100, 0.05, 3), LwrParams::default());
+    let m = model_from(&sine_data(100, 0.05, 3), LwrConfig::default());
     let at = |std: f64| {
         m.predict(
             &Gaussian::isotropic(dvector![0.4], std * std).unwrap(),
@@ -154,7 +154,7 @@ fn gradients_against_finite_differences() {
             (x, y)
         })
         .collect();
-    let m = model_from(&samples, LwrParams::default());
+    let m = model_from(&samples, LwrConfig::default());
     for std in [0.0, 0.2] {
         let mu = dvector![0.3, -0.6];
         let cov = DMatrix::from_diagonal_element(2, 2, std * std);
@@ -196,7 +196,7 @@ fn gradients_against_finite_differences() {
 #[test]
 fn edge_cases_and_bad_input() {
     // One sample: below the default minimum, a typed error; allowed with min_samples = 1.
-    let mut m = Lwr::new(1, 1, LwrParams::default()).unwrap();
+    let mut m = Lwr::new(1, 1, LwrConfig::default()).unwrap();
     assert!(matches!(m.fit(), Err(Error::NotEnoughSamples { .. })));
     m.add_sample(&dvector![1.0], &dvector![2.0]).unwrap();
     assert!(matches!(
@@ -211,9 +211,9 @@ fn edge_cases_and_bad_input() {
     let mut one = Lwr::new(
         1,
         1,
-        LwrParams {
+        LwrConfig {
             min_samples: 1,
-            ..LwrParams::default()
+            ..LwrConfig::default()
         },
     )
     .unwrap();
@@ -237,7 +237,7 @@ fn edge_cases_and_bad_input() {
         p.mean[0]
     );
     // Far away: every weight underflows; the fallback follows the nearest kernels, no NaN.
-    let far = model_from(&sine_data(30, 0.0, 5), LwrParams::default());
+    let far = model_from(&sine_data(30, 0.0, 5), LwrConfig::default());
     let p = far
         .predict(&Gaussian::point(dvector![1e4]).unwrap(), true)
         .unwrap();
@@ -265,9 +265,9 @@ fn edge_cases_and_bad_input() {
         Lwr::new(
             1,
             1,
-            LwrParams {
+            LwrConfig {
                 ridge: 0.0,
-                ..LwrParams::default()
+                ..LwrConfig::default()
             }
         ),
         Err(Error::InvalidParameter { .. })
@@ -276,9 +276,9 @@ fn edge_cases_and_bad_input() {
         Lwr::new(
             1,
             1,
-            LwrParams {
+            LwrConfig {
                 width_min: 2e6,
-                ..LwrParams::default()
+                ..LwrConfig::default()
             }
         ),
         Err(Error::InvalidParameter { .. })
@@ -287,7 +287,7 @@ fn edge_cases_and_bad_input() {
 
 #[test]
 fn widths_follow_incremental_updates() {
-    let mut m = Lwr::new(1, 1, LwrParams::default()).unwrap();
+    let mut m = Lwr::new(1, 1, LwrConfig::default()).unwrap();
     m.add_sample(&dvector![0.0], &dvector![0.0]).unwrap();
     m.add_sample(&dvector![1.0], &dvector![0.0]).unwrap();
     assert_eq!(m.widths(), vec![0.7, 0.7]);
@@ -301,7 +301,7 @@ fn widths_follow_incremental_updates() {
 
 #[test]
 fn json_round_trip_and_validation() {
-    let m = model_from(&sine_data(20, 0.1, 6), LwrParams::default());
+    let m = model_from(&sine_data(20, 0.1, 6), LwrConfig::default());
     let json = m.to_json().unwrap();
     let back = Lwr::from_json(&json).unwrap();
     assert_eq!(back, m);
@@ -337,10 +337,10 @@ fn json_round_trip_and_validation() {
 /// the paper's gradient of the one `MeanGradient`.
 #[test]
 fn lwr_settings_with_the_old_gradient_name_load_as_the_papers() {
-    let mut json = serde_json::to_value(LwrParams::default()).unwrap();
+    let mut json = serde_json::to_value(LwrConfig::default()).unwrap();
     assert_eq!(json["gradient"], "Paper");
     json["gradient"] = "LocalSlope".into();
-    let params: LwrParams = serde_json::from_value(json).unwrap();
+    let params: LwrConfig = serde_json::from_value(json).unwrap();
     assert_eq!(params.gradient, MeanGradient::Paper);
-    assert_eq!(params, LwrParams::default());
+    assert_eq!(params, LwrConfig::default());
 }

@@ -4,7 +4,7 @@
 
 use nalgebra::{DMatrix, DVector};
 use nnddp::Epistemic;
-use nnddp::nn::{NnModel, NnParams};
+use nnddp::nn::{NnConfig, NnModel};
 use nnddp::{Bootstrap, Ensemble, Gaussian, LearningModel, Prior, ProcessModel};
 use rand::RngExt;
 use rand_distr::{Distribution, StandardNormal};
@@ -22,7 +22,7 @@ fn target(x: &DVector<f64>, dy: usize) -> DVector<f64> {
 fn trained(dx: usize, dy: usize, bootstrap: Bootstrap, seed: u64) -> Ensemble<NnModel> {
     let members = (0..5)
         .map(|k| {
-            let params = NnParams::default()
+            let params = NnConfig::default()
                 .with_hidden(&[16, 16])
                 .with_seed(seed * 10 + k);
             NnModel::new(dx, dy, params).unwrap()
@@ -267,14 +267,14 @@ fn saved_ensemble_predicts_the_same() {
 
 #[test]
 fn bad_ensembles_and_samples_are_refused() {
-    let one = vec![NnModel::new(2, 1, NnParams::default()).unwrap()];
+    let one = vec![NnModel::new(2, 1, NnConfig::default()).unwrap()];
     assert!(matches!(
         Ensemble::new(one, Bootstrap::Poisson, 0),
         Err(nnddp::Error::InvalidParameter { .. })
     ));
     let mixed = vec![
-        NnModel::new(2, 1, NnParams::default()).unwrap(),
-        NnModel::new(3, 1, NnParams::default()).unwrap(),
+        NnModel::new(2, 1, NnConfig::default()).unwrap(),
+        NnModel::new(3, 1, NnConfig::default()).unwrap(),
     ];
     assert!(matches!(
         Ensemble::new(mixed, Bootstrap::Poisson, 0),
@@ -294,7 +294,7 @@ fn bad_ensembles_and_samples_are_refused() {
 fn trained_with_prior(scale: f64, seed: u64) -> Ensemble<Prior<NnModel>> {
     let members = (0..5)
         .map(|k| {
-            let params = NnParams::default()
+            let params = NnConfig::default()
                 .with_hidden(&[16, 16])
                 .with_seed(seed * 10 + k);
             let net = NnModel::new(2, 1, params).unwrap();
@@ -350,7 +350,7 @@ fn priors_widen_the_spread_off_the_data_and_keep_the_trait_contracts() {
     assert!(p.cov[(0, 0)] > 0.0 && p.mean[0].is_finite());
     assert!(
         Prior::new(
-            NnModel::new(2, 1, NnParams::default()).unwrap(),
+            NnModel::new(2, 1, NnConfig::default()).unwrap(),
             &[4],
             -1.0,
             0

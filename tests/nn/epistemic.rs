@@ -4,15 +4,15 @@
 
 use nalgebra::{DVector, dvector};
 use nnddp::Epistemic;
-use nnddp::lwr::{Lwr, LwrParams};
-use nnddp::nn::{NnModel, NnParams};
+use nnddp::lwr::{Lwr, LwrConfig};
+use nnddp::nn::{NnConfig, NnModel};
 use nnddp::rl::{OnlineModel, UserModel};
 use nnddp::{LearningModel, Prediction, ProcessModel};
 
 use crate::support::{finite_difference, rel_max_error};
 
-fn params() -> NnParams {
-    let mut p = NnParams::paper_training()
+fn params() -> NnConfig {
+    let mut p = NnConfig::paper_training()
         .with_hidden(&[16, 16])
         .with_seed(3);
     p.train.max_updates = 200;
@@ -46,7 +46,7 @@ fn fitted() -> NnModel {
 #[test]
 fn a_networks_spread_is_the_density_spread_of_its_samples() {
     let m = fitted();
-    let mut lwr = Lwr::new(2, 2, LwrParams::default()).unwrap();
+    let mut lwr = Lwr::new(2, 2, LwrConfig::default()).unwrap();
     for (x, y) in samples() {
         lwr.add_sample(&x, &y).unwrap();
     }

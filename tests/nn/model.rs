@@ -1,14 +1,14 @@
 //! The combined model: errors, JSON, imported weights, scaling of predictions.
 
 use nalgebra::{DMatrix, DVector, dmatrix, dvector};
-use nnddp::nn::{Layer, MeanGradient, Mlp, NnModel, NnParams, Propagation};
+use nnddp::nn::{Layer, MeanGradient, Mlp, NnConfig, NnModel, Propagation};
 use nnddp::{Error, Gaussian, LearningModel, ProcessModel};
 use rand::RngExt;
 
 use crate::support::{finite_difference, rel_max_error, rng};
 
-fn small_params(seed: u64) -> NnParams {
-    let mut p = NnParams::paper_training()
+fn small_params(seed: u64) -> NnConfig {
+    let mut p = NnConfig::paper_training()
         .with_hidden(&[24, 24])
         .with_seed(seed);
     p.train.max_updates = 300;
@@ -229,7 +229,7 @@ fn imported_weights_predict_as_written() {
         Layer::new(dmatrix![0.0, 0.0], dvector![0.25]).unwrap(),
     ])
     .unwrap();
-    let m = NnModel::from_networks(mean_net, error_net, NnParams::paper()).unwrap();
+    let m = NnModel::from_networks(mean_net, error_net, NnConfig::paper()).unwrap();
     // F(0.2) = 2 relu(0.2) + 3 relu(0.3) − 1 = 0.3; ΔF = 0.25 so Q = 0.0625.
     let p = m
         .predict(&Gaussian::point(dvector![0.2]).unwrap(), true)
@@ -314,7 +314,7 @@ fn point_prediction_covariance_is_the_error_model() {
 /// when nothing pushes it).
 #[test]
 fn low_variance_outputs_do_not_spoil_incremental_training() {
-    let mut p = NnParams::paper_training();
+    let mut p = NnConfig::paper_training();
     p.train.max_updates = 500;
     let mut m = NnModel::new(5, 5, p).unwrap();
     let mut r = rng(1);

@@ -1,8 +1,8 @@
-//! The on-line defaults ([`NnParams::default`]) on small data sets of the kind a decomposed
+//! The on-line defaults ([`NnConfig::default`]) on small data sets of the kind a decomposed
 //! task produces: affine maps learned from 30 samples, and calibrated ±2σ on noisy ones.
 
 use nalgebra::DVector;
-use nnddp::nn::{NnModel, NnParams};
+use nnddp::nn::{NnConfig, NnModel};
 use nnddp::{FitStopReason, Gaussian, LearningModel, ProcessModel};
 use rand::RngExt;
 use rand_distr::{Distribution, Normal};
@@ -33,7 +33,7 @@ fn sample(r: &mut impl rand::Rng, extra: usize, noise: f64) -> (DVector<f64>, DV
 /// A default model fitted once on 30 samples; returns it with its fit's stop reason.
 fn fitted(extra: usize, noise: f64, seed: u64) -> (NnModel, FitStopReason, impl rand::Rng) {
     let mut r = rng(seed);
-    let mut m = NnModel::new(5 + extra, 5, NnParams::default().with_seed(seed)).unwrap();
+    let mut m = NnModel::new(5 + extra, 5, NnConfig::default().with_seed(seed)).unwrap();
     for _ in 0..30 {
         let (x, y) = sample(&mut r, extra, noise);
         m.add_sample(&x, &y).unwrap();

@@ -4,7 +4,7 @@
 //! Python test runs it so); it always checks that two fits give the same bits.
 
 use nnddp::nalgebra::{DMatrix, DVector};
-use nnddp::nn::{NnModel, NnParams};
+use nnddp::nn::{NnConfig, NnModel};
 use nnddp::{Gaussian, LearningModel, ProcessModel};
 use serde_json::json;
 
@@ -21,7 +21,7 @@ pub fn samples() -> (Vec<DVector<f64>>, Vec<DVector<f64>>) {
 }
 
 fn fixture() -> serde_json::Value {
-    let mut params = NnParams::default().with_hidden(&[16, 16]).with_seed(5);
+    let mut params = NnConfig::default().with_hidden(&[16, 16]).with_seed(5);
     params.train.max_updates = 400;
     let mut model = NnModel::new(2, 2, params.clone()).unwrap();
     let (xs, ys) = samples();

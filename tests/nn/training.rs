@@ -1,7 +1,7 @@
 //! Training behaviour on the paper's toy problems (Fig. 3 and Fig. 4).
 
 use nalgebra::DVector;
-use nnddp::nn::{NnModel, NnParams, Optimizer, Propagation};
+use nnddp::nn::{NnConfig, NnModel, Optimizer, Propagation};
 use nnddp::{Gaussian, LearningModel, ProcessModel};
 use rand::RngExt;
 
@@ -17,7 +17,7 @@ fn noisy_linear_model(beta: f64, seed: u64) -> (NnModel, Vec<(f64, f64)>) {
     // updates, no early stop; the paper's AdaDelta with its early stop leaves ΔF smoother
     // than optimal at the jumps after one 5000-update call). F keeps the paper's training,
     // whose early stop limits its overfitting of the noise.
-    let mut params = NnParams::paper_training()
+    let mut params = NnConfig::paper_training()
         .with_hidden(&[200, 200])
         .with_seed(seed);
     params.error_beta = beta;
@@ -114,7 +114,7 @@ fn error_network_optimum_moves_with_beta() {
 /// Fig. 3: a step function learned from 100 noisy samples.
 #[test]
 fn step_function_and_its_smoothed_expectation() {
-    let params = NnParams::paper_training()
+    let params = NnConfig::paper_training()
         .with_hidden(&[200, 200])
         .with_seed(3);
     let mut model = NnModel::new(1, 1, params).unwrap();
@@ -200,7 +200,7 @@ fn step_function_and_its_smoothed_expectation() {
 #[test]
 fn same_seed_same_model_and_warm_start_continues() {
     let make = || {
-        let mut params = NnParams::paper_training()
+        let mut params = NnConfig::paper_training()
             .with_hidden(&[32, 32])
             .with_seed(9);
         params.train.max_updates = 400;
@@ -236,7 +236,7 @@ fn same_seed_same_model_and_warm_start_continues() {
 
 #[test]
 fn adam_also_learns() {
-    let mut params = NnParams::paper_training()
+    let mut params = NnConfig::paper_training()
         .with_hidden(&[32, 32])
         .with_seed(4);
     params.train.optimizer = Optimizer::ADAM;
@@ -258,7 +258,7 @@ fn adam_also_learns() {
 #[test]
 fn weight_decay_shrinks_the_weights_and_is_validated() {
     let norm = |decay: f64| {
-        let mut params = NnParams::paper_training().with_hidden(&[32]).with_seed(5);
+        let mut params = NnConfig::paper_training().with_hidden(&[32]).with_seed(5);
         params.train.weight_decay = decay;
         params.train.max_updates = 1000;
         params.train.stop = nnddp::nn::StopRule::None;
@@ -275,7 +275,7 @@ fn weight_decay_shrinks_the_weights_and_is_validated() {
             .sum::<f64>()
     };
     assert!(norm(0.05) < 0.8 * norm(0.0));
-    let mut params = NnParams::paper_training();
+    let mut params = NnConfig::paper_training();
     params.train.weight_decay = -1.0;
     assert!(matches!(
         NnModel::new(1, 1, params),

@@ -1,16 +1,16 @@
 //! The state machine on its own: phase order, stop rules, speeds, flow feedback, shaking.
 
 use nnddp::pour::{
-    FlowControl, FlowStatus, FlowStop, GripperPose, Motion, Phase, StateMachine, TaskSettings,
+    FlowControl, FlowStatus, FlowStop, GripperPose, Motion, Phase, StateMachine, TaskConfig,
 };
 
 const DT: f64 = 1.0 / 240.0;
 
 fn machine(flow: FlowControl) -> StateMachine {
-    machine_with(flow, &TaskSettings::default())
+    machine_with(flow, &TaskConfig::default())
 }
 
-fn machine_with(flow: FlowControl, task: &TaskSettings) -> StateMachine {
+fn machine_with(flow: FlowControl, task: &TaskConfig) -> StateMachine {
     let start = GripperPose {
         position: [-0.25, 0.0, 0.05],
         tilt: 0.0,
@@ -186,10 +186,10 @@ fn shaking_moves_along_the_cup_axis_within_the_amplitude() {
 
 /// The machine at the start of its flow phase, with the default flow control.
 fn flowing_machine() -> StateMachine {
-    flowing_machine_with(&TaskSettings::default())
+    flowing_machine_with(&TaskConfig::default())
 }
 
-fn flowing_machine_with(task: &TaskSettings) -> StateMachine {
+fn flowing_machine_with(task: &TaskConfig) -> StateMachine {
     let mut m = machine_with(FlowControl::default(), task);
     m.start_move([0.0, 0.0, 0.10]);
     while m.phase() != Phase::Flow {
@@ -309,9 +309,9 @@ fn stops_count_particles_where_they_will_land() {
 
 #[test]
 fn the_plain_stop_counts_only_landed_spill() {
-    let plain = TaskSettings {
+    let plain = TaskConfig {
         landing_prediction: false,
-        ..TaskSettings::default()
+        ..TaskConfig::default()
     };
     let after = |poured, spilled, flowing, missing| {
         let mut m = flowing_machine_with(&plain);

@@ -3,14 +3,14 @@
 //! earlier reward as an option.
 
 use nalgebra::{DMatrix, DVector, dvector};
-use nnddp::pour::{OutcomeReward, PourConfig, StateLayout, TaskSettings};
+use nnddp::pour::{OutcomeReward, PourConfig, StateLayout, TaskConfig};
 use nnddp::task::Reward;
 
 use crate::support::{finite_difference, rel_max_error};
 
 #[test]
 fn the_authors_reward_costs_nine_for_nothing_and_penalises_shortage_a_hundredfold() {
-    let t = TaskSettings::default();
+    let t = TaskConfig::default();
     assert_eq!(t.target_particles(), 55);
     let r = t.outcome_reward().unwrap();
     let at = |a: f64, s: f64| r.value(&dvector![a, s]).unwrap();
@@ -56,9 +56,9 @@ fn outcome_rewards_have_exact_gradients_and_hessians() {
         dvector![0.45, 0.7],
         dvector![0.35, -0.1],
     ];
-    let authors = TaskSettings::default().outcome_reward().unwrap();
+    let authors = TaskConfig::default().outcome_reward().unwrap();
     check_derivatives(&authors, &points);
-    let earlier = TaskSettings::normalised();
+    let earlier = TaskConfig::normalised();
     assert_eq!(
         earlier.outcome_reward,
         OutcomeReward::Normalised { spill_weight: 8.0 }
@@ -71,7 +71,7 @@ fn outcome_rewards_have_exact_gradients_and_hessians() {
 
 #[test]
 fn the_movement_reward_is_the_same_for_a_translation_in_both_layouts() {
-    let t = TaskSettings::default();
+    let t = TaskConfig::default();
     let (dx, dy, v) = (0.012, -0.005, 0.3);
     let compact = t.movement_reward(StateLayout::Compact).unwrap();
     let redundant = t.movement_reward(StateLayout::Redundant).unwrap();
@@ -97,7 +97,7 @@ fn the_movement_reward_is_the_same_for_a_translation_in_both_layouts() {
 
 #[test]
 fn bad_task_settings_are_refused() {
-    let bad = |edit: fn(&mut TaskSettings)| {
+    let bad = |edit: fn(&mut TaskConfig)| {
         let mut c = PourConfig::default();
         edit(&mut c.task);
         assert!(matches!(

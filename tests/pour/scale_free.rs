@@ -1,4 +1,4 @@
-//! The pouring task's rewards in any units (`TaskSettings::reward_scale`) give an
+//! The pouring task's rewards in any units (`TaskConfig::reward_scale`) give an
 //! optimistic learner and the default learner the same actions; the return scales with
 //! them.
 

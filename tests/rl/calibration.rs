@@ -3,8 +3,8 @@
 
 use nalgebra::{DMatrix, DVector};
 use nnddp::ddp::{DdpConfig, DdpPlanner};
-use nnddp::lwr::{Lwr, LwrParams};
-use nnddp::nn::{NnModel, NnParams};
+use nnddp::lwr::{Lwr, LwrConfig};
+use nnddp::nn::{NnConfig, NnModel};
 use nnddp::rectified::normal_upper_tail;
 use nnddp::rl::{Calibration, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner};
 use nnddp::rl::{PredictionRecord, model_health};
@@ -203,7 +203,7 @@ fn check_noise_scaling(model: &mut dyn FnMut(f64) -> DMatrix<f64>) {
 }
 
 fn nn_model() -> NnModel {
-    let mut p = NnParams::default().with_hidden(&[16, 16]);
+    let mut p = NnConfig::default().with_hidden(&[16, 16]);
     p.train.max_updates = 200;
     let mut m = NnModel::new(2, 2, p).unwrap();
     for i in 0..12 {
@@ -234,7 +234,7 @@ fn the_noise_scale_scales_only_the_model_error_part_of_the_covariance() {
         nn.set_noise_scale(s).unwrap();
         nn.predict(&uncertain, false).unwrap().cov
     });
-    let mut lwr = Lwr::new(2, 2, LwrParams::default()).unwrap();
+    let mut lwr = Lwr::new(2, 2, LwrConfig::default()).unwrap();
     for (x, y) in nn_model().samples() {
         lwr.add_sample(x, y).unwrap();
     }
@@ -274,7 +274,7 @@ fn the_noise_scale_is_validated_and_saved() {
         NnModel::from_json(&v.to_string()),
         Err(Error::Serialization(_))
     ));
-    let mut lwr = Lwr::new(2, 2, LwrParams::default()).unwrap();
+    let mut lwr = Lwr::new(2, 2, LwrConfig::default()).unwrap();
     lwr.set_noise_scale(2.5).unwrap();
     let back = Lwr::from_json(&lwr.to_json().unwrap()).unwrap();
     assert_eq!(back.noise_scale(), 2.5);

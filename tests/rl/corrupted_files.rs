@@ -4,10 +4,10 @@
 //! a model or a run with other numbers.
 
 use nnddp::ddp::{DdpConfig, DdpPlanner};
-use nnddp::lwr::{Lwr, LwrParams};
-use nnddp::nn::{NnModel, NnParams};
+use nnddp::lwr::{Lwr, LwrConfig};
+use nnddp::nn::{NnConfig, NnModel};
 use nnddp::rl::{EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner};
-use nnddp::rl::{Trial, TrialEvent, TrialOptions};
+use nnddp::rl::{Trial, TrialConfig, TrialEvent};
 use rand::{RngExt, SeedableRng, rngs::StdRng};
 
 use super::{ToyTask, without_timings};
@@ -65,7 +65,7 @@ fn sweep_model<M: PartialEq + std::fmt::Debug>(
 
 #[test]
 fn a_saved_model_changed_anywhere_is_refused_or_the_original() {
-    let params = NnParams::default().with_hidden(&[3]).with_seed(4);
+    let params = NnConfig::default().with_hidden(&[3]).with_seed(4);
     let nn = train(NnModel::new(2, 1, params).unwrap(), 4, 6);
     let text = nn.to_json().unwrap();
     let refused = sweep_model(&text, &nn, NnModel::from_json);
@@ -76,7 +76,7 @@ fn a_saved_model_changed_anywhere_is_refused_or_the_original() {
         "{refused} of {}",
         2 * text.len()
     );
-    let lwr = train(Lwr::new(2, 1, LwrParams::default()).unwrap(), 5, 6);
+    let lwr = train(Lwr::new(2, 1, LwrConfig::default()).unwrap(), 5, 6);
     let text = lwr.to_json().unwrap();
     let refused = sweep_model(&text, &lwr, Lwr::from_json);
     assert!(
@@ -94,11 +94,11 @@ fn a_saved_model_changed_anywhere_is_refused_or_the_original() {
 }
 
 fn lwr_kind() -> ModelKind {
-    ModelKind::Lwr(LwrParams::default())
+    ModelKind::Lwr(LwrConfig::default())
 }
 
 fn small_nn_kind() -> ModelKind {
-    ModelKind::Nn(Box::new(NnParams::default().with_hidden(&[6])))
+    ModelKind::Nn(Box::new(NnConfig::default().with_hidden(&[6])))
 }
 
 /// Runs (or resumes) trial `dir` to `episodes` with a fresh learner: the records, and
@@ -117,7 +117,7 @@ fn run(
     let mut learner = OnlineLearner::new(&ToyTask::new(), kind, config)?;
     let trial = Trial::open(dir, &serde_json::json!({ "model": kind }))?;
     let mut ignored = false;
-    let options = TrialOptions {
+    let options = TrialConfig {
         episodes,
         checkpoint_every,
     };

@@ -7,7 +7,7 @@ use nnddp::Error;
 #[cfg(feature = "sim")]
 use nnddp::ProcessModel;
 use nnddp::ddp::{CemConfig, CemPlanner, DdpConfig, DdpPlanner, Planner};
-use nnddp::nn::NnParams;
+use nnddp::nn::NnConfig;
 #[cfg(feature = "sim")]
 use nnddp::pour::{PourConfig, PourTask};
 use nnddp::rl::{EpisodeLog, EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Timings};
@@ -86,7 +86,7 @@ impl DecomposedTask for ToyTask {
 }
 
 fn tiny_nn() -> ModelKind {
-    let mut p = NnParams::paper_training().with_hidden(&[16, 16]);
+    let mut p = NnConfig::paper_training().with_hidden(&[16, 16]);
     p.train.max_updates = 300;
     ModelKind::Nn(Box::new(p))
 }
@@ -342,7 +342,7 @@ fn the_loop_drives_the_pouring_simulation() {
     config.material.particles = 30;
     config.task.target = 0.1;
     let mut task = PourTask::new(config).unwrap();
-    let mut p = NnParams::paper_training().with_hidden(&[16, 16]);
+    let mut p = NnConfig::paper_training().with_hidden(&[16, 16]);
     p.train.max_updates = 200;
     let planner = DdpPlanner::new(DdpConfig::default()).unwrap();
     let mut learner =

@@ -4,13 +4,13 @@
 //! constant.
 
 use nnddp::ddp::{CemConfig, CemPlanner, DdpConfig, DdpPlanner, Planner};
-use nnddp::nn::NnParams;
+use nnddp::nn::NnConfig;
 use nnddp::rl::{EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Optimism};
 
 use super::ToyTask;
 
 fn ensemble() -> ModelKind {
-    let mut p = NnParams::default().with_hidden(&[12, 12]);
+    let mut p = NnConfig::default().with_hidden(&[12, 12]);
     p.train.max_updates = 300;
     ModelKind::Ensemble {
         members: 3,
@@ -152,7 +152,7 @@ fn a_step_task_under_a_receding_horizon_plans_the_same_for_a_scaled_reward() {
     .unwrap();
     let kind = ModelKind::Ensemble {
         members: 3,
-        params: Box::new(NnParams::default().with_hidden(&[8, 8])),
+        params: Box::new(NnConfig::default().with_hidden(&[8, 8])),
         prior: 1.0,
     };
     let run = |c: f64| {

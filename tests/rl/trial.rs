@@ -4,11 +4,11 @@
 
 use nnddp::Error;
 use nnddp::ddp::{DdpConfig, DdpPlanner};
-use nnddp::lwr::LwrParams;
-use nnddp::nn::NnParams;
+use nnddp::lwr::LwrConfig;
+use nnddp::nn::NnConfig;
 use nnddp::rl::{
-    EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, OnlineModel, Trial, TrialEvent,
-    TrialOptions, TrialReport,
+    EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, OnlineModel, Trial, TrialConfig,
+    TrialEvent, TrialReport,
 };
 
 use super::{ToyTask, without_timings};
@@ -22,7 +22,7 @@ fn temp_dir(tag: &str) -> std::path::PathBuf {
 /// The on-line network preset (affine part, cross-fitted error network, Adam) at a small
 /// width, so the checkpoint carries fold copies and optimiser moments.
 fn small_online_nn() -> ModelKind {
-    ModelKind::Nn(Box::new(NnParams::default().with_hidden(&[12, 12])))
+    ModelKind::Nn(Box::new(NnConfig::default().with_hidden(&[12, 12])))
 }
 
 fn learner(kind: &ModelKind, seed: u64) -> OnlineLearner {
@@ -46,7 +46,7 @@ fn run_trial(
     let mut learner = learner(kind, seed);
     let trial = Trial::open(dir, &serde_json::json!({ "model": kind, "seed": seed })).unwrap();
     let mut warnings = Vec::new();
-    let options = TrialOptions {
+    let options = TrialConfig {
         episodes,
         checkpoint_every,
     };
@@ -90,12 +90,12 @@ fn same_runs(a: &[EpisodeRecord], b: &[EpisodeRecord]) {
 fn a_trial_resumed_from_its_checkpoint_refits_only_what_it_lacks_and_equals_one_run() {
     let ensemble = ModelKind::Ensemble {
         members: 3,
-        params: Box::new(NnParams::default().with_hidden(&[12, 12])),
+        params: Box::new(NnConfig::default().with_hidden(&[12, 12])),
         prior: 1.0,
     };
     for kind in [
         small_online_nn(),
-        ModelKind::Lwr(LwrParams::default()),
+        ModelKind::Lwr(LwrConfig::default()),
         ensemble,
     ] {
         let whole_dir = temp_dir("whole");
@@ -207,7 +207,7 @@ fn resuming_from_a_checkpoint_needs_a_fresh_learner_and_matching_settings() {
         Err(Error::InvalidState { .. })
     ));
     // Other model settings: the checkpoint is set aside and the log replayed.
-    let other = ModelKind::Nn(Box::new(NnParams::default().with_hidden(&[12, 13])));
+    let other = ModelKind::Nn(Box::new(NnConfig::default().with_hidden(&[12, 13])));
     let mut fresh = learner(&other, 2);
     let restored = fresh.restore(&records, Some(&checkpoint)).unwrap();
     match &restored.checkpoint_ignored {
@@ -229,7 +229,7 @@ fn resuming_from_a_checkpoint_needs_a_fresh_learner_and_matching_settings() {
 
 #[test]
 fn a_study_loads_its_trials_in_trial_order_and_refuses_broken_logs() {
-    let kind = ModelKind::Lwr(LwrParams::default());
+    let kind = ModelKind::Lwr(LwrConfig::default());
     let study = temp_dir("study");
     // Trials 10, 2 and 0 (10 sorts before 2 as text), and an empty trial 5.
     for (k, episodes) in [(10, 2), (2, 3), (0, 1)] {

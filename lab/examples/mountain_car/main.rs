@@ -11,7 +11,7 @@ mod outputs;
 use clap::Parser;
 use nnddp::control::MountainCar;
 use nnddp::ddp::Criterion;
-use nnddp::nn::NnParams;
+use nnddp::nn::NnConfig;
 use nnddp::rl::{LearnerConfig, Optimism};
 use nnddp_lab::AppResult;
 use nnddp_lab::runner::{
@@ -78,9 +78,9 @@ fn main() -> AppResult {
     let args = Args::parse();
     let out = nnddp::plot::prepare_output(&args.out)?;
     let config = StepStudyConfig {
-        nn: NnParams {
-            linear_ridge: NnParams::default().linear_ridge.filter(|_| args.affine),
-            ..NnParams::default().with_hidden(&args.hidden)
+        nn: NnConfig {
+            linear_ridge: NnConfig::default().linear_ridge.filter(|_| args.affine),
+            ..NnConfig::default().with_hidden(&args.hidden)
         },
         ensemble: Some(EnsembleArm {
             members: args.members,

@@ -17,7 +17,7 @@ pub use merge::{merge, setups_path};
 pub use trials::run_trials;
 
 use nnddp::ddp::{CemConfig, Criterion, DdpConfig, PlannerConfig};
-use nnddp::nn::{MeanGradient, NnParams, Optimizer, Propagation};
+use nnddp::nn::{MeanGradient, NnConfig, Optimizer, Propagation};
 use nnddp::pour::{PourConfig, StateLayout};
 use nnddp::rl::{EpisodeRecord, ModelKind};
 use serde::{Deserialize, Serialize};
@@ -60,7 +60,7 @@ pub struct StudyArgs {
     #[serde(default)]
     pub uncalibrated: bool,
     /// Ablation: train the error network `ΔF` on `F`'s in-sample residuals (the paper)
-    /// instead of the preset's cross-fitted ones (`NnParams::error_folds` = 0).
+    /// instead of the preset's cross-fitted ones (`NnConfig::error_folds` = 0).
     #[arg(long)]
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub no_cross_fit: bool,
@@ -71,7 +71,7 @@ pub struct StudyArgs {
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub paper_optimizer: bool,
     /// The plain spill stop of the authors' state machine: no ballistic prediction of
-    /// where the particles in the air land (`TaskSettings::landing_prediction` = false).
+    /// where the particles in the air land (`TaskConfig::landing_prediction` = false).
     #[arg(long)]
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub plain_stop: bool,
@@ -220,9 +220,9 @@ fn pour_config(args: &StudyArgs) -> PourConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ModelChoice {
-    /// The networks' on-line settings (`NnParams::default`).
+    /// The networks' on-line settings (`NnConfig::default`).
     Dnn,
-    /// The authors' network training (`NnParams::paper_training`).
+    /// The authors' network training (`NnConfig::paper_training`).
     DnnPaper,
     /// Locally weighted regression.
     Lwr,
@@ -242,9 +242,9 @@ fn model_kind(args: &StudyArgs) -> AppResult<ModelKind> {
     Ok(match args.model {
         ModelChoice::Dnn | ModelChoice::DnnPaper => {
             let mut p = if args.model == ModelChoice::Dnn {
-                NnParams::default()
+                NnConfig::default()
             } else {
-                NnParams::paper_training()
+                NnConfig::paper_training()
             };
             if let Some(cap) = args.updates {
                 p.train.max_updates = cap;

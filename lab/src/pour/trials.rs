@@ -9,7 +9,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use nnddp::fsio::write_csv;
 use nnddp::pour::PourTask;
 use nnddp::rl::{
-    Exploration, LearnerConfig, OnlineLearner, Optimism, Trial, TrialEvent, TrialOptions,
+    Exploration, LearnerConfig, OnlineLearner, Optimism, Trial, TrialConfig, TrialEvent,
 };
 
 use super::{COLUMNS, StudyArgs, WINDOW, episode_row, model_kind, planner, pour_config};
@@ -112,7 +112,7 @@ fn run_trial(dir: &Path, args: &StudyArgs, k: usize, bar: &ProgressBar) -> AppRe
     });
     let trial = Trial::open(dir, &setup)?;
     record_build(dir, args, k)?;
-    let options = TrialOptions {
+    let options = TrialConfig {
         episodes: args.episodes,
         checkpoint_every: args.checkpoint_every,
     };

@@ -24,10 +24,10 @@ use std::path::{Path, PathBuf};
 
 use nnddp::analytic::FnModel;
 use nnddp::ddp::{CemConfig, Criterion, DdpConfig, IlqrConfig, PlannerConfig};
-use nnddp::nn::NnParams;
+use nnddp::nn::NnConfig;
 use nnddp::rl::{
     EpisodeRecord, FixedModel, LearnerConfig, ModelKind, OnlineLearner, OnlineModel, Trial,
-    TrialOptions, shared_model_health,
+    TrialConfig, shared_model_health,
 };
 use nnddp::task::{StepTask, Stepwise};
 use serde::{Deserialize, Serialize};
@@ -92,7 +92,7 @@ pub struct EnsembleArm {
 #[serde(default)]
 pub struct StepStudyConfig {
     /// The network model's settings.
-    pub nn: NnParams,
+    pub nn: NnConfig,
     /// The networks' arm as an ensemble (`None`: one network).
     pub ensemble: Option<EnsembleArm>,
     /// The learner of the learned arms (horizon, re-planning, random episodes).
@@ -114,7 +114,7 @@ impl Default for StepStudyConfig {
     /// the receding-horizon learner (horizon 20), and DDP with a line search.
     fn default() -> Self {
         StepStudyConfig {
-            nn: NnParams::default().with_hidden(&[64, 64]),
+            nn: NnConfig::default().with_hidden(&[64, 64]),
             ensemble: None,
             learner: LearnerConfig::receding_horizon(20),
             planner: control_planner(&PlannerPreset::default()).expect("a known planner"),
@@ -156,7 +156,7 @@ struct Setup<'a> {
     arm: &'a str,
     learner: LearnerConfig,
     planner: &'a PlannerConfig,
-    nn: Option<&'a NnParams>,
+    nn: Option<&'a NnConfig>,
     ensemble: Option<EnsembleArm>,
 }
 
@@ -226,7 +226,7 @@ impl<T: StepTask + 'static> StepStudy<T> {
             ensemble: c.ensemble.filter(|_| arm == Arm::Nn),
         };
         let trial = Trial::open(dir, &setup)?;
-        let options = TrialOptions::new(c.episodes);
+        let options = TrialConfig::new(c.episodes);
         let planner = c.planner.build()?;
         trial.run(
             &mut learner,

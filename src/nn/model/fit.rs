@@ -182,7 +182,7 @@ impl NnModel {
 mod tests {
     use super::*;
     use crate::gaussian::Gaussian;
-    use crate::nn::params::NnParams;
+    use crate::nn::params::NnConfig;
     use crate::nn::propagate::Propagation;
 
     #[test]
@@ -190,7 +190,7 @@ mod tests {
         let mut m = NnModel::new(
             2,
             2,
-            NnParams::paper_training().with_hidden(&[8, 8]).with_seed(1),
+            NnConfig::paper_training().with_hidden(&[8, 8]).with_seed(1),
         )
         .unwrap();
         m.ready = true;

@@ -13,7 +13,7 @@ use crate::model::{MomentAdjoint, PointPrediction, Prediction, ProcessModel};
 use crate::nn::affine::Affine;
 use crate::nn::crossfit::{FoldNet, fold_copies};
 use crate::nn::mlp::Mlp;
-use crate::nn::params::{NnParams, Normalization};
+use crate::nn::params::{NnConfig, Normalization};
 use crate::nn::propagate::{MeanGradient, Propagation};
 pub use crate::nn::scaling::Scaling;
 use repr::NnModelRepr;
@@ -35,18 +35,18 @@ use crate::nn::train::OptimizerState;
 /// `Q(μ) = diag(s ΔF(μ))²`) and [`LearningModel`](crate::LearningModel) (warm-started
 /// re-training on a growing data set: first `F` on squared error, then `ΔF` on
 /// `|y − F(x)|` computed without dropout, cross-fitted when
-/// [`NnParams::error_folds`] ≥ 2, with the asymmetric loss of Eq. 23).
+/// [`NnConfig::error_folds`] ≥ 2, with the asymmetric loss of Eq. 23).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "NnModelRepr", into = "NnModelRepr")]
 pub struct NnModel {
-    params: NnParams,
+    params: NnConfig,
     mean_net: Mlp,
     error_net: Mlp,
     mean_opt: OptimizerState,
     error_opt: OptimizerState,
     /// The cross-fitting copies of `F`, one per fold (empty without cross-fitting).
     folds: Vec<FoldNet>,
-    /// The affine part of `F` (normalised units), when [`NnParams::linear_ridge`] is set.
+    /// The affine part of `F` (normalised units), when [`NnConfig::linear_ridge`] is set.
     affine: Option<Affine>,
     inputs: Vec<DVector<f64>>,
     outputs: Vec<DVector<f64>>,
@@ -70,7 +70,7 @@ impl NnModel {
     ///
     /// # Errors
     /// Invalid parameters or zero dimensions.
-    pub fn new(input_dim: usize, output_dim: usize, params: NnParams) -> Result<Self> {
+    pub fn new(input_dim: usize, output_dim: usize, params: NnConfig) -> Result<Self> {
         params.validate()?;
         let mut sizes = vec![input_dim];
         sizes.extend(&params.hidden);
@@ -84,7 +84,7 @@ impl NnModel {
 
     /// A model with no samples around the given networks (fresh optimiser states, identity
     /// scalings, cross-fitting copies of `mean_net`).
-    fn assemble(params: NnParams, mean_net: Mlp, error_net: Mlp, ready: bool) -> Self {
+    fn assemble(params: NnConfig, mean_net: Mlp, error_net: Mlp, ready: bool) -> Self {
         let (dx, dy) = (mean_net.input_dim(), mean_net.output_dim());
         NnModel {
             folds: fold_copies(&mean_net, params.cross_fit_folds()),
@@ -111,7 +111,7 @@ impl NnModel {
     ///
     /// # Errors
     /// The two networks' input or output widths differ, or the parameters are invalid.
-    pub fn from_networks(mean_net: Mlp, error_net: Mlp, params: NnParams) -> Result<Self> {
+    pub fn from_networks(mean_net: Mlp, error_net: Mlp, params: NnConfig) -> Result<Self> {
         params.validate()?;
         check_dim(
             "error network input width",
@@ -123,7 +123,7 @@ impl NnModel {
             mean_net.output_dim(),
             error_net.output_dim(),
         )?;
-        let params = NnParams {
+        let params = NnConfig {
             hidden: mean_net.hidden_sizes(),
             normalization: Normalization::None,
             ..params
@@ -132,7 +132,7 @@ impl NnModel {
     }
 
     /// The settings.
-    pub fn params(&self) -> &NnParams {
+    pub fn params(&self) -> &NnConfig {
         &self.params
     }
 
@@ -372,7 +372,7 @@ fn cross_gradient(mode: Propagation) -> MeanGradient {
 
 /// With an affine part, the network starts as the zero function (its output layer zeroed):
 /// it models what the affine part leaves, and for an affine process that is nothing.
-fn residual_start(mut net: Mlp, params: &NnParams) -> Mlp {
+fn residual_start(mut net: Mlp, params: &NnConfig) -> Mlp {
     if params.linear_ridge.is_some() {
         let last = net.layers_mut().len() - 1;
         let layer = &mut net.layers_mut()[last];

@@ -7,7 +7,7 @@ use super::{FoldNet, MODEL_FORMAT, NnModel};
 use crate::error::{Error, Result, check_dim, check_finite, check_format};
 use crate::nn::affine::Affine;
 use crate::nn::mlp::Mlp;
-use crate::nn::params::NnParams;
+use crate::nn::params::NnConfig;
 use crate::nn::scaling::Scaling;
 use crate::nn::train::OptimizerState;
 
@@ -15,7 +15,7 @@ use crate::nn::train::OptimizerState;
 #[derive(Serialize, Deserialize)]
 pub(super) struct NnModelRepr {
     format: String,
-    params: NnParams,
+    params: NnConfig,
     mean_net: Mlp,
     error_net: Mlp,
     mean_opt: OptimizerState,
