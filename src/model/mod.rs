@@ -235,7 +235,7 @@ pub type MeanAndSpread = (DVector<f64>, DVector<f64>);
 /// The library's learned models implement it: an [`crate::Ensemble`] by its members'
 /// disagreement, [`crate::lwr::Lwr`] and [`crate::nn::NnModel`] by the spread of a local
 /// mean of their samples ([`crate::density`]). A user's model offers it to the on-line
-/// loop through [`crate::rl::UserModel::epistemic`].
+/// loop through [`crate::rl::OnlineCapabilities::epistemic`].
 pub trait Epistemic: ProcessModel {
     /// The mean and its spread at a point, with their Jacobians on request.
     ///

@@ -19,17 +19,14 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::ensemble::{Ensemble, Prior};
 use crate::error::{Error, Result, check_dim, check_format};
-use crate::lwr::Lwr;
 use crate::model::{LearningModel, ProcessModel};
-use crate::nn::NnModel;
 use crate::rl::config::LearnerConfig;
 use crate::rl::log::EpisodeRecord;
 use crate::rl::online_model::OnlineModel;
 
 /// The format tag of a checkpoint file.
-pub const CHECKPOINT_FORMAT: &str = "nnddp-checkpoint-2";
+pub const CHECKPOINT_FORMAT: &str = "nnddp-checkpoint-3";
 
 /// The largest checkpoint that is read (1 GiB; the pouring task's four network models
 /// take about 50 MB).
@@ -59,30 +56,16 @@ impl EpisodeKey {
     }
 }
 
-#[derive(Serialize)]
-enum ModelRef<'a> {
-    Nn(&'a NnModel),
-    Lwr(&'a Lwr),
-    /// Every member of an ensemble, with its bootstrap's state.
-    Ensemble(&'a Ensemble<Prior<NnModel>>),
-    /// A user's model: the bytes of [`crate::rl::UserModel::save_state`].
-    Custom(#[serde(with = "serde_bytes")] Vec<u8>),
-}
-
-#[derive(Deserialize)]
-enum SavedModel {
-    Nn(Box<NnModel>),
-    Lwr(Box<Lwr>),
-    Ensemble(Box<Ensemble<Prior<NnModel>>>),
-    Custom(#[serde(with = "serde_bytes")] Vec<u8>),
-}
+/// One model's state ([`crate::rl::OnlineCapabilities::save_state`]).
+#[derive(Serialize, Deserialize)]
+struct SavedModel(#[serde(with = "serde_bytes")] Vec<u8>);
 
 #[derive(Serialize)]
 struct CheckpointOut<'a> {
     format: &'a str,
     config: &'a LearnerConfig,
     covered: Vec<EpisodeKey>,
-    models: Vec<ModelRef<'a>>,
+    models: Vec<SavedModel>,
 }
 
 #[derive(Deserialize)]
@@ -107,17 +90,14 @@ pub(crate) fn save(
     let models = models
         .iter()
         .enumerate()
-        .map(|(k, m)| match m {
-            OnlineModel::Nn(m) => Ok(ModelRef::Nn(m)),
-            OnlineModel::Lwr(m) => Ok(ModelRef::Lwr(m)),
-            OnlineModel::Ensemble(m) => Ok(ModelRef::Ensemble(m)),
-            OnlineModel::Custom(m) => match m.save_state() {
-                Some(bytes) => Ok(ModelRef::Custom(bytes?)),
-                None => Err(Error::invalid(
+        .map(|(k, m)| {
+            if !m.can_save_state() {
+                return Err(Error::invalid(
                     "checkpoint",
-                    format!("model {k} is a custom model that does not save its state"),
-                )),
-            },
+                    format!("model {k} does not save its state"),
+                ));
+            }
+            m.save_state().map(SavedModel)
         })
         .collect::<Result<_>>()?;
     let out = CheckpointOut {
@@ -249,37 +229,18 @@ fn restored_model(
     saved: SavedModel,
     fresh: &OnlineModel,
 ) -> Result<OnlineModel> {
-    let model = match (saved, fresh) {
-        (SavedModel::Nn(m), OnlineModel::Nn(f)) if m.params() == f.params() => OnlineModel::Nn(m),
-        (SavedModel::Lwr(m), OnlineModel::Lwr(f)) if m.params() == f.params() => {
-            OnlineModel::Lwr(m)
-        }
-        (SavedModel::Ensemble(m), OnlineModel::Ensemble(f))
-            if m.len() == f.len()
-                && m.bootstrap() == f.bootstrap()
-                && m.members().iter().zip(f.members()).all(|(a, b)| {
-                    a.scale() == b.scale() && a.model().params() == b.model().params()
-                }) =>
-        {
-            OnlineModel::Ensemble(m)
-        }
-        (SavedModel::Custom(bytes), OnlineModel::Custom(f)) => {
-            let mut m = f.try_clone().ok_or_else(|| {
-                mismatch(
-                    path,
-                    format!("model {k} is a custom model that cannot be copied"),
-                )
-            })?;
-            m.load_state(&bytes)?;
-            OnlineModel::Custom(m)
-        }
-        _ => {
-            return Err(mismatch(
-                path,
-                format!("model {k} is of another kind or has other settings than the learner's"),
-            ));
-        }
-    };
+    let mut model = fresh.try_clone().ok_or_else(|| {
+        mismatch(
+            path,
+            format!("model {k} cannot be copied to restore its state into"),
+        )
+    })?;
+    model.model_mut().load_state(&saved.0).map_err(|e| {
+        mismatch(
+            path,
+            format!("model {k} is not of the learner's kind, settings or dimensions: {e}"),
+        )
+    })?;
     let what = |io: &str| format!("checkpoint model {k} {io}");
     check_dim(&what("input"), fresh.input_dim(), model.input_dim())?;
     check_dim(&what("output"), fresh.output_dim(), model.output_dim())?;

@@ -57,7 +57,7 @@ impl OnlineLearner {
         Self::with_models(task, models, config)
     }
 
-    /// A learner with models given by the caller (e.g. [`OnlineModel::Custom`]), one per
+    /// A learner with models given by the caller (e.g. a user's, [`OnlineModel::new`]), one per
     /// distinct [`DecomposedTask::model_index`].
     ///
     /// # Errors
@@ -133,13 +133,11 @@ impl OnlineLearner {
         Ok(())
     }
 
-    /// Whether every model can be checkpointed (custom models whose
-    /// [`UserModel::save_state`](crate::rl::UserModel::save_state) declines cannot).
+    /// Whether every model can be checkpointed (a user's model whose
+    /// [`OnlineCapabilities::save_state`](crate::rl::OnlineCapabilities::save_state)
+    /// declines cannot).
     pub fn can_checkpoint(&self) -> bool {
-        self.models.models().iter().all(|m| match m {
-            OnlineModel::Custom(c) => c.save_state().is_some(),
-            _ => true,
-        })
+        self.models.models().iter().all(OnlineModel::can_save_state)
     }
 
     /// Saves every model with its whole training state, and the keys of the episodes it

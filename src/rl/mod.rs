@@ -28,6 +28,7 @@
 
 mod act;
 mod calibration;
+mod capabilities;
 mod config;
 mod episode;
 mod exploration;
@@ -46,6 +47,7 @@ pub mod checkpoint;
 
 pub use act::StagePlan;
 pub use calibration::{Calibration, MAX_NOISE_SCALE, MIN_NOISE_SCALE, WIDENING_QUANTILE};
+pub use capabilities::OnlineCapabilities;
 pub use config::{LearnerConfig, WarmStart};
 pub use exploration::{Exploration, NoveltyBonus, Regret, median};
 pub use health::{
@@ -56,7 +58,7 @@ pub use log::{
     EpisodeLog, EpisodeRecord, MAX_LOG_BYTES, PredictionRecord, StepCheck, TailRepair, Timings,
     check_episode_sequence,
 };
-pub use online_model::{FixedModel, ModelKind, OnlineModel, UserModel};
+pub use online_model::{FixedModel, ModelKind, OnlineModel};
 pub use optimism::Optimism;
 pub use restore::Restored;
 pub use scaled::return_scale;

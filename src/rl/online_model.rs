@@ -1,5 +1,7 @@
 //! The learned model of one process in the on-line loop: the network model, the LWR
-//! baseline, or any user's [`LearningModel`], behind one type that can also be saved.
+//! baseline, an ensemble, or any user's model, behind one type ([`OnlineModel`]) whose
+//! on-line abilities (calibration, checkpoints, copies, what it does not know) are those of
+//! [`OnlineCapabilities`], for the built-in models as for a user's.
 
 use std::path::Path;
 
@@ -12,6 +14,7 @@ use crate::gaussian::Gaussian;
 use crate::lwr::{Lwr, LwrConfig};
 use crate::model::{Epistemic, FitReport, LearningModel, Prediction, ProcessModel};
 use crate::nn::{NnConfig, NnModel};
+use crate::rl::capabilities::OnlineCapabilities;
 
 /// Which model learns each process.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -62,9 +65,9 @@ impl ModelKind {
         Ok(match self {
             ModelKind::Nn(p) => {
                 let params = (**p).clone().with_seed(p.seed ^ seed);
-                OnlineModel::Nn(Box::new(NnModel::new(input_dim, output_dim, params)?))
+                OnlineModel::new(NnModel::new(input_dim, output_dim, params)?)
             }
-            ModelKind::Lwr(p) => OnlineModel::Lwr(Box::new(Lwr::new(input_dim, output_dim, *p)?)),
+            ModelKind::Lwr(p) => OnlineModel::new(Lwr::new(input_dim, output_dim, *p)?),
             ModelKind::Ensemble {
                 members,
                 params,
@@ -81,230 +84,135 @@ impl ModelKind {
                         Prior::new(net, &params.hidden, *prior, seed.wrapping_add(1))
                     })
                     .collect::<Result<Vec<_>>>()?;
-                OnlineModel::Ensemble(Box::new(Ensemble::new(nets, Bootstrap::Poisson, seed)?))
+                OnlineModel::new(Ensemble::new(nets, Bootstrap::Poisson, seed)?)
             }
         })
     }
 }
 
-/// A process model of the on-line loop.
-pub enum OnlineModel {
-    /// A network model.
-    Nn(Box<NnModel>),
-    /// An LWR model.
-    Lwr(Box<Lwr>),
-    /// An ensemble of network models.
-    Ensemble(Box<Ensemble<Prior<NnModel>>>),
-    /// A user's model: calibrated, checkpointed and copied (for episodes that fail) as far
-    /// as its [`UserModel`] implementation allows (not saved by [`OnlineModel::save`]).
-    Custom(Box<dyn UserModel>),
-}
+/// A process model of the on-line loop: any model with the on-line capabilities
+/// ([`OnlineCapabilities`]), built-in ([`ModelKind::build`]) or a user's
+/// ([`OnlineModel::new`]).
+pub struct OnlineModel(Box<dyn OnlineCapabilities>);
 
 impl std::fmt::Debug for OnlineModel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            OnlineModel::Nn(_) => f.write_str("OnlineModel::Nn"),
-            OnlineModel::Lwr(_) => f.write_str("OnlineModel::Lwr"),
-            OnlineModel::Ensemble(_) => f.write_str("OnlineModel::Ensemble"),
-            OnlineModel::Custom(_) => f.write_str("OnlineModel::Custom"),
-        }
+        write!(
+            f,
+            "OnlineModel({} → {}, {} samples)",
+            self.0.input_dim(),
+            self.0.output_dim(),
+            self.0.num_samples()
+        )
     }
 }
 
 impl OnlineModel {
-    fn inner(&self) -> &dyn LearningModel {
-        match self {
-            OnlineModel::Nn(m) => m.as_ref(),
-            OnlineModel::Lwr(m) => m.as_ref(),
-            OnlineModel::Ensemble(m) => m.as_ref(),
-            OnlineModel::Custom(m) => m.as_ref() as &dyn LearningModel,
-        }
+    /// Wraps a model (a user's, or a built-in one made by hand).
+    pub fn new(model: impl OnlineCapabilities + 'static) -> Self {
+        OnlineModel(Box::new(model))
     }
 
-    fn inner_mut(&mut self) -> &mut dyn LearningModel {
-        match self {
-            OnlineModel::Nn(m) => m.as_mut(),
-            OnlineModel::Lwr(m) => m.as_mut(),
-            OnlineModel::Ensemble(m) => m.as_mut(),
-            OnlineModel::Custom(m) => m.as_mut() as &mut dyn LearningModel,
-        }
+    /// Wraps a boxed model.
+    pub fn from_boxed(model: Box<dyn OnlineCapabilities>) -> Self {
+        OnlineModel(model)
     }
 
-    /// A copy of the model; `None` for a custom model, which cannot be copied.
+    /// The model.
+    pub fn model(&self) -> &dyn OnlineCapabilities {
+        self.0.as_ref()
+    }
+
+    /// The model, mutably.
+    pub fn model_mut(&mut self) -> &mut dyn OnlineCapabilities {
+        self.0.as_mut()
+    }
+
+    /// A copy of the model; `None` for a model that cannot be copied
+    /// ([`OnlineCapabilities::try_clone`]).
     pub fn try_clone(&self) -> Option<OnlineModel> {
-        match self {
-            OnlineModel::Nn(m) => Some(OnlineModel::Nn(m.clone())),
-            OnlineModel::Lwr(m) => Some(OnlineModel::Lwr(m.clone())),
-            OnlineModel::Ensemble(m) => Some(OnlineModel::Ensemble(m.clone())),
-            OnlineModel::Custom(m) => m.try_clone().map(OnlineModel::Custom),
-        }
+        self.0.try_clone().map(OnlineModel)
     }
 
     /// What the model does not know ([`Epistemic`]): an ensemble's members'
     /// disagreement, the spread of a local mean of the samples for LWR and a single
-    /// network, a user's model's if it offers one ([`UserModel::epistemic`]); `None` for a
-    /// model that does not know what it does not know.
+    /// network, a user's model's if it offers one; `None` for a model that does not know
+    /// what it does not know.
     pub fn epistemic(&self) -> Option<&dyn Epistemic> {
-        match self {
-            OnlineModel::Ensemble(m) => Some(m.as_ref()),
-            OnlineModel::Lwr(m) => Some(m.as_ref()),
-            OnlineModel::Nn(m) => Some(m.as_ref()),
-            OnlineModel::Custom(m) => m.epistemic(),
-        }
+        self.0.epistemic()
     }
 
-    /// The factor on the model's error std-dev ([`NnModel::noise_scale`],
-    /// [`Lwr::noise_scale`]; 1 for a custom model).
+    /// The factor on the model's error std-dev (1 for a model that has none,
+    /// [`OnlineCapabilities::noise_scale`]).
     pub fn noise_scale(&self) -> f64 {
-        match self {
-            OnlineModel::Nn(m) => m.noise_scale(),
-            OnlineModel::Lwr(m) => m.noise_scale(),
-            OnlineModel::Ensemble(m) => m.members()[0].model().noise_scale(),
-            OnlineModel::Custom(m) => m.noise_scale().unwrap_or(1.0),
-        }
+        self.0.noise_scale().unwrap_or(1.0)
     }
 
-    /// Sets the factor on the model's error std-dev ([`NnModel::set_noise_scale`],
-    /// [`Lwr::set_noise_scale`]); returns `false`, changing nothing, for a custom model,
-    /// whose covariance the learner cannot split into its parts.
+    /// Sets the factor on the model's error std-dev; returns `false`, changing nothing,
+    /// for a model whose covariance the learner cannot split into its parts.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] unless `s` is finite and positive.
     pub fn set_noise_scale(&mut self, s: f64) -> Result<bool> {
-        match self {
-            OnlineModel::Nn(m) => m.set_noise_scale(s).map(|()| true),
-            OnlineModel::Lwr(m) => m.set_noise_scale(s).map(|()| true),
-            OnlineModel::Ensemble(m) => {
-                for member in m.members_mut() {
-                    member.model_mut().set_noise_scale(s)?;
-                }
-                Ok(true)
-            }
-            OnlineModel::Custom(m) => {
-                crate::check::positive("noise_scale", s)?;
-                m.set_noise_scale(s)
-            }
-        }
+        crate::check::positive("noise_scale", s)?;
+        self.0.set_noise_scale(s)
     }
 
-    /// Saves the model as JSON without its training state
-    /// ([`NnModel::without_training_state`]; LWR models have none): what predicts, at a
-    /// tenth of the size of [`OnlineModel::save`] for the network models.
-    ///
-    /// # Errors
-    /// I/O errors; [`Error::InvalidParameter`] for a custom model.
-    pub fn save_predictor(&self, path: impl AsRef<Path>) -> Result<()> {
-        match self {
-            OnlineModel::Nn(m) => m.without_training_state().save(path),
-            other => other.save(path),
-        }
+    /// Whether the model's state can be checkpointed
+    /// ([`OnlineCapabilities::can_save_state`]).
+    pub fn can_save_state(&self) -> bool {
+        self.0.can_save_state()
     }
 
-    /// Saves the model as JSON.
+    /// The model's whole state ([`OnlineCapabilities::save_state`]).
     ///
     /// # Errors
-    /// I/O errors; [`Error::InvalidParameter`] for a custom model.
-    pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
-        match self {
-            OnlineModel::Nn(m) => m.save(path),
-            OnlineModel::Lwr(m) => m.save(path),
-            OnlineModel::Ensemble(m) => {
-                let json = crate::checksum::to_checked_json(m.as_ref())
-                    .map_err(|e| Error::Serialization(format!("ensemble: {e}")))?;
-                crate::fsio::write_atomic(path, json.as_bytes())
-            }
-            OnlineModel::Custom(_) => Err(Error::invalid(
+    /// [`Error::InvalidParameter`] for a model that declines; its own serialisation errors.
+    pub fn save_state(&self) -> Result<Vec<u8>> {
+        self.0.save_state().unwrap_or_else(|| {
+            Err(Error::invalid(
                 "model",
-                "custom models are saved by their owner",
-            )),
-        }
+                "this model does not save its state",
+            ))
+        })
+    }
+
+    /// Saves what predicts as JSON ([`OnlineCapabilities::save_predictor`]): a network
+    /// without its training state ([`NnModel::without_training_state`]), at a tenth of
+    /// its whole size; LWR models and ensembles whole.
+    ///
+    /// # Errors
+    /// I/O errors; [`Error::InvalidParameter`] for a user's model.
+    pub fn save_predictor(&self, path: impl AsRef<Path>) -> Result<()> {
+        self.0.save_predictor(path.as_ref())
     }
 }
 
 impl ProcessModel for OnlineModel {
     fn input_dim(&self) -> usize {
-        self.inner().input_dim()
+        self.0.input_dim()
     }
     fn output_dim(&self) -> usize {
-        self.inner().output_dim()
+        self.0.output_dim()
     }
     fn can_predict(&self) -> bool {
-        self.inner().can_predict()
+        self.0.can_predict()
     }
     fn predict(&self, x: &Gaussian, with_jacobian: bool) -> Result<Prediction> {
-        self.inner().predict(x, with_jacobian)
+        self.0.predict(x, with_jacobian)
     }
-    crate::model::forward_adjoint!(self => self.inner());
+    crate::model::forward_adjoint!(self => self.0);
 }
 
 impl LearningModel for OnlineModel {
     fn add_sample(&mut self, x: &DVector<f64>, y: &DVector<f64>) -> Result<()> {
-        self.inner_mut().add_sample(x, y)
+        self.0.add_sample(x, y)
     }
     fn fit(&mut self) -> Result<FitReport> {
-        self.inner_mut().fit()
+        self.0.fit()
     }
     fn num_samples(&self) -> usize {
-        self.inner().num_samples()
-    }
-}
-
-/// What the on-line loop can do with a user's model ([`OnlineModel::Custom`]) beyond
-/// [`LearningModel`]: each capability is optional, with a default that declines it.
-///
-/// * calibration ([`crate::rl::Calibration`]): [`UserModel::noise_scale`] and
-///   [`UserModel::set_noise_scale`], the factor on the model's own error std-dev;
-/// * checkpoints ([`crate::rl::checkpoint`]): [`UserModel::save_state`] and
-///   [`UserModel::load_state`], the whole state as bytes (a learner with a model that
-///   declines is not checkpointed, and resuming replays the log);
-/// * all-or-nothing episodes: [`UserModel::try_clone`], a copy restored when an episode's
-///   fit fails.
-///
-/// `impl UserModel for MyModel {}` takes every default.
-pub trait UserModel: LearningModel + Send {
-    /// The factor on the model's error std-dev, `None` (the default) when the model has no
-    /// error part the learner may scale (it is then not calibrated).
-    fn noise_scale(&self) -> Option<f64> {
-        None
-    }
-
-    /// Sets that factor; returns whether the model took it (`false` by default).
-    ///
-    /// # Errors
-    /// The model's own refusal of `s` (the learner only passes finite positive values).
-    fn set_noise_scale(&mut self, s: f64) -> Result<bool> {
-        let _ = s;
-        Ok(false)
-    }
-
-    /// The model's whole state (what [`UserModel::load_state`] restores, samples and
-    /// training state included), or `None` (the default) for a model that cannot be
-    /// checkpointed.
-    fn save_state(&self) -> Option<Result<Vec<u8>>> {
-        None
-    }
-
-    /// Restores a state from [`UserModel::save_state`] into this (fresh) model.
-    ///
-    /// # Errors
-    /// Bytes that are not such a state; by default every call, as nothing is saved.
-    fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
-        let _ = bytes;
-        Err(Error::invalid(
-            "user model",
-            "this model does not restore checkpoints",
-        ))
-    }
-
-    /// A copy of the model, or `None` (the default) when it cannot be copied.
-    fn try_clone(&self) -> Option<Box<dyn UserModel>> {
-        None
-    }
-
-    /// What the model does not know ([`Epistemic`]), for optimism and the log; `None` (the
-    /// default) for a model without it.
-    fn epistemic(&self) -> Option<&dyn Epistemic> {
-        None
+        self.0.num_samples()
     }
 }
 
@@ -366,7 +274,7 @@ impl<M: ProcessModel> LearningModel for FixedModel<M> {
 
 /// The true model of a baseline: nothing to calibrate, an empty state (it only counts its
 /// samples), copied freely.
-impl<M: ProcessModel + Clone + Send + 'static> UserModel for FixedModel<M> {
+impl<M: ProcessModel + Clone + Send + 'static> OnlineCapabilities for FixedModel<M> {
     fn save_state(&self) -> Option<Result<Vec<u8>>> {
         Some(Ok((self.samples as u64).to_le_bytes().to_vec()))
     }
@@ -382,7 +290,7 @@ impl<M: ProcessModel + Clone + Send + 'static> UserModel for FixedModel<M> {
         Ok(())
     }
 
-    fn try_clone(&self) -> Option<Box<dyn UserModel>> {
+    fn try_clone(&self) -> Option<Box<dyn OnlineCapabilities>> {
         Some(Box::new(self.clone()))
     }
 }

@@ -271,7 +271,7 @@ impl ProcessModel for FailsFourthFit {
     }
 }
 
-impl nnddp::rl::UserModel for FailsFourthFit {}
+impl nnddp::rl::OnlineCapabilities for FailsFourthFit {}
 
 impl LearningModel for FailsFourthFit {
     fn add_sample(&mut self, _: &DVector<f64>, _: &DVector<f64>) -> nnddp::Result<()> {
@@ -292,11 +292,9 @@ impl LearningModel for FailsFourthFit {
 #[test]
 fn an_episode_whose_fit_fails_changes_nothing() {
     let task = TwoStage::new();
-    let lwr = OnlineModel::Lwr(Box::new(
-        nnddp::lwr::Lwr::new(2, 1, LwrConfig::default()).unwrap(),
-    ));
+    let lwr = OnlineModel::new(nnddp::lwr::Lwr::new(2, 1, LwrConfig::default()).unwrap());
     let linear = LinearModel::new(dmatrix![1.0, 1.0], dvector![0.0]).unwrap();
-    let failing = OnlineModel::Custom(Box::new(FailsFourthFit(linear, 0)));
+    let failing = OnlineModel::new(FailsFourthFit(linear, 0));
     let config = LearnerConfig {
         random_episodes: 5,
         ..LearnerConfig::default()

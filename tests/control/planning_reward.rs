@@ -69,7 +69,7 @@ fn run(shaped: bool) -> nnddp::rl::EpisodeRecord {
         calibration: None,
         ..LearnerConfig::receding_horizon(8)
     };
-    let models = vec![OnlineModel::Custom(Box::new(FixedModel::new(exact)))];
+    let models = vec![OnlineModel::new(FixedModel::new(exact))];
     let mut learner = OnlineLearner::with_models(&task, models, config).unwrap();
     let planner = DdpPlanner::new(DdpConfig::plain()).unwrap();
     learner.run_episode(&mut task, &planner).unwrap()

@@ -1,12 +1,12 @@
 //! A user's own model, shared by every step of a time-stepped task, is trained on every
-//! transition, calibrated and checkpointed through `UserModel` (not an enum it cannot
+//! transition, calibrated and checkpointed through `OnlineCapabilities` (not an enum it cannot
 //! extend), and a trial killed midway resumes from its checkpoint as if never interrupted.
 
 use nalgebra::{DMatrix, DVector, dvector};
 use nnddp::control::{Pendulum, PendulumConfig};
 use nnddp::ddp::{DdpConfig, DdpPlanner};
 use nnddp::rl::{
-    Calibration, LearnerConfig, OnlineLearner, OnlineModel, Trial, TrialConfig, UserModel,
+    Calibration, LearnerConfig, OnlineCapabilities, OnlineLearner, OnlineModel, Trial, TrialConfig,
 };
 use nnddp::task::Stepwise;
 use nnddp::{Error, FitReport, FitStopReason, Gaussian, LearningModel, Prediction, ProcessModel};
@@ -103,7 +103,7 @@ impl LearningModel for Ridge {
     }
 }
 
-impl UserModel for Ridge {
+impl OnlineCapabilities for Ridge {
     fn noise_scale(&self) -> Option<f64> {
         Some(self.scale)
     }
@@ -118,7 +118,7 @@ impl UserModel for Ridge {
         *self = serde_json::from_slice(bytes).map_err(|e| Error::Serialization(e.to_string()))?;
         Ok(())
     }
-    fn try_clone(&self) -> Option<Box<dyn UserModel>> {
+    fn try_clone(&self) -> Option<Box<dyn OnlineCapabilities>> {
         Some(Box::new(self.clone()))
     }
 }
@@ -137,7 +137,7 @@ fn run(dir: &std::path::Path, episodes: usize) -> (OnlineLearner, nnddp::rl::Tri
         seed: 9,
         ..LearnerConfig::receding_horizon(6)
     };
-    let model = OnlineModel::Custom(Box::new(Ridge::new(4, 3)));
+    let model = OnlineModel::new(Ridge::new(4, 3));
     let mut learner = OnlineLearner::with_models(&task, vec![model], config).unwrap();
     let planner = DdpPlanner::new(DdpConfig {
         max_iterations: 3,

@@ -65,9 +65,7 @@ fn seen_in_one_episode(feedback_warm_start: bool) -> Vec<(bool, bool, f64)> {
         ..config
     })
     .unwrap();
-    let models = vec![OnlineModel::Custom(Box::new(FixedModel::new(
-        wrong.true_model(),
-    )))];
+    let models = vec![OnlineModel::new(FixedModel::new(wrong.true_model()))];
     let learner_config = LearnerConfig {
         seed: 4,
         predict_change: false,

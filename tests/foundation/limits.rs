@@ -125,7 +125,7 @@ fn predictions_after_a_failed_fit_say_so() {
         );
     }
     // The on-line learner's models pass the same error on.
-    let online = nnddp::rl::OnlineModel::Lwr(Box::new(lwr));
+    let online = nnddp::rl::OnlineModel::new(lwr);
     assert!(matches!(
         online.predict(&probe, false),
         Err(Error::InvalidState { .. })

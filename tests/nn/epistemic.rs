@@ -6,7 +6,7 @@ use nalgebra::{DVector, dvector};
 use nnddp::Epistemic;
 use nnddp::lwr::{Lwr, LwrConfig};
 use nnddp::nn::{NnConfig, NnModel};
-use nnddp::rl::{OnlineModel, UserModel};
+use nnddp::rl::{OnlineCapabilities, OnlineModel};
 use nnddp::{LearningModel, Prediction, ProcessModel};
 
 use crate::support::{finite_difference, rel_max_error};
@@ -119,7 +119,7 @@ fn the_online_wrapper_reports_a_networks_spread() {
     let m = fitted();
     let x = dvector![0.0, 0.0];
     let expected = m.epistemic_point(&x, false).unwrap().std;
-    let online = OnlineModel::Nn(Box::new(m));
+    let online = OnlineModel::new(m);
     let got = online.epistemic().expect("a network knows its spread");
     assert_eq!(got.epistemic_point(&x, false).unwrap().std, expected);
 }
@@ -136,7 +136,7 @@ impl ProcessModel for Offering {
 
 crate::support::forward_learning!(Offering);
 
-impl UserModel for Offering {
+impl OnlineCapabilities for Offering {
     fn epistemic(&self) -> Option<&dyn Epistemic> {
         self.1.then_some(&self.0 as &dyn Epistemic)
     }
@@ -146,12 +146,12 @@ impl UserModel for Offering {
 fn a_users_model_reports_its_spread_through_the_same_trait() {
     let x = dvector![0.0, 0.0];
     let expected = fitted().epistemic_point(&x, true).unwrap();
-    let offering = OnlineModel::Custom(Box::new(Offering(fitted(), true)));
+    let offering = OnlineModel::new(Offering(fitted(), true));
     let got = offering
         .epistemic()
         .expect("offered")
         .epistemic_point(&x, true);
     assert_eq!(got.unwrap(), expected);
-    let silent = OnlineModel::Custom(Box::new(Offering(fitted(), false)));
+    let silent = OnlineModel::new(Offering(fitted(), false));
     assert!(silent.epistemic().is_none());
 }

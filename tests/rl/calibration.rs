@@ -407,7 +407,7 @@ fn health_flags_coverage_outside_the_band() {
                 DMatrix::from_element(1, 1, sigma * sigma),
             )
             .unwrap();
-            OnlineModel::Custom(Box::new(FixedModel::new(m)))
+            OnlineModel::new(FixedModel::new(m))
         };
         let mut task = super::ToyTask::new();
         let config = nnddp::rl::LearnerConfig {

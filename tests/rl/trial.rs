@@ -7,8 +7,8 @@ use nnddp::ddp::{DdpConfig, DdpPlanner};
 use nnddp::lwr::LwrConfig;
 use nnddp::nn::NnConfig;
 use nnddp::rl::{
-    EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, OnlineModel, Trial, TrialConfig,
-    TrialEvent, TrialReport,
+    EpisodeRecord, LearnerConfig, ModelKind, OnlineLearner, Trial, TrialConfig, TrialEvent,
+    TrialReport,
 };
 
 use super::{ToyTask, without_timings};
@@ -66,16 +66,11 @@ fn run_trial(
     (report, learner, warnings)
 }
 
+/// The models' whole states are equal byte for byte (every float bit for bit).
 fn same_models(a: &OnlineLearner, b: &OnlineLearner) {
     for (k, (x, y)) in a.models().iter().zip(b.models()).enumerate() {
-        match (x, y) {
-            (OnlineModel::Nn(x), OnlineModel::Nn(y)) => assert!(x == y, "network {k} differs"),
-            (OnlineModel::Lwr(x), OnlineModel::Lwr(y)) => assert!(x == y, "LWR {k} differs"),
-            (OnlineModel::Ensemble(x), OnlineModel::Ensemble(y)) => {
-                assert!(x == y, "ensemble {k} differs")
-            }
-            _ => panic!("model {k} changed kind"),
-        }
+        let (x, y) = (x.save_state().unwrap(), y.save_state().unwrap());
+        assert!(x == y, "model {k} differs");
     }
 }
 
@@ -218,6 +213,15 @@ fn resuming_from_a_checkpoint_needs_a_fresh_learner_and_matching_settings() {
     }
     assert_eq!((restored.from_checkpoint, restored.replayed), (0, 4));
     assert_eq!(fresh.history().len(), 4);
+    // Another kind of model: the networks' states are not an LWR model's.
+    let mut lwr = learner(&ModelKind::lwr(), 2);
+    let restored = lwr.restore(&records, Some(&checkpoint)).unwrap();
+    assert!(
+        matches!(&restored.checkpoint_ignored, Some(Error::InvalidState { .. })),
+        "{:?}",
+        restored.checkpoint_ignored
+    );
+    assert_eq!((restored.from_checkpoint, restored.replayed), (0, 4));
     // The same settings take it whole.
     let mut fresh = learner(&kind, 2);
     let restored = fresh.restore(&records, Some(&checkpoint)).unwrap();

@@ -193,7 +193,7 @@ impl<T: StepTask + 'static> StepStudy<T> {
             Arm::Lwr => OnlineLearner::new(task, &ModelKind::lwr(), config)?,
             Arm::True | Arm::Random => {
                 let model = FixedModel::new((self.true_model)(task.task()));
-                OnlineLearner::with_models(task, vec![OnlineModel::Custom(Box::new(model))], exact)?
+                OnlineLearner::with_models(task, vec![OnlineModel::new(model)], exact)?
             }
         })
     }
