@@ -5,7 +5,8 @@
 //! [`Stepwise`], [`ActionBounds`], the rewards), planning ([`Chain`], [`Process`],
 //! [`Criterion`], the [`Planner`] trait, its request and plan, and the DDP, CEM and iLQR
 //! planners with their configurations), on-line learning ([`OnlineLearner`],
-//! [`LearnerConfig`], [`ModelKind`], [`OnlineModel`], [`FixedModel`], [`Optimism`],
+//! [`LearnerConfig`], [`ModelKind`], [`OnlineModel`] and its [`OnlineCapabilities`],
+//! [`FixedModel`], [`Optimism`],
 //! [`StagePlan`], [`Trial`] with its [`TrialConfig`] and [`TrialEvent`]s), a step task's
 //! [`Step`], [`Gaussian`], the crate's [`Error`], and nalgebra's [`DVector`] and
 //! [`DMatrix`]. The crate's `Result` alias is not in it, so that a program's own
@@ -31,8 +32,8 @@ pub use crate::ddp::{
 pub use crate::lwr::{Lwr, LwrConfig};
 pub use crate::nn::{NnConfig, NnModel};
 pub use crate::rl::{
-    FixedModel, LearnerConfig, ModelKind, OnlineLearner, OnlineModel, Optimism, StagePlan, Trial,
-    TrialConfig, TrialEvent,
+    FixedModel, LearnerConfig, ModelKind, OnlineCapabilities, OnlineLearner, OnlineModel, Optimism,
+    StagePlan, Trial, TrialConfig, TrialEvent,
 };
 pub use crate::task::{
     ActionBounds, ClosureReward, DecomposedTask, QuadraticReward, Reward, Step, StepTask, Stepwise,

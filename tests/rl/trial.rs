@@ -217,7 +217,10 @@ fn resuming_from_a_checkpoint_needs_a_fresh_learner_and_matching_settings() {
     let mut lwr = learner(&ModelKind::lwr(), 2);
     let restored = lwr.restore(&records, Some(&checkpoint)).unwrap();
     assert!(
-        matches!(&restored.checkpoint_ignored, Some(Error::InvalidState { .. })),
+        matches!(
+            &restored.checkpoint_ignored,
+            Some(Error::InvalidState { .. })
+        ),
         "{:?}",
         restored.checkpoint_ignored
     );
