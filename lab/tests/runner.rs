@@ -121,3 +121,61 @@ fn a_users_task_runs_its_four_arms_resumes_and_is_summarised() {
     }
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+#[test]
+fn trials_run_one_at_a_time_merge_into_the_study_that_runs_them_all() {
+    let base = std::env::temp_dir().join(format!("nnddp_runner_trials_{}", std::process::id()));
+    let (apart, whole) = (base.join("apart"), base.join("whole"));
+    let config = StepStudyConfig {
+        episodes: 2,
+        seeds: vec![1, 2],
+        late: 1..2,
+        arms: vec![Arm::Lwr, Arm::True],
+        ..StepStudyConfig::default()
+    };
+    let study = study(config);
+    let jobs = study.jobs();
+    assert_eq!(
+        jobs,
+        [(Arm::Lwr, 1), (Arm::Lwr, 2), (Arm::True, 1), (Arm::True, 2)]
+    );
+    assert!(study.run_trial(4, &apart).is_err(), "there are 4 trials");
+    let mut one_by_one = Vec::new();
+    for k in 0..jobs.len() {
+        if k == 3 {
+            let unfinished = study.collect(&apart).unwrap_err().to_string();
+            assert!(unfinished.contains("trial 3"), "{unfinished}");
+        }
+        one_by_one.push(study.run_trial(k, &apart).unwrap());
+    }
+    let merged = study.collect(&apart).unwrap();
+    let all = study.run_all(&whole).unwrap();
+    for ((a, m), w) in one_by_one.iter().zip(&merged).zip(&all) {
+        assert_eq!((a.arm, a.seed), (m.arm, m.seed));
+        assert_eq!(a.records, m.records, "{} seed {} reads back", a.arm, a.seed);
+        let returns =
+            |r: &Run| -> Vec<u64> { r.records.iter().map(|e| e.total_reward.to_bits()).collect() };
+        assert_eq!(
+            returns(m),
+            returns(w),
+            "{} seed {} as in one run",
+            m.arm,
+            m.seed
+        );
+    }
+    // A merge with other settings refuses the logs rather than mixing them.
+    let other = self::study(StepStudyConfig {
+        episodes: 2,
+        seeds: vec![1, 2],
+        late: 1..2,
+        arms: vec![Arm::Lwr, Arm::True],
+        learner: LearnerConfig {
+            horizon: Some(7),
+            ..LearnerConfig::receding_horizon(20)
+        },
+        ..StepStudyConfig::default()
+    });
+    let refused = other.collect(&apart).unwrap_err().to_string();
+    assert!(refused.contains("another setup"), "{refused}");
+    std::fs::remove_dir_all(&base).unwrap();
+}

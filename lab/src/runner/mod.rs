@@ -26,8 +26,8 @@ use nnddp::analytic::FnModel;
 use nnddp::ddp::{CemConfig, Criterion, DdpConfig, IlqrConfig, PlannerConfig};
 use nnddp::nn::NnConfig;
 use nnddp::rl::{
-    EpisodeRecord, FixedModel, LearnerConfig, ModelKind, OnlineLearner, OnlineModel, Trial,
-    TrialConfig, shared_model_health,
+    EpisodeLog, EpisodeRecord, FixedModel, LearnerConfig, ModelKind, OnlineLearner, OnlineModel,
+    Trial, TrialConfig, check_episode_sequence, shared_model_health,
 };
 use nnddp::task::{StepTask, Stepwise};
 use serde::{Deserialize, Serialize};
@@ -140,6 +140,7 @@ pub struct StepStudy<T> {
 }
 
 /// One arm on one seed.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Run {
     /// The arm.
     pub arm: &'static str,
@@ -177,25 +178,49 @@ impl<T: StepTask + 'static> StepStudy<T> {
         }
     }
 
-    /// The learner settings and models of `arm` on `task`.
-    fn learner(&self, arm: Arm, seed: u64, task: &Stepwise<T>) -> AppResult<OnlineLearner> {
+    /// The learner settings of `arm` on `seed`: the study's, or for the true-model and
+    /// random arms the same without calibration, change prediction or angle projection
+    /// (and random actions throughout for the random arm).
+    fn learner_config(&self, arm: Arm, seed: u64) -> LearnerConfig {
         let c = &self.config;
         let config = LearnerConfig { seed, ..c.learner };
-        let exact = LearnerConfig {
-            random_episodes: if arm == Arm::Random { c.episodes } else { 0 },
-            predict_change: false,
-            project_angles: false, // the true model's angles are on the circle already
-            calibration: None,
-            ..config
-        };
+        match arm {
+            Arm::Nn | Arm::Lwr => config,
+            Arm::True | Arm::Random => LearnerConfig {
+                random_episodes: if arm == Arm::Random { c.episodes } else { 0 },
+                predict_change: false,
+                project_angles: false, // the true model's angles are on the circle already
+                calibration: None,
+                ..config
+            },
+        }
+    }
+
+    /// The learner and models of `arm` on `task`.
+    fn learner(&self, arm: Arm, seed: u64, task: &Stepwise<T>) -> AppResult<OnlineLearner> {
+        let config = self.learner_config(arm, seed);
         Ok(match arm {
             Arm::Nn => OnlineLearner::new(task, &self.nn_kind(), config)?,
             Arm::Lwr => OnlineLearner::new(task, &ModelKind::lwr(), config)?,
             Arm::True | Arm::Random => {
                 let model = FixedModel::new((self.true_model)(task.task()));
-                OnlineLearner::with_models(task, vec![OnlineModel::new(model)], exact)?
+                OnlineLearner::with_models(task, vec![OnlineModel::new(model)], config)?
             }
         })
+    }
+
+    /// What a trial of `arm` records as its setup (a resumed or merged trial must match).
+    fn setup(&self, arm: Arm, seed: u64) -> Setup<'_> {
+        let c = &self.config;
+        Setup {
+            nnddp: env!("CARGO_PKG_VERSION"),
+            bench: &self.name,
+            arm: arm.as_str(),
+            learner: self.learner_config(arm, seed),
+            planner: &c.planner,
+            nn: (arm == Arm::Nn).then_some(&c.nn),
+            ensemble: c.ensemble.filter(|_| arm == Arm::Nn),
+        }
     }
 
     /// The networks' model kind: one network or an ensemble of them.
@@ -216,18 +241,9 @@ impl<T: StepTask + 'static> StepStudy<T> {
         let c = &self.config;
         let mut task = Stepwise::new((self.make_task)())?;
         let mut learner = self.learner(arm, seed, &task)?;
-        let setup = Setup {
-            nnddp: env!("CARGO_PKG_VERSION"),
-            bench: &self.name,
-            arm: arm.as_str(),
-            learner: *learner.config(),
-            planner: &c.planner,
-            nn: (arm == Arm::Nn).then_some(&c.nn),
-            ensemble: c.ensemble.filter(|_| arm == Arm::Nn),
-        };
-        let trial = Trial::open(dir, &setup)?;
-        let options = TrialConfig::new(c.episodes);
+        let trial = Trial::open(dir, &self.setup(arm, seed))?;
         let planner = c.planner.build()?;
+        let options = TrialConfig::new(c.episodes);
         trial.run(
             &mut learner,
             &mut task,
@@ -242,6 +258,64 @@ impl<T: StepTask + 'static> StepStudy<T> {
         })
     }
 
+    /// Every trial of the study, arm by arm and seed by seed: trial `K` of `--trial K`.
+    pub fn jobs(&self) -> Vec<(Arm, u64)> {
+        let c = &self.config;
+        c.arms
+            .iter()
+            .flat_map(|&a| c.seeds.iter().map(move |&s| (a, s)))
+            .collect()
+    }
+
+    /// Runs (or resumes) trial `k` of [`StepStudy::jobs`] alone, in `out/<arm>/seed_<seed>`
+    /// (one task of a cluster's array).
+    ///
+    /// # Errors
+    /// A `k` beyond the last trial; the trial's own errors.
+    pub fn run_trial(&self, k: usize, out: &Path) -> AppResult<Run> {
+        let jobs = self.jobs();
+        let Some(&(arm, seed)) = jobs.get(k) else {
+            anyhow::bail!(
+                "trial {k} does not exist: the study has {} (0-{})",
+                jobs.len(),
+                jobs.len().saturating_sub(1)
+            );
+        };
+        self.run(arm, seed, &trial_dir(out, arm, seed))
+    }
+
+    /// The runs of every trial, read from their logs without running anything (the merge
+    /// after a cluster's array): each log must hold the study's setup and all its episodes.
+    ///
+    /// # Errors
+    /// A trial missing or unfinished (naming its `--trial K`), a log of another setup, log
+    /// and I/O errors.
+    pub fn collect(&self, out: &Path) -> AppResult<Vec<Run>> {
+        let episodes = self.config.episodes;
+        let mut runs = Vec::new();
+        for (k, (arm, seed)) in self.jobs().into_iter().enumerate() {
+            let dir = trial_dir(out, arm, seed);
+            let name = format!("{} seed {seed} (trial {k})", arm.as_str());
+            if !dir.join(Trial::LOG).is_file() {
+                anyhow::bail!("{name}: no log in {}", dir.display());
+            }
+            let log = EpisodeLog::with_setup(dir.join(Trial::LOG), &self.setup(arm, seed))
+                .map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+            let mut records = log.load()?;
+            check_episode_sequence(&records).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+            if records.len() < episodes {
+                anyhow::bail!("{name}: {} of {episodes} episodes logged", records.len());
+            }
+            records.truncate(episodes);
+            runs.push(Run {
+                arm: arm.as_str(),
+                seed,
+                records,
+            });
+        }
+        Ok(runs)
+    }
+
     /// Every configured arm on every seed, two at a time (one per core), each in
     /// `out/<arm>/seed_<seed>`.
     pub fn run_all(&self, out: &Path) -> AppResult<Vec<Run>>
@@ -249,12 +323,7 @@ impl<T: StepTask + 'static> StepStudy<T> {
         T: Send,
         Self: Sync,
     {
-        let jobs: Vec<(Arm, u64)> = self
-            .config
-            .arms
-            .iter()
-            .flat_map(|&a| self.config.seeds.iter().map(move |&s| (a, s)))
-            .collect();
+        let jobs = self.jobs();
         let next = std::sync::atomic::AtomicUsize::new(0);
         let results = std::sync::Mutex::new(Vec::new());
         std::thread::scope(|scope| {
@@ -265,9 +334,8 @@ impl<T: StepTask + 'static> StepStudy<T> {
                         let Some(&(arm, seed)) = jobs.get(i) else {
                             break;
                         };
-                        let dir: PathBuf = out.join(arm.as_str()).join(format!("seed_{seed}"));
                         let r = self
-                            .run(arm, seed, &dir)
+                            .run(arm, seed, &trial_dir(out, arm, seed))
                             .map_err(|e| format!("{} seed {seed}: {e:#}", arm.as_str()));
                         results.lock().expect("no panic holding it").push((i, r));
                     }
@@ -281,6 +349,11 @@ impl<T: StepTask + 'static> StepStudy<T> {
             .map(|(_, r)| r.map_err(anyhow::Error::msg))
             .collect()
     }
+}
+
+/// The folder of `arm`'s trial on `seed` in a study's `out`.
+pub fn trial_dir(out: &Path, arm: Arm, seed: u64) -> PathBuf {
+    out.join(arm.as_str()).join(format!("seed_{seed}"))
 }
 
 /// An episode's named outcome (0 when the task does not report it).
