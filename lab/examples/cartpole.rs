@@ -11,7 +11,7 @@ use nnddp::nn::NnConfig;
 use nnddp::rl::{LearnerConfig, WarmStart};
 use nnddp_lab::AppResult;
 use nnddp_lab::runner::{
-    ARMS, Arm, PlannerPreset, Pose, StepStudy, StepStudyConfig, control_planner, write_outputs,
+    ARMS, Arm, PlannerPreset, Pose, StepStudy, StudyConfig, control_planner, write_outputs,
 };
 
 #[derive(Parser)]
@@ -97,7 +97,7 @@ fn network(args: &Args) -> NnConfig {
 fn main() -> AppResult {
     let args = Args::parse();
     let out = nnddp::plot::prepare_output(&args.out)?;
-    let config = StepStudyConfig {
+    let config = StudyConfig {
         nn: network(&args),
         ensemble: None,
         learner: LearnerConfig {

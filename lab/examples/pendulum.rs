@@ -10,7 +10,7 @@ use nnddp::nn::NnConfig;
 use nnddp::rl::LearnerConfig;
 use nnddp_lab::AppResult;
 use nnddp_lab::runner::{
-    ARMS, Arm, PlannerPreset, Pose, StepStudy, StepStudyConfig, control_planner, write_outputs,
+    ARMS, Arm, PlannerPreset, Pose, StepStudy, StudyConfig, control_planner, write_outputs,
 };
 
 #[derive(Parser)]
@@ -53,7 +53,7 @@ struct Args {
 fn main() -> AppResult {
     let args = Args::parse();
     let out = nnddp::plot::prepare_output(&args.out)?;
-    let config = StepStudyConfig {
+    let config = StudyConfig {
         nn: NnConfig::default().with_hidden(&[64, 64]),
         ensemble: None,
         learner: LearnerConfig {

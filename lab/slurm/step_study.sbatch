@@ -5,7 +5,7 @@
 #   n=$(target/release/step_study --task pendulum --config p.json --count-trials | jq .trials)
 #   sbatch --array=0-$((n - 1)) --export=TASK=pendulum,CONFIG=p.json lab/slurm/step_study.sbatch
 #
-# CONFIG is a StepStudyConfig in JSON (`step_study --task T --print-config`), optional.
+# CONFIG is a StudyConfig in JSON (`step_study --task T --print-config`), optional.
 # Trial K is the K-th (arm, seed) pair, arm by arm, so every arm runs on the same seeds.
 # The merge (afterok: once every trial has finished) refuses a trial that is missing,
 # unfinished or of another setup. An interrupted or failed task resumes from its episode

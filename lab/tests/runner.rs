@@ -7,7 +7,7 @@ use nnddp_lab::runner::{Arm, Pose, Run, write_outputs};
 use nnddp::analytic::FnModel;
 use nnddp::nalgebra::{DMatrix, DVector};
 use nnddp::prelude::*;
-use nnddp_lab::runner::{StepStudy, StepStudyConfig};
+use nnddp_lab::runner::{StepStudy, StudyConfig};
 
 /// `v' = 0.9 v + 0.1 a`, `p' = p + 0.1 v'`, rewarded for `p` near 1.
 struct Push(DVector<f64>, ActionBounds, QuadraticReward);
@@ -43,7 +43,7 @@ fn exact(xa: &DVector<f64>) -> DVector<f64> {
     DVector::from_vec(vec![xa[0] + 0.1 * v, v])
 }
 
-fn study(config: StepStudyConfig) -> StepStudy<Push> {
+fn study(config: StudyConfig) -> StepStudy<Push> {
     let make = || {
         let (target, weights) = (
             DVector::from_vec(vec![1.0, 0.0, 0.0]),
@@ -77,11 +77,11 @@ fn run(
 #[test]
 fn a_users_task_runs_its_four_arms_resumes_and_is_summarised() {
     let out = std::env::temp_dir().join(format!("nnddp_runner_{}", std::process::id()));
-    let mut config = StepStudyConfig {
+    let mut config = StudyConfig {
         episodes: 3,
         seeds: vec![1],
         late: 1..3,
-        ..StepStudyConfig::default()
+        ..StudyConfig::default()
     };
     config.nn = config.nn.with_hidden(&[16, 16]);
     config.nn.train.max_updates = 300;
@@ -108,7 +108,10 @@ fn a_users_task_runs_its_four_arms_resumes_and_is_summarised() {
         late("random")
     );
     for arm in Arm::ALL {
-        assert!(summary["arms"][arm.as_str()].is_object(), "{summary}");
+        // The task reports no cost of its own: the summary's is minus the return.
+        let cost = summary["arms"][arm.as_str()]["mean_cost"].as_f64();
+        let expected = -late(arm.as_str()) / 2.0;
+        assert!((cost.unwrap() - expected).abs() < 1e-12, "{summary}");
     }
     assert!(out.join("summary.json").exists() && out.join("nn/seed_1/episodes.jsonl").exists());
     let (again, _) = run(&study, &out).unwrap();
@@ -126,12 +129,12 @@ fn a_users_task_runs_its_four_arms_resumes_and_is_summarised() {
 fn trials_run_one_at_a_time_merge_into_the_study_that_runs_them_all() {
     let base = std::env::temp_dir().join(format!("nnddp_runner_trials_{}", std::process::id()));
     let (apart, whole) = (base.join("apart"), base.join("whole"));
-    let config = StepStudyConfig {
+    let config = StudyConfig {
         episodes: 2,
         seeds: vec![1, 2],
         late: 1..2,
         arms: vec![Arm::Lwr, Arm::True],
-        ..StepStudyConfig::default()
+        ..StudyConfig::default()
     };
     let study = study(config);
     let jobs = study.jobs();
@@ -164,7 +167,7 @@ fn trials_run_one_at_a_time_merge_into_the_study_that_runs_them_all() {
         );
     }
     // A merge with other settings refuses the logs rather than mixing them.
-    let other = self::study(StepStudyConfig {
+    let other = self::study(StudyConfig {
         episodes: 2,
         seeds: vec![1, 2],
         late: 1..2,
@@ -173,9 +176,98 @@ fn trials_run_one_at_a_time_merge_into_the_study_that_runs_them_all() {
             horizon: Some(7),
             ..LearnerConfig::receding_horizon(20)
         },
-        ..StepStudyConfig::default()
+        ..StudyConfig::default()
     });
     let refused = other.collect(&apart).unwrap_err().to_string();
     assert!(refused.contains("another setup"), "{refused}");
     std::fs::remove_dir_all(&base).unwrap();
+}
+
+// --- the user's code: a decomposed task of two pushes, its exact models, its study ---
+use nnddp::analytic::LinearModel;
+use nnddp::rl::FixedModel;
+use nnddp_lab::runner::Study;
+
+/// Two stages, each `x' = x + 0.5 a`; the reward is `−(x_2 − 0.8)²` on the last state.
+struct TwoPushes(f64, Vec<usize>, Vec<ActionBounds>, QuadraticReward);
+
+impl DecomposedTask for TwoPushes {
+    fn state_dims(&self) -> &[usize] {
+        &self.1
+    }
+    fn action_bounds(&self) -> &[ActionBounds] {
+        &self.2
+    }
+    fn reward(&self, k: usize) -> Option<&dyn Reward> {
+        (k == 2).then_some(&self.3 as &dyn Reward)
+    }
+    fn reset(&mut self, seed: u64) -> nnddp::Result<DVector<f64>> {
+        self.0 = -0.2 + 0.05 * (seed % 3) as f64;
+        Ok(DVector::from_vec(vec![self.0]))
+    }
+    fn execute(&mut self, a: &DVector<f64>) -> nnddp::Result<DVector<f64>> {
+        self.0 += 0.5 * a[0];
+        Ok(DVector::from_vec(vec![self.0]))
+    }
+}
+
+fn two_pushes(config: StudyConfig) -> Study<TwoPushes> {
+    let make = || -> anyhow::Result<TwoPushes> {
+        let target = DVector::from_vec(vec![0.8]);
+        let reward = QuadraticReward::target(target, &DVector::from_vec(vec![1.0]))?;
+        let bounds = ActionBounds::from_pairs(&[(-1.0, 1.0)])?;
+        Ok(TwoPushes(
+            0.0,
+            vec![1, 1, 1],
+            vec![bounds.clone(), bounds],
+            reward,
+        ))
+    };
+    let exact = |_: &TwoPushes| {
+        let push = LinearModel::new(
+            DMatrix::from_row_slice(1, 2, &[1.0, 0.5]),
+            DVector::zeros(1),
+        );
+        let push = push.expect("valid dimensions");
+        vec![
+            OnlineModel::new(FixedModel::new(push.clone())),
+            OnlineModel::new(FixedModel::new(push)),
+        ]
+    };
+    Study::decomposed("two_pushes", make, exact, config)
+}
+
+// --- end of the user's code ---
+
+#[test]
+fn a_users_decomposed_task_runs_its_four_arms_and_reports_its_cost() {
+    let out = std::env::temp_dir().join(format!("nnddp_runner_decomposed_{}", std::process::id()));
+    let mut config = StudyConfig {
+        episodes: 6,
+        seeds: vec![0, 1],
+        late: 3..6,
+        ..StudyConfig::decomposed()
+    };
+    config.nn = config.nn.with_hidden(&[16, 16]);
+    config.nn.train.max_updates = 300;
+    let study = two_pushes(config);
+    let runs = study.run_all(&out).unwrap();
+    assert_eq!(runs.len(), 8);
+    let summary = write_outputs(&out, "two_pushes", &runs, 3..6, Pose::FIRST_COMPONENT).unwrap();
+    let mean_cost = |arm: &str| summary["arms"][arm]["mean_cost"].as_f64().unwrap();
+    // The cost is minus the return, as the task reports no cost of its own.
+    let late_return: Vec<f64> = runs
+        .iter()
+        .filter(|r| r.arm == "true")
+        .flat_map(|r| r.records[3..6].iter().map(|e| e.total_reward))
+        .collect();
+    let expected = -late_return.iter().sum::<f64>() / late_return.len() as f64;
+    assert!((mean_cost("true") - expected).abs() < 1e-12, "{summary}");
+    // The planner on the exact models reaches the target; random pushes do not.
+    assert!(mean_cost("true") < 1e-3, "{summary}");
+    assert!(mean_cost("random") > 10.0 * mean_cost("true"), "{summary}");
+    for arm in ["nn", "lwr"] {
+        assert!(mean_cost(arm) < mean_cost("random"), "{arm}: {summary}");
+    }
+    std::fs::remove_dir_all(&out).unwrap();
 }

@@ -68,7 +68,8 @@ pub fn model_health(records: &[EpisodeRecord]) -> Vec<ProcessHealth> {
 
 /// The health of model `model` (index into each record's fits) that learns `processes`
 /// (e.g. every step of a time-stepped task): the checks of all those processes pooled,
-/// `process` set to `model`.
+/// `process` set to `model`. Processes of different state dimensions may be pooled: the
+/// RMS error of dimension `d` is over the checks that have one.
 pub fn shared_model_health(
     records: &[EpisodeRecord],
     model: usize,
@@ -78,11 +79,15 @@ pub fn shared_model_health(
         .iter()
         .flat_map(|r| processes.iter().filter_map(|&n| r.step_check(n)))
         .collect();
-    let dims = checks.first().map_or(0, |c| c.error.len());
+    // Processes of different state dimensions pool, per dimension, the checks that have it.
+    let dims = checks.iter().map(|c| c.error.len()).max().unwrap_or(0);
     let rms = (0..dims)
         .map(|d| {
-            let ss: f64 = checks.iter().map(|c| c.error[d].powi(2)).sum();
-            (ss / checks.len() as f64).sqrt()
+            let errors: Vec<f64> = checks
+                .iter()
+                .filter_map(|c| c.error.get(d).copied())
+                .collect();
+            (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt()
         })
         .collect();
     let mut z: Vec<f64> = checks.iter().flat_map(|c| c.z.iter().copied()).collect();

@@ -429,3 +429,36 @@ fn health_flags_coverage_outside_the_band() {
     assert!(overconfident.miscalibrated && overconfident.coverage_2sigma < 0.85);
     assert!(overconfident.checked >= nnddp::rl::MIN_FLAGGED_SCORES);
 }
+
+/// Regression: pooling processes whose states have different dimensions (a decomposed
+/// task's models together) indexed past the shorter checks and panicked. Each dimension's
+/// RMS is now over the checks that have it.
+#[test]
+fn health_pools_processes_of_different_state_dimensions() {
+    use nnddp::rl::shared_model_health;
+    let mut records = super::run(&ModelKind::lwr(), &DdpPlanner::default(), 6, 3);
+    // Give process 0's next state a second dimension, observed and predicted.
+    for (k, r) in records.iter_mut().enumerate() {
+        r.states[1].push(0.1 * k as f64);
+        if let Some(p) = r.predictions[0].as_mut() {
+            p.mean.push(0.05 * k as f64);
+            p.variance.push(0.01);
+        }
+    }
+    let pooled = shared_model_health(&records, 0, &[0, 1]);
+    let each = model_health(&records);
+    assert_eq!(
+        (pooled.rms.len(), each[0].rms.len(), each[1].rms.len()),
+        (2, 2, 1)
+    );
+    // Dimension 1 exists only in process 0's checks.
+    assert_eq!(pooled.rms[1].to_bits(), each[0].rms[1].to_bits());
+    let pooled0 = |h: &nnddp::rl::ProcessHealth| h.rms[0].powi(2) * h.checked as f64;
+    let expected = ((pooled0(&each[0]) + pooled0(&each[1])) / pooled.checked as f64).sqrt();
+    assert!(
+        (pooled.rms[0] - expected).abs() < 1e-12,
+        "{} vs {expected}",
+        pooled.rms[0]
+    );
+    assert_eq!(pooled.checked, each[0].checked + each[1].checked);
+}

@@ -15,7 +15,7 @@ use nnddp::nn::NnConfig;
 use nnddp::rl::{LearnerConfig, Optimism};
 use nnddp_lab::AppResult;
 use nnddp_lab::runner::{
-    ARMS, Arm, EnsembleArm, PlannerPreset, StepStudy, StepStudyConfig, control_planner,
+    ARMS, Arm, EnsembleArm, PlannerPreset, StepStudy, StudyConfig, control_planner,
 };
 
 #[derive(Parser)]
@@ -77,7 +77,7 @@ struct Args {
 fn main() -> AppResult {
     let args = Args::parse();
     let out = nnddp::plot::prepare_output(&args.out)?;
-    let config = StepStudyConfig {
+    let config = StudyConfig {
         nn: NnConfig {
             linear_ridge: NnConfig::default().linear_ridge.filter(|_| args.affine),
             ..NnConfig::default().with_hidden(&args.hidden)

@@ -6,7 +6,7 @@
 //! cargo run --release -p nnddp-lab --bin step_study -- --task pendulum --config p.json
 //! ```
 //!
-//! The file is a `nnddp_lab::runner::StepStudyConfig` in JSON; the fields it leaves out take
+//! The file is a `nnddp_lab::runner::StudyConfig` in JSON; the fields it leaves out take
 //! their defaults. The last line printed is the study's summary as JSON.
 //!
 //! On a cluster, each task of an array runs one trial (`--trial K`, `K` from 0 to
@@ -19,7 +19,7 @@ use std::path::PathBuf;
 use clap::{Parser, ValueEnum};
 use nnddp::control::{CartPoleConfig, CartPoleSwingUp, MountainCar, Pendulum};
 use nnddp_lab::AppResult;
-use nnddp_lab::runner::{Pose, Run, StepStudy, StepStudyConfig, write_outputs};
+use nnddp_lab::runner::{Pose, Run, StepStudy, StudyConfig, write_outputs};
 
 /// The built-in tasks.
 #[derive(Clone, Copy, ValueEnum)]
@@ -38,7 +38,7 @@ struct Args {
     /// The task.
     #[arg(long, value_enum)]
     task: Task,
-    /// The study's settings (`StepStudyConfig` as JSON; omitted fields take their defaults).
+    /// The study's settings (`StudyConfig` as JSON; omitted fields take their defaults).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Print the default configuration and exit.
@@ -93,12 +93,7 @@ fn go<T: nnddp::task::StepTask + Send + 'static>(
 }
 
 /// Does `mode` with `config` on `task` in `out`.
-fn run_task(
-    task: Task,
-    config: StepStudyConfig,
-    mode: Mode,
-    out: &std::path::Path,
-) -> AppResult<Done> {
+fn run_task(task: Task, config: StudyConfig, mode: Mode, out: &std::path::Path) -> AppResult<Done> {
     match task {
         Task::Pendulum => {
             let study = StepStudy::new(
@@ -125,11 +120,11 @@ fn run_task(
 
 fn run(args: &Args) -> AppResult<serde_json::Value> {
     if args.print_config {
-        return Ok(serde_json::to_value(StepStudyConfig::default())?);
+        return Ok(serde_json::to_value(StudyConfig::default())?);
     }
-    let config: StepStudyConfig = match &args.config {
+    let config: StudyConfig = match &args.config {
         Some(path) => serde_json::from_str(&nnddp::fsio::read_bounded(path, 1 << 20)?)?,
-        None => StepStudyConfig::default(),
+        None => StudyConfig::default(),
     };
     let name = args
         .task
@@ -166,7 +161,7 @@ fn late_cost(run: &Run, late: std::ops::Range<usize>) -> Option<f64> {
         .records
         .get(late.start.min(run.records.len())..late.end.min(run.records.len()))?
         .iter()
-        .map(|r| nnddp_lab::runner::outcome(r, "cost"))
+        .map(nnddp_lab::runner::cost)
         .collect();
     (!costs.is_empty()).then(|| costs.iter().sum::<f64>() / costs.len() as f64)
 }

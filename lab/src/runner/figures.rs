@@ -10,7 +10,7 @@ use nnddp::plot::{
 };
 use serde_json::{Value, json};
 
-use super::{ARMS, Run, one_step, outcome, plan_seconds_per_step};
+use super::{ARMS, Run, cost, one_step, outcome, plan_seconds_per_step};
 use crate::AppResult;
 
 /// How a state is drawn: its pole angle (0 upright) and the pole's pivot x and tip
@@ -92,7 +92,7 @@ fn write_episodes(out: &Path, runs: &[Run]) -> AppResult {
                 arm,
                 run.seed as f64,
                 r.episode as f64,
-                outcome(r, "cost"),
+                cost(r),
                 outcome(r, "upright_seconds"),
                 outcome(r, "held"),
                 plan_seconds_per_step(r),
@@ -153,7 +153,7 @@ fn write_trajectories(out: &Path, runs: &[Run], pose: Pose) -> AppResult {
 fn costs(runs: &[Run], arm: &str) -> Vec<Vec<f64>> {
     runs.iter()
         .filter(|r| r.arm == arm)
-        .map(|r| r.records.iter().map(|e| outcome(e, "cost")).collect())
+        .map(|r| r.records.iter().map(cost).collect())
         .collect()
 }
 
@@ -313,14 +313,7 @@ fn summary(name: &str, runs: &[Run], late: std::ops::Range<usize>) -> Value {
         };
         let per_seed: Vec<f64> = mine
             .iter()
-            .map(|r| {
-                mean(
-                    &window(r)
-                        .iter()
-                        .map(|e| outcome(e, "cost"))
-                        .collect::<Vec<_>>(),
-                )
-            })
+            .map(|r| mean(&window(r).iter().map(cost).collect::<Vec<_>>()))
             .collect();
         let late_records: Vec<_> = mine.iter().flat_map(|r| window(r)).collect();
         // Only the learned arms have a model whose one-step health means anything.
@@ -329,7 +322,7 @@ fn summary(name: &str, runs: &[Run], late: std::ops::Range<usize>) -> Value {
             arm.into(),
             json!({
                 "mean_cost": mean(&per_seed),
-                "mean_cost_all_episodes": mean(&mine.iter().flat_map(|r| r.records.iter().map(|e| outcome(e, "cost"))).collect::<Vec<_>>()),
+                "mean_cost_all_episodes": mean(&mine.iter().flat_map(|r| r.records.iter().map(cost)).collect::<Vec<_>>()),
                 "per_seed_cost": per_seed,
                 "held_share": mean(&late_records.iter().map(|e| outcome(e, "held")).collect::<Vec<_>>()),
                 "upright_seconds": mean(&late_records.iter().map(|e| outcome(e, "upright_seconds")).collect::<Vec<_>>()),

@@ -1,143 +1,68 @@
-//! The runner of time-stepped tasks: every arm — the learned networks, LWR, the same
-//! planner on the true dynamics, random actions — on the same seeds, each seed a resumable
-//! [`Trial`] on the [`Stepwise`] task with the receding-horizon learner; per-episode CSV,
-//! trajectories, plots and a summary.
+//! The runner of any task, decomposed or time-stepped: every arm — the learned networks,
+//! LWR, the same planner on the true dynamics, random actions — on the same seeds, each
+//! seed a resumable [`Trial`]; per-episode CSV, trajectories, plots and a summary; one
+//! trial at a time and a merge of their logs for a cluster.
 //!
-//! A study is a task (how to make it, its exact step as a model) and a serialisable
-//! [`StepStudyConfig`] (models, learner, planner, episodes, seeds, arms), so a study of a
+//! A study is a task (how to make it, its exact models) and a serialisable
+//! [`StudyConfig`] (models, learner, planner, episodes, seeds, arms), so a study of a
 //! built-in task is a configuration file (the `step_study` binary) and a user's own task
-//! needs only its `StepTask` and its true model:
+//! needs only the task and its true model: a step task ([`StepStudy::new`], run as the
+//! [`Stepwise`] task under a receding horizon) or a decomposed one ([`Study::decomposed`],
+//! with [`StudyConfig::decomposed`]). The cost the summary reports is the task's `cost`
+//! outcome where it has one, else minus the return.
 //!
 //! ```no_run
-//! # use nnddp_lab::runner::{StepStudy, StepStudyConfig, write_outputs, Pose};
+//! # use nnddp_lab::runner::{StepStudy, StudyConfig, write_outputs, Pose};
 //! # fn run<T: nnddp::task::StepTask + Send + 'static>(make: fn() -> T, exact: fn(&T) -> nnddp::analytic::FnModel) -> nnddp_lab::AppResult {
-//! let study = StepStudy::new("mine", make, exact, StepStudyConfig::default());
+//! let study = StepStudy::new("mine", make, exact, StudyConfig::default());
 //! let runs = study.run_all("out/mine".as_ref())?;
 //! let late = study.config.late.clone();
 //! let summary = write_outputs("out/mine".as_ref(), "mine", &runs, late, Pose::FIRST_COMPONENT)?;
 //! # Ok(()) }
 //! ```
 
+mod config;
 mod figures;
 
 use std::path::{Path, PathBuf};
 
 use nnddp::analytic::FnModel;
-use nnddp::ddp::{CemConfig, Criterion, DdpConfig, IlqrConfig, PlannerConfig};
+use nnddp::ddp::PlannerConfig;
 use nnddp::nn::NnConfig;
 use nnddp::rl::{
     EpisodeLog, EpisodeRecord, FixedModel, LearnerConfig, ModelKind, OnlineLearner, OnlineModel,
     Trial, TrialConfig, check_episode_sequence, shared_model_health,
 };
-use nnddp::task::{StepTask, Stepwise};
-use serde::{Deserialize, Serialize};
+use nnddp::task::{DecomposedTask, StepTask, Stepwise};
+use serde::Serialize;
 
 use crate::AppResult;
 
+pub use config::{ARMS, Arm, EnsembleArm, PlannerPreset, StudyConfig, control_planner};
 pub use figures::{Pose, write_outputs};
 
-/// The arms, in the order of every table and plot.
-pub const ARMS: [&str; 4] = ["nn", "lwr", "true", "random"];
+/// Makes a fresh task.
+pub type MakeTask<D> = dyn Fn() -> AppResult<D> + Sync;
 
-/// One arm of a study.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Arm {
-    /// The learned networks (one network, or an ensemble: [`StepStudyConfig::ensemble`]).
-    Nn,
-    /// Locally weighted regression, the paper's baseline.
-    Lwr,
-    /// The same planner on the task's exact dynamics.
-    True,
-    /// Uniform random actions.
-    Random,
-}
+/// A task's exact models, one per distinct model index.
+pub type TrueModels<D> = dyn Fn(&D) -> Vec<OnlineModel> + Sync;
 
-impl Arm {
-    /// Every arm, in the order of [`ARMS`].
-    pub const ALL: [Arm; 4] = [Arm::Nn, Arm::Lwr, Arm::True, Arm::Random];
-
-    /// The arm's name in folders, tables and plots.
-    pub fn as_str(self) -> &'static str {
-        ARMS[self as usize]
-    }
-
-    /// The arms named in `names` (of nn, lwr, true, random), in the order of [`ARMS`].
-    ///
-    /// # Errors
-    /// A name that is not an arm's.
-    pub fn parse_list(names: &[String]) -> AppResult<Vec<Arm>> {
-        if let Some(bad) = names.iter().find(|n| !ARMS.contains(&n.as_str())) {
-            anyhow::bail!("unknown arm {bad:?} (nn, lwr, true or random)");
-        }
-        Ok(Arm::ALL
-            .into_iter()
-            .filter(|a| names.iter().any(|n| n == a.as_str()))
-            .collect())
-    }
-}
-
-/// The networks' arm as an ensemble.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct EnsembleArm {
-    /// Its members.
-    pub members: usize,
-    /// The scale of each member's randomised prior (`nnddp::Prior`).
-    pub prior: f64,
-}
-
-/// Everything a study of a step task sets, as one serialisable value (a configuration
-/// file of the `step_study` binary).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct StepStudyConfig {
-    /// The network model's settings.
-    pub nn: NnConfig,
-    /// The networks' arm as an ensemble (`None`: one network).
-    pub ensemble: Option<EnsembleArm>,
-    /// The learner of the learned arms (horizon, re-planning, random episodes).
-    pub learner: LearnerConfig,
-    /// The planner of every arm.
-    pub planner: PlannerConfig,
-    /// Episodes per seed.
-    pub episodes: usize,
-    /// The seeds.
-    pub seeds: Vec<u64>,
-    /// The episodes whose mean cost the summary reports for the learned arms.
-    pub late: std::ops::Range<usize>,
-    /// The arms to run.
-    pub arms: Vec<Arm>,
-}
-
-impl Default for StepStudyConfig {
-    /// Every arm on seeds 0-2 for 10 episodes (the last 5 reported), a network of 64 × 64,
-    /// the receding-horizon learner (horizon 20), and DDP with a line search.
-    fn default() -> Self {
-        StepStudyConfig {
-            nn: NnConfig::default().with_hidden(&[64, 64]),
-            ensemble: None,
-            learner: LearnerConfig::receding_horizon(20),
-            planner: control_planner(&PlannerPreset::default()).expect("a known planner"),
-            episodes: 10,
-            seeds: vec![0, 1, 2],
-            late: 5..10,
-            arms: Arm::ALL.to_vec(),
-        }
-    }
-}
-
-/// A study of a step task: how to make the task, its exact step as a model, and its
+/// A study of a task: how to make it, its exact models (the true-model arm), and its
 /// settings.
-pub struct StepStudy<T> {
+pub struct Study<D> {
     /// The study's name (in setups, plots and the summary).
     pub name: String,
     /// A fresh task.
-    pub make_task: Box<dyn Fn() -> T + Sync>,
-    /// The task's exact step as a model (the true-model arm).
-    pub true_model: Box<dyn Fn(&T) -> FnModel + Sync>,
+    pub make_task: Box<MakeTask<D>>,
+    /// The task's exact models, one per distinct [`DecomposedTask::model_index`] (the
+    /// true-model arm).
+    pub true_models: Box<TrueModels<D>>,
     /// Its settings.
-    pub config: StepStudyConfig,
+    pub config: StudyConfig,
 }
+
+/// A study of a time-stepped task, run as the [`Stepwise`] decomposed task.
+pub type StepStudy<T> = Study<Stepwise<T>>;
 
 /// One arm on one seed.
 #[derive(Debug, Clone, PartialEq)]
@@ -161,19 +86,39 @@ struct Setup<'a> {
     ensemble: Option<EnsembleArm>,
 }
 
-impl<T: StepTask + 'static> StepStudy<T> {
-    /// A study named `name` of the tasks `make_task` makes, whose exact step is
+impl<T: StepTask + 'static> Study<Stepwise<T>> {
+    /// A study named `name` of the step tasks `make_task` makes, whose exact step is
     /// `true_model`.
     pub fn new(
         name: &str,
         make_task: impl Fn() -> T + Sync + 'static,
         true_model: impl Fn(&T) -> FnModel + Sync + 'static,
-        config: StepStudyConfig,
+        config: StudyConfig,
     ) -> Self {
-        StepStudy {
+        Study {
+            name: name.to_string(),
+            make_task: Box::new(move || Ok(Stepwise::new(make_task())?)),
+            true_models: Box::new(move |task: &Stepwise<T>| {
+                vec![OnlineModel::new(FixedModel::new(true_model(task.task())))]
+            }),
+            config,
+        }
+    }
+}
+
+impl<D: DecomposedTask + 'static> Study<D> {
+    /// A study named `name` of the decomposed tasks `make_task` makes, whose exact models
+    /// `true_models` gives (e.g. [`FixedModel`]s of known dynamics).
+    pub fn decomposed(
+        name: &str,
+        make_task: impl Fn() -> AppResult<D> + Sync + 'static,
+        true_models: impl Fn(&D) -> Vec<OnlineModel> + Sync + 'static,
+        config: StudyConfig,
+    ) -> Self {
+        Study {
             name: name.to_string(),
             make_task: Box::new(make_task),
-            true_model: Box::new(true_model),
+            true_models: Box::new(true_models),
             config,
         }
     }
@@ -197,14 +142,13 @@ impl<T: StepTask + 'static> StepStudy<T> {
     }
 
     /// The learner and models of `arm` on `task`.
-    fn learner(&self, arm: Arm, seed: u64, task: &Stepwise<T>) -> AppResult<OnlineLearner> {
+    fn learner(&self, arm: Arm, seed: u64, task: &D) -> AppResult<OnlineLearner> {
         let config = self.learner_config(arm, seed);
         Ok(match arm {
             Arm::Nn => OnlineLearner::new(task, &self.nn_kind(), config)?,
             Arm::Lwr => OnlineLearner::new(task, &ModelKind::lwr(), config)?,
             Arm::True | Arm::Random => {
-                let model = FixedModel::new((self.true_model)(task.task()));
-                OnlineLearner::with_models(task, vec![OnlineModel::new(model)], config)?
+                OnlineLearner::with_models(task, (self.true_models)(task), config)?
             }
         })
     }
@@ -239,7 +183,7 @@ impl<T: StepTask + 'static> StepStudy<T> {
     /// Runs (or resumes) `arm` on `seed` in `dir`.
     pub fn run(&self, arm: Arm, seed: u64, dir: &Path) -> AppResult<Run> {
         let c = &self.config;
-        let mut task = Stepwise::new((self.make_task)())?;
+        let mut task = (self.make_task)()?;
         let mut learner = self.learner(arm, seed, &task)?;
         let trial = Trial::open(dir, &self.setup(arm, seed))?;
         let planner = c.planner.build()?;
@@ -267,7 +211,7 @@ impl<T: StepTask + 'static> StepStudy<T> {
             .collect()
     }
 
-    /// Runs (or resumes) trial `k` of [`StepStudy::jobs`] alone, in `out/<arm>/seed_<seed>`
+    /// Runs (or resumes) trial `k` of [`Study::jobs`] alone, in `out/<arm>/seed_<seed>`
     /// (one task of a cluster's array).
     ///
     /// # Errors
@@ -320,7 +264,7 @@ impl<T: StepTask + 'static> StepStudy<T> {
     /// `out/<arm>/seed_<seed>`.
     pub fn run_all(&self, out: &Path) -> AppResult<Vec<Run>>
     where
-        T: Send,
+        D: Send,
         Self: Sync,
     {
         let jobs = self.jobs();
@@ -356,6 +300,12 @@ pub fn trial_dir(out: &Path, arm: Arm, seed: u64) -> PathBuf {
     out.join(arm.as_str()).join(format!("seed_{seed}"))
 }
 
+/// An episode's cost: the task's `cost` outcome where it reports one (the control tasks,
+/// on Gymnasium's scale), else minus its return.
+pub fn cost(r: &EpisodeRecord) -> f64 {
+    r.outcome("cost").unwrap_or(-r.total_reward)
+}
+
 /// An episode's named outcome (0 when the task does not report it).
 pub fn outcome(r: &EpisodeRecord, name: &str) -> f64 {
     r.outcome(name).unwrap_or(0.0)
@@ -366,93 +316,12 @@ pub fn plan_seconds_per_step(r: &EpisodeRecord) -> f64 {
     r.timings.plan / r.actions.len().max(1) as f64
 }
 
-/// The shared model's one-step RMS error per state dimension and ±2σ coverage over
-/// `records` (`None` where it never predicted).
+/// The models' one-step RMS error per state dimension and ±2σ coverage over `records`,
+/// every process's checks pooled (`None` where they never predicted): a step task's one
+/// shared model, or a decomposed task's models together.
 pub fn one_step(records: &[EpisodeRecord]) -> Option<(Vec<f64>, f64)> {
     let steps = records.iter().map(|r| r.actions.len()).max().unwrap_or(0);
     let all: Vec<usize> = (0..steps).collect();
     let h = shared_model_health(records, 0, &all);
     (h.checked > 0).then_some((h.rms, h.coverage_2sigma))
-}
-
-/// The control tasks' planner presets: the planner's kind, its iterations per plan (each
-/// planner's), its starting guesses and CEM's population.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PlannerPreset {
-    /// `ilqr`, `ddp`, `ddp+ilqr`, `cem` or `cem+ilqr`.
-    pub kind: String,
-    /// Iterations per plan (of the gradient planners; CEM runs 4).
-    pub iterations: usize,
-    /// Starting guesses (the warm start and random ones).
-    pub guesses: usize,
-    /// CEM's samples per iteration.
-    pub population: usize,
-    /// iLQR returns its feedback law (for `WarmStart::Feedback`).
-    pub feedback_law: bool,
-    /// What CEM maximises (the gradient planners use their defaults).
-    pub criterion: Criterion,
-    /// The correlation of CEM's noise from step to step (`CemConfig::correlation`).
-    pub correlation: f64,
-}
-
-impl Default for PlannerPreset {
-    /// The paper's gradient ascent with a line search, 5 iterations from 3 guesses.
-    fn default() -> Self {
-        PlannerPreset {
-            kind: "ddp".into(),
-            iterations: 5,
-            guesses: 3,
-            population: 24,
-            feedback_law: false,
-            criterion: Criterion::Sum,
-            correlation: 0.0,
-        }
-    }
-}
-
-/// The planner of a [`PlannerPreset`]: iLQR (`ilqr`), the paper's gradient ascent with a
-/// line search (`ddp`), CEM (`cem`), or either of the last two refined by iLQR
-/// (`ddp+ilqr`, `cem+ilqr`).
-///
-/// # Errors
-/// An unknown kind.
-pub fn control_planner(preset: &PlannerPreset) -> AppResult<PlannerConfig> {
-    let ilqr = IlqrConfig {
-        max_iterations: preset.iterations,
-        initial_guesses: preset.guesses,
-        feedback_law: preset.feedback_law,
-        ..IlqrConfig::default()
-    };
-    let ddp = DdpConfig {
-        max_iterations: preset.iterations,
-        initial_guesses: preset.guesses,
-        ..DdpConfig::receding_horizon()
-    };
-    let cem = CemConfig {
-        criterion: preset.criterion,
-        correlation: preset.correlation,
-        population: preset.population,
-        elites: 4,
-        max_iterations: 4,
-        initial_guesses: preset.guesses,
-        ..CemConfig::default()
-    };
-    let refine = Box::new(PlannerConfig::Ilqr(IlqrConfig {
-        initial_guesses: 1,
-        ..ilqr
-    }));
-    Ok(match preset.kind.as_str() {
-        "ilqr" => PlannerConfig::Ilqr(ilqr),
-        "ddp" => PlannerConfig::Ddp(ddp),
-        "cem" => PlannerConfig::Cem(cem),
-        "ddp+ilqr" => PlannerConfig::Refined {
-            first: Box::new(PlannerConfig::Ddp(ddp)),
-            then: refine,
-        },
-        "cem+ilqr" => PlannerConfig::Refined {
-            first: Box::new(PlannerConfig::Cem(cem)),
-            then: refine,
-        },
-        other => anyhow::bail!("unknown planner {other:?} (ilqr, ddp, ddp+ilqr, cem or cem+ilqr)"),
-    })
 }
