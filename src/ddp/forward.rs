@@ -7,9 +7,10 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::ddp::chain::{Chain, Rollout};
-use crate::error::{Error, Result, check_dim, check_finite};
+use crate::error::{Result, check_dim, check_finite};
 use crate::gaussian::{CovStructure, Gaussian};
 use crate::model::ProcessModel;
+use crate::model::contract::Expected;
 use crate::task::RewardMoments;
 
 impl Chain<'_> {
@@ -96,7 +97,8 @@ impl Chain<'_> {
     }
 
     /// Process `k` from `input`: the next state and its reward ([`Self::next_state`]) and,
-    /// when asked, the model's Jacobian. Under mean propagation a point input goes through
+    /// when asked, the model's Jacobian, the prediction checked against the model contract
+    /// (`crate::model::contract`). Under mean propagation a point input goes through
     /// [`ProcessModel::predict_point`](crate::ProcessModel::predict_point): the covariance
     /// would be dropped, so it is not computed.
     pub(crate) fn step(
@@ -107,32 +109,56 @@ impl Chain<'_> {
         frozen: Option<&DMatrix<f64>>,
     ) -> Result<(Gaussian, Option<RewardMoments>, Option<DMatrix<f64>>)> {
         let model = &self.processes[k].model;
+        let expected = Expected {
+            input_dim: input.dim(),
+            output_dim: self.state_dims[k + 1],
+            with_jacobian,
+        };
+        let what = || prediction_of(k);
         if self.mean_only && frozen.is_none() && input.structure() == CovStructure::Zero {
             let p = model.predict_point(input.mean(), with_jacobian)?;
+            expected.jacobian(&what, p.jacobian.as_ref())?;
             let (next, reward) = self.next_point_state(k, p.mean)?;
             return Ok((next, reward, p.jacobian));
         }
         let mut p = model.predict(input, with_jacobian)?;
+        expected.jacobian(&what, p.jacobian.as_ref())?;
         let jacobian = p.jacobian.take();
         let (next, reward) = self.next_state(k, p, frozen)?;
         Ok((next, reward, jacobian))
     }
 
-    /// State `k + 1` at process `k`'s predicted `mean` (checked finite), a point, and the
-    /// moments of its reward.
+    /// The contract of process `k`'s outputs (`crate::model::contract`), its Jacobian not
+    /// asked for.
+    fn output_of(&self, k: usize) -> Expected {
+        Expected {
+            input_dim: self.state_dims[k] + self.processes[k].bounds.dim(),
+            output_dim: self.state_dims[k + 1],
+            with_jacobian: false,
+        }
+    }
+
+    /// Checks process `k`'s predicted mean against the model contract.
+    pub(crate) fn check_mean(&self, k: usize, mean: &DVector<f64>) -> Result<()> {
+        self.output_of(k).mean(&|| prediction_of(k), mean)
+    }
+
+    /// State `k + 1` at process `k`'s predicted `mean` (checked against the model contract),
+    /// a point, and the moments of its reward.
     pub(crate) fn next_point_state(
         &self,
         k: usize,
         mean: DVector<f64>,
     ) -> Result<(Gaussian, Option<RewardMoments>)> {
-        check_prediction(k, &mean)?;
+        self.check_mean(k, &mean)?;
         let next = Gaussian::trusted_point(mean);
         let reward = self.rewards[k + 1].map(|r| r.expected(&next)).transpose()?;
         Ok((next, reward))
     }
 
-    /// State `k + 1` from process `k`'s prediction (checked finite; its covariance replaced
-    /// by `frozen`, or dropped under mean propagation) and the moments of its reward.
+    /// State `k + 1` from process `k`'s prediction (checked against the model contract; its
+    /// covariance replaced by `frozen`, or dropped under mean propagation) and the moments of
+    /// its reward.
     pub(crate) fn next_state(
         &self,
         k: usize,
@@ -144,7 +170,12 @@ impl Chain<'_> {
             None if self.mean_only => return self.next_point_state(k, p.mean),
             None => p.cov,
         };
-        check_prediction(k, &p.mean)?;
+        let expected = self.output_of(k);
+        match frozen {
+            // A frozen covariance was checked where it was given.
+            Some(_) => expected.mean(&|| prediction_of(k), &p.mean)?,
+            None => expected.moments(&|| prediction_of(k), &p.mean, &cov)?,
+        }
         let next = Gaussian::trusted(p.mean, cov);
         let reward = self.rewards[k + 1].map(|r| r.expected(&next)).transpose()?;
         Ok((next, reward))
@@ -165,13 +196,7 @@ pub(crate) fn stage_input(mean: &DVector<f64>, cov: &DMatrix<f64>, a: &DVector<f
     Gaussian::trusted(m, c)
 }
 
-/// Process `k`'s predicted mean is finite (the message is formatted only on failure: this
-/// runs at every step of every rollout).
-pub(crate) fn check_prediction(k: usize, mean: &DVector<f64>) -> Result<()> {
-    if mean.iter().all(|v| v.is_finite()) {
-        return Ok(());
-    }
-    Err(Error::NonFinite {
-        what: format!("prediction of process {k}"),
-    })
+/// What process `k`'s prediction is called in an error.
+pub(crate) fn prediction_of(k: usize) -> String {
+    format!("the prediction of process {k}")
 }

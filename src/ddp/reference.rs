@@ -76,6 +76,7 @@ pub(crate) fn select_references(
             for (m, seq) in action_pool.iter().enumerate() {
                 let input = stage_input(x, &zero, &seq[i]);
                 let y = chain.processes()[k].model.predict(&input, false)?.mean;
+                chain.check_mean(k, &y)?;
                 evaluations += 1;
                 let score = own - weight * (&target - y).norm_squared();
                 if score > best.0 {

@@ -11,7 +11,7 @@
 use crate::ddp::chain::{Actions, Chain, Rollout};
 use crate::ddp::criterion::Criterion;
 use crate::ddp::forward::stage_input;
-use crate::error::Result;
+use crate::error::{Result, check_dim};
 use crate::gaussian::{CovStructure, Gaussian};
 
 impl Chain<'_> {
@@ -85,14 +85,18 @@ impl Chain<'_> {
             if self.mean_propagation() && inputs.iter().all(|x| x.structure() == CovStructure::Zero)
             {
                 let points: Vec<_> = inputs.iter().map(|x| x.mean().clone()).collect();
-                for (r, mean) in rollouts.iter_mut().zip(model.predict_points(&points)?) {
+                let means = model.predict_points(&points)?;
+                check_dim("a batch of point predictions", points.len(), means.len())?;
+                for (r, mean) in rollouts.iter_mut().zip(means) {
                     let (next, reward) = self.next_point_state(k, mean)?;
                     r.rewards.push(reward);
                     r.states.push(next);
                 }
                 continue;
             }
-            for (r, p) in rollouts.iter_mut().zip(model.predict_batch(&inputs)?) {
+            let predictions = model.predict_batch(&inputs)?;
+            check_dim("a batch of predictions", inputs.len(), predictions.len())?;
+            for (r, p) in rollouts.iter_mut().zip(predictions) {
                 let (next, reward) = self.next_state(k, p, None)?;
                 r.rewards.push(reward);
                 r.states.push(next);

@@ -28,6 +28,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::Result;
 use crate::gaussian::Gaussian;
 
+pub(crate) mod contract;
 mod differenced;
 pub(crate) use differenced::differenced_weight_adjoint;
 
