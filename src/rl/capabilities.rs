@@ -146,63 +146,45 @@ where
     Ok(model)
 }
 
-impl OnlineCapabilities for NnModel {
-    fn noise_scale(&self) -> Option<f64> {
-        Some(NnModel::noise_scale(self))
-    }
-    fn set_noise_scale(&mut self, s: f64) -> Result<bool> {
-        NnModel::set_noise_scale(self, s).map(|()| true)
-    }
-    fn save_state(&self) -> Option<Result<Vec<u8>>> {
-        state_of("network model", self)
-    }
-    fn can_save_state(&self) -> bool {
-        true
-    }
-    fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
-        *self = restored("network model", bytes, self, |a, b| {
-            a.params() == b.params()
-        })?;
-        Ok(())
-    }
-    fn try_clone(&self) -> Option<Box<dyn OnlineCapabilities>> {
-        Some(Box::new(self.clone()))
-    }
-    fn epistemic(&self) -> Option<&dyn Epistemic> {
-        Some(self)
-    }
-    fn save_predictor(&self, path: &Path) -> Result<()> {
-        self.without_training_state().save(path)
-    }
+/// The capabilities of a single built-in model with an inherent noise scale and settings
+/// (`params()`): all but its predictor file, which `$save` writes.
+macro_rules! single_model_capabilities {
+    ($model:ty, $what:literal, $save:expr) => {
+        impl OnlineCapabilities for $model {
+            fn noise_scale(&self) -> Option<f64> {
+                Some(<$model>::noise_scale(self))
+            }
+            fn set_noise_scale(&mut self, s: f64) -> Result<bool> {
+                <$model>::set_noise_scale(self, s).map(|()| true)
+            }
+            fn save_state(&self) -> Option<Result<Vec<u8>>> {
+                state_of($what, self)
+            }
+            fn can_save_state(&self) -> bool {
+                true
+            }
+            fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
+                *self = restored($what, bytes, self, |a, b| a.params() == b.params())?;
+                Ok(())
+            }
+            fn try_clone(&self) -> Option<Box<dyn OnlineCapabilities>> {
+                Some(Box::new(self.clone()))
+            }
+            fn epistemic(&self) -> Option<&dyn Epistemic> {
+                Some(self)
+            }
+            fn save_predictor(&self, path: &Path) -> Result<()> {
+                let save: fn(&$model, &Path) -> Result<()> = $save;
+                save(self, path)
+            }
+        }
+    };
 }
 
-impl OnlineCapabilities for Lwr {
-    fn noise_scale(&self) -> Option<f64> {
-        Some(Lwr::noise_scale(self))
-    }
-    fn set_noise_scale(&mut self, s: f64) -> Result<bool> {
-        Lwr::set_noise_scale(self, s).map(|()| true)
-    }
-    fn save_state(&self) -> Option<Result<Vec<u8>>> {
-        state_of("LWR model", self)
-    }
-    fn can_save_state(&self) -> bool {
-        true
-    }
-    fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
-        *self = restored("LWR model", bytes, self, |a, b| a.params() == b.params())?;
-        Ok(())
-    }
-    fn try_clone(&self) -> Option<Box<dyn OnlineCapabilities>> {
-        Some(Box::new(self.clone()))
-    }
-    fn epistemic(&self) -> Option<&dyn Epistemic> {
-        Some(self)
-    }
-    fn save_predictor(&self, path: &Path) -> Result<()> {
-        self.save(path)
-    }
-}
+single_model_capabilities!(NnModel, "network model", |m, path| {
+    m.without_training_state().save(path)
+});
+single_model_capabilities!(Lwr, "LWR model", |m, path| m.save(path));
 
 /// The ensemble of networks ([`crate::rl::ModelKind::Ensemble`]): one noise scale for
 /// every member, each member's whole state (and the bootstrap's) in a checkpoint.
