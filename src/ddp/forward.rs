@@ -110,19 +110,17 @@ impl Chain<'_> {
     ) -> Result<(Gaussian, Option<RewardMoments>, Option<DMatrix<f64>>)> {
         let model = &self.processes[k].model;
         let expected = Expected {
-            input_dim: input.dim(),
-            output_dim: self.state_dims[k + 1],
             with_jacobian,
+            ..self.output_of(k)
         };
-        let what = || prediction_of(k);
         if self.mean_only && frozen.is_none() && input.structure() == CovStructure::Zero {
             let p = model.predict_point(input.mean(), with_jacobian)?;
-            expected.jacobian(&what, p.jacobian.as_ref())?;
+            expected.jacobian(p.jacobian.as_ref())?;
             let (next, reward) = self.next_point_state(k, p.mean)?;
             return Ok((next, reward, p.jacobian));
         }
         let mut p = model.predict(input, with_jacobian)?;
-        expected.jacobian(&what, p.jacobian.as_ref())?;
+        expected.jacobian(p.jacobian.as_ref())?;
         let jacobian = p.jacobian.take();
         let (next, reward) = self.next_state(k, p, frozen)?;
         Ok((next, reward, jacobian))
@@ -132,6 +130,7 @@ impl Chain<'_> {
     /// asked for.
     fn output_of(&self, k: usize) -> Expected {
         Expected {
+            process: k,
             input_dim: self.state_dims[k] + self.processes[k].bounds.dim(),
             output_dim: self.state_dims[k + 1],
             with_jacobian: false,
@@ -140,7 +139,7 @@ impl Chain<'_> {
 
     /// Checks process `k`'s predicted mean against the model contract.
     pub(crate) fn check_mean(&self, k: usize, mean: &DVector<f64>) -> Result<()> {
-        self.output_of(k).mean(&|| prediction_of(k), mean)
+        self.output_of(k).mean(mean)
     }
 
     /// State `k + 1` at process `k`'s predicted `mean` (checked against the model contract),
@@ -173,8 +172,8 @@ impl Chain<'_> {
         let expected = self.output_of(k);
         match frozen {
             // A frozen covariance was checked where it was given.
-            Some(_) => expected.mean(&|| prediction_of(k), &p.mean)?,
-            None => expected.moments(&|| prediction_of(k), &p.mean, &cov)?,
+            Some(_) => expected.mean(&p.mean)?,
+            None => expected.moments(&p.mean, &cov)?,
         }
         let next = Gaussian::trusted(p.mean, cov);
         let reward = self.rewards[k + 1].map(|r| r.expected(&next)).transpose()?;
@@ -194,9 +193,4 @@ pub(crate) fn stage_input(mean: &DVector<f64>, cov: &DMatrix<f64>, a: &DVector<f
     let mut c = DMatrix::zeros(dx + da, dx + da);
     c.view_mut((0, 0), (dx, dx)).copy_from(cov);
     Gaussian::trusted(m, c)
-}
-
-/// What process `k`'s prediction is called in an error.
-pub(crate) fn prediction_of(k: usize) -> String {
-    format!("the prediction of process {k}")
 }

@@ -219,12 +219,13 @@ impl OnlineLearner {
             .transpose()?
             .map(|e| e.std.iter().map(|s| s * s).collect());
         let expected = crate::model::contract::Expected {
+            process: n,
             input_dim: input.len(),
             output_dim: self.state_dims[n + 1],
             with_jacobian: false,
         };
         let p = m.predict(&Gaussian::point(input)?, false)?;
-        expected.prediction(|| format!("the prediction of process {n}"), &p)?;
+        expected.prediction(&p)?;
         Ok(Some(PredictionRecord {
             mean: p.mean.as_slice().to_vec(),
             variance: p.cov.diagonal().as_slice().to_vec(),
