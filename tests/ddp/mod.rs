@@ -5,7 +5,7 @@ mod clipped;
 mod edited_rollouts;
 mod feedback;
 mod ilqr;
-mod model_contract;
+pub(crate) mod model_contract;
 mod planner;
 mod planner_config;
 mod reward;

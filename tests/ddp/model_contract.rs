@@ -65,6 +65,38 @@ impl ProcessModel for Broken {
     }
 }
 
+/// One stage `x_0 → x_1` through a given model, the action in `[−1, 1]`, rewarded for `x_1`
+/// near 0.5, from `x_0 = 0`.
+pub struct OneStage {
+    bounds: ActionBounds,
+    reward: QuadraticReward,
+    pub x0: Gaussian,
+}
+
+impl OneStage {
+    pub fn new() -> Self {
+        OneStage {
+            bounds: ActionBounds::from_pairs(&[(-1.0, 1.0)]).unwrap(),
+            reward: QuadraticReward::target(dvector![0.5], &dvector![1.0]).unwrap(),
+            x0: Gaussian::point(dvector![0.0]).unwrap(),
+        }
+    }
+
+    /// The chain through `model`.
+    pub fn chain<'a>(&'a self, model: &'a dyn ProcessModel) -> Chain<'a> {
+        let process = Process {
+            model,
+            bounds: &self.bounds,
+        };
+        Chain::new(
+            &[1, 1],
+            vec![process],
+            vec![None, Some(&self.reward as &dyn Reward)],
+        )
+        .unwrap()
+    }
+}
+
 /// Whether the breach shows only when a Jacobian is asked for.
 fn needs_jacobian(b: Breach) -> bool {
     matches!(
@@ -81,21 +113,12 @@ fn a_model_that_breaks_its_contract_is_a_typed_error() {
         DMatrix::from_element(1, 1, 0.01),
     )
     .unwrap();
-    let bounds = ActionBounds::from_pairs(&[(-1.0, 1.0)]).unwrap();
-    let reward = QuadraticReward::target(dvector![0.5], &dvector![1.0]).unwrap();
-    let x0 = Gaussian::point(dvector![0.0]).unwrap();
+    let stage = OneStage::new();
+    let x0 = &stage.x0;
     for breach in BREACHES {
         let model = Broken(noisy.clone(), breach);
-        let chain = Chain::new(
-            &[1, 1],
-            vec![Process {
-                model: &model,
-                bounds: &bounds,
-            }],
-            vec![None, Some(&reward as &dyn Reward)],
-        )
-        .unwrap();
-        let rollout = chain.rollout(0, &x0, &[dvector![0.2]], needs_jacobian(breach));
+        let chain = stage.chain(&model);
+        let rollout = chain.rollout(0, x0, &[dvector![0.2]], needs_jacobian(breach));
         let planned = [
             DdpPlanner::default().plan(&chain, &PlanRequest::new(0, x0.clone())),
             IlqrPlanner::default().plan(&chain, &PlanRequest::new(0, x0.clone())),

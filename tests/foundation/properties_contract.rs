@@ -4,12 +4,12 @@
 //! inside `Ok`.
 
 use nalgebra::{DMatrix, dvector};
-use nnddp::ddp::{CemPlanner, Chain, DdpPlanner, IlqrPlanner, PlanRequest, Planner, Process};
-use nnddp::task::{ActionBounds, QuadraticReward, Reward};
+use nnddp::ddp::{CemPlanner, DdpPlanner, IlqrPlanner, PlanRequest, Planner};
 use nnddp::{Gaussian, Prediction, ProcessModel};
 use proptest::prelude::*;
 
 use super::properties::{all_finite, float, runner, vector};
+use crate::ddp::model_contract::OneStage;
 
 /// A model `R² → R¹` that answers every input with the same drawn prediction.
 struct Drawn(Prediction);
@@ -47,9 +47,8 @@ fn matrix(rows: usize, cols: usize) -> impl Strategy<Value = DMatrix<f64>> {
 
 #[test]
 fn a_model_returning_anything_is_a_typed_error_or_a_finite_plan() {
-    let bounds = ActionBounds::from_pairs(&[(-1.0, 1.0)]).unwrap();
-    let reward = QuadraticReward::target(dvector![0.5], &dvector![1.0]).unwrap();
-    let x0 = Gaussian::point(dvector![0.0]).unwrap();
+    let stage = OneStage::new();
+    let x0 = &stage.x0;
     let cases = (vector(0..=2), matrix(1, 1), prop::option::of(matrix(1, 2)));
     runner(11, 512)
         .run(&cases, |(mean, cov, jacobian)| {
@@ -58,17 +57,9 @@ fn a_model_returning_anything_is_a_typed_error_or_a_finite_plan() {
                 cov,
                 jacobian,
             });
-            let chain = Chain::new(
-                &[1, 1],
-                vec![Process {
-                    model: &model,
-                    bounds: &bounds,
-                }],
-                vec![None, Some(&reward as &dyn Reward)],
-            )
-            .unwrap();
+            let chain = stage.chain(&model);
             for with_jacobian in [false, true] {
-                if let Ok(r) = chain.rollout(0, &x0, &[dvector![0.2]], with_jacobian) {
+                if let Ok(r) = chain.rollout(0, x0, &[dvector![0.2]], with_jacobian) {
                     prop_assert!(r.states().iter().all(|s| all_finite(s.mean().iter())));
                     prop_assert!(r.rewards().iter().flatten().all(|m| m.mean.is_finite()));
                 }
